@@ -1,0 +1,1 @@
+"""quadfront: all-quadrilateral meshes of planar domains (SRL-assisted advancing front)."""

@@ -1,0 +1,1 @@
+"""Benchmarks: suites and the side-by-side runner against peers (Gmsh)."""

@@ -1,0 +1,893 @@
+"""Planar domains: regions with holes, shared curves; readers and validation.
+
+`load` turns any supported input into a cleaned, validated `Domain`:
+
+- rings are stored open (first != last), exteriors counter-clockwise, holes clockwise;
+- duplicate consecutive points and interior points of straight runs are dropped, except
+  points that are also vertices of another region (junctions of shared curves);
+- regions sharing boundary pieces carry bitwise identical vertices on both sides: vertices
+  closer than the snapping tolerance are merged and a vertex of one region lying on an edge
+  of another is inserted into that edge.
+
+Every tolerance is relative to the size of the domain (or of the ring), never absolute, and
+never finer than the float resolution of the coordinates, so offsets of 1e7 and domains
+1e-6 across behave like the unit square.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.errors import GEOSException
+from shapely.geometry import GeometryCollection, MultiPolygon, Polygon
+from shapely.geometry.base import BaseGeometry
+
+from quadfront.errors import DomainError
+
+__all__ = [
+    "COLLINEAR_TURN",
+    "DUPLICATE_RTOL",
+    "OVERLAP_RTOL",
+    "SNAP_RTOL",
+    "Domain",
+    "DomainLike",
+    "Region",
+    "corner_angles",
+    "load",
+    "min_corner_angle",
+]
+
+DUPLICATE_RTOL = 1e-12
+"""Consecutive points closer than this times the ring's bbox diagonal are duplicates."""
+SNAP_RTOL = 1e-10
+"""Vertices of different regions closer than this times the domain's bbox diagonal are merged,
+and a vertex this close to another region's edge is inserted into it."""
+COLLINEAR_TURN = 1e-9
+"""A vertex whose boundary turns by less than this (radians) is an interior point of a straight run."""
+OVERLAP_RTOL = 1e-9
+"""Regions overlap when their common area exceeds this times the smaller region's area."""
+ZERO_AREA_RTOL = 1e-12
+"""A ring encloses no area when its points lie within this relative thickness of one line."""
+
+_EPS = np.finfo(np.float64).eps
+
+_WKT_RE = re.compile(
+    r"^\s*(SRID=\d+;\s*)?(MULTI)?(POINT|LINESTRING|POLYGON|CURVEPOLYGON|GEOMETRYCOLLECTION"
+    r"|LINEARRING|TRIANGLE|TIN|POLYHEDRALSURFACE)\b",
+    re.IGNORECASE,
+)
+_GEOS_LOCATION_RE = re.compile(r"\[\s*([^\s\]]+)\s+([^\s\]]+)")
+
+
+def _readonly(a: Any) -> np.ndarray:
+    """A private, read-only float64 (n, 2) copy of `a`."""
+    arr = np.array(a, dtype=np.float64, copy=True)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise DomainError(f"a ring must be an (n, 2) array of coordinates, got shape {arr.shape}")
+    arr = np.ascontiguousarray(arr)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Region:
+    """One region: a counter-clockwise exterior ring and clockwise holes, all open rings."""
+
+    exterior: np.ndarray
+    holes: tuple[np.ndarray, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "exterior", _readonly(self.exterior))
+        object.__setattr__(self, "holes", tuple(_readonly(h) for h in self.holes))
+
+    @property
+    def rings(self) -> tuple[np.ndarray, ...]:
+        """The exterior followed by the holes."""
+        return (self.exterior, *self.holes)
+
+    @property
+    def area(self) -> float:
+        """Area of the exterior minus the holes."""
+        return _signed_area(self.exterior) + sum(_signed_area(h) for h in self.holes)
+
+    def to_shapely(self) -> Polygon:
+        """This region as a shapely Polygon."""
+        return Polygon(self.exterior, [h for h in self.holes])
+
+
+@dataclass(frozen=True, eq=False)
+class Domain:
+    """One or more regions; regions may share boundary curves (meshed conformally).
+
+    Build it with `load`, which cleans and validates; the constructor only stores.
+    `frame` is set on a domain made by `normalized()`: the `(center, scale)` that maps it
+    back to the domain it was made from (see `denormalize`).
+    """
+
+    regions: tuple[Region, ...]
+    frame: tuple[np.ndarray, float] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "regions", tuple(self.regions))
+
+    @classmethod
+    def from_rings(cls, exterior: Any, *holes: Any) -> Domain:
+        """One-region domain from an exterior ring and holes, each a list of (x, y); cleaned."""
+        return load([exterior, *holes])
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) of all regions."""
+        pts = np.concatenate([r.exterior for r in self.regions])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+    @property
+    def area(self) -> float:
+        """Total area of all regions (holes excluded)."""
+        return float(sum(r.area for r in self.regions))
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of stored vertices; a vertex shared by several rings counts once per ring."""
+        return sum(len(a) for _, _, a in self.rings())
+
+    def rings(self) -> list[tuple[int, int, np.ndarray]]:
+        """Every ring as (region_index, ring_index, array); ring_index 0 is the exterior."""
+        return [(i, k, a) for i, r in enumerate(self.regions) for k, a in enumerate(r.rings)]
+
+    def normalized(self) -> tuple[Domain, np.ndarray, float]:
+        """(domain, center, scale) with coordinates (p - center) / scale.
+
+        center is the bbox center and scale the larger bbox side, so the result fits in
+        [-0.5, 0.5]^2 with its larger side exactly 1.0. Shared vertices stay bitwise shared.
+        """
+        xmin, ymin, xmax, ymax = self.bounds
+        center = np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax)])
+        scale = float(max(xmax - xmin, ymax - ymin))
+
+        def fwd(a: np.ndarray) -> np.ndarray:
+            return (a - center) / scale
+
+        regions = tuple(
+            Region(fwd(r.exterior), tuple(fwd(h) for h in r.holes)) for r in self.regions
+        )
+        return Domain(regions, frame=(center.copy(), scale)), center, scale
+
+    def denormalize(
+        self, points: Any, center: Any | None = None, scale: float | None = None
+    ) -> np.ndarray:
+        """Map points back: center + scale * points.
+
+        Without center/scale, uses this domain's `frame` (set by `normalized()`), so
+        `dn, c, s = d.normalized(); dn.denormalize(p)` gives points in d's coordinates.
+        """
+        if center is None or scale is None:
+            if self.frame is None:
+                raise ValueError("this domain was not made by normalized(); pass center and scale")
+            center, scale = self.frame
+        return np.asarray(center, dtype=np.float64) + float(scale) * np.asarray(
+            points, dtype=np.float64
+        )
+
+    def to_shapely(self) -> Polygon | MultiPolygon:
+        """A Polygon for one region, else a MultiPolygon of the regions.
+
+        A MultiPolygon whose members share edges is not 'valid' in the OGC sense; use it for
+        areas, plotting and point queries, and iterate `.geoms` for per-region work.
+        """
+        polys = [r.to_shapely() for r in self.regions]
+        return polys[0] if len(polys) == 1 else MultiPolygon(polys)
+
+    def to_geojson(self) -> dict:
+        """A GeoJSON FeatureCollection, one Polygon feature per region (closed rings)."""
+
+        def ring(a: np.ndarray) -> list:
+            return np.vstack([a, a[:1]]).tolist()
+
+        features = [
+            {
+                "type": "Feature",
+                "properties": {"region": i},
+                "geometry": {"type": "Polygon", "coordinates": [ring(a) for a in r.rings]},
+            }
+            for i, r in enumerate(self.regions)
+        ]
+        return {"type": "FeatureCollection", "features": features}
+
+
+DomainLike = str | os.PathLike | dict | BaseGeometry | Domain | Sequence | np.ndarray
+
+
+def corner_angles(ring: np.ndarray) -> np.ndarray:
+    """Angle (degrees, in (0, 360)) on the left of the ring at each vertex of an open ring.
+
+    For stored rings (exterior CCW, holes CW) the left is the region's interior.
+    """
+    a = np.asarray(ring, dtype=np.float64)
+    e_in = a - np.roll(a, 1, axis=0)
+    e_out = np.roll(a, -1, axis=0) - a
+    cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+    dot = (e_in * e_out).sum(axis=1)
+    return 180.0 - np.degrees(np.arctan2(cross, dot))
+
+
+def min_corner_angle(domain: Domain) -> float:
+    """The sharpest interior corner angle (degrees) over all vertices of all regions."""
+    return float(min(corner_angles(a).min() for _, _, a in domain.rings()))
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load(src: DomainLike) -> Domain:
+    """Read, clean and validate a domain.
+
+    src: a path (.geojson/.json GeoJSON, .wkt WKT; other extensions are sniffed), a GeoJSON
+    dict (Polygon, MultiPolygon, GeometryCollection, Feature, FeatureCollection: every
+    polygon is one region), a WKT or GeoJSON string, a shapely Polygon / MultiPolygon /
+    GeometryCollection, a Domain (returned as is), or coordinates: a list of (x, y) (one
+    exterior ring), a list of rings [exterior, hole, ...], or a list of such polygons
+    (one region each). Raises DomainError naming the ring and a point.
+    """
+    if isinstance(src, Domain):
+        return src
+    return _build(_parse(src))
+
+
+_Raw = list[tuple[str, list[Any]]]  # (label, [exterior, hole, ...]) per region; rings unchecked
+
+
+def _parse(src: Any) -> _Raw:
+    if isinstance(src, BaseGeometry):
+        return _label(_polygons_from_shapely(src))
+    if isinstance(src, dict):
+        return _label(_polygons_from_geojson(src))
+    if isinstance(src, bytes):
+        raise DomainError("cannot read a domain from bytes; pass a path, a str or a GeoJSON dict")
+    if isinstance(src, str):
+        return _parse_string(src)
+    if isinstance(src, os.PathLike):
+        return _parse_file(Path(src))
+    if isinstance(src, (list, tuple, np.ndarray)):
+        return _label(_polygons_from_lists(src))
+    raise DomainError(f"cannot read a domain from a {type(src).__name__}")
+
+
+def _label(polys: list[tuple[str | None, list[Any]]]) -> _Raw:
+    """Name regions 'region i', adding the feature they came from when numbering differs."""
+    out = []
+    for i, (origin, rings) in enumerate(polys):
+        name = f"region {i}"
+        if origin is not None and origin != f"feature {i}":
+            name += f" ({origin})"
+        out.append((name, rings))
+    if not out:
+        raise DomainError("the domain is empty: no polygons")
+    return out
+
+
+def _parse_string(s: str) -> _Raw:
+    text = s.strip()
+    if not text:
+        raise DomainError("the domain string is empty")
+    if text[0] in "{[":
+        return _from_json_text(text, "the GeoJSON string")
+    if _WKT_RE.match(text):
+        return _read_wkt(text, "the WKT string")
+    if "\n" in text or "(" in text:
+        raise DomainError(
+            f"cannot read the domain string: neither GeoJSON, WKT nor a path: {text[:40]!r}"
+        )
+    return _parse_file(Path(s))
+
+
+def _parse_file(path: Path) -> _Raw:
+    try:
+        if not path.exists():
+            raise DomainError(f"file not found: {path}")
+        if path.is_dir():
+            raise DomainError(f"is a directory, not a domain file: {path}")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise DomainError(f"cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise DomainError(f"cannot read {path}: not a text file (invalid UTF-8)") from None
+    if not text.strip():
+        raise DomainError(f"file is empty: {path}")
+    ext = path.suffix.lower()
+    where = str(path)
+    if ext in (".geojson", ".json"):
+        return _from_json_text(text, where)
+    if ext == ".wkt":
+        return _read_wkt(text, where)
+    stripped = text.lstrip()
+    if stripped[0] in "{[":
+        return _from_json_text(text, where)
+    if _WKT_RE.match(stripped):
+        return _read_wkt(text, where)
+    kind = "no extension" if not ext else f"unknown extension {ext!r}"
+    raise DomainError(f"cannot read {path}: {kind} and the content is neither GeoJSON nor WKT")
+
+
+def _from_json_text(text: str, where: str) -> _Raw:
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DomainError(
+            f"malformed JSON in {where}: {exc.msg} at line {exc.lineno} column {exc.colno}"
+        ) from None
+    except RecursionError:
+        raise DomainError(f"malformed JSON in {where}: nested too deeply") from None
+    if isinstance(obj, dict):
+        return _label(_polygons_from_geojson(obj))
+    if isinstance(obj, list):
+        return _label(_polygons_from_lists(obj))
+    raise DomainError(f"{where} holds a JSON {type(obj).__name__}, not a GeoJSON object")
+
+
+def _read_wkt(text: str, where: str) -> _Raw:
+    try:
+        return _label(_polygons_from_shapely(shapely.from_wkt(text.strip())))
+    except (GEOSException, ValueError, TypeError) as exc:
+        # GEOS refuses unclosed and too short rings: read them ourselves for clearer messages
+        if "closed linestring" in str(exc) or "number of points" in str(exc):
+            polys = _unclosed_wkt_polygons(text)
+            if polys is not None:
+                return _label([(None, rings) for rings in polys])
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DomainError(f"malformed WKT in {where}: {first}") from None
+
+
+_WKT_TOKEN_RE = re.compile(r"\s*(\(|\)|,|[^\s(),]+)")
+
+
+def _unclosed_wkt_polygons(text: str) -> list[list[Any]] | None:
+    """Polygons of a POLYGON / MULTIPOLYGON text whose rings may be unclosed; None if other."""
+    tokens = _WKT_TOKEN_RE.findall(text.strip())
+    if not tokens:
+        return None
+    tag = tokens[0].upper()
+    pos = 1
+    while pos < len(tokens) and tokens[pos].upper() in ("Z", "M", "ZM"):
+        pos += 1
+    if tag not in ("POLYGON", "MULTIPOLYGON"):
+        return None
+
+    def nested(i: int) -> tuple[Any, int]:
+        if tokens[i] != "(":
+            point = []
+            while i < len(tokens) and tokens[i] not in (",", ")"):
+                point.append(float(tokens[i]))
+                i += 1
+            return point, i
+        items, i = [], i + 1
+        while True:
+            item, i = nested(i)
+            items.append(item)
+            if tokens[i] == ")":
+                return items, i + 1
+            if tokens[i] != ",":
+                raise ValueError(tokens[i])
+            i += 1
+
+    try:
+        body, end = nested(pos)
+    except (ValueError, IndexError):
+        return None
+    if end != len(tokens):
+        return None
+    return [body] if tag == "POLYGON" else body
+
+
+_NON_POLYGON_GEOJSON = {"Point", "MultiPoint", "LineString", "MultiLineString"}
+
+
+def _polygons_from_geojson(obj: dict) -> list[tuple[str | None, list[Any]]]:
+    kind = obj.get("type")
+    if kind == "FeatureCollection":
+        features = obj.get("features")
+        if not isinstance(features, list):
+            raise DomainError("GeoJSON FeatureCollection has no 'features' list")
+        if not features:
+            raise DomainError("GeoJSON FeatureCollection is empty: no features")
+        out = []
+        for k, feat in enumerate(features):
+            polys = _polygons_of_feature(feat, f"feature {k}")
+            multi = len(polys) > 1
+            out += [
+                (f"feature {k}, polygon {p}" if multi else f"feature {k}", rings)
+                for p, rings in enumerate(polys)
+            ]
+        return out
+    if kind == "Feature":
+        return [(None, rings) for rings in _polygons_of_feature(obj, "the feature")]
+    return [(None, rings) for rings in _polygons_of_geometry(obj, "the GeoJSON object")]
+
+
+def _polygons_of_feature(feat: Any, where: str) -> list[list[Any]]:
+    if not isinstance(feat, dict) or feat.get("type") != "Feature":
+        raise DomainError(f"{where} is not a GeoJSON Feature")
+    if "geometry" not in feat:
+        raise DomainError(f"{where} has no 'geometry' member")
+    if feat["geometry"] is None:
+        raise DomainError(f"{where} has no geometry (null)")
+    return _polygons_of_geometry(feat["geometry"], where)
+
+
+def _polygons_of_geometry(geom: Any, where: str) -> list[list[Any]]:
+    """The polygons (each [exterior, hole, ...] coordinate lists) of a GeoJSON geometry."""
+    if not isinstance(geom, dict):
+        raise DomainError(f"{where}: geometry is not a GeoJSON object")
+    kind = geom.get("type")
+    if kind is None:
+        raise DomainError(f"{where} has no 'type' member (not GeoJSON)")
+    if kind in _NON_POLYGON_GEOJSON:
+        raise DomainError(f"{where} is a {kind}; a domain needs Polygon or MultiPolygon geometry")
+    if kind == "GeometryCollection":
+        members = geom.get("geometries")
+        if not isinstance(members, list):
+            raise DomainError(f"{where}: GeometryCollection has no 'geometries' list")
+        if not members:
+            raise DomainError(f"{where} is an empty GeometryCollection")
+        out = []
+        for k, g in enumerate(members):
+            out += _polygons_of_geometry(g, f"{where}, member {k}")
+        return out
+    if kind not in ("Polygon", "MultiPolygon"):
+        raise DomainError(f"{where} has unknown GeoJSON type {kind!r}")
+    coords = geom.get("coordinates")
+    if not isinstance(coords, list):
+        raise DomainError(f"{where}: {kind} has no 'coordinates' list")
+    if not coords:
+        raise DomainError(f"{where} is an empty {kind}")
+    polys = [coords] if kind == "Polygon" else coords
+    for p, rings in enumerate(polys):
+        if not isinstance(rings, list) or not rings:
+            raise DomainError(f"{where}: polygon {p} of the {kind} is empty")
+    return polys
+
+
+def _polygons_from_shapely(geom: BaseGeometry) -> list[tuple[str | None, list[Any]]]:
+    if geom.is_empty:
+        raise DomainError(f"the geometry is empty ({geom.geom_type} EMPTY)")
+    if isinstance(geom, Polygon):
+        rings = [shapely.get_coordinates(geom.exterior)]
+        rings += [shapely.get_coordinates(h) for h in geom.interiors]
+        return [(None, rings)]
+    if isinstance(geom, (MultiPolygon, GeometryCollection)):
+        out = []
+        for k, g in enumerate(geom.geoms):
+            if not isinstance(g, (Polygon, MultiPolygon, GeometryCollection)):
+                raise DomainError(
+                    f"member {k} of the {geom.geom_type} is a {g.geom_type}, not a polygon"
+                )
+            if g.is_empty:
+                raise DomainError(f"member {k} of the {geom.geom_type} is empty")
+            out += _polygons_from_shapely(g)
+        return out
+    raise DomainError(
+        f"the geometry is a {geom.geom_type}; a domain needs a Polygon or MultiPolygon"
+    )
+
+
+def _polygons_from_lists(src: Any) -> list[tuple[str | None, list[Any]]]:
+    depth, x = 0, src
+    while isinstance(x, (list, tuple, np.ndarray)):
+        if len(x) == 0:
+            raise DomainError(
+                "the coordinate list is empty" if depth == 0 else "a coordinate list is empty"
+            )
+        x, depth = x[0], depth + 1
+    if depth == 2:
+        return [(None, [src])]
+    if depth == 3:
+        return [(None, src)]
+    if depth == 4:
+        return [(None, p) for p in src]
+    raise DomainError(
+        "a coordinate list must be a list of (x, y), a list of rings [exterior, hole, ...]"
+        " or a list of such polygons"
+    )
+
+
+# --------------------------------------------------------------------------- cleaning
+
+
+def _ring_name(label: str, k: int) -> str:
+    return f"ring 0 (exterior) of {label}" if k == 0 else f"ring {k} (hole {k - 1}) of {label}"
+
+
+def _fmt(p: Any) -> str:
+    return f"({float(p[0]):.10g}, {float(p[1]):.10g})"
+
+
+def _coordinates(obj: Any, name: str) -> np.ndarray:
+    """The ring as a finite float64 (n, 2) array (extra ordinates such as z dropped)."""
+    if isinstance(obj, (str, bytes)) or not isinstance(obj, (list, tuple, np.ndarray)):
+        raise DomainError(f"{name} is not a list of (x, y) coordinates")
+    if len(obj) == 0:
+        raise DomainError(f"{name} has no points")
+    if not isinstance(obj, np.ndarray) and any(
+        isinstance(c, bool) for p in obj if isinstance(p, (list, tuple)) for c in p
+    ):
+        _explain_bad_coordinates(obj, name)  # numpy would silently read True as 1
+    try:
+        arr = np.asarray(obj)
+    except (ValueError, TypeError):
+        arr = None
+    if arr is None or arr.ndim != 2 or arr.dtype.kind not in "iuf" or arr.shape[1] < 2:
+        _explain_bad_coordinates(obj, name)
+        arr = np.array([[p[0], p[1]] for p in obj], dtype=np.float64)  # mixed (x, y) and (x, y, z)
+    arr = arr[:, :2].astype(np.float64) + 0.0  # + 0.0 turns -0.0 into 0.0 (bitwise keys)
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise DomainError(f"{name} has a non-finite coordinate {_fmt(arr[i])} at vertex {i}")
+    return arr
+
+
+def _explain_bad_coordinates(obj: Any, name: str) -> None:
+    """Raise a DomainError at the first vertex that is not a numeric (x, y); else return."""
+    for i, p in enumerate(obj):
+        if isinstance(p, (str, bytes)) or not isinstance(p, (list, tuple, np.ndarray)):
+            raise DomainError(f"{name}: vertex {i} is not an (x, y) pair: {_short(p)}")
+        if len(p) < 2:
+            raise DomainError(f"{name}: vertex {i} has {len(p)} coordinate(s), expected (x, y)")
+        for c in p:
+            if isinstance(c, (bool, np.bool_)) or not isinstance(
+                c, (int, float, np.integer, np.floating)
+            ):
+                raise DomainError(f"{name} has a non-numeric coordinate {_short(c)} at vertex {i}")
+
+
+def _short(v: Any) -> str:
+    r = repr(v)
+    return r if len(r) <= 40 else r[:37] + "..."
+
+
+def _signed_area(a: np.ndarray) -> float:
+    """Shoelace area of an open ring, computed about its centroid of vertices for accuracy."""
+    c = a - a.mean(axis=0)
+    x, y = c[:, 0], c[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def _is_collinear(a: np.ndarray) -> bool:
+    """True if all points lie on one line, up to ZERO_AREA_RTOL of the ring's size."""
+    c = a - a.mean(axis=0)
+    _, sv, _ = np.linalg.svd(c, full_matrices=False)
+    return bool(sv[-1] <= ZERO_AREA_RTOL * max(sv[0], np.finfo(np.float64).tiny))
+
+
+def _diag(a: np.ndarray) -> float:
+    return float(np.hypot(*(a.max(axis=0) - a.min(axis=0))))
+
+
+def _drop_duplicates(a: np.ndarray, tol: float) -> np.ndarray:
+    """Drop the closing point(s) and consecutive points within tol of their predecessor."""
+    step = np.hypot(*np.diff(a, axis=0).T)
+    a = a[np.concatenate([[True], step > tol])]
+    while len(a) > 1 and np.hypot(*(a[-1] - a[0])) <= tol:
+        a = a[:-1]
+    return a
+
+
+def _drop_collinear(a: np.ndarray, keep: np.ndarray | None) -> np.ndarray:
+    """Drop interior points of straight runs (turn < COLLINEAR_TURN), except where keep is True.
+
+    Each pass removes every other point of each straight run and re-measures, so decisions
+    are always made on the actual neighbours and long runs go in O(log n) passes.
+    """
+    while len(a) > 3:
+        e_in = a - np.roll(a, 1, axis=0)
+        e_out = np.roll(a, -1, axis=0) - a
+        cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+        dot = (e_in * e_out).sum(axis=1)
+        lengths = np.hypot(*e_in.T) * np.hypot(*e_out.T)
+        cand = (dot > 0) & (np.abs(cross) <= math.sin(COLLINEAR_TURN) * lengths)
+        if keep is not None:
+            cand &= ~keep
+        if not cand.any() or cand.all():
+            break
+        shift = int(np.argmin(cand))  # a non-candidate goes first, so runs do not wrap
+        c = np.roll(cand, -shift)
+        idx = np.arange(len(c))
+        run_start = np.maximum.accumulate(np.where(~c, idx, 0))
+        remove = np.roll(c & ((idx - run_start) % 2 == 1), shift)
+        a = a[~remove]
+        if keep is not None:
+            keep = keep[~remove]
+    return a
+
+
+class _DisjointSet:
+    def __init__(self, n: int) -> None:
+        self.parent = list(range(n))
+
+    def find(self, i: int) -> int:
+        root = i
+        while self.parent[root] != root:
+            root = self.parent[root]
+        while self.parent[i] != root:
+            self.parent[i], i = root, self.parent[i]
+        return root
+
+    def union(self, i: int, j: int) -> None:
+        ri, rj = self.find(i), self.find(j)
+        if ri != rj:
+            self.parent[max(ri, rj)] = min(ri, rj)
+
+
+def _snap_across_regions(
+    rings: list[np.ndarray], owner: np.ndarray, tol: float
+) -> list[np.ndarray]:
+    """Give vertices of different regions closer than tol one coordinate (the first one's)."""
+    pts = np.concatenate(rings)
+    region = np.repeat(owner, [len(r) for r in rings])
+    geoms = shapely.points(pts)
+    i, j = shapely.STRtree(geoms).query(geoms, predicate="dwithin", distance=tol)
+    sel = (i < j) & (region[i] != region[j]) & (pts[i] != pts[j]).any(axis=1)
+    if not sel.any():
+        return rings
+    ds = _DisjointSet(len(pts))
+    for a, b in zip(i[sel].tolist(), j[sel].tolist()):
+        ds.union(a, b)
+    touched = np.unique(np.concatenate([i[sel], j[sel]]))
+    roots = np.array([ds.find(int(t)) for t in touched])
+    pts = pts.copy()
+    pts[touched] = pts[roots]
+    return np.split(pts, np.cumsum([len(r) for r in rings])[:-1])
+
+
+def _node_across_regions(
+    rings: list[np.ndarray], owner: np.ndarray, tol: float
+) -> list[np.ndarray]:
+    """Insert every vertex lying within tol on another region's edge into that edge."""
+    sizes = np.array([len(r) for r in rings])
+    pts = np.concatenate(rings)
+    v_region = np.repeat(owner, sizes)
+    starts = pts
+    ends = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
+    e_ring = np.repeat(np.arange(len(rings)), sizes)
+    e_local = np.concatenate([np.arange(n) for n in sizes])
+    lines = shapely.linestrings(np.stack([starts, ends], axis=1))
+    vi, ei = shapely.STRtree(lines).query(shapely.points(pts), predicate="dwithin", distance=tol)
+    sel = v_region[vi] != owner[e_ring[ei]]
+    vi, ei = vi[sel], ei[sel]
+    if len(vi) == 0:
+        return rings
+    p, a, b = pts[vi], starts[ei], ends[ei]
+    ab = b - a
+    t = ((p - a) * ab).sum(axis=1) / (ab * ab).sum(axis=1)
+    interior = (np.hypot(*(p - a).T) > tol) & (np.hypot(*(p - b).T) > tol) & (t > 0.0) & (t < 1.0)
+    vi, ei, t = vi[interior], ei[interior], t[interior]
+    if len(vi) == 0:
+        return rings
+    out = list(rings)
+    for k in np.unique(e_ring[ei]).tolist():
+        m = e_ring[ei] == k
+        new_pts = pts[vi[m]]
+        keys = e_local[ei[m]] + t[m]
+        # the same point may arrive from several regions (already snapped to one coordinate)
+        _, first = np.unique(np.column_stack([keys, new_pts]), axis=0, return_index=True)
+        new_pts, keys = new_pts[first], keys[first]
+        all_pts = np.concatenate([rings[k], new_pts])
+        all_keys = np.concatenate([np.arange(len(rings[k]), dtype=np.float64), keys])
+        out[k] = all_pts[np.argsort(all_keys, kind="stable")]
+    return out
+
+
+def _shared_mask(rings: list[np.ndarray], owner: np.ndarray) -> list[np.ndarray]:
+    """Per ring, True where the exact coordinate is also a vertex of another region."""
+    sizes = [len(r) for r in rings]
+    pts = np.concatenate(rings)
+    region = np.repeat(owner, sizes)
+    order = np.lexsort((region, pts[:, 1], pts[:, 0]))
+    p, reg = pts[order], region[order]
+    new_point = np.concatenate([[True], (p[1:] != p[:-1]).any(axis=1)])
+    group = np.cumsum(new_point) - 1
+    new_pair = new_point | np.concatenate([[True], reg[1:] != reg[:-1]])
+    n_regions = np.bincount(group[new_pair], minlength=group[-1] + 1)
+    shared = np.empty(len(pts), dtype=bool)
+    shared[order] = n_regions[group] > 1
+    return np.split(shared, np.cumsum(sizes)[:-1])
+
+
+def _build(raw: _Raw) -> Domain:
+    labels = [label for label, _ in raw]
+    rings: list[np.ndarray] = []
+    owner_list: list[int] = []
+    names: list[str] = []
+    ring_index: list[int] = []
+    for r, (label, ring_objs) in enumerate(raw):
+        if not isinstance(ring_objs, (list, tuple, np.ndarray)) or len(ring_objs) == 0:
+            raise DomainError(f"{label} is not a non-empty list of rings [exterior, hole, ...]")
+        for k, obj in enumerate(ring_objs):
+            name = _ring_name(label, k)
+            rings.append(_coordinates(obj, name))
+            owner_list.append(r)
+            names.append(name)
+            ring_index.append(k)
+    owner = np.array(owner_list)
+
+    all_pts = np.concatenate(rings)
+    max_abs = float(np.abs(all_pts).max())
+    lo, hi = all_pts.min(axis=0), all_pts.max(axis=0)
+    snap_tol = max(SNAP_RTOL * float(np.hypot(*(hi - lo))), 16 * _EPS * max_abs)
+
+    for n, a in enumerate(rings):
+        ring_abs = float(np.abs(a).max())
+        a = _drop_duplicates(a, max(DUPLICATE_RTOL * _diag(a), 4 * _EPS * ring_abs))
+        if len(a) < 3:
+            raise DomainError(f"{names[n]} has fewer than three distinct points near {_fmt(a[0])}")
+        if _is_collinear(a):
+            raise DomainError(
+                f"{names[n]} encloses zero area (its points are collinear) near {_fmt(a[0])}"
+            )
+        rings[n] = a
+
+    keep: list[np.ndarray | None] = [None] * len(rings)
+    if len(raw) > 1:
+        rings = _snap_across_regions(rings, owner, snap_tol)
+        rings = _node_across_regions(rings, owner, snap_tol)
+        rings = [_drop_duplicates(a, 0.0) for a in rings]
+        keep = list(_shared_mask(rings, owner))
+
+    for n, a in enumerate(rings):
+        a = _drop_collinear(a, keep[n])
+        if len(a) < 3:
+            raise DomainError(
+                f"{names[n]} encloses zero area (its points are collinear) near {_fmt(a[0])}"
+            )
+        area = _signed_area(a)
+        if (area < 0) == (ring_index[n] == 0):
+            a = np.roll(a[::-1], 1, axis=0)  # reversed, same first vertex
+        rings[n] = a
+
+    _validate(rings, owner, names, labels, snap_tol)
+
+    regions = [
+        Region(rings[idx[0]], tuple(rings[h] for h in idx[1:])) for idx in _ring_groups(owner)
+    ]
+    return Domain(tuple(regions))
+
+
+def _ring_groups(owner: np.ndarray) -> list[np.ndarray]:
+    """Indices of each region's rings (rings are listed region by region, exterior first)."""
+    return np.split(np.arange(len(owner)), np.flatnonzero(np.diff(owner)) + 1)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _location(reason: str, fallback: np.ndarray) -> str:
+    m = _GEOS_LOCATION_RE.search(reason)
+    if m:
+        try:
+            return _fmt((float(m.group(1)), float(m.group(2))))
+        except ValueError:
+            pass
+    return _fmt(fallback)
+
+
+def _first_point(geom: BaseGeometry, fallback: np.ndarray) -> str:
+    coords = shapely.get_coordinates(geom)
+    return _fmt(coords[0] if len(coords) else fallback)
+
+
+def _validate(
+    rings: list[np.ndarray],
+    owner: np.ndarray,
+    names: list[str],
+    labels: list[str],
+    tol: float,
+) -> None:
+    """Raise DomainError for self-intersections, bad holes and overlapping regions."""
+    linear = shapely.linearrings(
+        np.concatenate(rings), indices=np.repeat(np.arange(len(rings)), [len(a) for a in rings])
+    )
+    ring_polys = shapely.polygons(linear)
+    valid = shapely.is_valid(ring_polys)
+    if not valid.all():
+        n = int(np.argmin(valid))
+        reason = shapely.is_valid_reason(ring_polys[n])
+        where = _location(reason, rings[n][0])
+        if reason.startswith("Ring Self-intersection"):
+            raise DomainError(f"{names[n]} touches itself near {where}")
+        if reason.startswith("Self-intersection"):
+            raise DomainError(f"{names[n]} crosses itself near {where}")
+        raise DomainError(f"{names[n]} is invalid ({reason.split('[')[0]}) near {where}")
+
+    region_polys = []
+    for idx in _ring_groups(owner):
+        shell, holes = int(idx[0]), idx[1:]
+        if len(holes):
+            shapely.prepare(linear[shell])
+            shapely.prepare(ring_polys[shell])
+            meets = shapely.intersects(linear[shell], linear[holes])
+            inside = shapely.contains_properly(ring_polys[shell], ring_polys[holes])
+            shapely.destroy_prepared(linear[shell])
+            shapely.destroy_prepared(ring_polys[shell])
+            for h in holes[meets | ~inside]:
+                _check_hole_in_shell(int(shell), int(h), rings, ring_polys, linear, names)
+        if len(holes) > 1:
+            hole_polys = ring_polys[holes]
+            hi, hj = shapely.STRtree(hole_polys).query(hole_polys, predicate="intersects")
+            for a, b in zip(hi.tolist(), hj.tolist()):
+                if a < b:
+                    _check_hole_pair(holes[a], holes[b], rings, ring_polys, linear, names)
+        region_polys.append(Polygon(rings[shell], [rings[h] for h in holes]))
+
+    if len(region_polys) < 2:
+        return
+    polys = np.array(region_polys, dtype=object)
+    areas = shapely.area(polys)
+    pi, pj = shapely.STRtree(polys).query(polys, predicate="intersects")
+    for a, b in zip(pi.tolist(), pj.tolist()):
+        if a >= b:
+            continue
+        if shapely.relate(polys[a], polys[b])[0] != "2":  # interiors meet in no area at all
+            continue
+        try:
+            inter = shapely.intersection(polys[a], polys[b])
+        except GEOSException:  # robustness failure on near-coincident edges: overlay on a grid
+            inter = shapely.intersection(polys[a], polys[b], grid_size=tol)
+        if inter.area > OVERLAP_RTOL * min(areas[a], areas[b]):
+            parts = [g for g in getattr(inter, "geoms", [inter]) if g.area > 0]
+            spot = (
+                _fmt(shapely.get_coordinates(parts[0].representative_point())[0]) if parts else "?"
+            )
+            raise DomainError(
+                f"{labels[b]} overlaps {labels[a]} near {spot} (common area {inter.area:.3g})"
+            )
+
+
+def _check_hole_in_shell(
+    shell: int,
+    h: int,
+    rings: list[np.ndarray],
+    ring_polys: np.ndarray,
+    linear: np.ndarray,
+    names: list[str],
+) -> None:
+    """Raise for a hole that meets its region's exterior or is not inside it."""
+    inter = shapely.intersection(linear[shell], linear[h])
+    if not inter.is_empty:
+        where = _first_point(inter, rings[h][0])
+        if shapely.covers(ring_polys[shell], ring_polys[h]):
+            raise DomainError(f"{names[h]} touches the exterior near {where}")
+        if shapely.relate(ring_polys[shell], ring_polys[h])[0] == "2":
+            raise DomainError(f"{names[h]} crosses the exterior near {where}")
+        raise DomainError(f"{names[h]} lies outside the exterior, touching it near {where}")
+    raise DomainError(f"{names[h]} lies outside the exterior near {_fmt(rings[h][0])}")
+
+
+def _check_hole_pair(
+    na: int,
+    nb: int,
+    rings: list[np.ndarray],
+    ring_polys: np.ndarray,
+    linear: np.ndarray,
+    names: list[str],
+) -> None:
+    """Raise for two holes of one region whose closures intersect."""
+    short_a, short_b = names[na].split(" of ")[0], names[nb].split(" of ")[0]
+    inter = shapely.intersection(linear[na], linear[nb])
+    if not inter.is_empty:
+        verb = "touches" if shapely.touches(ring_polys[na], ring_polys[nb]) else "overlaps"
+        raise DomainError(f"{names[nb]} {verb} {short_a} near {_first_point(inter, rings[nb][0])}")
+    if shapely.contains(ring_polys[na], ring_polys[nb]):
+        raise DomainError(f"{names[nb]} lies inside {short_a} near {_fmt(rings[nb][0])}")
+    raise DomainError(f"{names[na]} lies inside {short_b} near {_fmt(rings[na][0])}")

@@ -1,0 +1,247 @@
+"""Last resorts for a front loop the engine could not close.
+
+1. *Re-advance*: remove the quads around the loop (one, two, three rings),
+   and run the advancing front again on the larger hole, from a fresh start.
+2. *Triangle split*: every other loop vertex makes a coarse polygon; its
+   constrained Delaunay triangles are each split into three quads around the
+   centroid, the skipped loop vertices serving as the midpoints of the coarse
+   boundary edges. Every quad is checked; the split is used only when all are
+   strictly convex.
+Both are counted in the report; neither is used on most meshes.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .geometry import polygon_area
+
+
+def chain_loops(edges: list[tuple[int, int]], points: np.ndarray) -> list[np.ndarray] | None:
+    """Chain directed boundary edges (interior on the left) into loops; None if ambiguous."""
+    out: dict[int, list[int]] = {}
+    for a, b in edges:
+        out.setdefault(a, []).append(b)
+    loops = []
+    used = set()
+    for a0, b0 in edges:
+        if (a0, b0) in used:
+            continue
+        loop = [a0]
+        u, v = a0, b0
+        used.add((u, v))
+        while v != a0 or len(loop) == 0:
+            loop.append(v)
+            cands = [w for w in out.get(v, []) if (v, w) not in used]
+            if not cands:
+                return None
+            if len(cands) > 1:
+                din = points[u] - points[v]
+
+                def turn(w):
+                    d = points[w] - points[v]
+                    a = math.atan2(d[0] * din[1] - d[1] * din[0], d[0] * din[0] + d[1] * din[1])
+                    return a if a > 0 else a + 2 * math.pi
+                cands.sort(key=turn)
+            w = cands[0]
+            used.add((v, w))
+            u, v = v, w
+            if len(loop) > len(edges) + 1:
+                return None
+        if loop[-1] == a0:
+            loop.pop()
+        loops.append(np.array(loop, np.int64))
+    return loops
+
+
+def _convex_ok(points: np.ndarray, quads: np.ndarray) -> bool:
+    p = points[quads]
+    e1 = np.roll(p, -1, axis=1) - p
+    e0 = p - np.roll(p, 1, axis=1)
+    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
+    ln = np.linalg.norm(e0, axis=2) * np.linalg.norm(e1, axis=2)
+    return bool(np.all(cr > 1e-4 * ln))
+
+
+def triangle_split(points: np.ndarray, loop: np.ndarray):
+    """Quads filling an even loop by the coarse-triangle split, or None when not valid.
+
+    Returns (new_points (k, 2), quads (m, 4)) where quads index the
+    concatenation of ``points`` and ``new_points``.
+    """
+    import shapely
+
+    n = len(loop)
+    if n % 2 or n < 6:
+        return None
+    for parity in (0, 1):
+        coarse = loop[parity::2]
+        fine = loop[(parity + 1) % 2::2]
+        if parity == 1:
+            fine = np.roll(fine, -0)
+        cxy = points[coarse]
+        poly = shapely.Polygon(cxy)
+        if not poly.is_valid or poly.area <= 0:
+            continue
+        tris = shapely.get_parts(shapely.constrained_delaunay_triangles(poly))
+        key = {tuple(p): i for i, p in enumerate(cxy)}
+        mid_of = {}
+        nc = len(coarse)
+        for i in range(nc):
+            mid_of[(i, (i + 1) % nc)] = int(fine[i])
+            mid_of[((i + 1) % nc, i)] = int(fine[i])
+        new_pts: list[np.ndarray] = []
+        base = len(points)
+
+        def new_point(xy):
+            new_pts.append(np.asarray(xy, float))
+            return base + len(new_pts) - 1
+
+        quads = []
+        ok = True
+        for t in tris:
+            xy = np.asarray(t.exterior.coords)[:3]
+            try:
+                ids = [key[tuple(p)] for p in xy]
+            except KeyError:
+                ok = False
+                break
+            if polygon_area(xy) < 0:
+                ids = ids[::-1]
+            a, b, c = ids
+            g = new_point(cxy[[a, b, c]].mean(axis=0))
+            m = {}
+            for i, j in ((a, b), (b, c), (c, a)):
+                if (i, j) not in mid_of:
+                    mid_of[(i, j)] = mid_of[(j, i)] = new_point(0.5 * (cxy[i] + cxy[j]))
+                m[(i, j)] = mid_of[(i, j)]
+            ga, gb, gc = int(coarse[a]), int(coarse[b]), int(coarse[c])
+            quads.append((ga, m[(a, b)], g, m[(c, a)]))
+            quads.append((gb, m[(b, c)], g, m[(a, b)]))
+            quads.append((gc, m[(c, a)], g, m[(b, c)]))
+        if not ok:
+            continue
+        allp = np.vstack([points] + ([np.array(new_pts)] if new_pts else []))
+        q = np.array(quads, np.int64)
+        if _convex_ok(allp, q):
+            return (np.array(new_pts).reshape(-1, 2), q)
+    return None
+
+
+def pillow(points: np.ndarray, loop: np.ndarray):
+    """Fill a loop of four edges with five quads: an inner copy joined by a ring of four.
+
+    Works for darts (one reflex corner), which no single quad can fill: the
+    inner copy of the reflex corner moves along its bisector. Returns
+    (new_points (4, 2), quads (5, 4)) or None when no tried placement is valid.
+    """
+    if len(loop) != 4:
+        return None
+    p = points[loop]
+    base = len(points)
+    e = np.roll(p, -1, axis=0) - p
+    L = float(np.mean(np.linalg.norm(e, axis=1)))
+    inner = np.zeros((4, 2))
+    bis = np.zeros((4, 2))
+    for k in range(4):
+        a = p[(k + 1) % 4] - p[k]
+        b = p[(k + 3) % 4] - p[k]
+        a /= np.linalg.norm(a)
+        b /= np.linalg.norm(b)
+        ang = math.atan2(a[0] * b[1] - a[1] * b[0], a @ b) % (2 * math.pi)
+        c, s = math.cos(ang / 2), math.sin(ang / 2)
+        bis[k] = (c * a[0] - s * a[1], s * a[0] + c * a[1])
+    ids = np.arange(base, base + 4)
+    quads = np.array([[loop[k], loop[(k + 1) % 4], ids[(k + 1) % 4], ids[k]] for k in range(4)]
+                     + [list(ids)], np.int64)
+    for t in (0.35, 0.25, 0.45, 0.18, 0.55, 0.12, 0.08):
+        inner = p + t * L * bis
+        allp = np.vstack([points, inner])
+        if _convex_ok(allp, quads):
+            return inner, quads
+    return None
+
+
+def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, counts, depth=0):
+    """Close every remaining loop; returns (points, quads). Raises MeshingError if impossible."""
+    from .errors import MeshingError
+
+    for loop in remaining:
+        done = False
+        small = pillow(points, loop) if len(loop) == 4 else triangle_split(points, loop)
+        if small is not None:
+            newp, q = small
+            points = np.vstack([points, newp])
+            boundary = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
+            quads = np.vstack([quads, q])
+            key = "pillow" if len(loop) == 4 else "triangle_split"
+            counts[key] = counts.get(key, 0) + 1
+            continue
+        for rings in ((1, 2, 3) if depth < 2 else ()):
+            sel = _quads_around(quads, loop, rings)
+            edges = _hole_boundary(quads[sel], loop)
+            loops = chain_loops(edges, points)
+            if loops is None or any(len(lp) % 2 for lp in loops):
+                continue
+            sizes = _loop_sizes(points, loops)
+            keep = np.ones(len(quads), bool)
+            keep[sel] = False
+            res = advance_fn(points, loops, boundary, sizes, max_size)
+            if res is None:
+                continue
+            newp = res.points[len(points):]
+            p2 = np.vstack([points, newp])
+            b2 = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
+            q2 = np.vstack([quads[keep], res.quads])
+            if res.remaining:
+                try:
+                    p2, q2, b2 = close_remaining(p2, q2, res.remaining, b2, max_size, advance_fn,
+                                                 counts, depth + 1)
+                except MeshingError:
+                    continue
+            points, quads, boundary = p2, q2, b2
+            counts["re_advance"] = counts.get("re_advance", 0) + 1
+            done = True
+            break
+        if not done:
+            xy = points[loop].mean(axis=0)
+            raise MeshingError(f"could not close a front loop of {len(loop)} edges near "
+                               f"({xy[0]:.4g}, {xy[1]:.4g})")
+    return points, quads, boundary
+
+
+def _quads_around(quads, loop, rings):
+    verts = set(int(v) for v in loop)
+    sel = np.zeros(len(quads), bool)
+    for _ in range(rings):
+        hit = np.isin(quads, list(verts)).any(axis=1)
+        sel |= hit
+        verts |= set(int(v) for v in quads[hit].ravel())
+    return np.nonzero(sel)[0]
+
+
+def _hole_boundary(qs, loop):
+    """Directed boundary (interior on the left) of the selected quads plus the loop's hole."""
+    cnt: dict[tuple[int, int], int] = {}
+    order = []
+    for q in qs:
+        for k in range(4):
+            e = (int(q[k]), int(q[(k + 1) % 4]))
+            order.append(e)
+            cnt[e] = cnt.get(e, 0) + 1
+    m = len(loop)
+    for k in range(m):
+        e = (int(loop[k]), int(loop[(k + 1) % m]))
+        order.append(e)
+        cnt[e] = cnt.get(e, 0) + 1
+    return [e for e in order if (e[1], e[0]) not in cnt]
+
+
+def _loop_sizes(points, loops):
+    sizes = np.zeros(len(points))
+    for lp in loops:
+        p = points[lp]
+        e = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
+        sizes[lp] = 0.5 * (e + np.roll(e, 1))
+    return sizes

@@ -1,0 +1,476 @@
+"""Array-based front loops, the candidate heap and the spatial grid of front edges.
+
+The whole front lives in one tuple of arrays (``FrontState``) so numba kernels
+can share it. A front *node* is one appearance of a mesh vertex on a loop (a
+vertex can appear on several loops, or twice on one after a pinch); the edge
+of node ``n`` runs from ``n`` to ``next[n]`` and has the unmeshed region on
+its left. Stale heap and grid entries are skipped by stamps, never searched.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .geometry import inner_angle
+
+# columns of FN (front nodes)
+V, PREV, NEXT, LOOP, ALIVE, STAMP, PAR = 0, 1, 2, 3, 4, 5, 6
+# columns of LP (loops)
+L_COUNT, L_HEAD, L_ALIVE = 0, 1, 2
+# columns of VI (vertex info)
+BFLAG, NQUAD = 0, 1
+# slots of C (counters)
+C_NP, C_NN, C_NL, C_NQ, C_NH, C_NE, C_MARK, C_STATUS, C_ALIVE_LOOPS = range(9)
+C_SIZE = 64
+STATUS_OK, STATUS_OVERFLOW = 0, 1
+
+
+def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
+                    cap_points: int, cap_quads: int, cell: float, seed_size: np.ndarray,
+                    max_size: float, grading: float = 0.3):
+    """Build the front state for the loops of one region (ids into ``points``).
+
+    ``seed_size`` is the seed size s(i) at every point (boundary points), from
+    which a gradation-limited size field (growth ``grading`` per unit distance,
+    capped at ``max_size``) is spread over a background grid.
+    """
+    n0 = len(points)
+    nb = sum(len(lp) for lp in loops)
+    cap_points = max(cap_points, n0 + 16)
+    cap_nodes = nb + 2 * cap_points + 64
+    P = np.zeros((cap_points, 2))
+    P[:n0] = points
+    VI = np.zeros((cap_points, 2), np.int64)
+    VI[:n0, BFLAG] = boundary
+    FN = np.zeros((cap_nodes, 7), np.int64)
+    FANG = np.zeros(cap_nodes)
+    cap_loops = len(loops) + cap_points // 2 + 16
+    LP = np.zeros((cap_loops, 3), np.int64)
+    Q = np.zeros((cap_quads, 4), np.int64)
+    cap_heap = 4 * nb + 1024
+    HK = np.zeros(cap_heap)
+    HV = np.zeros((cap_heap, 2), np.int64)
+    lo = points.min(axis=0) - cell
+    hi = points.max(axis=0) + cell
+    nx = max(1, int(math.ceil((hi[0] - lo[0]) / cell)))
+    ny = max(1, int(math.ceil((hi[1] - lo[1]) / cell)))
+    while nx * ny > 8_000_000:
+        cell *= 1.5
+        nx = max(1, int(math.ceil((hi[0] - lo[0]) / cell)))
+        ny = max(1, int(math.ceil((hi[1] - lo[1]) / cell)))
+    GH = -np.ones(nx * ny, np.int64)
+    GE = np.zeros((8 * nb + 1024, 3), np.int64)
+    GP = np.array([lo[0], lo[1], 1.0 / cell, cell])
+    GI = np.array([nx, ny], np.int64)
+    C = np.zeros(C_SIZE, np.int64)
+    C[C_NP] = n0
+    MARK = np.zeros(cap_nodes, np.int64)
+    bpts = np.concatenate(loops)
+    smin = float(seed_size[bpts].min())
+    span = float(max(hi[0] - lo[0], hi[1] - lo[1]))
+    scell = max(0.5 * smin, span / 1500.0)
+    snx = int(math.ceil((hi[0] - lo[0]) / scell)) + 1
+    sny = int(math.ceil((hi[1] - lo[1]) / scell)) + 1
+    SG = np.full((sny, snx), max_size)
+    SGP = np.array([lo[0], lo[1], 1.0 / scell, scell, grading])
+    _size_field(SG, SGP, points[bpts], seed_size[bpts])
+    S = (P, VI, FN, FANG, LP, Q, HK, HV, GH, GE, GP, GI, C, MARK, SG, SGP)
+    k = 0
+    for li, lp in enumerate(loops):
+        m = len(lp)
+        ids = np.arange(k, k + m)
+        FN[ids, V] = lp
+        FN[ids, PREV] = np.roll(ids, 1)
+        FN[ids, NEXT] = np.roll(ids, -1)
+        FN[ids, LOOP] = li
+        FN[ids, ALIVE] = 1
+        FN[ids, PAR] = np.arange(m) % 2
+        LP[li] = (m, k, 1)
+        k += m
+    C[C_NN] = k
+    C[C_NL] = len(loops)
+    C[C_ALIVE_LOOPS] = len(loops)
+    _init_front(S)
+    return S
+
+
+@njit(cache=True)
+def _init_front(S):
+    FN = S[2]
+    C = S[12]
+    for n in range(C[C_NN]):
+        touch_edge(S, n)
+
+
+@njit(cache=True)
+def _size_field(SG, SGP, pts, sz):
+    """Gradation-limited size field: s(x) = min(max_size, min_i s_i + g |x - p_i|), by chamfer sweeps."""
+    ny, nx = SG.shape
+    inv = SGP[2]
+    h = SGP[3]
+    g = SGP[4]
+    for i in range(pts.shape[0]):
+        cx = int((pts[i, 0] - SGP[0]) * inv + 0.5)
+        cy = int((pts[i, 1] - SGP[1]) * inv + 0.5)
+        cx = min(max(cx, 0), nx - 1)
+        cy = min(max(cy, 0), ny - 1)
+        if sz[i] < SG[cy, cx]:
+            SG[cy, cx] = sz[i]
+    d1 = g * h
+    d2 = g * h * math.sqrt(2.0)
+    for _rep in range(2):
+        for y in range(ny):
+            for x in range(nx):
+                v = SG[y, x]
+                if x > 0:
+                    v = min(v, SG[y, x - 1] + d1)
+                if y > 0:
+                    v = min(v, SG[y - 1, x] + d1)
+                    if x > 0:
+                        v = min(v, SG[y - 1, x - 1] + d2)
+                    if x < nx - 1:
+                        v = min(v, SG[y - 1, x + 1] + d2)
+                SG[y, x] = v
+        for y in range(ny - 1, -1, -1):
+            for x in range(nx - 1, -1, -1):
+                v = SG[y, x]
+                if x < nx - 1:
+                    v = min(v, SG[y, x + 1] + d1)
+                if y < ny - 1:
+                    v = min(v, SG[y + 1, x] + d1)
+                    if x < nx - 1:
+                        v = min(v, SG[y + 1, x + 1] + d2)
+                    if x > 0:
+                        v = min(v, SG[y + 1, x - 1] + d2)
+                SG[y, x] = v
+
+
+@njit(cache=True)
+def size_at(S, x, y):
+    """Target element size at (x, y) from the background size field."""
+    SG, SGP = S[14], S[15]
+    ny, nx = SG.shape
+    cx = int((x - SGP[0]) * SGP[2] + 0.5)
+    cy = int((y - SGP[1]) * SGP[2] + 0.5)
+    cx = min(max(cx, 0), nx - 1)
+    cy = min(max(cy, 0), ny - 1)
+    return SG[cy, cx]
+
+
+# ---------------------------------------------------------------- basic access
+
+
+@njit(cache=True)
+def node_xy(S, n):
+    P = S[0]
+    v = S[2][n, V]
+    return P[v, 0], P[v, 1]
+
+
+@njit(cache=True)
+def update_angle(S, n):
+    """Recompute the inner angle of node n, bump its stamp and push it to the heap.
+
+    The stamp also validates the grid entries of the node's edge: callers use
+    ``touch_edge``, which re-registers the edge too.
+    """
+    P, FN, FANG = S[0], S[2], S[3]
+    v = FN[n, V]
+    a = FN[FN[n, NEXT], V]
+    b = FN[FN[n, PREV], V]
+    FANG[n] = inner_angle(P[v, 0], P[v, 1], P[a, 0], P[a, 1], P[b, 0], P[b, 1])
+    FN[n, STAMP] += 1
+    heap_push(S, FANG[n], n, FN[n, STAMP])
+
+
+@njit(cache=True)
+def edge_len(S, n):
+    P, FN = S[0], S[2]
+    a = FN[n, V]
+    b = FN[FN[n, NEXT], V]
+    return math.hypot(P[b, 0] - P[a, 0], P[b, 1] - P[a, 1])
+
+
+@njit(cache=True)
+def new_point(S, x, y):
+    P, VI, C = S[0], S[1], S[12]
+    k = C[C_NP]
+    if k >= P.shape[0]:
+        C[C_STATUS] = STATUS_OVERFLOW
+        return -1
+    P[k, 0] = x
+    P[k, 1] = y
+    VI[k, BFLAG] = 0
+    VI[k, NQUAD] = 0
+    C[C_NP] = k + 1
+    return k
+
+
+@njit(cache=True)
+def new_node(S, v, loop):
+    FN, C = S[2], S[12]
+    k = C[C_NN]
+    if k >= FN.shape[0]:
+        C[C_STATUS] = STATUS_OVERFLOW
+        return -1
+    FN[k, V] = v
+    FN[k, LOOP] = loop
+    FN[k, ALIVE] = 1
+    FN[k, STAMP] = 0
+    C[C_NN] = k + 1
+    return k
+
+
+@njit(cache=True)
+def new_loop(S):
+    LP, C = S[4], S[12]
+    k = C[C_NL]
+    if k >= LP.shape[0]:
+        C[C_STATUS] = STATUS_OVERFLOW
+        return -1
+    LP[k, L_COUNT] = 0
+    LP[k, L_ALIVE] = 1
+    C[C_NL] = k + 1
+    C[C_ALIVE_LOOPS] += 1
+    return k
+
+
+@njit(cache=True)
+def add_quad(S, a, b, c, d):
+    Q, VI, C = S[5], S[1], S[12]
+    k = C[C_NQ]
+    if k >= Q.shape[0]:
+        C[C_STATUS] = STATUS_OVERFLOW
+        return -1
+    Q[k, 0] = a
+    Q[k, 1] = b
+    Q[k, 2] = c
+    Q[k, 3] = d
+    VI[a, NQUAD] += 1
+    VI[b, NQUAD] += 1
+    VI[c, NQUAD] += 1
+    VI[d, NQUAD] += 1
+    C[C_NQ] = k + 1
+    return k
+
+
+@njit(cache=True)
+def kill_node(S, n):
+    FN = S[2]
+    FN[n, ALIVE] = 0
+    FN[n, STAMP] += 1
+
+
+@njit(cache=True)
+def kill_loop(S, li):
+    LP, C = S[4], S[12]
+    if LP[li, L_ALIVE] == 1:
+        LP[li, L_ALIVE] = 0
+        C[C_ALIVE_LOOPS] -= 1
+
+
+@njit(cache=True)
+def relabel_count(S, start, loop):
+    """Walk the loop from node start, set every node's loop id, return the edge count."""
+    FN = S[2]
+    n = start
+    k = 0
+    while True:
+        FN[n, LOOP] = loop
+        k += 1
+        n = FN[n, NEXT]
+        if n == start or k > FN.shape[0]:
+            break
+    return k
+
+
+# ---------------------------------------------------------------- heap (min by key)
+
+
+@njit(cache=True)
+def _heap_put(S, key, node, stamp):
+    """Append and sift up; the caller has checked the capacity."""
+    HK, HV, C = S[6], S[7], S[12]
+    i = C[C_NH]
+    HK[i] = key
+    HV[i, 0] = node
+    HV[i, 1] = stamp
+    C[C_NH] = i + 1
+    while i > 0:
+        p = (i - 1) // 2
+        if HK[p] <= HK[i]:
+            break
+        HK[p], HK[i] = HK[i], HK[p]
+        t0 = HV[p, 0]
+        t1 = HV[p, 1]
+        HV[p, 0] = HV[i, 0]
+        HV[p, 1] = HV[i, 1]
+        HV[i, 0] = t0
+        HV[i, 1] = t1
+        i = p
+
+
+@njit(cache=True)
+def heap_push(S, key, node, stamp):
+    HK, C = S[6], S[12]
+    if C[C_NH] >= HK.shape[0]:
+        heap_compact(S)
+        if C[C_NH] >= HK.shape[0]:
+            C[C_STATUS] = STATUS_OVERFLOW
+            return
+    _heap_put(S, key, node, stamp)
+
+
+@njit(cache=True)
+def heap_pop(S):
+    """Pop the entry of smallest key; returns (key, node, stamp) or node -1 when empty."""
+    HK, HV, C = S[6], S[7], S[12]
+    m = C[C_NH]
+    if m == 0:
+        return 0.0, -1, -1
+    key = HK[0]
+    node = HV[0, 0]
+    stamp = HV[0, 1]
+    m -= 1
+    C[C_NH] = m
+    if m > 0:
+        HK[0] = HK[m]
+        HV[0, 0] = HV[m, 0]
+        HV[0, 1] = HV[m, 1]
+        i = 0
+        while True:
+            lft = 2 * i + 1
+            if lft >= m:
+                break
+            j = lft
+            if lft + 1 < m and HK[lft + 1] < HK[lft]:
+                j = lft + 1
+            if HK[i] <= HK[j]:
+                break
+            HK[j], HK[i] = HK[i], HK[j]
+            t0 = HV[j, 0]
+            t1 = HV[j, 1]
+            HV[j, 0] = HV[i, 0]
+            HV[j, 1] = HV[i, 1]
+            HV[i, 0] = t0
+            HV[i, 1] = t1
+            i = j
+    return key, node, stamp
+
+
+@njit(cache=True)
+def heap_compact(S):
+    """Drop stale entries (dead nodes, old stamps) and re-heapify."""
+    HK, HV, FN, C = S[6], S[7], S[2], S[12]
+    m = C[C_NH]
+    k = 0
+    for i in range(m):
+        n = HV[i, 0]
+        if FN[n, ALIVE] == 1 and FN[n, STAMP] == HV[i, 1]:
+            HK[k] = HK[i]
+            HV[k, 0] = n
+            HV[k, 1] = HV[i, 1]
+            k += 1
+    C[C_NH] = 0
+    keys = HK[:k].copy()
+    vals = HV[:k].copy()
+    for i in range(k):
+        _heap_put(S, keys[i], vals[i, 0], vals[i, 1])
+
+
+# ---------------------------------------------------------------- spatial grid of front edges
+
+
+@njit(cache=True)
+def _cell_range(S, x0, y0, x1, y1):
+    GP, GI = S[10], S[11]
+    nx, ny = GI[0], GI[1]
+    i0 = int((min(x0, x1) - GP[0]) * GP[2])
+    i1 = int((max(x0, x1) - GP[0]) * GP[2])
+    j0 = int((min(y0, y1) - GP[1]) * GP[2])
+    j1 = int((max(y0, y1) - GP[1]) * GP[2])
+    i0 = min(max(i0, 0), nx - 1)
+    i1 = min(max(i1, 0), nx - 1)
+    j0 = min(max(j0, 0), ny - 1)
+    j1 = min(max(j1, 0), ny - 1)
+    return i0, i1, j0, j1
+
+
+@njit(cache=True)
+def _grid_put(S, n):
+    """Register the edge of node n in every cell its bounding box touches; False when full."""
+    P, FN, GH, GE, GI, C = S[0], S[2], S[8], S[9], S[11], S[12]
+    a = FN[n, V]
+    b = FN[FN[n, NEXT], V]
+    i0, i1, j0, j1 = _cell_range(S, P[a, 0], P[a, 1], P[b, 0], P[b, 1])
+    nx = GI[0]
+    if C[C_NE] + (i1 - i0 + 1) * (j1 - j0 + 1) > GE.shape[0]:
+        return False
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            e = C[C_NE]
+            c = j * nx + i
+            GE[e, 0] = GH[c]
+            GE[e, 1] = n
+            GE[e, 2] = FN[n, STAMP]
+            GH[c] = e
+            C[C_NE] = e + 1
+    return True
+
+
+@njit(cache=True)
+def grid_insert(S, n):
+    """Register the edge of node n (n -> next), compacting the entry store when it is full."""
+    if not _grid_put(S, n):
+        grid_compact(S)
+        if not _grid_put(S, n):
+            S[12][C_STATUS] = STATUS_OVERFLOW
+
+
+@njit(cache=True)
+def grid_compact(S):
+    """Rebuild the grid from the live edges (called when the entry store is full)."""
+    FN, GH, C = S[2], S[8], S[12]
+    GH[:] = -1
+    C[C_NE] = 0
+    for n in range(C[C_NN]):
+        if FN[n, ALIVE] == 1:
+            if not _grid_put(S, n):
+                C[C_STATUS] = STATUS_OVERFLOW
+                return
+
+
+@njit(cache=True)
+def grid_query(S, x0, y0, x1, y1, out):
+    """Collect the live front edges (their start nodes) whose cells meet the box; returns count."""
+    FN, GH, GE, GI, C, MARK = S[2], S[8], S[9], S[11], S[12], S[13]
+    C[C_MARK] += 1
+    mark = C[C_MARK]
+    i0, i1, j0, j1 = _cell_range(S, x0, y0, x1, y1)
+    nx = GI[0]
+    k = 0
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            e = GH[j * nx + i]
+            while e >= 0:
+                n = GE[e, 1]
+                if FN[n, ALIVE] == 1 and FN[n, STAMP] == GE[e, 2] and MARK[n] != mark:
+                    MARK[n] = mark
+                    if k < out.shape[0]:
+                        out[k] = n
+                        k += 1
+                e = GE[e, 0]
+    return k
+
+
+@njit(cache=True)
+def touch_edge(S, n):
+    """The edge of node n changed (its end moved or its next changed): re-register it.
+
+    The stamp is shared with the heap entry of the node, so the angle is
+    refreshed at the same time.
+    """
+    update_angle(S, n)
+    grid_insert(S, n)

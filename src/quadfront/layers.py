@@ -1,0 +1,959 @@
+"""Boundary layers by splitting the quads along chosen boundaries (paper §3.1, Fig. 7).
+
+The paper's four split templates, applied to an existing all-quad mesh:
+
+- **(a)** a quad with one edge on the boundary splits into layer cells stacked on that edge
+  (two quads for one layer);
+- **(b)** a quad touching the boundary at one vertex only splits into a corner cell and
+  two strips per layer (three quads for one layer), adding one valence-3 EP;
+- **(c)** a quad with two adjacent edges on the boundary splits along its corner diagonal
+  (three quads for one layer), adding one valence-3 EP;
+- **(d)** the same quad with new vertices inserted on both boundary edges (four quads for one
+  layer), adding no EP.
+
+The paper repeats the split once per layer; here the whole stack of ``N`` layers is inserted at
+once, which gives the same topology as ``N`` repeated splits while placing every layer exactly:
+the layer lines sit at cumulative heights ``T, T + T G, T + T G + T G^2, ...`` above the
+boundary. Each boundary vertex gets one stack of ``N`` layer vertices on every mesh edge leaving
+it into the interior (its "rays"), generated once per edge so that neighbouring quads, whatever
+their region, stay conformal. Rays lean toward the averaged inward normal; where the quads are
+too thin for the stack it is thinned (first the growth, then the first height) and a warning
+names the place; every output quad is checked strictly convex and counter-clockwise, and where
+one is not the stack there is straightened and thinned until it is.
+
+Conventions follow `docs/internals.md`: points ``(n, 2)`` float64, quads ``(m, 4)`` int64 CCW.
+A selected boundary edge ``(a, b)`` is oriented as in its quad (the domain on its left).
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import MeshingError
+
+__all__ = ["LayerResult", "add_layers", "layer_heights_report"]
+
+#: The stack may use at most this fraction of the room along a ray (of half the edge when both
+#: ends of the edge carry a stack).
+ROOM_FRACTION = 0.7
+#: Stack heights of neighbouring boundary vertices differ by at most this factor.
+GRADING = 1.5
+#: Every corner of an output quad has a scaled Jacobian above this (strictly convex, CCW).
+MIN_SCALED_JACOBIAN = 1e-3
+#: Template (d) is used instead of (c) unless its worst scaled Jacobian is below this fraction
+#: of (c)'s: (d) adds no EP, (c) adds one.
+D_OVER_C = 0.75
+
+# A ray turns from its mesh edge toward the boundary normal by at most this fraction of the
+# angle to the neighbouring edge: more next to a template-(a) quad, less next to a (b) quad.
+_TURN_A = 0.45
+_TURN_B = 0.2
+_MAX_ROUNDS = 40
+_SHRINK = 0.6
+# a chain end whose single quad opens wider than this cannot end the layers (degenerate cell)
+_MAX_END_ANGLE = math.radians(150.0)
+
+
+@dataclass
+class LayerResult:
+    """A mesh with boundary layers, and what was measured and given up on the way.
+
+    ``first_heights`` holds the measured first-layer height per layered boundary edge of the
+    output (``boundary_edges``); ``first_height`` and ``growth`` are the medians along the
+    boundary (``growth`` is nan with one layer). ``edge_splits`` maps each input boundary edge
+    ``(a, b)`` that got new vertices on it (templates (d) and layer ends) to those vertex ids in
+    order from ``a`` to ``b``. ``template_counts`` counts template applications.
+    """
+
+    points: np.ndarray
+    quads: np.ndarray
+    region: np.ndarray
+    eps_added: int
+    warnings: list[str]
+    first_heights: np.ndarray
+    first_height: float
+    growth: float
+    n_layers: int
+    boundary_edges: np.ndarray
+    edge_splits: dict[tuple[int, int], list[int]] = field(default_factory=dict)
+    template_counts: dict[str, int] = field(default_factory=dict)
+
+    def report(self) -> dict[str, Any]:
+        """The layer fields of the quality report."""
+        return {
+            "layers": self.n_layers,
+            "layer_first_height": self.first_height,
+            "layer_growth": self.growth,
+            "layer_eps_added": self.eps_added,
+            "layer_templates": dict(self.template_counts),
+            "layer_warnings": len(self.warnings),
+        }
+
+
+def add_layers(
+    points: np.ndarray,
+    quads: np.ndarray,
+    boundary_edges: np.ndarray,
+    *,
+    n_layers: int,
+    thickness: float,
+    growth: float = 1.2,
+    region: np.ndarray | None = None,
+    boundary_on_curve: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> LayerResult:
+    """Insert ``n_layers`` boundary layers along ``boundary_edges`` with the paper's templates.
+
+    ``thickness`` is the first layer's height ``T`` (domain units) and ``growth`` the ratio
+    ``G`` between consecutive layers toward the interior. ``boundary_edges`` ``(k, 2)`` are mesh
+    boundary edges (closed loops, or chains ending anywhere on the boundary), oriented with the
+    domain on their left (a reversed edge is accepted). Vertices inserted on the boundary lie on
+    its polyline, or where ``boundary_on_curve`` maps them (``(j, 2) -> (j, 2)``, e.g. the
+    nearest point of the true curve). ``region`` ``(m,)`` is carried to the split quads.
+
+    Raises `MeshingError` on bad input (an edge that is not a boundary edge, a quad near the
+    boundary that is not strictly convex and CCW) or when no layer can be inserted anywhere;
+    where layers had to be thinned or left out, ``warnings`` says where.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    qs = np.asarray(quads)
+    if pts.ndim != 2 or pts.shape[1] != 2 or not np.isfinite(pts).all():
+        raise MeshingError(f"points must be a finite (n, 2) array, got shape {pts.shape}")
+    if qs.ndim != 2 or qs.shape[1] != 4 or (qs.size and not np.issubdtype(qs.dtype, np.integer)):
+        raise MeshingError(f"quads must be an (m, 4) integer array, got shape {qs.shape}")
+    qs = qs.astype(np.int64)
+    if qs.size and (qs.min() < 0 or qs.max() >= len(pts)):
+        raise MeshingError(f"quads refer to vertices outside the {len(pts)} points")
+    edges = np.asarray(boundary_edges)
+    if edges.size == 0:
+        edges = np.empty((0, 2), dtype=np.int64)
+    if edges.ndim != 2 or edges.shape[1] != 2 or not np.issubdtype(edges.dtype, np.integer):
+        raise MeshingError(f"boundary_edges must be a (k, 2) integer array, got {edges.shape}")
+    if isinstance(n_layers, bool) or int(n_layers) != n_layers or n_layers < 0:
+        raise MeshingError(f"n_layers must be a whole number >= 0, got {n_layers!r}")
+    n_layers = int(n_layers)
+    if not (math.isfinite(thickness) and thickness > 0):
+        raise MeshingError(f"thickness must be a positive number, got {thickness!r}")
+    if not (math.isfinite(growth) and growth > 0):
+        raise MeshingError(f"growth must be a positive number, got {growth!r}")
+    if region is None:
+        reg = np.zeros(len(qs), dtype=np.int32)
+    else:
+        reg = np.asarray(region)
+        if reg.shape != (len(qs),):
+            raise MeshingError(f"region must have one entry per quad ({len(qs)}), "
+                               f"got shape {reg.shape}")
+    if n_layers == 0 or len(edges) == 0:
+        return _result(pts, qs, reg, 0, [], np.empty((0, 2), np.int64), {}, {},
+                       n_layers if len(edges) else 0)
+    return _Layering(pts, qs, edges.astype(np.int64), n_layers, float(thickness),
+                     float(growth), boundary_on_curve).run(reg)
+
+
+def layer_heights_report(
+    points: np.ndarray, quads: np.ndarray, boundary_edges: np.ndarray, n_layers: int
+) -> dict[str, Any]:
+    """Measured layer heights: walk ``n_layers`` quads inward from every boundary edge.
+
+    The height of a layer cell is the mean distance of its two far vertices from the line of
+    its near edge; ``first_heights`` lists the first cell's per edge (in ``boundary_edges``
+    order), ``growth`` holds every ratio of consecutive heights. Medians summarise both.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    qs = np.asarray(quads, dtype=np.int64).reshape(-1, 4)
+    edges = np.asarray(boundary_edges, dtype=np.int64).reshape(-1, 2)
+    n = len(pts)
+    keys = (qs * n + np.roll(qs, -1, axis=1)).ravel()
+    order = np.argsort(keys, kind="stable")
+    skeys = keys[order]
+
+    def find(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        k = a * n + b
+        i = np.searchsorted(skeys, k)
+        i = np.minimum(i, len(skeys) - 1)
+        hit = skeys[i] == k
+        return np.where(hit, order[i], -1)
+
+    a, b = edges[:, 0].copy(), edges[:, 1].copy()
+    heights = np.full((max(n_layers, 1), len(edges)), np.nan)
+    alive = np.ones(len(edges), dtype=bool)
+    for layer in range(max(n_layers, 1)):
+        slot = np.where(alive, find(a, b), -1)
+        alive &= slot >= 0
+        if not alive.any():
+            break
+        q, j = slot[alive] // 4, slot[alive] % 4
+        c = qs[q, (j + 2) % 4]
+        d = qs[q, (j + 3) % 4]
+        pa, pb = pts[a[alive]], pts[b[alive]]
+        e = pb - pa
+        ln = np.hypot(e[:, 0], e[:, 1])
+        ln[ln == 0] = np.nan
+
+        def dist(v: np.ndarray, pa: np.ndarray = pa, e: np.ndarray = e,
+                 ln: np.ndarray = ln) -> np.ndarray:
+            r = pts[v] - pa
+            return (e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]) / ln
+
+        heights[layer, alive] = 0.5 * (dist(c) + dist(d))
+        na, nb = a.copy(), b.copy()
+        na[alive], nb[alive] = d, c
+        a, b = na, nb
+    first = heights[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = heights[1:] / heights[:-1]
+    ratios = ratios[np.isfinite(ratios)]
+    ok = first[np.isfinite(first)]
+    return {
+        "first_heights": first,
+        "first_height_median": float(np.median(ok)) if ok.size else float("nan"),
+        "first_height_min": float(ok.min()) if ok.size else float("nan"),
+        "first_height_max": float(ok.max()) if ok.size else float("nan"),
+        "growth": ratios,
+        "growth_median": float(np.median(ratios)) if ratios.size else float("nan"),
+        "n_edges": int(len(edges)),
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# result helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def _interior_ep_count(quads: np.ndarray, n: int) -> int:
+    """Interior vertices of valence other than 4 (the DESIGN.md EP definition)."""
+    if len(quads) == 0:
+        return 0
+    a = quads.ravel()
+    b = np.roll(quads, -1, axis=1).ravel()
+    uniq, counts = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_counts=True)
+    e0, e1 = uniq // n, uniq % n
+    val = np.bincount(e0, minlength=n) + np.bincount(e1, minlength=n)
+    bnd = np.zeros(n, dtype=bool)
+    bnd[e0[counts == 1]] = True
+    bnd[e1[counts == 1]] = True
+    return int(np.count_nonzero((val > 0) & ~bnd & (val != 4)))
+
+
+def _result(pts: np.ndarray, qs: np.ndarray, reg: np.ndarray, eps_added: int,
+            warnings: list[str], layered: np.ndarray, splits: dict, counts: dict,
+            n_layers: int) -> LayerResult:
+    rep = layer_heights_report(pts, qs, layered, n_layers) if len(layered) else None
+    return LayerResult(
+        points=pts, quads=qs, region=reg, eps_added=eps_added, warnings=warnings,
+        first_heights=rep["first_heights"] if rep else np.empty(0),
+        first_height=rep["first_height_median"] if rep else float("nan"),
+        growth=rep["growth_median"] if rep else float("nan"),
+        n_layers=n_layers, boundary_edges=layered, edge_splits=splits,
+        template_counts=counts,
+    )
+
+
+def _xy(p: Iterable[float]) -> str:
+    x, y = p
+    return f"({x:.6g}, {y:.6g})"
+
+
+# ---------------------------------------------------------------------------------------------
+# the layering
+# ---------------------------------------------------------------------------------------------
+
+
+class _Unsupported(Exception):
+    """A quad whose boundary pattern no template covers (the loops through it are dropped)."""
+
+    def __init__(self, quad: int) -> None:
+        super().__init__(quad)
+        self.quad = quad
+
+
+@dataclass
+class _Fan:
+    """The quads around boundary vertex ``a``, counter-clockwise from its outgoing boundary edge.
+
+    ``spokes`` are the far ends of the edges at ``a`` in the same order: ``n`` (outgoing
+    boundary edge), the interior edges ``d_1 .. d_k``, ``p`` (incoming boundary edge).
+    ``angles[j]`` is the angle from ``a -> n`` to the spoke ``j``; the last is the domain's
+    inner angle at ``a``.
+    """
+
+    quads: list[int]
+    spokes: list[int]
+    angles: np.ndarray
+    e0: np.ndarray
+
+
+@dataclass
+class _Ray:
+    """One stack of layer vertices from ``a`` toward ``w``: at ``a + H_i * s * u``."""
+
+    w: int
+    u: np.ndarray
+    s: float
+    on_boundary: bool
+    turn: float
+
+
+@dataclass
+class _Build:
+    """One attempt: the output arrays and the cells that failed the convexity check."""
+
+    points: np.ndarray
+    quads: np.ndarray
+    parent: np.ndarray
+    bad: np.ndarray
+    counts: dict[str, int]
+    splits: dict[tuple[int, int], list[int]]
+    thinned: dict[int, tuple[float, float, float]]
+
+
+def _rot(u: np.ndarray, phi: float) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([c * u[0] - s * u[1], s * u[0] + c * u[1]])
+
+
+def _angle(u: np.ndarray, v: np.ndarray) -> float:
+    """Counter-clockwise angle from u to v in (-pi, pi]."""
+    return math.atan2(u[0] * v[1] - u[1] * v[0], u[0] * v[0] + u[1] * v[1])
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / math.hypot(v[0], v[1])
+
+
+def _min_sj(xy: np.ndarray) -> np.ndarray:
+    """Worst corner scaled Jacobian per quad, ``xy`` ``(m, 4, 2)``."""
+    e = np.roll(xy, -1, axis=1) - xy               # e[i] = p[i+1] - p[i]
+    f = np.roll(e, 1, axis=1)                      # p[i] - p[i-1]
+    cross = f[..., 0] * e[..., 1] - f[..., 1] * e[..., 0]
+    ln = np.hypot(e[..., 0], e[..., 1])
+    denom = ln * np.roll(ln, 1, axis=1)
+    sj = np.where(denom > 0, cross / np.where(denom > 0, denom, 1.0), -1.0)
+    return sj.min(axis=1)
+
+
+class _Layering:
+    """State of one `add_layers` call: topology once, then geometry attempts until valid."""
+
+    def __init__(self, pts: np.ndarray, qs: np.ndarray, edges: np.ndarray, n_layers: int,
+                 thickness: float, growth: float,
+                 curve: Callable[[np.ndarray], np.ndarray] | None) -> None:
+        self.pts, self.qs, self.N = pts, qs, n_layers
+        self.T, self.G, self.curve = thickness, growth, curve
+        self.warnings: list[str] = []
+        cum = np.cumsum(thickness * growth ** np.arange(n_layers))
+        self.nominal = np.concatenate([[0.0], cum])
+
+        verts = np.unique(edges)
+        touched = np.flatnonzero(np.isin(qs, verts).any(axis=1))
+        self.touched = touched
+        self.dedge: dict[tuple[int, int], tuple[int, int]] = {}
+        for q in touched.tolist():
+            c = qs[q].tolist()
+            for j in range(4):
+                self.dedge[(c[j], c[(j + 1) % 4])] = (q, j)
+        self._check_input_quads(touched)
+
+        sel: set[tuple[int, int]] = set()
+        for a, b in edges.tolist():
+            if a == b:
+                raise MeshingError(f"boundary edge ({a}, {b}) joins a vertex to itself")
+            fwd, back = (a, b) in self.dedge, (b, a) in self.dedge
+            if fwd and back:
+                raise MeshingError(
+                    f"edge ({a}, {b}) from {_xy(pts[a])} to {_xy(pts[b])} is shared by two "
+                    "quads (a curve between regions?): layers go on outer or hole boundaries "
+                    "only")
+            if not (fwd or back):
+                raise MeshingError(f"({a}, {b}) from {_xy(pts[a])} to {_xy(pts[b])} is not an "
+                                   "edge of the mesh")
+            sel.add((a, b) if fwd else (b, a))
+        self.sel = sel
+        self.fans: dict[int, _Fan] = {v: self._fan(v) for v in np.unique(
+            np.array(sorted(sel))).tolist()}
+        self._drop_unsupported_patterns()
+
+    # --- the attempts ---------------------------------------------------------------------------
+
+    def run(self, reg: np.ndarray) -> LayerResult:
+        """Build, check every new quad, straighten and thin the stacks where one fails."""
+        straight: dict[int, float] = {}
+        scale: dict[int, float] = {}
+        for _ in range(_MAX_ROUNDS):
+            if not self.sel:
+                raise MeshingError("no boundary layer could be inserted anywhere: "
+                                   + "; ".join(self.warnings))
+            try:
+                b = self.build(straight, scale)
+            except _Unsupported as err:
+                c = self.qs[err.quad]
+                self._drop_loops(set(c.tolist()) & self.active,
+                                 f"no template fits the quad near {_xy(self.pts[c].mean(0))}")
+                continue
+            if b.bad.size == 0:
+                return self._finish(b, reg)
+            active = self.active
+            hopeless = set()
+            for q in b.bad.tolist():
+                for v in self.qs[q].tolist():
+                    if v not in active:
+                        continue
+                    if straight.get(v, 0.0) < 1.0:
+                        straight[v] = 1.0
+                    else:
+                        scale[v] = scale.get(v, 1.0) * _SHRINK
+                        if scale[v] < 1e-4:
+                            hopeless.add(v)
+            if hopeless:
+                self._drop_loops(hopeless, "every stack tried there inverted a quad")
+        raise MeshingError(f"boundary layers: no valid split found in {_MAX_ROUNDS} rounds; "
+                           + "; ".join(self.warnings))
+
+    def _drop_loops(self, seeds: set[int], why: str) -> None:
+        """Leave the whole layered loops (or chains) through ``seeds`` unlayered."""
+        chain = self._chains(seeds)
+        edges = [e for e in self.sel if e[0] in chain]
+        for e in edges:
+            self.sel.discard(e)
+        if edges:
+            where = min(seeds)
+            self.warnings.append(
+                f"no layers on the {len(edges)} boundary edges of the loop through "
+                f"{_xy(self.pts[where])}: {why}")
+
+    def _finish(self, b: _Build, reg: np.ndarray) -> LayerResult:
+        layered = []
+        for a, c in sorted(self.sel):
+            chain = [a, *b.splits.get((a, c), []), c]
+            layered.extend(zip(chain[:-1], chain[1:]))
+        layered_arr = np.array(layered, dtype=np.int64).reshape(-1, 2)
+        self.warnings.extend(self._thinning_warnings(b.thinned))
+        eps = (_interior_ep_count(b.quads, len(b.points))
+               - _interior_ep_count(self.qs, len(self.pts)))
+        return _result(b.points, b.quads, reg[b.parent], eps, self.warnings, layered_arr,
+                       b.splits, b.counts, self.N)
+
+    def _thinning_warnings(self, thinned: dict[int, tuple[float, float, float]]) -> list[str]:
+        """One line per run of boundary vertices where the stack had to be thinned."""
+        if not thinned:
+            return []
+        nbr: dict[int, list[int]] = {}
+        for a, c in self.sel:
+            if a in thinned and c in thinned:
+                nbr.setdefault(a, []).append(c)
+                nbr.setdefault(c, []).append(a)
+        seen: set[int] = set()
+        lines = []
+        for v0 in sorted(thinned):
+            if v0 in seen:
+                continue
+            group, todo = [v0], [v0]
+            seen.add(v0)
+            while todo:
+                for w in nbr.get(todo.pop(), ()):
+                    if w not in seen:
+                        seen.add(w)
+                        group.append(w)
+                        todo.append(w)
+            worst = min(group, key=lambda v: thinned[v][0])
+            room, first, g = thinned[worst]
+            if first < self.T * (1.0 - 1e-9):
+                how = f"first height lowered to {first:.3g}"
+            else:
+                how = f"first height kept, growth lowered to {g:.3g}"
+            lines.append(
+                f"layers thinned at {len(group)} boundary vertices near {_xy(self.pts[worst])}: "
+                f"room for a stack of {room:.3g} of the {self.nominal[-1]:.3g} asked for "
+                f"{self.N} layers; {how}")
+        return lines
+
+    # --- topology -----------------------------------------------------------------------------
+
+    def _check_input_quads(self, touched: np.ndarray) -> None:
+        sj = _min_sj(self.pts[self.qs[touched]])
+        bad = np.flatnonzero(sj <= MIN_SCALED_JACOBIAN)
+        if bad.size:
+            q = int(touched[bad[0]])
+            raise MeshingError(
+                f"input quad {q} near {_xy(self.pts[self.qs[q]].mean(axis=0))} is not strictly "
+                f"convex and counter-clockwise (scaled Jacobian {sj[bad[0]]:.3g}); "
+                "layers need a valid mesh")
+
+    def _fan(self, a: int) -> _Fan:
+        n = self._out_cache().get(a)
+        if n is None:
+            raise MeshingError(f"boundary vertex {a} at {_xy(self.pts[a])} has more than one "
+                               "outgoing boundary edge (a pinched boundary); layers need a "
+                               "manifold boundary")
+        q, j = self.dedge[(a, n)]
+        quads, spokes, angles = [], [n], [0.0]
+        pa = self.pts[a]
+        for _ in range(len(self.dedge) + 1):
+            c = self.qs[q]
+            nb, pv = c[(j + 1) % 4], c[(j + 3) % 4]
+            quads.append(q)
+            spokes.append(int(pv))
+            angles.append(angles[-1] + _angle(self.pts[nb] - pa, self.pts[pv] - pa))
+            if (a, int(pv)) not in self.dedge:
+                break
+            q, j = self.dedge[(a, int(pv))]
+        return _Fan(quads, spokes, np.array(angles), _unit(self.pts[n] - pa))
+
+    def _out_cache(self) -> dict[int, int]:
+        if not hasattr(self, "_outgoing"):
+            self._outgoing = {}
+            for (u, w) in self.dedge:
+                if (w, u) not in self.dedge:
+                    if u in self._outgoing and self._outgoing[u] != w:
+                        self._outgoing[u] = -1
+                    else:
+                        self._outgoing[u] = w
+            self._outgoing = {u: w for u, w in self._outgoing.items() if w >= 0}
+        return self._outgoing
+
+    @property
+    def active(self) -> set[int]:
+        return {v for e in self.sel for v in e}
+
+    def _out_sel(self, a: int) -> bool:
+        return (a, self.fans[a].spokes[0]) in self.sel
+
+    def _in_sel(self, a: int) -> bool:
+        return (self.fans[a].spokes[-1], a) in self.sel
+
+    def _deselect(self, edge: tuple[int, int], why: str) -> None:
+        self.sel.discard(edge)
+        a, b = edge
+        self.warnings.append(
+            f"no layers on the boundary edge from {_xy(self.pts[a])} to {_xy(self.pts[b])}: "
+            + why)
+
+    def _drop_unsupported_patterns(self) -> None:
+        """Leave out edges no template can layer: quads with three or four selected edges, and
+        layer ends in a single quad that opens almost flat (its end cell would degenerate)."""
+        changed = True
+        while changed:
+            changed = False
+            for q in self.touched.tolist():
+                c = self.qs[q].tolist()
+                s = [(c[j], c[(j + 1) % 4]) in self.sel for j in range(4)]
+                if sum(s) >= 3:
+                    j = next(j for j in range(4) if s[j] and s[j - 1] and s[(j + 1) % 4])
+                    self._deselect((c[j], c[(j + 1) % 4]),
+                                   "its quad has three or more edges on the layered boundary")
+                    changed = True
+            for a in sorted(self.active):
+                fan = self.fans[a]
+                o, i = self._out_sel(a), self._in_sel(a)
+                if len(fan.quads) == 1 and o != i and fan.angles[-1] > _MAX_END_ANGLE:
+                    edge = (a, fan.spokes[0]) if o else (fan.spokes[-1], a)
+                    self._deselect(edge, "the layers cannot end there (the boundary is almost "
+                                   "straight and one quad holds the corner)")
+                    changed = True
+
+    def _chains(self, seeds: Iterable[int]) -> set[int]:
+        """All layered vertices connected to ``seeds`` along selected edges."""
+        nbr: dict[int, list[int]] = {}
+        for a, b in self.sel:
+            nbr.setdefault(a, []).append(b)
+            nbr.setdefault(b, []).append(a)
+        seen = set(v for v in seeds if v in nbr)
+        todo = list(seen)
+        while todo:
+            v = todo.pop()
+            for w in nbr[v]:
+                if w not in seen:
+                    seen.add(w)
+                    todo.append(w)
+        return seen
+
+    # --- geometry of the stacks ---------------------------------------------------------------
+
+    def _rays(self, a: int, straight: float) -> list[_Ray]:
+        """The rays of ``a``: one per unselected edge at ``a`` (interior edges, and the boundary
+        edge where a layered chain ends). ``straight`` in [0, 1] blends each ray back from the
+        boundary normal to its mesh edge."""
+        fan = self.fans[a]
+        phi = fan.angles
+        k = len(fan.quads) - 1
+        theta = phi[-1]
+        out_sel, in_sel = self._out_sel(a), self._in_sel(a)
+        pa = self.pts[a]
+        rays = []
+        for j in range(1, k + 1):
+            lo_a = j == 1 and out_sel
+            hi_a = j == k and in_sel
+            if lo_a and hi_a:
+                ideal = 0.5 * theta
+            elif lo_a:
+                ideal = 0.5 * math.pi
+            elif hi_a:
+                ideal = theta - 0.5 * math.pi
+            else:
+                ideal = phi[j]
+            lo = phi[j] - (_TURN_A if lo_a else _TURN_B) * (phi[j] - phi[j - 1])
+            hi = phi[j] + (_TURN_A if hi_a else _TURN_B) * (phi[j + 1] - phi[j])
+            use = (1.0 - straight) * min(max(ideal, lo), hi) + straight * phi[j]
+            if lo_a and hi_a:
+                s = 2.0 / (math.sin(use) + math.sin(theta - use))
+            elif lo_a:
+                s = 1.0 / math.sin(use)
+            elif hi_a:
+                s = 1.0 / math.sin(theta - use)
+            else:
+                s = 1.0
+            rays.append(_Ray(fan.spokes[j], _rot(fan.e0, use), s, False, abs(use - phi[j])))
+        if out_sel and not in_sel:
+            s = 1.0 / math.sin(theta) if k == 0 else 1.0
+            rays.append(_Ray(fan.spokes[-1], _unit(self.pts[fan.spokes[-1]] - pa), s, True, 0.0))
+        if in_sel and not out_sel:
+            s = 1.0 / math.sin(theta) if k == 0 else 1.0
+            rays.append(_Ray(fan.spokes[0], fan.e0.copy(), s, True, 0.0))
+        return rays
+
+    def _room(self, a: int, rays: list[_Ray], active: set[int]) -> float:
+        """The tallest stack that fits at ``a``: a fraction of the room along each ray, inside
+        each template-(b) corner and inside a template-(c)/(d) corner quad."""
+        pa = self.pts[a]
+        fan = self.fans[a]
+        room = math.inf
+        by_w = {r.w: r for r in rays}
+        for r in rays:
+            share = 0.5 if r.w in active else 1.0
+            length = math.hypot(*(self.pts[r.w] - pa)) * math.cos(r.turn)
+            room = min(room, ROOM_FRACTION * share * length / r.s)
+        spokes = fan.spokes
+        for j, q in enumerate(fan.quads):
+            lo, hi = by_w.get(spokes[j]), by_w.get(spokes[j + 1])
+            c = self.qs[q].tolist()
+            opposite = self.pts[c[(c.index(a) + 2) % 4]] - pa
+            if lo is not None and hi is not None:          # template (b) at a
+                reach = math.hypot(*(lo.s * lo.u + hi.s * hi.u))
+                room = min(room, ROOM_FRACTION * math.hypot(*opposite) / reach)
+            elif lo is None and hi is None:                # template (c)/(d) at a
+                half = 0.5 * fan.angles[-1]
+                bis = _rot(fan.e0, half)
+                room = min(room, ROOM_FRACTION * float(opposite @ bis) * math.sin(half))
+        return max(room, 0.0)
+
+    def _stack(self, room: float) -> tuple[np.ndarray, tuple[float, float, float] | None]:
+        """Cumulative heights ``(N + 1,)`` within ``room``: nominal if it fits, else the growth
+        is lowered (first height kept), else the first height too. The second value is
+        ``(room, first height, growth)`` when thinned."""
+        nom = self.nominal
+        N, T, G = self.N, self.T, self.G
+        if nom[-1] <= room:
+            return nom, None
+        if G > 1.0 and N * T <= room:
+            lo, hi = 1.0, G
+            for _ in range(60):
+                g = 0.5 * (lo + hi)
+                if T * (g ** N - 1.0) / (g - 1.0) > room:
+                    hi = g
+                else:
+                    lo = g
+            g = lo
+            h = np.concatenate([[0.0], np.cumsum(T * g ** np.arange(N))])
+            return h, (room, T, g)
+        h = nom * (room / nom[-1])
+        return h, (room, h[1], G)
+
+    # --- one attempt --------------------------------------------------------------------------
+
+    def build(self, straight: dict[int, float], scale: dict[int, float]) -> _Build:
+        active = self.active
+        self._xy: list[tuple[float, float]] = []
+        self._owner: dict[int, int] = {}
+        self._boundary_new: list[int] = []
+        rays = {a: self._rays(a, straight.get(a, 0.0)) for a in active}
+        room = {a: self._room(a, rays[a], active) * scale.get(a, 1.0) for a in active}
+        room = self._graded(room)
+        self._H: dict[int, np.ndarray] = {}
+        thinned = {}
+        for a in active:
+            self._H[a], info = self._stack(room[a])
+            if info is not None:
+                thinned[a] = info
+        raypts: dict[tuple[int, int], list[int]] = {}
+        for a in active:
+            pa = self.pts[a]
+            H = self._H[a]
+            for r in rays[a]:
+                ids = [self._add(pa + (H[i] * r.s) * r.u, owner=a) for i in range(1, self.N + 1)]
+                if r.on_boundary:
+                    self._boundary_new.extend(ids)
+                raypts[(a, r.w)] = ids
+        cells: list[tuple[int, int, int, int]] = []
+        parent: list[int] = []
+        counts = {"a": 0, "b": 0, "c": 0, "d": 0}
+        splits: dict[tuple[int, int], list[int]] = {}
+        self._splits = splits
+        done = set()
+        for a in active:
+            for q in self.fans[a].quads:
+                if q in done:
+                    continue
+                done.add(q)
+                c = self.qs[q].tolist()
+                sides = [raypts.get((c[j], c[(j + 1) % 4]), [])
+                         + raypts.get((c[(j + 1) % 4], c[j]), [])[::-1] for j in range(4)]
+                sflag = [(c[j], c[(j + 1) % 4]) in self.sel for j in range(4)]
+                for j in range(4):
+                    e = (c[j], c[(j + 1) % 4])
+                    if sides[j] and (e[1], e[0]) not in self.dedge:
+                        splits[e] = list(sides[j])
+                for cell in self._split(q, c, sides, sflag, counts):
+                    cells.append(cell)
+                    parent.append(q)
+        xy = np.array(self._xy, dtype=np.float64).reshape(-1, 2)
+        points = np.concatenate([self.pts, xy])
+        if self.curve is not None and self._boundary_new:
+            ids = np.array(self._boundary_new)
+            points[ids] = np.asarray(self.curve(points[ids].copy()), dtype=np.float64)
+        new = np.array(cells, dtype=np.int64).reshape(-1, 4)
+        keep = np.setdiff1d(np.arange(len(self.qs)), np.array(sorted(done), dtype=np.int64))
+        quads = np.concatenate([self.qs[keep], new])
+        par = np.concatenate([keep, np.array(parent, dtype=np.int64)])
+        sj = _min_sj(points[new]) if len(new) else np.empty(0)
+        bad = np.array(parent, dtype=np.int64)[sj <= MIN_SCALED_JACOBIAN] if len(new) \
+            else np.empty(0, np.int64)
+        return _Build(points, quads, par, np.unique(bad), counts, splits, thinned)
+
+    def _graded(self, room: dict[int, float]) -> dict[int, float]:
+        """Room limited so neighbouring stacks along the boundary differ by at most `GRADING`."""
+        nbr: dict[int, list[int]] = {}
+        for a, b in self.sel:
+            nbr.setdefault(a, []).append(b)
+            nbr.setdefault(b, []).append(a)
+        out = dict(room)
+        heap = [(r, v) for v, r in out.items()]
+        heapq.heapify(heap)
+        while heap:
+            r, v = heapq.heappop(heap)
+            if r > out[v]:
+                continue
+            for w in nbr.get(v, ()):
+                if r * GRADING < out[w]:
+                    out[w] = r * GRADING
+                    heapq.heappush(heap, (out[w], w))
+        return out
+
+    def _add(self, p: Iterable[float], owner: int | None = None) -> int:
+        i = len(self.pts) + len(self._xy)
+        x, y = p
+        self._xy.append((float(x), float(y)))
+        if owner is not None:
+            self._owner[i] = owner
+        return i
+
+    def _pos(self, i: int) -> np.ndarray:
+        n0 = len(self.pts)
+        return self.pts[i] if i < n0 else np.array(self._xy[i - n0])
+
+    # --- the templates ------------------------------------------------------------------------
+
+    def _leading(self, v: int, side: list[int], q: int) -> list[int]:
+        """The stack of ``v`` at the start of a side (nearest ``v`` first)."""
+        col = side[:self.N]
+        if len(col) < self.N or any(self._owner.get(i) != v for i in col):
+            raise _Unsupported(q)
+        return col
+
+    def _trailing(self, v: int, side: list[int], q: int) -> list[int]:
+        """The stack of ``v`` at the end of a side (nearest ``v`` first)."""
+        col = side[len(side) - self.N:][::-1]
+        if len(side) < self.N or any(self._owner.get(i) != v for i in col):
+            raise _Unsupported(q)
+        return col
+
+    def _split(self, q: int, corners: list[int], sides: list[list[int]], sflag: list[bool],
+               counts: dict[str, int]) -> list[tuple[int, int, int, int]]:
+        """Split one input quad by its templates, one boundary feature at a time: a corner with
+        two layered edges (c)/(d), then a layered edge (a), then a boundary vertex (b)."""
+        active = self.active
+        out = []
+        stack = [(corners, sides, sflag)]
+        while stack:
+            c, sd, sf = stack.pop()
+            cd = [j for j in range(4) if sf[j] and sf[j - 1]]
+            if len(cd) > 1:
+                raise _Unsupported(q)
+            if cd:
+                cells, rest = self._template_cd(q, cd[0], c, sd, counts)
+            elif any(sf):
+                cells, rest = self._template_a(q, sf.index(True), c, sd, sf)
+                counts["a"] += 1
+            elif any(v in active for v in c):
+                j = next(j for j in range(4) if c[j] in active)
+                cells, rest = self._template_b(q, j, c, sd, sf)
+                counts["b"] += 1
+            else:
+                if any(sd):
+                    raise _Unsupported(q)
+                cells, rest = [tuple(c)], []
+            out.extend(cells)
+            stack.extend(rest)
+        return out
+
+    def _template_a(self, q: int, j: int, c: list[int], sd: list[list[int]], sf: list[bool]):
+        """Template (a): the quad's edge ``u -> w`` is on the boundary; the layer lines join
+        the stacks of ``u`` and ``w`` on the two side edges."""
+        N = self.N
+        u, w, x, y = c[j], c[(j + 1) % 4], c[(j + 2) % 4], c[j - 1]
+        if sd[j]:
+            raise _Unsupported(q)
+        U = [u] + self._trailing(u, sd[j - 1], q)
+        W = [w] + self._leading(w, sd[(j + 1) % 4], q)
+        cells = [(U[i - 1], W[i - 1], W[i], U[i]) for i in range(1, N + 1)]
+        rest = ([U[N], W[N], x, y],
+                [[], sd[(j + 1) % 4][N:], sd[(j + 2) % 4], sd[j - 1][:len(sd[j - 1]) - N]],
+                [False, False, sf[(j + 2) % 4], False])
+        return cells, [rest]
+
+    def _template_b(self, q: int, j: int, c: list[int], sd: list[list[int]], sf: list[bool]):
+        """Template (b): the quad touches the boundary at ``v`` only; per layer a corner cell
+        and two strips wrap around ``v``; the innermost corner vertex is a valence-3 EP."""
+        N = self.N
+        v, b, cc, d = c[j], c[(j + 1) % 4], c[(j + 2) % 4], c[j - 1]
+        B = self._leading(v, sd[j], q)
+        D = self._trailing(v, sd[j - 1], q)
+        pv = self._pos(v)
+        V = [self._add(self._pos(B[i]) + self._pos(D[i]) - pv) for i in range(N)]
+        cells = [(v, B[0], V[0], D[0])]
+        for i in range(N - 1):
+            cells.append((B[i], B[i + 1], V[i + 1], V[i]))
+            cells.append((V[i], V[i + 1], D[i + 1], D[i]))
+        diag: list[int] = []
+        if cc in self.active:
+            # the layers of cc cross the new diagonal cc - V_N as well
+            pc = self._pos(cc)
+            vec = self._pos(V[-1]) - pc
+            H = self._H[cc]
+            k = min(1.0, 0.45 * math.hypot(*vec) / max(H[-1], 1e-300))
+            diag = [self._add(pc + (H[i] * k / math.hypot(*vec)) * vec, owner=cc)
+                    for i in range(1, N + 1)]
+        rest1 = ([B[-1], b, cc, V[-1]], [sd[j][N:], sd[(j + 1) % 4], diag, []],
+                 [False, sf[(j + 1) % 4], False, False])
+        rest2 = ([V[-1], cc, d, D[-1]], [diag[::-1], sd[(j + 2) % 4],
+                                         sd[j - 1][:len(sd[j - 1]) - N], []],
+                 [False, sf[(j + 2) % 4], False, False])
+        return cells, [rest1, rest2]
+
+    def _template_cd(self, q: int, j: int, c: list[int], sd: list[list[int]],
+                     counts: dict[str, int]):
+        """Templates (c) and (d) at corner ``a``, both of whose edges are on the boundary.
+
+        (c) runs the layer lines' corners up the bisector (one valence-3 EP). (d) inserts
+        ``N`` boundary vertices on each edge, joined by spokes to the layer corners, so every
+        new vertex is regular. (d) is taken unless it is invalid or clearly worse.
+        """
+        N = self.N
+        a, n, x, p = c[j], c[(j + 1) % 4], c[(j + 2) % 4], c[j - 1]
+        if sd[j] or sd[j - 1]:
+            raise _Unsupported(q)
+        Pc = [p] + self._trailing(p, sd[(j + 2) % 4], q)
+        Nc = [n] + self._leading(n, sd[(j + 1) % 4], q)
+        H = self._H[a]
+        pa = self._pos(a)
+        un, up = _unit(self._pos(n) - pa), _unit(self._pos(p) - pa)
+        alpha = _angle(un, up) % (2.0 * math.pi)
+        half = 0.5 * alpha
+        bis = _rot(un, half)
+        geo: dict[Any, np.ndarray] = {("m", i): pa + (H[i] / math.sin(half)) * bis
+                                      for i in range(1, N + 1)}
+
+        def M(i: int) -> Any:
+            return a if i == 0 else ("m", i)
+
+        def where(k: Any) -> np.ndarray:
+            return self._pos(k) if isinstance(k, int) else geo[k]
+
+        def quality(cells: list[tuple]) -> float:
+            return float(_min_sj(np.array([[where(k) for k in cl] for cl in cells])).min())
+
+        c_cells = []
+        for i in range(1, N + 1):
+            c_cells.append((Pc[i - 1], M(i - 1), M(i), Pc[i]))
+            c_cells.append((M(i - 1), Nc[i - 1], Nc[i], M(i)))
+        remainder = (Pc[N], M(N), Nc[N], x)
+        q_c = quality(c_cells + [remainder])
+
+        best = None
+        foot = H[N] / math.tan(half)
+        limit = 0.45 * min(math.hypot(*(self._pos(n) - pa)), math.hypot(*(self._pos(p) - pa)))
+        for f in (1.0, 0.8, 1.25, 0.6, 1.6, 0.4, 2.2, 0.25):
+            sig = min(foot * f, limit)
+            d_geo, d_cells = self._d_layout(Pc, Nc, H, pa, un, up, sig / H[N], M, where)
+            geo.update(d_geo)
+            qd = quality(d_cells + [remainder])
+            if best is None or qd > best[0]:
+                best = (qd, sig, d_geo, d_cells)
+        q_d, _, d_geo, d_cells = best
+        use_d = q_d > MIN_SCALED_JACOBIAN and q_d >= D_OVER_C * q_c or q_c <= MIN_SCALED_JACOBIAN
+        geo.update(d_geo)
+        cells = d_cells if use_d else c_cells
+        counts["d" if use_d else "c"] += 1
+        ids: dict[Any, int] = {}
+
+        def real(k: Any) -> int:
+            if isinstance(k, int):
+                return k
+            if k not in ids:
+                ids[k] = self._add(geo[k])
+                if k[0] in ("s", "r") and len(k) == 2:
+                    self._boundary_new.append(ids[k])
+            return ids[k]
+
+        out = [tuple(real(k) for k in cl) for cl in cells]
+        if use_d:
+            self._splits[(p, a)] = [real(("s", i)) for i in range(N, 0, -1)]
+            self._splits[(a, n)] = [real(("r", i)) for i in range(1, N + 1)]
+        rest = ([real(k) for k in remainder],
+                [[], [], sd[(j + 1) % 4][N:], sd[(j + 2) % 4][:len(sd[(j + 2) % 4]) - N]],
+                [False, False, False, False])
+        return out, [rest]
+
+    def _d_layout(self, Pc: list[int], Nc: list[int], H: np.ndarray, pa: np.ndarray,
+                  un: np.ndarray, up: np.ndarray, spread: float, M: Callable[[int], Any],
+                  where: Callable[[Any], np.ndarray]) -> tuple[dict, list[tuple]]:
+        """Template (d) for ``N`` layers. Spoke ``j`` runs from the new boundary vertex at
+        ``spread * H_j`` from ``a`` (one on each edge) to the corner ``m_j`` of layer line
+        ``j``, crossing the lower layer lines at their heights; band ``i`` (between layer lines
+        ``i - 1`` and ``i``) is crossed by the spokes ``j > i``, and its corner cell joins
+        ``m_{i-1}`` to ``m_i``. Every new vertex has valence 4."""
+        N = self.N
+        geo: dict[Any, np.ndarray] = {}
+        for jj in range(1, N + 1):
+            top = where(M(jj))
+            for key, u in (("s", up), ("r", un)):
+                base = pa + (spread * H[jj]) * u
+                geo[(key, jj)] = base
+                for i in range(1, jj):
+                    geo[(key.upper(), jj, i)] = base + (H[i] / H[jj]) * (top - base)
+
+        def spoke(key: str, jj: int) -> Callable[[int], Any]:
+            return lambda i: M(jj) if i == jj else ((key, jj) if i == 0 else
+                                                    (key.upper(), jj, i))
+
+        def column(col: list[int]) -> Callable[[int], Any]:
+            return lambda i: col[i]
+
+        cells: list[tuple] = []
+        for i in range(1, N + 1):
+            left = [column(Pc)] + [spoke("s", jj) for jj in range(N, i, -1)]
+            right = [spoke("r", jj) for jj in range(i + 1, N + 1)] + [column(Nc)]
+            s_i, r_i = spoke("s", i), spoke("r", i)
+            for A, B in zip(left[:-1], left[1:]):
+                cells.append((A(i - 1), B(i - 1), B(i), A(i)))
+            L = left[-1]
+            cells.append((L(i - 1), s_i(i - 1), M(i), L(i)))
+            cells.append((s_i(i - 1), M(i - 1), r_i(i - 1), M(i)))
+            F = right[0]
+            cells.append((r_i(i - 1), F(i - 1), F(i), M(i)))
+            for A, B in zip(right[:-1], right[1:]):
+                cells.append((A(i - 1), B(i - 1), B(i), A(i)))
+        return geo, cells

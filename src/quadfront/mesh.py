@@ -1,0 +1,230 @@
+"""The public meshing verb and the Mesh it returns."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import domain as _domain
+from . import quality as _quality
+from .errors import MeshingError, OptionError, SizeError
+from .geometry import polygon_area
+from .seeding import Seeds, seed
+
+POLICIES = ("rules",)
+DEFAULT_POLICY = "rules"
+
+
+@dataclass
+class Mesh:
+    """An all-quad mesh: points (n, 2), counter-clockwise quads (m, 4), region id per quad."""
+
+    points: np.ndarray
+    quads: np.ndarray
+    region: np.ndarray
+    boundary_edges: np.ndarray
+    boundary_tag: np.ndarray
+    info: dict = field(default_factory=dict)
+    domain: Any = None
+    seeds: Seeds | None = None
+
+    def quality(self) -> dict:
+        """The quality report of DESIGN.md (plus time_s when meshed here)."""
+        return _quality.report(self.points, self.quads, time_s=self.info.get("time_s"))
+
+    def report(self) -> dict:
+        """Quality report plus meshing facts (policy, fallbacks, update types, time)."""
+        rep = dict(self.info)
+        rep.update(self.quality())
+        return rep
+
+    def validate(self) -> list[str]:
+        """Reasons the mesh breaks an invariant (empty when valid), against the seeded domain."""
+        from .validate import check
+
+        corners = self.seeds.points[self.seeds.corner] if self.seeds is not None else None
+        target = seeded_domain(self.seeds) if self.seeds is not None else self.domain
+        return check(self.points, self.quads, target, corners=corners)
+
+    def to_meshio(self):
+        from .io import to_meshio
+
+        return to_meshio(self.points, self.quads, self.region)
+
+    def write(self, path: str | Path) -> Path:
+        from .io import write
+
+        return write(path, self.points, self.quads, region=self.region,
+                     boundary_edges=self.boundary_edges, boundary_tag=self.boundary_tag)
+
+    def plot(self, ax=None, **kw):
+        from .plot import plot
+
+        return plot(self.points, self.quads, ax=ax, region=self.region, **kw)
+
+    def save_png(self, path: str | Path, **kw) -> Path:
+        from .plot import save_png
+
+        return save_png(path, self.points, self.quads, **kw)
+
+
+def seeded_domain(seeds: Seeds) -> _domain.Domain:
+    """The polygonal domain the seeds describe (what the mesh covers exactly)."""
+    regions = []
+    for loops in seeds.loops:
+        rings = [seeds.points[lp] for lp in loops]
+        regions.append(_domain.Region(exterior=rings[0], holes=tuple(rings[1:])))
+    return _domain.Domain(regions=tuple(regions))
+
+
+def _check_options(size, policy, max_elements):
+    if policy not in POLICIES:
+        raise OptionError(f"unknown policy '{policy}' (available: {', '.join(POLICIES)})")
+    if size is not None:
+        try:
+            size = float(size)
+        except (TypeError, ValueError):
+            raise SizeError(f"size must be a number, got {size!r}") from None
+        if not math.isfinite(size) or size <= 0:
+            raise SizeError(f"size must be a positive finite number, got {size}")
+    if max_elements is not None and max_elements <= 0:
+        raise OptionError("max_elements must be positive")
+    return size
+
+
+def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY, seed_value: int = 0,
+         smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
+         callback=None) -> Mesh:
+    """Mesh a planar domain with all quads by the advancing front.
+
+    ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
+    or coordinate lists. ``size`` is the approximate element size s_a in domain units
+    (default: 0.05 times the larger side of the bounding box).
+    """
+    size = _check_options(size, policy, max_elements)
+    dom = _domain.load(domain)
+    t0 = time.perf_counter()
+    xmin, ymin, xmax, ymax = dom.bounds
+    span = max(xmax - xmin, ymax - ymin)
+    if size is None:
+        size = 0.05 * span
+    if size < 1e-9 * span:
+        raise SizeError(f"size {size:g} is absurdly small for a domain {span:g} across")
+    seeds = seed(dom, size, max_elements=max_elements)
+    center = np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax)])
+    scale = span
+    pts_n = (seeds.points - center) / scale
+    size_n = size / scale
+    sizes_n = np.asarray(seeds.size, float) / scale
+    all_points = [seeds.points.copy()]
+    n_total = len(seeds.points)
+    all_quads = []
+    regions = []
+    fallbacks: dict[str, int] = {}
+    types: dict[str, int] = {}
+    for r, loops in enumerate(seeds.loops):
+        newp, quads = _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types)
+        quads = quads.copy()
+        is_new = quads >= len(pts_n)
+        quads[is_new] += n_total - len(pts_n)
+        all_points.append(newp * scale + center)
+        n_total += len(newp)
+        all_quads.append(quads)
+        regions.append(np.full(len(quads), r, np.int32))
+    points = np.vstack(all_points)
+    quads = np.vstack(all_quads) if all_quads else np.zeros((0, 4), np.int64)
+    region = np.concatenate(regions) if regions else np.zeros(0, np.int32)
+    points, quads = _compact(points, quads, len(seeds.points))
+    fixed = np.zeros(len(points), bool)
+    fixed[: len(seeds.points)] = True
+    if smooth and len(quads):
+        from .smoothing import smooth as _smooth
+
+        points = _smooth(points, quads, fixed)
+        points[: len(seeds.points)] = seeds.points
+    t1 = time.perf_counter()
+    bedges, btags = _boundary(quads, seeds)
+    info = {
+        "policy": policy,
+        "size": size,
+        "time_s": t1 - t0,
+        "fallbacks": fallbacks,
+        "type_counts": types,
+    }
+    m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
+             boundary_tag=btags, info=info, domain=dom, seeds=seeds)
+    if validate:
+        reasons = m.validate()
+        if reasons:
+            raise MeshingError("engine produced an invalid mesh (please report): "
+                               + "; ".join(reasons[:3]))
+    return m
+
+
+def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types):
+    """Run the engine on one region; returns (new points (normalised), quads on local ids)."""
+    from .engine import advance
+    from .fallback import close_remaining
+
+    ids = np.unique(np.concatenate(loops))
+    local = {int(g): i for i, g in enumerate(ids)}
+    lp_local = [np.array([local[int(g)] for g in lp], np.int64) for lp in loops]
+    P = pts_n[ids]
+    sz = sizes_n[ids]
+    area = sum(polygon_area(P[lp]) for lp in lp_local)
+    med = float(np.median(sz))
+    expected = int(abs(area) / max(med, 1e-12) ** 2 * 1.5) + len(P)
+    cell = 2.0 * med
+    boundary = np.ones(len(P), np.int64)
+    res = advance(P, lp_local, boundary, expected_quads=expected, cell=cell, seed_size=sz,
+                  max_size=size_n)
+    for k, v in res.fallbacks.items():
+        fallbacks[k] = fallbacks.get(k, 0) + v
+    for k, v in res.type_counts.items():
+        types[k] = types.get(k, 0) + v
+    points, quads = res.points, res.quads
+    if res.remaining:
+        def adv(pts, lps, bnd, sizes, mx):
+            e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
+            r2 = advance(pts, lps, bnd, expected_quads=e, cell=2.0 * float(np.median(sizes[np.concatenate(lps)])),
+                         seed_size=np.maximum(sizes, 1e-12), max_size=mx)
+            return r2
+        bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
+        points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n, adv, fallbacks)
+        fallbacks["loops_closed_by_last_resort"] = fallbacks.get("loops_closed_by_last_resort", 0) \
+            + len(res.remaining)
+    # back to global ids: boundary points keep their seed ids, new points follow
+    out = quads.copy()
+    is_b = quads < len(P)
+    out[is_b] = ids[quads[is_b]]
+    out[~is_b] = quads[~is_b] - len(P) + len(pts_n)
+    return points[len(P):], out
+
+
+def _compact(points, quads, n_fixed):
+    """Drop interior points no quad uses (the boundary seeds keep their ids)."""
+    used = np.zeros(len(points), bool)
+    used[quads.ravel()] = True
+    used[:n_fixed] = True
+    if used.all():
+        return points, quads
+    new_id = np.cumsum(used) - 1
+    return points[used], new_id[quads]
+
+
+def _boundary(quads, seeds):
+    from .quality import boundary_edges
+
+    be = boundary_edges(quads)
+    tags = np.array([seeds.boundary_tag.get((min(a, b), max(a, b)), "outer") for a, b in be],
+                    dtype=object)
+    shared = [k for k, v in seeds.boundary_tag.items() if v == "shared"]
+    if shared:
+        se = np.array(shared, np.int64)
+        be = np.vstack([be, se])
+        tags = np.concatenate([tags, np.array(["shared"] * len(se), dtype=object)])
+    return be.astype(np.int64), tags.astype(str)

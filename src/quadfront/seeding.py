@@ -1,0 +1,433 @@
+"""Boundary seeds: curvature-adaptive (paper eq. 1), conformal on shared curves, even per chain.
+
+Size rule. Eq. 1 writes the seed size as ``s(i) = k(i) * rho(i)``, ``rho`` the radius of the
+circumcircle of three consecutive input points and ``k`` a coefficient normalising the total
+to the approximate size ``s_a``. We keep the form but fix ``k = 2 pi / ELEMENTS_PER_TURN``
+(one edge subtends at most 22.5 degrees of arc) instead of normalising globally, and bound::
+
+    s(i) = clip(k * rho(i), s_a / MIN_SIZE_DIVISOR, s_a)
+
+Why not the global normalisation: ``rho`` is infinite on straight parts, so the sum only sees
+the curves and would move edges between unrelated parts of the boundary (a fillet's size would
+depend on how long the straight sides are); and normalising a circle to ``l_tot / s_a`` edges
+gives ``s = s_a`` whatever its radius, too coarse to resolve a circle of radius ~ ``s_a``. The
+upper bound ``s_a`` does the normalising instead: straight and gently curved parts get exactly
+``s_a``, a curve is refined only where ``s_a`` would turn by more than ``k`` per edge, and no
+curvature refines below the floor. Since ``k`` is the same constant on every boundary, the
+paper's averaged coefficient ``(k1 + k2) / 2`` of a shared curve is ``k`` itself: each shared
+curve is seeded once and both regions use the same seeds.
+
+Two further caps keep every chain even (>= 2 edges, >= 4 for a closed chain) without abrupt
+jumps: a chain of length ``L`` caps its sizes at ``L / 2`` (``L / 4`` closed), and sizes are
+graded along the rings (``|ds/dt| <= GRADATION``, so neighbouring spacings differ by a factor
+of at most ``exp(GRADATION)``, across corners too). Seeds are placed by arc length so that
+``integral 1 / s`` is equal between consecutive seeds, the edge count of each chain being that
+integral made even (coarsening by at most 10 %, otherwise refining; a chain refined a lot
+hands its real spacing to its neighbours through the gradation).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadfront.domain import Domain
+from quadfront.errors import DomainError, SizeError
+
+CORNER_TURN = math.pi / 6
+"""An input vertex turning the boundary by more than this (30 degrees) is kept as a seed."""
+ELEMENTS_PER_TURN = 16
+"""Edges per full turn of the boundary where curvature limits the size (k = 2 pi / this)."""
+MIN_SIZE_DIVISOR = 8.0
+"""Curvature never refines below s_a / MIN_SIZE_DIVISOR."""
+GRADATION = 0.35
+"""Bound on |ds/dt| along the boundary: neighbouring spacings differ by about exp(0.35) ~ 1.42."""
+
+COARSEN = 1.1
+"""Rounding a chain's edge count to even may coarsen its spacing by at most this factor."""
+REFINE_TOLERANCE = 0.9
+"""A chain that rounding refines below this factor passes its spacing on to its neighbours."""
+
+_GRADATION_SWEEPS = 50
+_ROUNDING_PASSES = 8
+
+
+@dataclass
+class Seeds:
+    """Boundary seeds of a domain and the front loops of every region made from them."""
+
+    points: np.ndarray
+    """(n, 2) float64, every boundary seed once (seeds of shared curves appear once)."""
+    loops: list[list[np.ndarray]]
+    """loops[r][0]: region r's exterior as CCW seed ids; loops[r][1:]: its holes, CW."""
+    corner: np.ndarray
+    """(n,) bool: an input vertex kept exactly (turn > 30 deg, or a junction of curves)."""
+    size: np.ndarray
+    """(n,) float64: the local seed size s(i) of eq. 1 (after bounds, gradation, rounding)."""
+    boundary_tag: dict[tuple[int, int], str]
+    """(min id, max id) of each boundary edge -> "outer", "hole" or "shared"."""
+
+
+def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
+    """Seed the boundary of ``domain`` with approximate size ``size`` (paper §3.1, eq. 1).
+
+    ``size`` is ``s_a`` in domain units. Raises SizeError for a size that is not a positive
+    finite number or that would give more than ``max_elements`` quads, DomainError for rings
+    that cannot be seeded (too few points, zero area, an edge used by more than two rings).
+    """
+    s_a = _check_size(size)
+    rings = _rings(domain)
+    area = sum(abs(_signed_area(ring)) * (1 if j == 0 else -1) for _, j, ring in rings)
+    perimeter = sum(float(np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1).sum())
+                    for _, _, ring in rings)
+    _check_count(s_a, area / s_a**2 + perimeter / s_a, max_elements)
+
+    b = _Boundary(rings)
+    b.size_function(s_a)
+    b.chains()
+    b.cap_short_chains()
+    b.grade()
+    b.count_edges()
+    b.match_rounding()
+    _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
+    return b.place(len(domain.regions))
+
+
+def _check_size(size: float) -> float:
+    try:
+        s_a = float(size)
+    except (TypeError, ValueError):
+        raise SizeError(f"size must be a positive number, got {size!r}") from None
+    if not math.isfinite(s_a) or s_a <= 0:
+        raise SizeError(f"size must be a positive finite number, got {size!r}")
+    return s_a
+
+
+def _check_count(s_a: float, estimate: float, max_elements: int) -> None:
+    if estimate > max_elements:
+        raise SizeError(f"size {s_a:g} would give about {estimate:.1e} quads "
+                        f"(limit {max_elements}); use a larger --size")
+
+
+def _signed_area(ring: np.ndarray) -> float:
+    d = ring - ring[0]
+    return 0.5 * float(np.sum(d[:-1, 0] * d[1:, 1] - d[1:, 0] * d[:-1, 1]))
+
+
+def _rings(domain: Domain) -> list[tuple[int, int, np.ndarray]]:
+    """(region, ring index, coordinates) of every ring, open, exterior CCW and holes CW."""
+    if not domain.regions:
+        raise DomainError("domain has no regions")
+    out = []
+    for r, region in enumerate(domain.regions):
+        for j, ring in enumerate((region.exterior, *region.holes)):
+            name = f"ring {j} of region {r}"
+            ring = np.asarray(ring, dtype=np.float64)
+            if ring.ndim != 2 or ring.shape[1] != 2:
+                raise DomainError(f"{name} is not an (n, 2) coordinate array")
+            if not np.isfinite(ring).all():
+                raise DomainError(f"{name} has non-finite coordinates")
+            keep = np.any(ring != np.roll(ring, 1, axis=0), axis=1)
+            if len(ring) > 1 and not keep.any():
+                keep[0] = True
+            ring = ring[keep]
+            if len(ring) < 3:
+                raise DomainError(f"{name} has fewer than 3 distinct points")
+            area = _signed_area(ring)
+            if area == 0:
+                raise DomainError(f"{name} has zero area near ({ring[0, 0]:.6g}, {ring[0, 1]:.6g})")
+            if (area < 0) == (j == 0):
+                ring = ring[::-1]
+            out.append((r, j, ring))
+    return out
+
+
+class _Boundary:
+    """All rings concatenated, with global vertex ids, chains and sizes; one seeding pass."""
+
+    def __init__(self, rings: list[tuple[int, int, np.ndarray]]) -> None:
+        self.region = np.array([r for r, _, _ in rings])
+        self.ring_index = np.array([j for _, j, _ in rings])
+        counts = np.array([len(ring) for _, _, ring in rings])
+        self.start = np.concatenate(([0], np.cumsum(counts)[:-1]))
+        self.count = counts
+        xy = np.concatenate([ring for _, _, ring in rings])
+        m = len(xy)
+        self.ring_of = np.repeat(np.arange(len(rings)), counts)
+        local = np.arange(m) - self.start[self.ring_of]
+        self.local = local
+        self.nxt = np.where(local == counts[self.ring_of] - 1, self.start[self.ring_of],
+                            np.arange(m) + 1)
+        self.prv = np.where(local == 0, self.start[self.ring_of] + counts[self.ring_of] - 1,
+                            np.arange(m) - 1)
+
+        # Shared boundaries carry bitwise identical coordinates: identify vertices by value
+        # (+ 0.0 merges -0.0 with 0.0; complex sorts by x then y, faster than rows).
+        as_complex = np.ascontiguousarray(xy + 0.0).view(np.complex128).reshape(-1)
+        _, first, gv = np.unique(as_complex, return_index=True, return_inverse=True)
+        self.gv = gv.reshape(-1)
+        self.xy = xy[first]
+        nv = len(self.xy)
+
+        a, b = self.gv, self.gv[self.nxt]
+        key = np.minimum(a, b) * nv + np.maximum(a, b)
+        _, eid, ecount = np.unique(key, return_inverse=True, return_counts=True)
+        self.eid = eid.reshape(-1)
+        if (ecount > 2).any():
+            p = int(np.flatnonzero(ecount[self.eid] > 2)[0])
+            raise DomainError(f"an edge near {self._at(p)} is used by more than two rings")
+        self.other = np.full(m, -1)
+        order = np.argsort(self.eid, kind="stable")
+        pair = ecount[self.eid[order]] == 2
+        p, q = order[pair][0::2], order[pair][1::2]
+        if (self.ring_of[p] == self.ring_of[q]).any():
+            i = int(p[self.ring_of[p] == self.ring_of[q]][0])
+            raise DomainError(f"ring {self.ring_index[self.ring_of[i]]} of region "
+                              f"{self.region[self.ring_of[i]]} runs twice along the edge near "
+                              f"{self._at(i)}")
+        if (a[p] == a[q]).any():
+            i = int(p[a[p] == a[q]][0])
+            raise DomainError(f"region {self.region[self.ring_of[i]]} overlaps another region "
+                              f"along the edge near {self._at(i)}")
+        self.other[p], self.other[q] = self.ring_of[q], self.ring_of[p]
+
+        u = xy - xy[self.prv]
+        w = xy[self.nxt] - xy
+        cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+        dot = np.einsum("ij,ij->i", u, w)
+        self.turn = np.arctan2(np.abs(cross), dot)
+        chord = np.linalg.norm(u + w, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1) * chord / (2 * np.abs(cross))
+        self.rho = np.where((cross == 0) | (self.turn > CORNER_TURN), np.inf, rho)
+        self.seglen = np.linalg.norm(w, axis=1)
+
+        # A junction: the rings along the edge before and after differ, or another ring (or
+        # this one again) touches the vertex without running along it.
+        occurrences = np.bincount(self.gv, minlength=nv)
+        lab_in, lab_out = self.other[self.prv], self.other
+        junction = (lab_in != lab_out) | (occurrences[self.gv] > 1 + (lab_out >= 0))
+        self.corner_v = np.zeros(nv, dtype=bool)
+        self.corner_v[self.gv[(self.turn > CORNER_TURN) | junction]] = True
+
+    def _at(self, p: int) -> str:
+        x, y = self.xy[self.gv[p]]
+        return f"({x:.6g}, {y:.6g})"
+
+    def size_function(self, s_a: float) -> None:
+        """Eq. 1 with k = 2 pi / ELEMENTS_PER_TURN, bounded to [s_a / 8, s_a], per vertex."""
+        k = 2 * math.pi / ELEMENTS_PER_TURN
+        s = np.clip(k * self.rho, s_a / MIN_SIZE_DIVISOR, s_a)
+        self.s_v = np.full(len(self.xy), s_a)
+        np.minimum.at(self.s_v, self.gv, s)
+
+    def chains(self) -> None:
+        """Rotate rings to start at a break and cut them into chains, each identified once."""
+        m, nr = len(self.gv), len(self.count)
+        brk = self.corner_v[self.gv]
+        big = np.iinfo(np.int64).max
+        first_break = np.minimum.reduceat(np.where(brk, self.local, big), self.start)
+        min_gv = np.minimum.reduceat(self.gv, self.start)
+        # A ring without corners starts at its lexicographically smallest vertex (smallest
+        # global id): the same vertex from both sides of a closed shared curve.
+        at_min = np.minimum.reduceat(np.where(self.gv == min_gv[self.ring_of], self.local, big),
+                                     self.start)
+        rot = np.where(first_break < big, first_break, at_min)
+        perm = self.start[self.ring_of] + (self.local + rot[self.ring_of]) % self.count[self.ring_of]
+
+        # Extended layout: every ring followed by a copy of its first vertex.
+        ext = np.arange(m) + self.ring_of
+        n_ext = m + nr
+        appended = self.start + self.count + np.arange(nr)
+        self.ring_of_ext = np.empty(n_ext, dtype=np.int64)
+        self.ring_of_ext[ext] = self.ring_of
+        self.ring_of_ext[appended] = np.arange(nr)
+        self.gv_ext = np.empty(n_ext, dtype=np.int64)
+        self.gv_ext[ext] = self.gv[perm]
+        self.gv_ext[appended] = self.gv[perm[self.start]]
+        self.eid_ext = np.full(n_ext, -1)
+        self.eid_ext[ext] = self.eid[perm]
+        self.seglen_ext = np.zeros(n_ext)
+        self.seglen_ext[ext] = self.seglen[perm]
+        is_app = np.zeros(n_ext, dtype=bool)
+        is_app[appended] = True
+
+        brk_ext = self.corner_v[self.gv_ext] | is_app
+        brk_ext[self.start + np.arange(nr)] = True
+        bpos = np.flatnonzero(brk_ext)
+        is_start = ~is_app[bpos]
+        cs = bpos[is_start]
+        ce = bpos[np.flatnonzero(is_start) + 1]
+        key = np.minimum(self.eid_ext[cs], self.eid_ext[ce - 1])
+        _, owner, chain, occ = np.unique(key, return_index=True, return_inverse=True,
+                                         return_counts=True)
+        chain = chain.reshape(-1)
+        self.cs, self.ce, self.chain = cs, ce, chain
+        self.owner = owner
+        self.shared = occ == 2
+        self.forward = ((self.gv_ext[cs] == self.gv_ext[cs[owner[chain]]])
+                        & (self.eid_ext[cs] == self.eid_ext[cs[owner[chain]]]))
+        self.closed = self.gv_ext[cs[owner]] == self.gv_ext[ce[owner]]
+        cum = np.concatenate(([0.0], np.cumsum(self.seglen_ext)))
+        self.chain_len = cum[ce[owner]] - cum[cs[owner]]
+
+    def _chain_positions(self, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Extended positions cs..ce (inclusive) of the chain occurrences ``which``, and their
+        occurrence index."""
+        n = self.ce[which] - self.cs[which] + 1
+        rep = np.repeat(np.arange(len(which)), n)
+        offs = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+        return self.cs[which][rep] + offs, rep
+
+    def cap_short_chains(self) -> None:
+        """Sizes on a chain of length L stay <= L/2 (L/4 closed): >= 2 (4) edges, graded."""
+        cap = self.chain_len / np.where(self.closed, 4.0, 2.0)
+        pos, rep = self._chain_positions(self.owner)
+        np.minimum.at(self.s_v, self.gv_ext[pos], cap[rep])
+
+    def grade(self) -> None:
+        """Limit |ds/dt| <= GRADATION along every ring, to a fixed point over shared vertices."""
+        t = np.cumsum(self.seglen) - self.seglen
+        t -= t[self.start][self.ring_of]
+        ring_len = np.add.reduceat(self.seglen, self.start)
+        # One sweep is exact on rings that share no vertex; shared vertices pass sizes from
+        # ring to ring, so sweep again until nothing changes beyond the envelope's rounding.
+        sharing = len(self.gv) > len(self.s_v)
+        for _ in range(_GRADATION_SWEEPS):
+            env, noise = _cyclic_envelope(self.s_v[self.gv], t, ring_len, self.ring_of,
+                                          self.start, self.count, GRADATION)
+            new = self.s_v.copy()
+            np.minimum.at(new, self.gv, env)
+            done = not sharing or np.all(new >= self.s_v - noise)
+            self.s_v = new
+            if done:
+                break
+
+    def count_edges(self) -> None:
+        """Edges per chain: the integral N of 1/s made the nearest even count >= 2 (>= 4 closed),
+        but never coarsening by more than COARSEN."""
+        s0 = self.s_v[self.gv_ext]
+        s1 = np.roll(s0, -1)
+        self.s0, self.ds = s0, s1 - s0
+        self.phi = _integral_inverse_size(self.seglen_ext, s0, s1)
+        self.phi_before = np.cumsum(self.phi) - self.phi
+        o = self.owner
+        self.chain_phi = self.phi_before[self.ce[o]] - self.phi_before[self.cs[o]]
+        total = self.chain_phi
+        lo = 2 * np.maximum(np.floor(total / 2), 1.0)
+        # The nearer even count in the log sense, unless it coarsens by more than COARSEN.
+        down = (total * total <= lo * (lo + 2)) & (total <= COARSEN * lo)
+        n = np.where(down, lo, lo + 2).astype(np.int64)
+        self.chain_edges = np.maximum(n, np.where(self.closed, 4, 2))
+
+    def match_rounding(self) -> None:
+        """Pass the spacing of chains that rounding refined a lot on to their neighbours.
+
+        A short chain (N of 2 to 4) can only take 2 or 4 edges; its spacing then differs from
+        its neighbours' by up to 2x. Lowering its sizes to the spacing it really gets and
+        grading again carries that spacing smoothly into the neighbouring chains.
+        """
+        for _ in range(_ROUNDING_PASSES):
+            factor = self.chain_phi / self.chain_edges
+            refined = np.flatnonzero(factor < REFINE_TOLERANCE)
+            if len(refined) == 0:
+                return
+            pos, rep = self._chain_positions(self.owner[refined])
+            v = self.gv_ext[pos]
+            np.minimum.at(self.s_v, v, self.s_v[v] * factor[refined][rep])
+            self.grade()
+            self.count_edges()
+
+    def place(self, n_regions: int) -> Seeds:
+        """Seeds at equal steps of integral 1/s on each owner chain; loops of every ring."""
+        o, n = self.owner, self.chain_edges
+        # Break seeds (corners, junctions, starts of closed curves) first, by global vertex id.
+        bgv = np.unique(self.gv_ext[self.cs])
+        nb = len(bgv)
+        inner = n - 1
+        off = np.cumsum(inner) - inner
+        c = np.repeat(np.arange(len(o)), inner)
+        j = np.arange(inner.sum()) - off[c] + 1
+        scale = self.chain_phi / n
+        tau = self.phi_before[self.cs[o]][c] + scale[c] * j
+        phi_end = self.phi_before + self.phi
+        q = np.searchsorted(phi_end, tau, side="left")
+        q = np.clip(q, self.cs[o][c], self.ce[o][c] - 1)
+        local_phi = np.clip(tau - self.phi_before[q], 0.0, self.phi[q])
+        length, s0, ds = self.seglen_ext[q], self.s0[q], self.ds[q]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.where(np.abs(ds) > 1e-12 * s0,
+                         s0 * np.expm1(local_phi * ds / length) / ds, local_phi * s0 / length)
+        f = np.clip(np.nan_to_num(f), 0.0, 1.0)
+        a = self.xy[self.gv_ext[q]]
+        b = self.xy[self.gv_ext[q + 1]]
+        inner_xy = a + f[:, None] * (b - a)
+        inner_size = (s0 + f * ds) * (self.chain_phi / n)[c]
+
+        points = np.concatenate((self.xy[bgv], inner_xy))
+        corner = np.concatenate((self.corner_v[bgv], np.zeros(len(inner_xy), dtype=bool)))
+        size = np.concatenate((self.s_v[bgv], inner_size))
+
+        # Loops: each chain occurrence contributes its start seed and the owner's interior
+        # seeds, forwards or backwards.
+        ch = self.chain
+        n_occ = n[ch]
+        rep = np.repeat(np.arange(len(ch)), n_occ)
+        k = np.arange(n_occ.sum()) - np.repeat(np.cumsum(n_occ) - n_occ, n_occ)
+        start_id = np.searchsorted(bgv, self.gv_ext[self.cs])
+        interior = nb + off[ch][rep] + np.where(self.forward[rep], k - 1, n_occ[rep] - 1 - k)
+        ids = np.where(k == 0, start_id[rep], interior).astype(np.int64)
+        ring = self.ring_of_ext[self.cs][rep]
+        shared = self.shared[ch][rep]
+        tag = np.where(shared, 2, np.where(self.ring_index[ring] == 0, 0, 1))
+        first = np.concatenate(([0], np.flatnonzero(np.diff(ring)) + 1))
+        last = np.concatenate((first[1:], [len(ids)])) - 1
+        nxt = np.arange(1, len(ids) + 1)
+        nxt[last] = first
+        lo, hi = np.minimum(ids, ids[nxt]), np.maximum(ids, ids[nxt])
+
+        loops: list[list[np.ndarray]] = [[] for _ in range(n_regions)]
+        for r, loop in enumerate(np.split(ids, first[1:])):
+            loops[self.region[r]].append(loop)
+        boundary_tag: dict[tuple[int, int], str] = {}
+        for value, name in enumerate(("outer", "hole", "shared")):
+            m = tag == value
+            boundary_tag.update(dict.fromkeys(zip(lo[m].tolist(), hi[m].tolist()), name))
+        return Seeds(points=points, loops=loops, corner=corner, size=size,
+                     boundary_tag=boundary_tag)
+
+
+def _integral_inverse_size(length: np.ndarray, s0: np.ndarray, s1: np.ndarray) -> np.ndarray:
+    """Integral of 1/s over segments where s runs linearly from s0 to s1: length / logmean."""
+    ratio = s1 / s0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        logmean = np.where(np.abs(ratio - 1) > 1e-9, (s1 - s0) / np.log(ratio), 0.5 * (s0 + s1))
+    return length / logmean
+
+
+def _cyclic_envelope(s: np.ndarray, t: np.ndarray, ring_len: np.ndarray, ring_of: np.ndarray,
+                     start: np.ndarray, count: np.ndarray, g: float) -> tuple[np.ndarray, float]:
+    """min_j s_j + g * d(i, j) over each ring, d the cyclic arc-length distance; and a bound
+    on its rounding error.
+
+    Each ring is tripled (t - L, t, t + L) so the two running minima of s - g t and s + g t see
+    both ways round; a per-ring offset larger than any in-ring range keeps the running minima
+    from leaking from one ring into the next.
+    """
+    m, nr = len(s), len(count)
+    local = np.arange(m) - start[ring_of]
+    pos = 3 * start[ring_of] + local + np.arange(3)[:, None] * count[ring_of]
+    t3 = np.empty(3 * m)
+    s3 = np.empty(3 * m)
+    r3 = np.empty(3 * m)
+    for k in range(3):
+        t3[pos[k]] = t + (k - 1) * ring_len[ring_of]
+        s3[pos[k]] = s
+        r3[pos[k]] = ring_of
+    big = 2 * (s.max() + 3 * g * ring_len.max())
+    fwd = np.minimum.accumulate(s3 - g * t3 + big * (nr - r3)) - big * (nr - r3) + g * t3
+    bwd = np.minimum.accumulate((s3 + g * t3 + big * r3)[::-1])[::-1] - big * r3 - g * t3
+    noise = 64 * np.finfo(float).eps * (big * (nr + 1) + 2 * g * ring_len.max())
+    # The exact envelope lies between min(s) and s; clipping keeps rounding from leaving it.
+    return np.clip(np.minimum(fwd, bwd)[pos[1]], s.min(), s), float(noise)

@@ -1,0 +1,527 @@
+"""Mesh validity: the DESIGN.md invariants, checked and explained with coordinates.
+
+`check` returns human reasons (empty = valid); `is_valid` and `assert_valid` wrap it. Geometry
+is tested in a frame centred on the bounding box (of the mesh and the domain) and scaled by its
+diagonal, so every tolerance is relative: a mesh 1e-6 across or offset by 1e7 validates the same
+as a unit one (up to the precision its coordinates carry).
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+
+from .errors import MeshingError
+from .quality import _corner_sj, _corners, _edge_keys, _max4, _min4
+
+__all__ = ["AREA_RTOL", "CORNER_TURN_DEG", "DEFAULT_TOL", "assert_valid", "check", "is_valid"]
+
+#: Relative tolerance: minimum scaled Jacobian of a corner, and distances as a fraction of the
+#: bounding-box diagonal.
+DEFAULT_TOL = 1e-9
+#: Relative tolerance between the mesh area and the domain area.
+AREA_RTOL = 1e-6
+#: A domain vertex where the boundary turns by more than this (degrees) must be a mesh vertex.
+CORNER_TURN_DEG = 30.0
+#: Examples listed per kind of failure before "and N more".
+_EXAMPLES = 5
+
+
+def check(
+    points: np.ndarray,
+    quads: np.ndarray,
+    domain: Any = None,
+    *,
+    corners: np.ndarray | None = None,
+    tol: float | None = None,
+    area_rtol: float = AREA_RTOL,
+) -> list[str]:
+    """Why the mesh breaks the invariants, one human line per problem; empty when valid.
+
+    Checks: cells are quads of 4 distinct in-range vertex ids; every quad strictly convex and
+    counter-clockwise (every corner's scaled Jacobian > ``tol``); conformity (an edge is used by
+    at most 2 quads, in opposite directions; no hanging, coincident or unused vertices); no
+    overlap (no vertex inside another quad, no two edges crossing). With ``domain`` (a
+    `quadfront.domain.Domain`, a shapely polygon, or anything `quadfront.domain.load` reads):
+    the areas agree within ``area_rtol``, and every mesh boundary vertex and boundary-edge
+    midpoint lies on the domain boundary (shared curves between regions are interior).
+    ``corners`` ``(k, 2)`` must be mesh vertices; by default, with a domain, every domain vertex
+    where the boundary turns by more than `CORNER_TURN_DEG` degrees.
+    """
+    tol = DEFAULT_TOL if tol is None else float(tol)
+    pts, qs, reasons = _structure(points, quads)
+    if reasons:
+        return reasons
+    regions = _regions(domain) if domain is not None else None
+    used = np.bincount(qs.ravel(), minlength=len(pts)) > 0
+    frame = _Frame.fit(pts[used], regions, tol)
+    p = frame.to_local(pts)
+
+    cross, _, lengths = _corners(p, qs)
+    corner_sj = _corner_sj(cross, lengths)          # (4, m)
+    area = _signed_areas(p, qs)
+    good = (area > 0) & (_min4(corner_sj) > tol)
+    reasons += _orientation(pts, qs, corner_sj, area, good)
+
+    keys, a, b = _edge_keys(qs, len(p))
+    edges, counts, forward = _edge_table(keys, a < b, len(p))
+    reasons += _conformity(pts, qs, keys, edges, counts, forward)
+    reasons += _capped(
+        (f"vertex {v} at {_xy(pts[v])} is used by no quad" for v in np.flatnonzero(~used)),
+        int((~used).sum()), "unused vertices",
+    )
+    reasons += _vertices_against_quads(pts, p, qs, used, good, frame.eps)
+    reasons += _crossings(pts, p, edges, frame.eps)
+
+    what = "corner"
+    if regions is not None:
+        local_regions = [(frame.to_local(ext), [frame.to_local(h) for h in holes])
+                         for ext, holes in regions]
+        reasons += _area(area, local_regions, frame, area_rtol)
+        reasons += _on_domain_boundary(pts, p, edges[counts == 1], local_regions, frame)
+        if corners is None:
+            corners = np.concatenate([_turning_vertices(r) for ext, holes in regions
+                                      for r in (ext, *holes)])
+            what = "domain corner"
+    if corners is not None:
+        reasons += _corners_kept(np.asarray(corners, dtype=np.float64).reshape(-1, 2),
+                                 frame, p, used, what)
+    return reasons
+
+
+def is_valid(points: np.ndarray, quads: np.ndarray, domain: Any = None, **kwargs: Any) -> bool:
+    """True when `check` finds nothing wrong."""
+    return not check(points, quads, domain, **kwargs)
+
+
+def assert_valid(
+    points: np.ndarray, quads: np.ndarray, domain: Any = None, *, limit: int = 3, **kwargs: Any
+) -> None:
+    """Raise `MeshingError` naming the first ``limit`` reasons when the mesh is invalid."""
+    reasons = check(points, quads, domain, **kwargs)
+    if reasons:
+        more = f" (and {len(reasons) - limit} more)" if len(reasons) > limit else ""
+        raise MeshingError("invalid mesh: " + "; ".join(reasons[:limit]) + more)
+
+
+# ---------------------------------------------------------------------------------------------
+# frame, domain access, formatting
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """Local coordinates ``(p - center) / scale``; ``eps`` is the distance tolerance in them."""
+
+    center: np.ndarray
+    scale: float
+    eps: float
+
+    @classmethod
+    def fit(cls, pts: np.ndarray, regions: list | None, tol: float) -> _Frame:
+        clouds = [pts]
+        if regions:
+            clouds += [r for ext, holes in regions for r in (ext, *holes)]
+        cloud = np.concatenate([c for c in clouds if len(c)] or [np.zeros((1, 2))])
+        lo, hi = cloud.min(axis=0), cloud.max(axis=0)
+        scale = float(np.hypot(*(hi - lo))) or 1.0
+        # coordinates carry half an ulp of their magnitude: do not ask for more than that
+        rounding = 4.0 * np.finfo(np.float64).eps * float(np.abs(cloud).max()) / scale
+        return cls(center=(lo + hi) / 2.0, scale=scale, eps=max(tol, rounding))
+
+    def to_local(self, xy: np.ndarray) -> np.ndarray:
+        return (np.asarray(xy, dtype=np.float64) - self.center) / self.scale
+
+
+def _regions(domain: Any) -> list[tuple[np.ndarray, list[np.ndarray]]]:
+    """(exterior, holes) rings as float arrays, from a Domain, a shapely polygon or a source."""
+    if not hasattr(domain, "regions"):
+        if isinstance(domain, shapely.Geometry):
+            polys = shapely.get_parts(domain)
+            return [(np.asarray(pg.exterior.coords)[:-1],
+                     [np.asarray(h.coords)[:-1] for h in pg.interiors])
+                    for pg in polys if isinstance(pg, shapely.Polygon)]
+        from .domain import load
+
+        domain = load(domain)
+    return [(np.asarray(r.exterior, dtype=np.float64).reshape(-1, 2),
+             [np.asarray(h, dtype=np.float64).reshape(-1, 2) for h in r.holes])
+            for r in domain.regions]
+
+
+def _xy(p: np.ndarray) -> str:
+    return f"({p[0]:.10g}, {p[1]:.10g})"
+
+
+def _capped(lines: Iterable[str], total: int, what: str) -> list[str]:
+    out = []
+    for line in lines:
+        if len(out) == _EXAMPLES:
+            break
+        out.append(line)
+    if total > len(out):
+        out.append(f"and {total - len(out)} more {what}")
+    return out
+
+
+def _quad_boxes(p: np.ndarray, qs: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding boxes ``lo, hi`` ``(m, 2)`` of quads, grown by ``pad``."""
+    lo = np.empty((len(qs), 2))
+    hi = np.empty((len(qs), 2))
+    for d in range(2):
+        c = p[:, d][qs]
+        lo[:, d] = _min4(c.T) - pad
+        hi[:, d] = _max4(c.T) + pad
+    return lo, hi
+
+
+def _signed_areas(p: np.ndarray, qs: np.ndarray) -> np.ndarray:
+    """Signed area per quad: half the cross product of its diagonals (CCW positive)."""
+    d1 = p[qs[:, 2]] - p[qs[:, 0]]
+    d2 = p[qs[:, 3]] - p[qs[:, 1]]
+    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+
+
+# ---------------------------------------------------------------------------------------------
+# candidate pairs: a uniform grid over bounding boxes
+# ---------------------------------------------------------------------------------------------
+
+
+def _grid_entries(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, cell: float, ny: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(box id, cell id) for every grid cell every box touches, sorted by cell id."""
+    i0 = np.floor((lo - origin) / cell).astype(np.int64)
+    w = np.floor((hi - origin) / cell).astype(np.int64) - i0 + 1
+    cnt = w[:, 0] * w[:, 1]
+    owner = np.repeat(np.arange(len(cnt)), cnt)
+    k = np.arange(owner.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    wx = w[owner, 0]
+    cell_id = (i0[owner, 0] + k % wx) * ny + (i0[owner, 1] + k // wx)
+    order = np.argsort(cell_id, kind="stable")
+    return owner[order], cell_id[order]
+
+
+def _n_cells(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, cell: float) -> int:
+    w = np.floor((hi - origin) / cell) - np.floor((lo - origin) / cell) + 1
+    return int((w[:, 0] * w[:, 1]).sum())
+
+
+def _box_pairs(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray | None = None,
+               hi_b: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs ``(i, j)`` of intersecting closed boxes ``a[i]``, ``b[j]``, each pair once.
+
+    Boxes are binned in a uniform grid sized by the median extent of ``b`` (coarsened until the
+    bins stay few); a pair is kept only in the cell holding the lower-left corner of the two
+    boxes' intersection. Without ``b`` it is a self-join of ``a`` returning ``i < j``.
+    """
+    self_join = lo_b is None
+    if self_join:
+        lo_b, hi_b = lo_a, hi_a
+    if len(lo_a) == 0 or len(lo_b) == 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    origin = np.minimum(lo_a.min(axis=0), lo_b.min(axis=0))
+    top = np.maximum(hi_a.max(axis=0), hi_b.max(axis=0))
+    span = float((top - origin).max()) or 1.0
+    cell = max(float(np.median((hi_b - lo_b).max(axis=1))),
+               span / np.sqrt(len(lo_a) + len(lo_b)))
+    budget = 8 * (len(lo_a) + len(lo_b)) + 1024
+    while _n_cells(lo_a, hi_a, origin, cell) + (
+            0 if self_join else _n_cells(lo_b, hi_b, origin, cell)) > budget:
+        cell *= 2.0
+    ny = int(np.floor((top[1] - origin[1]) / cell)) + 2
+    own_a, cell_a = _grid_entries(lo_a, hi_a, origin, cell, ny)
+    if self_join:
+        # entry p meets the later entries of its cell: each unordered pair once per cell
+        pos = np.arange(cell_a.size)
+        cnt = np.searchsorted(cell_a, cell_a, side="right") - pos - 1
+        first = pos + 1
+        own_b = own_a
+    else:
+        own_b, cell_b = _grid_entries(lo_b, hi_b, origin, cell, ny)
+        first = np.searchsorted(cell_b, cell_a, side="left")
+        cnt = np.searchsorted(cell_b, cell_a, side="right") - first
+    rows = np.repeat(np.arange(cell_a.size), cnt)
+    offs = np.arange(rows.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    i = own_a[rows]
+    j = own_b[first[rows] + offs]
+    here = cell_a[rows]
+    if self_join:
+        i, j = np.minimum(i, j), np.maximum(i, j)
+    lo_a, hi_a, lo_b, hi_b = (np.ascontiguousarray(v.T) for v in (lo_a, hi_a, lo_b, hi_b))
+    lx = np.maximum(lo_a[0][i], lo_b[0][j])
+    ly = np.maximum(lo_a[1][i], lo_b[1][j])
+    keep = (lx <= np.minimum(hi_a[0][i], hi_b[0][j])) & (ly <= np.minimum(hi_a[1][i], hi_b[1][j]))
+    ref = (np.floor((lx - origin[0]) / cell).astype(np.int64) * ny
+           + np.floor((ly - origin[1]) / cell).astype(np.int64))
+    keep &= ref == here
+    if self_join:
+        keep &= i != j
+    return i[keep], j[keep]
+
+
+# ---------------------------------------------------------------------------------------------
+# the checks
+# ---------------------------------------------------------------------------------------------
+
+
+def _structure(points: Any, quads: Any) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Shapes, dtypes, finiteness, ids in range and distinct within each quad."""
+    pts = np.asarray(points)
+    qs = np.asarray(quads)
+    if pts.ndim != 2 or pts.shape[1] != 2 or not np.issubdtype(pts.dtype, np.number):
+        return pts, qs, [f"points must be an (n, 2) array of numbers, got shape {pts.shape}"]
+    pts = pts.astype(np.float64)
+    bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
+    if bad.size:
+        return pts, qs, [f"point {bad[0]} is not finite: {_xy(pts[bad[0]])}"
+                         + (f" (and {bad.size - 1} more)" if bad.size > 1 else "")]
+    if qs.ndim != 2 or qs.shape[1] != 4:
+        return pts, qs, [f"cells must be quads: expected an (m, 4) array, got shape {qs.shape}"]
+    if qs.size and not np.issubdtype(qs.dtype, np.integer):
+        return pts, qs, [f"quads must hold integer vertex ids, got dtype {qs.dtype}"]
+    if len(qs) == 0:
+        return pts, qs, ["the mesh has no quads"]
+    qs = qs.astype(np.int64)
+    reasons: list[str] = []
+    out = np.flatnonzero(((qs < 0) | (qs >= len(pts))).any(axis=1))
+    reasons += _capped(
+        (f"quad {q} refers to vertex {qs[q][(qs[q] < 0) | (qs[q] >= len(pts))][0]}, "
+         f"but there are {len(pts)} points" for q in out), out.size, "quads with bad ids",
+    )
+    s = np.sort(qs, axis=1)
+    rep = np.flatnonzero((s[:, 1:] == s[:, :-1]).any(axis=1))
+    reasons += _capped(
+        (f"quad {q} repeats vertex {s[q][1:][s[q][1:] == s[q][:-1]][0]}" for q in rep),
+        rep.size, "quads with a repeated vertex",
+    )
+    return pts, qs, reasons
+
+
+def _orientation(pts: np.ndarray, qs: np.ndarray, corner_sj: np.ndarray, area: np.ndarray,
+                 good: np.ndarray) -> list[str]:
+    """Strictly convex and counter-clockwise: every corner's scaled Jacobian above tol."""
+    cw = np.flatnonzero(area <= 0)
+    reasons = _capped(
+        (f"quad {q} is clockwise (or degenerate) near {_xy(pts[qs[q]].mean(axis=0))}"
+         for q in cw), cw.size, "clockwise quads",
+    )
+    nonconvex = np.flatnonzero(~good & (area > 0))
+    worst = corner_sj.argmin(axis=0)
+
+    def line(q: int) -> str:
+        k = worst[q]
+        return (f"quad {q} is not convex at {_xy(pts[qs[q, k]])} "
+                f"(scaled Jacobian {corner_sj[k, q]:.3g})")
+
+    return reasons + _capped((line(q) for q in nonconvex), nonconvex.size, "non-convex quads")
+
+
+def _edge_table(keys: np.ndarray, fwd: np.ndarray, n: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distinct edges ``(e, 2)``, their use counts, and how many uses run low id -> high id."""
+    k2 = np.sort(keys * 2 + fwd, kind="stable")
+    k = k2 >> 1
+    starts = np.flatnonzero(np.concatenate(([True], k[1:] != k[:-1])))
+    counts = np.diff(np.append(starts, k.size))
+    forward = np.add.reduceat(k2 & 1, starts)
+    uniq = k[starts]
+    return np.stack([uniq // n, uniq % n], axis=1), counts, forward
+
+
+def _conformity(pts: np.ndarray, qs: np.ndarray, keys: np.ndarray, edges: np.ndarray,
+                counts: np.ndarray, forward: np.ndarray) -> list[str]:
+    """Each edge used once (boundary) or twice in opposite directions (interior)."""
+    n = len(pts)
+
+    def users(e: int) -> str:
+        key = edges[e, 0] * n + edges[e, 1]
+        return " and ".join(str(q) for q in np.flatnonzero(keys == key) // 4)
+
+    def seg(e: int) -> str:
+        a, b = edges[e]
+        return f"edge {a}-{b} from {_xy(pts[a])} to {_xy(pts[b])}"
+
+    many = np.flatnonzero(counts > 2)
+    same = np.flatnonzero((counts == 2) & (forward != 1))
+    return _capped(
+        (f"{seg(e)} is used by {counts[e]} quads ({users(e)})" for e in many),
+        many.size, "edges used by more than two quads",
+    ) + _capped(
+        (f"{seg(e)} runs the same way in quads {users(e)} (one is flipped or they overlap)"
+         for e in same), same.size, "edges shared in the same direction",
+    )
+
+
+def _vertices_against_quads(pts: np.ndarray, p: np.ndarray, qs: np.ndarray, used: np.ndarray,
+                            good: np.ndarray, eps: float) -> list[str]:
+    """No used vertex inside, on an edge of (hanging) or on a corner of (coincident) a quad
+    it does not belong to."""
+    gq = np.flatnonzero(good)
+    vid = np.flatnonzero(used)
+    vi, qi = _box_pairs(p[vid], p[vid], *_quad_boxes(p, qs[gq], eps))
+    vi, qi = vid[vi], gq[qi]
+    own = (qs[qi] == vi[:, None]).any(axis=1)
+    vi, qi = vi[~own], qi[~own]
+    if vi.size == 0:
+        return []
+
+    c = p[qs[qi]]                                    # (k, 4, 2)
+    e = c[:, [1, 2, 3, 0]] - c
+    r = p[vi][:, None, :] - c
+    length = np.hypot(e[..., 0], e[..., 1])
+    dist = (e[..., 0] * r[..., 1] - e[..., 1] * r[..., 0]) / length   # > 0: left of the edge
+    dmin = dist.min(axis=1)
+    inside = dmin > eps
+    touch = (dmin >= -eps) & ~inside
+    corner_d = np.hypot(r[..., 0], r[..., 1])
+    at_corner = touch & (corner_d.min(axis=1) <= eps)
+    hanging = touch & ~at_corner
+
+    reasons: list[str] = []
+    twin = qs[qi[at_corner], corner_d[at_corner].argmin(axis=1)]
+    pairs = np.unique(np.sort(np.stack([vi[at_corner], twin], axis=1), axis=1), axis=0)
+    reasons += _capped(
+        (f"vertex {v} at {_xy(pts[v])} coincides with vertex {w}" for v, w in pairs),
+        len(pairs), "coincident vertex pairs",
+    )
+    hv, first = np.unique(vi[hanging], return_index=True)
+    hq = qi[hanging][first]
+    hk = dist[hanging].argmin(axis=1)[first]
+    reasons += _capped(
+        (f"vertex {v} at {_xy(pts[v])} hangs on edge {qs[q, k]}-{qs[q, (k + 1) % 4]} of quad "
+         f"{q} (non-conformal)" for v, q, k in zip(hv, hq, hk)),
+        hv.size, "hanging vertices",
+    )
+    iv, first = np.unique(vi[inside], return_index=True)
+    iq = qi[inside][first]
+    reasons += _capped(
+        (f"vertex {v} at {_xy(pts[v])} lies inside quad {q} (quads overlap)"
+         for v, q in zip(iv, iq)),
+        iv.size, "vertices inside other quads",
+    )
+    return reasons
+
+
+def _crossings(pts: np.ndarray, p: np.ndarray, edges: np.ndarray, eps: float) -> list[str]:
+    """No two edges cross properly (touching is the hanging-vertex check's business)."""
+    seg = p[edges]                                   # (e, 2, 2)
+    i, j = _box_pairs(np.minimum(seg[:, 0], seg[:, 1]), np.maximum(seg[:, 0], seg[:, 1]))
+    keep = (edges[i, 0] != edges[j, 0]) & (edges[i, 0] != edges[j, 1]) \
+        & (edges[i, 1] != edges[j, 0]) & (edges[i, 1] != edges[j, 1])
+    i, j = i[keep], j[keep]
+    if i.size == 0:
+        return []
+    a, b = seg[i, 0], seg[i, 1]
+    c, d = seg[j, 0], seg[j, 1]
+
+    def side(o: np.ndarray, u: np.ndarray, x: np.ndarray) -> np.ndarray:
+        du = u - o
+        dx = x - o
+        return (du[:, 0] * dx[:, 1] - du[:, 1] * dx[:, 0]) / np.hypot(du[:, 0], du[:, 1])
+
+    s1, s2, s3, s4 = side(a, b, c), side(a, b, d), side(c, d, a), side(c, d, b)
+    proper = (s1 * s2 < 0) & (s3 * s4 < 0) & (np.minimum(
+        np.minimum(np.abs(s1), np.abs(s2)), np.minimum(np.abs(s3), np.abs(s4))) > eps)
+    hit = np.flatnonzero(proper)
+
+    def line(h: int) -> str:
+        ei, ej = edges[i[h]], edges[j[h]]
+        t = s3[h] / (s3[h] - s4[h])
+        x = pts[ei[0]] + t * (pts[ei[1]] - pts[ei[0]])
+        return f"edges {ei[0]}-{ei[1]} and {ej[0]}-{ej[1]} cross at {_xy(x)} (quads overlap)"
+
+    return _capped((line(h) for h in hit), hit.size, "crossing edge pairs")
+
+
+def _ring_area(ring: np.ndarray) -> float:
+    nxt = np.roll(ring, -1, axis=0)
+    return 0.5 * float(np.sum(ring[:, 0] * nxt[:, 1] - ring[:, 1] * nxt[:, 0]))
+
+
+def _area(area: np.ndarray, regions: list, frame: _Frame, rtol: float) -> list[str]:
+    """The mesh covers exactly the domain's area."""
+    target = sum(abs(_ring_area(ext)) - sum(abs(_ring_area(h)) for h in holes)
+                 for ext, holes in regions)
+    got = float(area.sum())
+    if abs(got - target) <= rtol * abs(target):
+        return []
+    s2 = frame.scale**2
+    rel = abs(got - target) / abs(target) if target else float("inf")
+    return [(f"mesh area {got * s2:.10g} differs from the domain area {target * s2:.10g} "
+            f"(relative difference {rel:.3g})")]
+
+
+def _domain_boundary(regions: list) -> np.ndarray:
+    """Segments ``(k, 2, 2)`` of the domain boundary; curves shared by two regions cancel."""
+    segs = np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], axis=1)
+                           for ext, holes in regions for r in (ext, *holes)])
+    flip = (segs[:, 0, 0] > segs[:, 1, 0]) | (
+        (segs[:, 0, 0] == segs[:, 1, 0]) & (segs[:, 0, 1] > segs[:, 1, 1]))
+    canon = np.where(flip[:, None, None], segs[:, ::-1], segs).reshape(-1, 4)
+    rows, counts = np.unique(canon, axis=0, return_counts=True)
+    return rows[counts == 1].reshape(-1, 2, 2)
+
+
+def _on_domain_boundary(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regions: list,
+                        frame: _Frame) -> list[str]:
+    """Every mesh boundary vertex and boundary-edge midpoint lies on the domain boundary."""
+    tree = shapely.STRtree(shapely.linestrings(_domain_boundary(regions)))
+
+    def off(xy: np.ndarray) -> np.ndarray:
+        hit = np.zeros(len(xy), dtype=bool)
+        if len(xy):
+            hit[tree.query(shapely.points(xy), predicate="dwithin", distance=frame.eps)[0]] = True
+        return np.flatnonzero(~hit)
+
+    def distance(xy: np.ndarray) -> float:
+        _, d = tree.query_nearest(shapely.points(xy), return_distance=True)
+        return float(d[0]) * frame.scale
+
+    bv = np.unique(bedges)
+    bad_v = bv[off(p[bv])]
+    reasons = _capped(
+        (f"boundary vertex {v} at {_xy(pts[v])} is off the domain boundary "
+         f"(distance {distance(p[v]):.3g})" for v in bad_v),
+        bad_v.size, "boundary vertices off the domain boundary",
+    )
+    mid = 0.5 * (p[bedges[:, 0]] + p[bedges[:, 1]])
+    bad_e = off(mid)
+    reasons += _capped(
+        (f"boundary edge {bedges[e, 0]}-{bedges[e, 1]} leaves the domain boundary: its midpoint "
+         f"{_xy(0.5 * (pts[bedges[e, 0]] + pts[bedges[e, 1]]))} is "
+         f"{distance(mid[e]):.3g} away" for e in bad_e),
+        bad_e.size, "boundary edges off the domain boundary",
+    )
+    return reasons
+
+
+def _turning_vertices(ring: np.ndarray) -> np.ndarray:
+    """Vertices of an open ring where the boundary turns by more than `CORNER_TURN_DEG`."""
+    if len(ring) < 3:
+        return ring[:0]
+    v_in = ring - np.roll(ring, 1, axis=0)
+    v_out = np.roll(ring, -1, axis=0) - ring
+    turn = np.degrees(np.abs(np.arctan2(v_in[:, 0] * v_out[:, 1] - v_in[:, 1] * v_out[:, 0],
+                                        np.sum(v_in * v_out, axis=1))))
+    return ring[turn > CORNER_TURN_DEG]
+
+
+def _corners_kept(corners: np.ndarray, frame: _Frame, p: np.ndarray, used: np.ndarray,
+                  what: str) -> list[str]:
+    """Each corner coincides (within eps) with a used mesh vertex."""
+    if len(corners) == 0:
+        return []
+    local = frame.to_local(corners)
+    vid = np.flatnonzero(used)
+    k, v = _box_pairs(local - frame.eps, local + frame.eps, p[vid], p[vid])
+    d = np.hypot(*(p[vid[v]] - local[k]).T)
+    found = np.zeros(len(corners), dtype=bool)
+    found[k[d <= frame.eps]] = True
+    missing = np.flatnonzero(~found)
+    return _capped(
+        (f"{what} {_xy(corners[k])} is not a mesh vertex" for k in missing),
+        missing.size, f"{what}s missing",
+    )
