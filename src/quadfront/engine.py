@@ -63,10 +63,15 @@ def _wedge_ok(S, node, qxn, qyn, qxp, qyp, same_next, same_prev):
 
 @njit(cache=True)
 def guard(S, q, nodes, L, buf):
-    """True when the quad q (4, 2) with corners at front nodes (or -1 = new vertex) is valid."""
+    """Clearance of the quad q (4, 2) with corners at front nodes (or -1 = new vertex); -1 if invalid.
+
+    The clearance is the distance from the new vertices to the nearest front
+    edge not touching the quad, in local lengths (capped at 1; 1 when the quad
+    has no new vertex): the selection prefers quads that leave room.
+    """
     P, FN = S[0], S[2]
     if quad_min_sj(q) < SJ_VALID:
-        return False
+        return -1.0
     vid = np.empty(4, np.int64)
     for k in range(4):
         vid[k] = FN[nodes[k], V] if nodes[k] >= 0 else -1
@@ -85,7 +90,7 @@ def guard(S, q, nodes, L, buf):
         kp = (k + 3) % 4
         if not _wedge_ok(S, n, q[kn, 0], q[kn, 1], q[kp, 0], q[kp, 1],
                          front_edge[k], front_edge[kp] and FN[n, PREV] == nodes[kp]):
-            return False
+            return -1.0
     # local search
     xmin = min(q[0, 0], q[1, 0], q[2, 0], q[3, 0]) - NEAR_VERTEX * L
     xmax = max(q[0, 0], q[1, 0], q[2, 0], q[3, 0]) + NEAR_VERTEX * L
@@ -93,10 +98,11 @@ def guard(S, q, nodes, L, buf):
     ymax = max(q[0, 1], q[1, 1], q[2, 1], q[3, 1]) + NEAR_VERTEX * L
     m = grid_query(S, xmin, ymin, xmax, ymax, buf)
     if m >= buf.shape[0]:
-        return False
+        return -1.0
     tv2 = (NEAR_VERTEX * L) ** 2
     te2 = (NEAR_EDGE * L) ** 2
     tiny2 = (1e-6 * L) ** 2
+    clear2 = L * L
     for i in range(m):
         e = buf[i]
         e2 = FN[e, NEXT]
@@ -123,7 +129,7 @@ def guard(S, q, nodes, L, buf):
                     inq = False
                     break
             if inq:
-                return False
+                return -1.0
         incident = False
         for k in range(4):
             if vid[k] >= 0 and (va == vid[k] or vb == vid[k]):
@@ -140,15 +146,17 @@ def guard(S, q, nodes, L, buf):
             d2 = segment_segment_dist2(q[k, 0], q[k, 1], q[k1, 0], q[k1, 1], ax, ay, bx, by)
             lim = tiny2 if incident else te2
             if d2 <= lim:
-                return False
+                return -1.0
         for k in range(4):
             if vid[k] >= 0:
                 continue
             d2 = point_segment_dist2(q[k, 0], q[k, 1], ax, ay, bx, by)
             lim = tiny2 if incident else tv2
             if d2 <= lim:
-                return False
-    return True
+                return -1.0
+            if not incident and d2 < clear2:
+                clear2 = d2
+    return min(1.0, math.sqrt(clear2) / L)
 
 
 @njit(cache=True)
@@ -273,7 +281,7 @@ def try_close(S, loop, buf):
                 + math.hypot(q[2, 0] - q[1, 0], q[2, 1] - q[1, 1])
                 + math.hypot(q[3, 0] - q[2, 0], q[3, 1] - q[2, 1])
                 + math.hypot(q[0, 0] - q[3, 0], q[0, 1] - q[3, 1]))
-    if not guard(S, q, nodes, L, buf):
+    if guard(S, q, nodes, L, buf) < 0.0:
         return False
     add_quad(S, FN[nodes[0], V], FN[nodes[1], V], FN[nodes[2], V], FN[nodes[3], V])
     for k in range(4):
@@ -516,6 +524,14 @@ def _proposal_quad(S, n, PR, i, q, nodes):
 
 
 @njit(cache=True)
+def _clearance_factor(c):
+    """Score factor for a quad whose new vertices lie c local lengths from other front parts."""
+    if c >= 0.9:
+        return 1.0
+    return (c / 0.9) ** 0.7
+
+
+@njit(cache=True)
 def run(S, max_steps):
     """Advance the front until every loop is closed, it is stuck, or the step bound is hit."""
     P, FN, FANG, LP, C = S[0], S[2], S[3], S[4], S[12]
@@ -556,28 +572,33 @@ def run(S, max_steps):
                 relax = 0
                 continue
         cnt = rules_propose(S, n, PR, buf, relax)
-        done = False
+        L = 0.5 * (F.edge_len(S, n) + F.edge_len(S, FN[n, PREV]))
+        best = -1
+        best_score = 0.0
         for i in range(cnt):
-            if PR[i, 1] < THRESH[relax]:
+            raw = PR[i, 1]
+            if raw < THRESH[relax] or raw <= best_score:
                 break
             t = int(PR[i, 0])
             if t == T_CONNECT:
-                ok = guard_chain(S, n, int(PR[i, 6]), 0.5 * (F.edge_len(S, n)
-                                                               + F.edge_len(S, FN[n, PREV])), buf)
+                adj = raw if guard_chain(S, n, int(PR[i, 6]), L, buf) else -1.0
             else:
                 _proposal_quad(S, n, PR, i, q, nodes)
-                L = 0.5 * (F.edge_len(S, n) + F.edge_len(S, FN[n, PREV]))
-                ok = guard(S, q, nodes, L, buf)
-            if ok:
-                if i > 0:
-                    C[C_FB_NEXT] += 1
-                if relax == 1:
-                    C[C_FB_RELAX1] += 1
-                elif relax == 2:
-                    C[C_FB_RELAX2] += 1
-                apply(S, n, PR, i)
-                done = True
-                break
+                c = guard(S, q, nodes, L, buf)
+                adj = -1.0 if c < 0.0 else raw * _clearance_factor(c)
+            if adj >= THRESH[relax] and adj > best_score:
+                best = i
+                best_score = adj
+        done = False
+        if best >= 0:
+            if best > 0:
+                C[C_FB_NEXT] += 1
+            if relax == 1:
+                C[C_FB_RELAX1] += 1
+            elif relax == 2:
+                C[C_FB_RELAX2] += 1
+            apply(S, n, PR, best)
+            done = True
         if done:
             C[C_STEPS] += 1
             relax = 0

@@ -155,12 +155,76 @@ def pillow(points: np.ndarray, loop: np.ndarray):
     ids = np.arange(base, base + 4)
     quads = np.array([[loop[k], loop[(k + 1) % 4], ids[(k + 1) % 4], ids[k]] for k in range(4)]
                      + [list(ids)], np.int64)
-    for t in (0.35, 0.25, 0.45, 0.18, 0.55, 0.12, 0.08):
-        inner = p + t * L * bis
-        allp = np.vstack([points, inner])
-        if _convex_ok(allp, quads):
-            return inner, quads
+    reflex = np.array([_turn(p, k) < 0 for k in range(4)])
+    fr = (0.5, 0.8, 0.35, 1.1, 0.25, 1.4)
+    fc = (0.3, 0.18, 0.45, 0.1, 0.6, 0.05)
+    for a in fr:
+        for b in fc:
+            t = np.where(reflex, a, b)
+            inner = p + (t * L)[:, None] * bis
+            allp = np.vstack([points, inner])
+            if _convex_ok(allp, quads):
+                return inner, quads
     return None
+
+
+def _turn(p, k):
+    a = p[k] - p[k - 1]
+    b = p[(k + 1) % len(p)] - p[k]
+    return a[0] * b[1] - a[1] * b[0]
+
+
+def region_split(points: np.ndarray, loops: list[np.ndarray]):
+    """Guaranteed-for-polygons mesh of a whole region: coarse triangles split into three quads.
+
+    The coarse polygon takes every other seed of every loop, starting at the
+    loop's first seed (a corner: seeding gives every corner-to-corner chain an
+    even number of edges), so corners stay and the skipped seeds serve as the
+    midpoints of the coarse boundary edges. Returns (new_points, quads) or None.
+    """
+    import shapely
+
+    coarse = [lp[0::2] for lp in loops]
+    fine = [lp[1::2] for lp in loops]
+    poly = shapely.Polygon(points[coarse[0]], [points[c] for c in coarse[1:]])
+    if not poly.is_valid or poly.area <= 0:
+        return None
+    key = {}
+    mid_of = {}
+    for c, f in zip(coarse, fine):
+        for i in range(len(c)):
+            key[tuple(points[c[i]])] = int(c[i])
+            a, b = int(c[i]), int(c[(i + 1) % len(c)])
+            mid_of[(a, b)] = mid_of[(b, a)] = int(f[i])
+    tris = shapely.get_parts(shapely.constrained_delaunay_triangles(poly))
+    new_pts: list[np.ndarray] = []
+    base = len(points)
+
+    def new_point(xy):
+        new_pts.append(np.asarray(xy, float))
+        return base + len(new_pts) - 1
+
+    quads = []
+    for t in tris:
+        xy = np.asarray(t.exterior.coords)[:3]
+        ids = [key[tuple(p)] for p in xy]
+        if polygon_area(xy) < 0:
+            ids = ids[::-1]
+        a, b, c = ids
+        g = new_point(points[[a, b, c]].mean(axis=0))
+        m = {}
+        for i, j in ((a, b), (b, c), (c, a)):
+            if (i, j) not in mid_of:
+                mid_of[(i, j)] = mid_of[(j, i)] = new_point(0.5 * (points[i] + points[j]))
+            m[(i, j)] = mid_of[(i, j)]
+        quads.append((a, m[(a, b)], g, m[(c, a)]))
+        quads.append((b, m[(b, c)], g, m[(a, b)]))
+        quads.append((c, m[(c, a)], g, m[(b, c)]))
+    allp = np.vstack([points] + ([np.array(new_pts)] if new_pts else []))
+    q = np.array(quads, np.int64)
+    if not _convex_ok(allp, q):
+        return None
+    return np.array(new_pts).reshape(-1, 2), q
 
 
 def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, counts, depth=0):

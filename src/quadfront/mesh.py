@@ -194,9 +194,20 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types):
                          seed_size=np.maximum(sizes, 1e-12), max_size=mx)
             return r2
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
-        points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n, adv, fallbacks)
-        fallbacks["loops_closed_by_last_resort"] = fallbacks.get("loops_closed_by_last_resort", 0) \
-            + len(res.remaining)
+        try:
+            points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n, adv,
+                                               fallbacks)
+            fallbacks["loops_closed_by_last_resort"] = \
+                fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
+        except MeshingError:
+            from .fallback import region_split
+
+            whole = region_split(P, lp_local)
+            if whole is None:
+                raise
+            points = np.vstack([P, whole[0]])
+            quads = whole[1]
+            fallbacks["region_split"] = fallbacks.get("region_split", 0) + 1
     # back to global ids: boundary points keep their seed ids, new points follow
     out = quads.copy()
     is_b = quads < len(P)

@@ -1,0 +1,263 @@
+"""Figures of quad meshes: edges, extraordinary points, faces coloured by quality or region.
+
+This is the only module that imports matplotlib, and only inside functions. Edges are drawn as one
+NaN-separated path and faces as one PolyCollection, so 200k quads take a couple of seconds.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from quadfront.errors import OptionError, QuadfrontError
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+__all__ = ["extraordinary_points", "plot", "save_png", "scaled_jacobian"]
+
+_COLORS = (None, "quality", "region")
+_EDGE_COLOR = "0.15"
+_EP_COLOR = "red"
+
+
+def plot(
+    points: np.ndarray,
+    quads: np.ndarray,
+    *,
+    ax: Axes | None = None,
+    ep_mask: np.ndarray | None = None,
+    color: str | None = None,
+    region: np.ndarray | None = None,
+    title: str | None = None,
+    zoom: tuple[float, float, float, float] | None = None,
+) -> Axes:
+    """Draw the mesh edges and extraordinary points on ``ax`` (default: the current axes).
+
+    ``ep_mask`` (n,) bool marks the vertices drawn as red dots; by default the interior vertices
+    of valence != 4. ``color`` is None (edges only), "quality" (faces by scaled Jacobian, with a
+    colour bar) or "region" (faces by ``region`` id). ``zoom`` = (xmin, ymin, xmax, ymax).
+    """
+    points, quads = _checked(points, quads)
+    if color not in _COLORS:
+        raise OptionError(f"unknown color {color!r} (choose quality or region)")
+    if color == "region":
+        if region is None:
+            raise OptionError("color='region' needs region ids (one per quad)")
+        region = np.asarray(region).reshape(-1)
+        if region.shape != (len(quads),):
+            raise QuadfrontError(f"region has {region.size} ids for {len(quads)} quads")
+    if ep_mask is None:
+        ep_mask = extraordinary_points(points, quads)
+    ep_mask = np.asarray(ep_mask, dtype=bool).reshape(-1)
+    if ep_mask.shape != (len(points),):
+        raise QuadfrontError(f"ep_mask has {ep_mask.size} entries for {len(points)} points")
+
+    if ax is None:
+        ax = _pyplot().gca()
+
+    visible = _visible(points, quads, zoom)
+    shown = quads[visible]
+    lw = float(np.clip(20.0 / np.sqrt(max(len(shown), 1)), 0.1, 0.8))
+    if color is None:
+        _draw_edges(ax, points, shown, lw)
+    else:
+        _draw_faces(ax, points, shown, color, region[visible] if color == "region" else None, lw)
+
+    eps = points[ep_mask]
+    if zoom is not None:
+        eps = eps[_inside(eps, zoom)]
+    if len(eps):
+        size = float(np.clip(400.0 / np.sqrt(max(len(shown), 1)), 1.0, 16.0))
+        ax.scatter(eps[:, 0], eps[:, 1], s=size, c=_EP_COLOR, linewidths=0, zorder=3)
+
+    ax.set_aspect("equal")
+    if zoom is not None:
+        xmin, ymin, xmax, ymax = zoom
+        ax.set_xlim(xmin, xmax)
+        ax.set_ylim(ymin, ymax)
+    elif len(points):
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        pad = 0.02 * float(max(hi - lo)) or 1.0
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_axis_off()
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def save_png(
+    path: str | os.PathLike[str],
+    points: np.ndarray,
+    quads: np.ndarray,
+    *,
+    dpi: int = 150,
+    width: float = 8.0,
+    **kw: Any,
+) -> Path:
+    """Write a PNG of the mesh (``width`` inches wide at ``dpi``) atomically; return the path.
+
+    Keyword arguments go to :func:`plot`.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise QuadfrontError(f"cannot write '{path}': directory '{path.parent}' does not exist")
+    points, quads = _checked(points, quads)
+    zoom = kw.get("zoom")
+    if zoom is not None:
+        aspect = (zoom[3] - zoom[1]) / max(zoom[2] - zoom[0], 1e-300)
+    elif len(points):
+        extent = np.ptp(points, axis=0)
+        aspect = float(extent[1] / extent[0]) if extent[0] > 0 else 1.0
+    else:
+        aspect = 1.0
+    height = float(np.clip(width * aspect, 0.3 * width, 1.5 * width))
+    if kw.get("color") == "quality":
+        width *= 1.15  # room for the colour bar
+    if kw.get("title"):
+        height += 0.4
+
+    fig = Figure(figsize=(width, height), dpi=dpi)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    plot(points, quads, ax=ax, **kw)
+    fig.tight_layout(pad=0.3)
+
+    tmp = _fresh_temp(path)
+    try:
+        fig.savefig(tmp, format="png", dpi=dpi)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise QuadfrontError(f"cannot write '{path}': {exc.strerror or exc}") from exc
+        raise
+    return path
+
+
+def scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Per quad, the minimum over corners of ``cross(e1, e2) / (|e1| |e2|)`` (1 for a square)."""
+    corners = points[quads]  # (m, 4, 2)
+    e1 = np.roll(corners, -1, axis=1) - corners
+    e2 = np.roll(corners, 1, axis=1) - corners
+    cross = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+    norms = np.linalg.norm(e1, axis=2) * np.linalg.norm(e2, axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sj = np.where(norms > 0, cross / norms, -1.0)
+    return sj.min(axis=1) if len(quads) else np.zeros(0)
+
+
+def extraordinary_points(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Bool (n,): interior vertices whose valence (edges at the vertex) is not 4."""
+    edges, counts = _unique_edges(quads, len(points))
+    valence = np.bincount(edges.reshape(-1), minlength=len(points))
+    boundary = np.zeros(len(points), dtype=bool)
+    boundary[edges[counts == 1].reshape(-1)] = True
+    return (valence > 0) & ~boundary & (valence != 4)
+
+
+def _checked(points: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    points = np.asarray(points, dtype=np.float64)
+    quads = np.asarray(quads, dtype=np.int64).reshape(-1, 4)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise QuadfrontError(f"points must have shape (n, 2), got {points.shape}")
+    if quads.size and (quads.min() < 0 or quads.max() >= len(points)):
+        raise QuadfrontError(
+            f"quads refer to vertices {quads.min()}..{quads.max()} but there are {len(points)}"
+        )
+    return points, quads
+
+
+def _unique_edges(quads: np.ndarray, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct edges (k, 2) with a < b, and how many quads use each."""
+    pairs = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
+    pairs.sort(axis=1)
+    keys, counts = np.unique(pairs[:, 0] * n_points + pairs[:, 1], return_counts=True)
+    return np.column_stack([keys // n_points, keys % n_points]), counts
+
+
+def _visible(points: np.ndarray, quads: np.ndarray, zoom: tuple | None) -> np.ndarray:
+    """Bool (m,): quads whose bounding box meets the zoom window (all when there is none)."""
+    if zoom is None or not len(quads):
+        return np.ones(len(quads), dtype=bool)
+    xmin, ymin, xmax, ymax = zoom
+    corners = points[quads]
+    lo, hi = corners.min(axis=1), corners.max(axis=1)
+    return (hi[:, 0] >= xmin) & (lo[:, 0] <= xmax) & (hi[:, 1] >= ymin) & (lo[:, 1] <= ymax)
+
+
+def _inside(xy: np.ndarray, zoom: tuple) -> np.ndarray:
+    xmin, ymin, xmax, ymax = zoom
+    return (xy[:, 0] >= xmin) & (xy[:, 0] <= xmax) & (xy[:, 1] >= ymin) & (xy[:, 1] <= ymax)
+
+
+def _draw_edges(ax: Axes, points: np.ndarray, quads: np.ndarray, lw: float) -> None:
+    """All distinct edges as one NaN-separated line: far faster than a LineCollection."""
+    edges, _ = _unique_edges(quads, len(points))
+    path = np.full((len(edges), 3, 2), np.nan)
+    path[:, :2] = points[edges]
+    path = path.reshape(-1, 2)
+    ax.plot(path[:, 0], path[:, 1], color=_EDGE_COLOR, linewidth=lw, solid_capstyle="butt")
+
+
+def _draw_faces(
+    ax: Axes,
+    points: np.ndarray,
+    quads: np.ndarray,
+    color: str,
+    region: np.ndarray | None,
+    lw: float,
+) -> None:
+    import matplotlib
+    from matplotlib.collections import PolyCollection
+
+    faces = PolyCollection(points[quads], edgecolors=_EDGE_COLOR, linewidths=lw)
+    if color == "quality":
+        sj = scaled_jacobian(points, quads)
+        faces.set_array(sj)
+        faces.set_cmap("viridis")
+        faces.set_clim(min(0.0, float(sj.min())) if len(sj) else 0.0, 1.0)
+        ax.add_collection(faces)
+        ax.figure.colorbar(faces, ax=ax, label="scaled Jacobian", shrink=0.8)
+    else:
+        palette = matplotlib.colormaps["tab10"]
+        faces.set_facecolor(palette(np.mod(region, 10), alpha=0.55))
+        ax.add_collection(faces)
+
+
+def _pyplot() -> Any:
+    """matplotlib.pyplot, on the Agg backend when there is no display and no choice was made."""
+    import matplotlib
+
+    headless = sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
+    if headless and "MPLBACKEND" not in os.environ and "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _fresh_temp(path: Path) -> Path:
+    """Create an empty, uniquely named file beside ``path`` (mode from the umask, like open)."""
+    for _ in range(100):
+        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(4)}.tmp{path.suffix}")
+        try:
+            fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise QuadfrontError(f"cannot write '{path}': {exc.strerror or exc}") from exc
+        os.close(fd)
+        return tmp
+    raise QuadfrontError(f"cannot write '{path}': no free temporary name")
