@@ -40,7 +40,7 @@ WEDGE_EPS = 1e-7     # angular margin of the wedge test (radians)
 NEAR_VERTEX = 0.30   # new vertex at least this many local lengths from other front edges
 NEAR_EDGE = 0.08     # new edges at least this many local lengths from other front edges
 THRESH = (0.30, 0.10, 1e-12)
-REJECT_KEY = 10.0
+REJECT_KEY = 20.0
 
 
 @njit(cache=True)
@@ -557,10 +557,10 @@ def run(S, max_steps):
                 return
             relax += 1
             if n >= 0 and FN[n, ALIVE] == 1 and FN[n, STAMP] == stamp:
-                heap_push(S, FANG[n], n, stamp)
+                heap_push(S, F.heap_key(S, n), n, stamp)
             for m in range(C[C_NN]):
                 if FN[m, ALIVE] == 1:
-                    heap_push(S, FANG[m], m, FN[m, STAMP])
+                    heap_push(S, F.heap_key(S, m), m, FN[m, STAMP])
             continue
         if FN[n, ALIVE] != 1 or FN[n, STAMP] != stamp:
             continue

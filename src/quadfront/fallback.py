@@ -129,43 +129,39 @@ def triangle_split(points: np.ndarray, loop: np.ndarray):
     return None
 
 
-def pillow(points: np.ndarray, loop: np.ndarray):
+def pillow(points: np.ndarray, loop: np.ndarray, tries: int = 4000, seed: int = 0):
     """Fill a loop of four edges with five quads: an inner copy joined by a ring of four.
 
-    Works for darts (one reflex corner), which no single quad can fill: the
-    inner copy of the reflex corner moves along its bisector. Returns
-    (new_points (4, 2), quads (5, 4)) or None when no tried placement is valid.
+    Works for darts (one reflex corner), which no single quad can fill. The
+    inner vertices are searched among random convex combinations of the loop
+    vertices (seeded, vectorised); the placement with the best worst scaled
+    Jacobian among the valid ones wins. Returns (new_points (4, 2), quads (5, 4))
+    or None when no tried placement is valid.
     """
     if len(loop) != 4:
         return None
     p = points[loop]
     base = len(points)
-    e = np.roll(p, -1, axis=0) - p
-    L = float(np.mean(np.linalg.norm(e, axis=1)))
-    inner = np.zeros((4, 2))
-    bis = np.zeros((4, 2))
-    for k in range(4):
-        a = p[(k + 1) % 4] - p[k]
-        b = p[(k + 3) % 4] - p[k]
-        a /= np.linalg.norm(a)
-        b /= np.linalg.norm(b)
-        ang = math.atan2(a[0] * b[1] - a[1] * b[0], a @ b) % (2 * math.pi)
-        c, s = math.cos(ang / 2), math.sin(ang / 2)
-        bis[k] = (c * a[0] - s * a[1], s * a[0] + c * a[1])
     ids = np.arange(base, base + 4)
     quads = np.array([[loop[k], loop[(k + 1) % 4], ids[(k + 1) % 4], ids[k]] for k in range(4)]
                      + [list(ids)], np.int64)
-    reflex = np.array([_turn(p, k) < 0 for k in range(4)])
-    fr = (0.5, 0.8, 0.35, 1.1, 0.25, 1.4)
-    fc = (0.3, 0.18, 0.45, 0.1, 0.6, 0.05)
-    for a in fr:
-        for b in fc:
-            t = np.where(reflex, a, b)
-            inner = p + (t * L)[:, None] * bis
-            allp = np.vstack([points, inner])
-            if _convex_ok(allp, quads):
-                return inner, quads
-    return None
+    rng = np.random.default_rng(seed)
+    w = rng.dirichlet(np.ones(4), size=(tries, 4))            # (tries, 4 inner, 4 weights)
+    own = rng.uniform(0.2, 0.9, size=(tries, 4, 1))
+    w = (1 - own) * w + own * np.eye(4)[None]
+    inner = w @ p                                               # (tries, 4, 2)
+    allp = np.concatenate([np.broadcast_to(p, (tries, 4, 2)), inner], axis=1)
+    local = np.array([[k, (k + 1) % 4, 4 + (k + 1) % 4, 4 + k] for k in range(4)] + [[4, 5, 6, 7]])
+    c = allp[:, local]                                          # (tries, 5, 4, 2)
+    e1 = np.roll(c, -1, axis=2) - c
+    e0 = c - np.roll(c, 1, axis=2)
+    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
+    sj = cr / (np.linalg.norm(e0, axis=3) * np.linalg.norm(e1, axis=3) + 1e-300)
+    worst = sj.min(axis=(1, 2))
+    best = int(np.argmax(worst))
+    if worst[best] <= 1e-4:
+        return None
+    return inner[best].copy(), quads
 
 
 def _turn(p, k):
@@ -252,22 +248,31 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
             keep = np.ones(len(quads), bool)
             keep[sel] = False
             res = advance_fn(points, loops, boundary, sizes, max_size)
-            if res is None:
-                continue
             newp = res.points[len(points):]
             p2 = np.vstack([points, newp])
             b2 = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
             q2 = np.vstack([quads[keep], res.quads])
+            ok = True
             if res.remaining:
                 try:
                     p2, q2, b2 = close_remaining(p2, q2, res.remaining, b2, max_size, advance_fn,
                                                  counts, depth + 1)
                 except MeshingError:
-                    continue
-            points, quads, boundary = p2, q2, b2
-            counts["re_advance"] = counts.get("re_advance", 0) + 1
-            done = True
-            break
+                    ok = False
+            if ok:
+                points, quads, boundary = p2, q2, b2
+                counts["re_advance"] = counts.get("re_advance", 0) + 1
+                done = True
+                break
+            split = triangle_split(points, loops[0]) if len(loops) == 1 else None
+            if split is not None:
+                newp, q = split
+                points = np.vstack([points, newp])
+                boundary = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
+                quads = np.vstack([quads[keep], q])
+                counts["triangle_split"] = counts.get("triangle_split", 0) + 1
+                done = True
+                break
         if not done:
             xy = points[loop].mean(axis=0)
             raise MeshingError(f"could not close a front loop of {len(loop)} edges near "

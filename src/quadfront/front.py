@@ -25,6 +25,7 @@ BFLAG, NQUAD = 0, 1
 C_NP, C_NN, C_NL, C_NQ, C_NH, C_NE, C_MARK, C_STATUS, C_ALIVE_LOOPS = range(9)
 C_SIZE = 64
 STATUS_OK, STATUS_OVERFLOW = 0, 1
+KEY_SIZE_WEIGHT = 0.5
 
 
 def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
@@ -74,7 +75,7 @@ def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.nda
     snx = int(math.ceil((hi[0] - lo[0]) / scell)) + 1
     sny = int(math.ceil((hi[1] - lo[1]) / scell)) + 1
     SG = np.full((sny, snx), max_size)
-    SGP = np.array([lo[0], lo[1], 1.0 / scell, scell, grading])
+    SGP = np.array([lo[0], lo[1], 1.0 / scell, scell, grading, max_size])
     _size_field(SG, SGP, points[bpts], seed_size[bpts])
     S = (P, VI, FN, FANG, LP, Q, HK, HV, GH, GE, GP, GI, C, MARK, SG, SGP)
     k = 0
@@ -182,7 +183,19 @@ def update_angle(S, n):
     b = FN[FN[n, PREV], V]
     FANG[n] = inner_angle(P[v, 0], P[v, 1], P[a, 0], P[a, 1], P[b, 0], P[b, 1])
     FN[n, STAMP] += 1
-    heap_push(S, FANG[n], n, FN[n, STAMP])
+    heap_push(S, heap_key(S, n), n, FN[n, STAMP])
+
+
+@njit(cache=True)
+def heap_key(S, n):
+    """Candidate order: ascending inner angle, finer parts of the front first (as the paper's code)."""
+    P, FN, FANG = S[0], S[2], S[3]
+    v = FN[n, V]
+    a = FN[FN[n, NEXT], V]
+    b = FN[FN[n, PREV], V]
+    ll = 0.5 * (math.hypot(P[a, 0] - P[v, 0], P[a, 1] - P[v, 1])
+                + math.hypot(P[b, 0] - P[v, 0], P[b, 1] - P[v, 1]))
+    return FANG[n] + KEY_SIZE_WEIGHT * min(ll / S[15][5], 2.0)
 
 
 @njit(cache=True)

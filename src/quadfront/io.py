@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import re
 import secrets
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,9 +51,6 @@ _FORMATS: dict[str, _Format] = {
     ".avs": _Format("avsucd", "avsucd:material", always_tagged=True),
     ".dat": _Format("tecplot", "region", dim=2),
     ".tec": _Format("tecplot", "region", dim=2),
-    ".bdf": _Format("nastran", "nastran:ref", region_offset=1),
-    ".fem": _Format("nastran", "nastran:ref", region_offset=1),
-    ".nas": _Format("nastran", "nastran:ref", region_offset=1),
     ".mdpa": _Format("mdpa", None),
     ".post": _Format("permas", None),
     ".dato": _Format("permas", None),
@@ -71,6 +68,43 @@ _REGION_KEYS: tuple[tuple[str, int], ...] = (
     ("avsucd:material", 0),
     ("nastran:ref", 1),
 )
+
+# Readers by extension: meshio's public per-format ``read`` functions. (``meshio.read`` prints
+# and calls sys.exit on a file it cannot parse; these raise instead.) Gmsh before ANSYS for .msh.
+_READERS: dict[str, tuple[Callable[[str], meshio.Mesh], ...]] = {
+    ".vtu": (meshio.vtu.read,),
+    ".vtk": (meshio.vtk.read,),
+    ".msh": (meshio.gmsh.read, meshio.ansys.read),
+    ".xdmf": (meshio.xdmf.read,),
+    ".xmf": (meshio.xdmf.read,),
+    ".med": (meshio.med.read,),
+    ".mesh": (meshio.medit.read,),
+    ".meshb": (meshio.medit.read,),
+    ".vol": (meshio.netgen.read,),
+    ".vol.gz": (meshio.netgen.read,),
+    ".su2": (meshio.su2.read,),
+    ".avs": (meshio.avsucd.read,),
+    ".dat": (meshio.tecplot.read,),
+    ".tec": (meshio.tecplot.read,),
+    ".mdpa": (meshio.mdpa.read,),
+    ".post": (meshio.permas.read,),
+    ".post.gz": (meshio.permas.read,),
+    ".dato": (meshio.permas.read,),
+    ".dato.gz": (meshio.permas.read,),
+    ".obj": (meshio.obj.read,),
+    ".ply": (meshio.ply.read,),
+    ".off": (meshio.off.read,),
+    ".stl": (meshio.stl.read,),
+    ".bdf": (meshio.nastran.read,),
+    ".fem": (meshio.nastran.read,),
+    ".nas": (meshio.nastran.read,),
+    ".e": (meshio.exodus.read,),
+    ".exo": (meshio.exodus.read,),
+    ".ex2": (meshio.exodus.read,),
+    ".cgns": (meshio.cgns.read,),
+    ".ugrid": (meshio.ugrid.read,),
+    ".h5m": (meshio.h5m.read,),
+}
 
 # meshio cell types of lower dimension that a quad mesh file may carry (boundary lines, points).
 _IGNORED_CELL_TYPES = frozenset({"vertex", "line", "line3"})
@@ -295,12 +329,16 @@ def _read_meshio(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]
 
 
 def _meshio_read(path: Path) -> meshio.Mesh:
-    """``meshio.read`` with one-line errors; for .msh, Gmsh is tried before ANSYS."""
-    formats = ("gmsh", "ansys") if path.suffix.lower() == ".msh" else (None,)
+    """Read with meshio's reader for the extension; any failure becomes one QuadfrontError line."""
+    suffixes = [x.lower() for x in path.suffixes]
+    ext = "".join(suffixes[-2:]) if "".join(suffixes[-2:]) in _READERS else path.suffix.lower()
+    readers = _READERS.get(ext)
+    if readers is None:
+        raise QuadfrontError(f"cannot read '{path}': unknown mesh format '{ext}'")
     first_error: Exception | None = None
-    for file_format in formats:
+    for reader in readers:
         try:
-            return meshio.read(path, file_format=file_format)
+            return reader(str(path))
         except Exception as exc:  # noqa: BLE001 (meshio parsers raise anything on bad files)
             first_error = first_error or exc
     text = str(first_error).strip()

@@ -45,6 +45,10 @@ ROOM_FRACTION = 0.7
 GRADING = 1.5
 #: Every corner of an output quad has a scaled Jacobian above this (strictly convex, CCW).
 MIN_SCALED_JACOBIAN = 1e-3
+#: Where a boundary vertex has two interior edges and the domain's inner angle there is at most
+#: this, both edges share one stack (merged template (b): one valence-5 EP instead of (b)'s
+#: valence-3 EP and raised opposite vertex); sharper reflex corners get template (b).
+MERGE_MAX_ANGLE = math.radians(225.0)
 #: Template (d) is used instead of (c) unless its worst scaled Jacobian is below this fraction
 #: of (c)'s: (d) adds no EP, (c) adds one.
 D_OVER_C = 0.75
@@ -228,6 +232,12 @@ def _interior_ep_count(quads: np.ndarray, n: int) -> int:
     """Interior vertices of valence other than 4 (the DESIGN.md EP definition)."""
     if len(quads) == 0:
         return 0
+    val, bnd = _valence(quads, n)
+    return int(np.count_nonzero((val > 0) & ~bnd & (val != 4)))
+
+
+def _valence(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Valence per vertex and whether it lies on the mesh boundary."""
     a = quads.ravel()
     b = np.roll(quads, -1, axis=1).ravel()
     uniq, counts = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_counts=True)
@@ -236,7 +246,7 @@ def _interior_ep_count(quads: np.ndarray, n: int) -> int:
     bnd = np.zeros(n, dtype=bool)
     bnd[e0[counts == 1]] = True
     bnd[e1[counts == 1]] = True
-    return int(np.count_nonzero((val > 0) & ~bnd & (val != 4)))
+    return val, bnd
 
 
 def _result(pts: np.ndarray, qs: np.ndarray, reg: np.ndarray, eps_added: int,
@@ -289,13 +299,15 @@ class _Fan:
 
 @dataclass
 class _Ray:
-    """One stack of layer vertices from ``a`` toward ``w``: at ``a + H_i * s * u``."""
+    """One stack of layer vertices from ``a``, at ``a + H_i * s * u``, on the edges from ``a``
+    to each of ``ws`` (two edges for a merged template (b)); ``turns`` are the angles between
+    ``u`` and those edges."""
 
-    w: int
+    ws: tuple[int, ...]
     u: np.ndarray
     s: float
     on_boundary: bool
-    turn: float
+    turns: tuple[float, ...]
 
 
 @dataclass
@@ -357,6 +369,7 @@ class _Layering:
             for j in range(4):
                 self.dedge[(c[j], c[(j + 1) % 4])] = (q, j)
         self._check_input_quads(touched)
+        self.valence, self.on_boundary = _valence(qs, len(pts))
 
         sel: set[tuple[int, int]] = set()
         for a, b in edges.tolist():
@@ -373,6 +386,7 @@ class _Layering:
                                    "edge of the mesh")
             sel.add((a, b) if fwd else (b, a))
         self.sel = sel
+        self._active: set[int] | None = None
         self.fans: dict[int, _Fan] = {v: self._fan(v) for v in np.unique(
             np.array(sorted(sel))).tolist()}
         self._drop_unsupported_patterns()
@@ -419,6 +433,7 @@ class _Layering:
         edges = [e for e in self.sel if e[0] in chain]
         for e in edges:
             self.sel.discard(e)
+        self._active = None
         if edges:
             where = min(seeds)
             self.warnings.append(
@@ -517,7 +532,10 @@ class _Layering:
 
     @property
     def active(self) -> set[int]:
-        return {v for e in self.sel for v in e}
+        """The layered boundary vertices: endpoints of the selected edges."""
+        if self._active is None:
+            self._active = {v for e in self.sel for v in e}
+        return self._active
 
     def _out_sel(self, a: int) -> bool:
         return (a, self.fans[a].spokes[0]) in self.sel
@@ -527,6 +545,7 @@ class _Layering:
 
     def _deselect(self, edge: tuple[int, int], why: str) -> None:
         self.sel.discard(edge)
+        self._active = None
         a, b = edge
         self.warnings.append(
             f"no layers on the boundary edge from {_xy(self.pts[a])} to {_xy(self.pts[b])}: "
@@ -575,14 +594,23 @@ class _Layering:
 
     def _rays(self, a: int, straight: float) -> list[_Ray]:
         """The rays of ``a``: one per unselected edge at ``a`` (interior edges, and the boundary
-        edge where a layered chain ends). ``straight`` in [0, 1] blends each ray back from the
-        boundary normal to its mesh edge."""
+        edge where a layered chain ends); ``straight`` in [0, 1] blends each ray back from the
+        boundary normal to its mesh edge. Two interior edges at a nearly straight boundary
+        share one ray along the normal (the merged template (b))."""
         fan = self.fans[a]
         phi = fan.angles
         k = len(fan.quads) - 1
         theta = phi[-1]
         out_sel, in_sel = self._out_sel(a), self._in_sel(a)
         pa = self.pts[a]
+        if k == 2 and out_sel and in_sel and theta <= MERGE_MAX_ANGLE:
+            gap = phi[2] - phi[1]
+            lo, hi = phi[1] + 0.15 * gap, phi[2] - 0.15 * gap
+            use = (1.0 - straight) * min(max(0.5 * theta, lo), hi) \
+                + straight * 0.5 * (phi[1] + phi[2])
+            s = 2.0 / (math.sin(use) + math.sin(theta - use))
+            return [_Ray((fan.spokes[1], fan.spokes[2]), _rot(fan.e0, use), s, False,
+                         (use - phi[1], phi[2] - use))]
         rays = []
         for j in range(1, k + 1):
             lo_a = j == 1 and out_sel
@@ -606,13 +634,14 @@ class _Layering:
                 s = 1.0 / math.sin(theta - use)
             else:
                 s = 1.0
-            rays.append(_Ray(fan.spokes[j], _rot(fan.e0, use), s, False, abs(use - phi[j])))
+            rays.append(_Ray((fan.spokes[j],), _rot(fan.e0, use), s, False, (use - phi[j],)))
         if out_sel and not in_sel:
             s = 1.0 / math.sin(theta) if k == 0 else 1.0
-            rays.append(_Ray(fan.spokes[-1], _unit(self.pts[fan.spokes[-1]] - pa), s, True, 0.0))
+            rays.append(_Ray((fan.spokes[-1],), _unit(self.pts[fan.spokes[-1]] - pa), s, True,
+                             (0.0,)))
         if in_sel and not out_sel:
             s = 1.0 / math.sin(theta) if k == 0 else 1.0
-            rays.append(_Ray(fan.spokes[0], fan.e0.copy(), s, True, 0.0))
+            rays.append(_Ray((fan.spokes[0],), fan.e0.copy(), s, True, (0.0,)))
         return rays
 
     def _room(self, a: int, rays: list[_Ray], active: set[int]) -> float:
@@ -621,17 +650,25 @@ class _Layering:
         pa = self.pts[a]
         fan = self.fans[a]
         room = math.inf
-        by_w = {r.w: r for r in rays}
+        by_w = {w: r for r in rays for w in r.ws}
         for r in rays:
-            share = 0.5 if r.w in active else 1.0
-            length = math.hypot(*(self.pts[r.w] - pa)) * math.cos(r.turn)
-            room = min(room, ROOM_FRACTION * share * length / r.s)
+            for w, turn in zip(r.ws, r.turns):
+                share = 0.5 if w in active else 1.0
+                length = math.hypot(*(self.pts[w] - pa)) * math.cos(turn)
+                room = min(room, ROOM_FRACTION * share * length / r.s)
         spokes = fan.spokes
         for j, q in enumerate(fan.quads):
             lo, hi = by_w.get(spokes[j]), by_w.get(spokes[j + 1])
             c = self.qs[q].tolist()
             opposite = self.pts[c[(c.index(a) + 2) % 4]] - pa
-            if lo is not None and hi is not None:          # template (b) at a
+            if lo is not None and lo is hi:                # merged (b): a moves up the ray
+                e = self.pts[spokes[j + 1]] - self.pts[spokes[j]]
+                r0 = self.pts[spokes[j]] - pa
+                den = lo.u[0] * e[1] - lo.u[1] * e[0]
+                if den != 0.0:
+                    reach = (r0[0] * e[1] - r0[1] * e[0]) / den
+                    room = min(room, ROOM_FRACTION * max(reach, 0.0) / lo.s)
+            elif lo is not None and hi is not None:        # template (b) at a
                 reach = math.hypot(*(lo.s * lo.u + hi.s * hi.u))
                 room = min(room, ROOM_FRACTION * math.hypot(*opposite) / reach)
             elif lo is None and hi is None:                # template (c)/(d) at a
@@ -686,10 +723,11 @@ class _Layering:
                 ids = [self._add(pa + (H[i] * r.s) * r.u, owner=a) for i in range(1, self.N + 1)]
                 if r.on_boundary:
                     self._boundary_new.extend(ids)
-                raypts[(a, r.w)] = ids
+                for w in r.ws:
+                    raypts[(a, w)] = ids
         cells: list[tuple[int, int, int, int]] = []
         parent: list[int] = []
-        counts = {"a": 0, "b": 0, "c": 0, "d": 0}
+        counts = {"a": 0, "b": 0, "b_merged": 0, "c": 0, "d": 0}
         splits: dict[tuple[int, int], list[int]] = {}
         self._splits = splits
         done = set()
@@ -789,8 +827,7 @@ class _Layering:
                 counts["a"] += 1
             elif any(v in active for v in c):
                 j = next(j for j in range(4) if c[j] in active)
-                cells, rest = self._template_b(q, j, c, sd, sf)
-                counts["b"] += 1
+                cells, rest = self._template_b(q, j, c, sd, sf, counts)
             else:
                 if any(sd):
                     raise _Unsupported(q)
@@ -814,34 +851,78 @@ class _Layering:
                 [False, False, sf[(j + 2) % 4], False])
         return cells, [rest]
 
-    def _template_b(self, q: int, j: int, c: list[int], sd: list[list[int]], sf: list[bool]):
+    def _template_b(self, q: int, j: int, c: list[int], sd: list[list[int]], sf: list[bool],
+                    counts: dict[str, int]):
         """Template (b): the quad touches the boundary at ``v`` only; per layer a corner cell
-        and two strips wrap around ``v``; the innermost corner vertex is a valence-3 EP."""
+        and two strips wrap around ``v``, the innermost corner vertex being a valence-3 EP.
+
+        The rest of the quad, a hexagon, is split into two quads by the diagonal from the
+        outermost layer to the opposite vertex, or to one of the two side vertices when that
+        adds no EP there (a valence-3 or boundary vertex) and keeps quality. When both sides
+        carry the same stack (merged (b)), the quad is not split: its corner moves to the top.
+        """
         N = self.N
         v, b, cc, d = c[j], c[(j + 1) % 4], c[(j + 2) % 4], c[j - 1]
         B = self._leading(v, sd[j], q)
         D = self._trailing(v, sd[j - 1], q)
+        rest_b, rest_d = sd[j][N:], sd[j - 1][:len(sd[j - 1]) - N]
+        if B == D:
+            counts["b_merged"] += 1
+            return [], [([B[-1], b, cc, d], [rest_b, sd[(j + 1) % 4], sd[(j + 2) % 4], rest_d],
+                          [False, sf[(j + 1) % 4], sf[(j + 2) % 4], False])]
+        counts["b"] += 1
         pv = self._pos(v)
         V = [self._add(self._pos(B[i]) + self._pos(D[i]) - pv) for i in range(N)]
         cells = [(v, B[0], V[0], D[0])]
         for i in range(N - 1):
             cells.append((B[i], B[i + 1], V[i + 1], V[i]))
             cells.append((V[i], V[i + 1], D[i + 1], D[i]))
+        Vn, Bn, Dn = V[-1], B[-1], D[-1]
+        # the three ways to split the hexagon Bn b cc d Dn Vn: (far vertex, near vertex)
+        options = []
+        for far, near in ((cc, Vn), (d, Bn), (b, Dn)):
+            if far == cc:
+                halves = [(Bn, b, cc, Vn), (Vn, cc, d, Dn)]
+            elif far == d:
+                halves = [(Bn, b, cc, d), (d, Dn, Vn, Bn)]
+            else:
+                halves = [(b, cc, d, Dn), (Dn, Vn, Bn, b)]
+            quality = float(_min_sj(np.array([[self._pos(k) for k in h] for h in halves])).min())
+            options.append((self._ep_cost(far), far != cc, -quality, far, near, quality))
+        good = [o for o in options if o[5] >= 0.3] or [max(options, key=lambda o: o[5])]
+        _, _, _, far, near, _ = min(good)
         diag: list[int] = []
-        if cc in self.active:
-            # the layers of cc cross the new diagonal cc - V_N as well
-            pc = self._pos(cc)
-            vec = self._pos(V[-1]) - pc
-            H = self._H[cc]
-            k = min(1.0, 0.45 * math.hypot(*vec) / max(H[-1], 1e-300))
-            diag = [self._add(pc + (H[i] * k / math.hypot(*vec)) * vec, owner=cc)
-                    for i in range(1, N + 1)]
-        rest1 = ([B[-1], b, cc, V[-1]], [sd[j][N:], sd[(j + 1) % 4], diag, []],
-                 [False, sf[(j + 1) % 4], False, False])
-        rest2 = ([V[-1], cc, d, D[-1]], [diag[::-1], sd[(j + 2) % 4],
-                                         sd[j - 1][:len(sd[j - 1]) - N], []],
-                 [False, sf[(j + 2) % 4], False, False])
-        return cells, [rest1, rest2]
+        if far in self.active:
+            # the layers of the far vertex cross the new diagonal as well
+            pf = self._pos(far)
+            vec = self._pos(near) - pf
+            H = self._H[far]
+            ln = math.hypot(*vec)
+            k = min(1.0, 0.45 * ln / max(H[-1], 1e-300))
+            diag = [self._add(pf + (H[i] * k / ln) * vec, owner=far) for i in range(1, N + 1)]
+        back = diag[::-1]
+        s1, s2 = sf[(j + 1) % 4], sf[(j + 2) % 4]
+        if far == cc:
+            rest = [([Bn, b, cc, Vn], [rest_b, sd[(j + 1) % 4], diag, []], [False, s1, False, False]),
+                    ([Vn, cc, d, Dn], [back, sd[(j + 2) % 4], rest_d, []], [False, s2, False, False])]
+        elif far == d:
+            rest = [([Bn, b, cc, d], [rest_b, sd[(j + 1) % 4], sd[(j + 2) % 4], diag],
+                     [False, s1, s2, False]),
+                    ([d, Dn, Vn, Bn], [rest_d, [], [], back], [False, False, False, False])]
+        else:
+            rest = [([b, cc, d, Dn], [sd[(j + 1) % 4], sd[(j + 2) % 4], rest_d, back],
+                     [s1, s2, False, False]),
+                    ([Dn, Vn, Bn, b], [[], [], rest_b, diag], [False, False, False, False])]
+        return cells, rest
+
+    def _ep_cost(self, w: int) -> int:
+        """EPs added by one more edge at vertex ``w`` (boundary vertices are not EPs; a new
+        vertex is taken as regular)."""
+        if w >= len(self.pts):
+            return 1
+        if self.on_boundary[w]:
+            return 0
+        return {3: -1, 4: 1}.get(int(self.valence[w]), 0)
 
     def _template_cd(self, q: int, j: int, c: list[int], sd: list[list[int]],
                      counts: dict[str, int]):

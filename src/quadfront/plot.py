@@ -73,7 +73,7 @@ def plot(
     if zoom is not None:
         eps = eps[_inside(eps, zoom)]
     if len(eps):
-        size = float(np.clip(400.0 / np.sqrt(max(len(shown), 1)), 1.0, 16.0))
+        size = float(np.clip(3000.0 / max(len(shown), 1), 2.0, 36.0))  # points^2
         ax.scatter(eps[:, 0], eps[:, 1], s=size, c=_EP_COLOR, linewidths=0, zorder=3)
 
     ax.set_aspect("equal")
