@@ -297,8 +297,31 @@ def try_close(S, loop, buf):
 @njit(cache=True)
 def apply(S, n, PR, i):
     """Apply proposal row i for reference node n (already accepted by the guard)."""
-    P, FN, LP, C = S[0], S[2], S[4], S[12]
     t = int(PR[i, 0])
+    x1 = -1
+    x2 = -1
+    if t == T_ONE:
+        x1 = new_point(S, PR[i, 2], PR[i, 3])
+        if x1 < 0:
+            return
+    elif t == T_TWO:
+        x1 = new_point(S, PR[i, 2], PR[i, 3])
+        x2 = new_point(S, PR[i, 4], PR[i, 5])
+        if x2 < 0:
+            return
+    apply_update(S, n, t, x1, x2, int(PR[i, 6]), int(PR[i, 7]))
+
+
+@njit(cache=True)
+def apply_update(S, n, t, x1, x2, qn, k):
+    """Update the front at reference node n by type t.
+
+    ``x1``/``x2`` are the vertex ids of the new vertices (type 1: x1; type 4:
+    x1 above P1r, x2 above P0), ``qn`` the front node used by types 5-7 and
+    ``k`` the chain length of type 7. The replay of teacher meshes calls this
+    with the teacher's own vertex ids.
+    """
+    P, FN, LP, C = S[0], S[2], S[4], S[12]
     r1 = FN[n, NEXT]
     l1 = FN[n, PREV]
     loop = FN[n, LOOP]
@@ -307,9 +330,7 @@ def apply(S, n, PR, i):
     vl = FN[l1, V]
     C[C_TYPES + t] += 1
     if t == T_ONE:
-        x = new_point(S, PR[i, 2], PR[i, 3])
-        if x < 0:
-            return
+        x = x1
         add_quad(S, vl, v0, vr, x)
         FN[n, V] = x
         touch_edge(S, l1)
@@ -341,10 +362,6 @@ def apply(S, n, PR, i):
         touch_edge(S, r1)
         _check_small(S, loop)
     elif t == T_TWO:
-        x1 = new_point(S, PR[i, 2], PR[i, 3])
-        x2 = new_point(S, PR[i, 4], PR[i, 5])
-        if x2 < 0:
-            return
         add_quad(S, v0, vr, x1, x2)
         a = new_node(S, x2, loop)
         b = new_node(S, x1, loop)
@@ -364,7 +381,6 @@ def apply(S, n, PR, i):
         touch_edge(S, b)
         touch_edge(S, r1)
     elif t == T_SNAP:
-        qn = int(PR[i, 6])
         qloop = FN[qn, LOOP]
         add_quad(S, vl, v0, vr, FN[qn, V])
         q1 = new_node(S, FN[qn, V], qloop)
@@ -388,7 +404,7 @@ def apply(S, n, PR, i):
         else:
             _merge_fix(S, q1, loop, qloop, LP[loop, L_COUNT] + LP[qloop, L_COUNT])
     elif t == T_BRIDGE:
-        qa = int(PR[i, 6])
+        qa = qn
         qb = FN[qa, NEXT]
         qloop = FN[qa, LOOP]
         add_quad(S, v0, vr, FN[qa, V], FN[qb, V])
@@ -405,8 +421,6 @@ def apply(S, n, PR, i):
         else:
             _merge_fix(S, qb, loop, qloop, LP[loop, L_COUNT] + LP[qloop, L_COUNT])
     elif t == T_CONNECT:
-        qn = int(PR[i, 6])
-        k = int(PR[i, 7])
         qloop = FN[qn, LOOP]
         vq = FN[qn, V]
         x0, y0 = P[v0, 0], P[v0, 1]

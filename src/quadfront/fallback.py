@@ -229,15 +229,11 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
 
     for loop in remaining:
         done = False
-        small = pillow(points, loop) if len(loop) == 4 else triangle_split(points, loop)
-        if small is not None:
-            newp, q = small
-            points = np.vstack([points, newp])
-            boundary = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
-            quads = np.vstack([quads, q])
-            key = "pillow" if len(loop) == 4 else "triangle_split"
-            counts[key] = counts.get(key, 0) + 1
-            continue
+        if depth > 0:
+            small = _close_small(points, quads, boundary, loop, counts)
+            if small is not None:
+                points, quads, boundary = small
+                continue
         for rings in ((1, 2, 3) if depth < 2 else ()):
             sel = _quads_around(quads, loop, rings)
             edges = _hole_boundary(quads[sel], loop)
@@ -273,11 +269,28 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
                 counts["triangle_split"] = counts.get("triangle_split", 0) + 1
                 done = True
                 break
+        if not done and depth == 0:
+            small = _close_small(points, quads, boundary, loop, counts)
+            if small is not None:
+                points, quads, boundary = small
+                done = True
         if not done:
             xy = points[loop].mean(axis=0)
             raise MeshingError(f"could not close a front loop of {len(loop)} edges near "
                                f"({xy[0]:.4g}, {xy[1]:.4g})")
     return points, quads, boundary
+
+
+def _close_small(points, quads, boundary, loop, counts):
+    """Pillow (four edges) or triangle split (more) of the loop itself, or None."""
+    small = pillow(points, loop) if len(loop) == 4 else triangle_split(points, loop)
+    if small is None:
+        return None
+    newp, q = small
+    key = "pillow" if len(loop) == 4 else "triangle_split"
+    counts[key] = counts.get(key, 0) + 1
+    return (np.vstack([points, newp]), np.vstack([quads, q]),
+            np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)]))
 
 
 def _quads_around(quads, loop, rings):

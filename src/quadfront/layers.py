@@ -57,8 +57,9 @@ D_OVER_C = 0.75
 # angle to the neighbouring edge: more next to a template-(a) quad, less next to a (b) quad.
 _TURN_A = 0.45
 _TURN_B = 0.2
-_MAX_ROUNDS = 40
+_MAX_ROUNDS = 200
 _SHRINK = 0.6
+_HOPELESS = 0.02
 # a chain end whose single quad opens wider than this cannot end the layers (degenerate cell)
 _MAX_END_ANGLE = math.radians(150.0)
 
@@ -394,7 +395,8 @@ class _Layering:
     # --- the attempts ---------------------------------------------------------------------------
 
     def run(self, reg: np.ndarray) -> LayerResult:
-        """Build, check every new quad, straighten and thin the stacks where one fails."""
+        """Build, check every new quad, straighten and thin the stacks where one fails; where
+        that does not help, end the layers earlier (a chain end) or leave the loop out."""
         straight: dict[int, float] = {}
         scale: dict[int, float] = {}
         for _ in range(_MAX_ROUNDS):
@@ -405,8 +407,8 @@ class _Layering:
                 b = self.build(straight, scale)
             except _Unsupported as err:
                 c = self.qs[err.quad]
-                self._drop_loops(set(c.tolist()) & self.active,
-                                 f"no template fits the quad near {_xy(self.pts[c].mean(0))}")
+                self._give_up(set(c.tolist()) & self.active,
+                              f"no template fits the quad near {_xy(self.pts[c].mean(0))}")
                 continue
             if b.bad.size == 0:
                 return self._finish(b, reg)
@@ -420,12 +422,27 @@ class _Layering:
                         straight[v] = 1.0
                     else:
                         scale[v] = scale.get(v, 1.0) * _SHRINK
-                        if scale[v] < 1e-4:
+                        if scale[v] < _HOPELESS:
                             hopeless.add(v)
             if hopeless:
-                self._drop_loops(hopeless, "every stack tried there inverted a quad")
+                self._give_up(hopeless, "every stack tried there inverted a quad")
+                for v in hopeless:
+                    scale.pop(v, None)
         raise MeshingError(f"boundary layers: no valid split found in {_MAX_ROUNDS} rounds; "
                            + "; ".join(self.warnings))
+
+    def _give_up(self, where: set[int], why: str) -> None:
+        """Stop the layers one edge earlier at the chain ends among ``where``; leave the loops
+        through the other vertices unlayered."""
+        ends = {v for v in where if self._out_sel(v) != self._in_sel(v)}
+        for v in sorted(ends):
+            fan = self.fans[v]
+            edge = (v, fan.spokes[0]) if self._out_sel(v) else (fan.spokes[-1], v)
+            if edge in self.sel:
+                self._deselect(edge, why)
+        if where - ends:
+            self._drop_loops(where - ends, why)
+        self._drop_unsupported_patterns()
 
     def _drop_loops(self, seeds: set[int], why: str) -> None:
         """Leave the whole layered loops (or chains) through ``seeds`` unlayered."""

@@ -1,0 +1,338 @@
+"""The ``quadfront`` command: mesh, quality, plot, bench, train, examples.
+
+Exit codes: 0 success; 1 ``quality --domain`` found the mesh invalid; 2 bad input or options
+(one ``error:`` line on stderr, no output file); 3 an internal error (a bug: please report it;
+``QUADFRONT_DEBUG=1`` shows the traceback); 130 interrupted; 141 stdout closed early.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from quadfront import __version__, examples
+from quadfront.errors import DomainError, OptionError, QuadfrontError
+
+__all__ = ["main"]
+
+EXIT_OK = 0
+EXIT_INVALID = 1
+EXIT_USAGE = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
+
+_COLORS = ("quality", "region")
+_FORWARDED = ("bench", "train")
+
+
+class _UsageError(Exception):
+    """A command line argparse refused; reported as one line with exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = os.environ.get("QUADFRONT_DEBUG", "") not in ("", "0")
+    try:
+        return _run(argv)
+    except SystemExit as exc:  # --help, --version, and forwarded runners that exit
+        return _exit_code(exc)
+    except KeyboardInterrupt:
+        return _fail("interrupted", EXIT_INTERRUPTED)
+    except BrokenPipeError:  # `quadfront ... | head`: the reader left; stop quietly
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except (_UsageError, QuadfrontError) as exc:
+        if debug:
+            traceback.print_exc()
+        return _fail(_one_line(exc), EXIT_USAGE)
+    except OSError as exc:  # the environment (permissions, full disk), not quadfront
+        if debug:
+            traceback.print_exc()
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _fail(f"{where}{exc.strerror or _one_line(exc)}", EXIT_USAGE)
+    except Exception as exc:  # noqa: BLE001 (the last line of defence: no traceback for users)
+        if debug:
+            traceback.print_exc()
+        return _fail(f"internal error: {type(exc).__name__}: {_one_line(exc)} "
+                     "(a bug; QUADFRONT_DEBUG=1 shows the traceback)", EXIT_INTERNAL)
+
+
+def _run(argv: list[str]) -> int:
+    if argv and argv[0] == "bench":
+        return _bench(argv[1:])
+    if argv and argv[0] == "train":
+        return _train(argv[1:])
+    args = _parser().parse_args(argv)
+    if args.command is None:
+        raise _UsageError("missing command: mesh, quality, plot, bench, train or examples "
+                          "(see 'quadfront --help')")
+    return args.func(args)
+
+
+# --- the parser --------------------------------------------------------------------------------
+
+
+def _parser() -> _Parser:
+    top = _Parser(
+        prog="quadfront",
+        description="All-quadrilateral meshes of planar domains by the advancing front method.",
+        allow_abbrev=False,
+    )
+    top.add_argument("--version", action="version", version=f"quadfront {__version__}")
+    sub = top.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("mesh", help="mesh a domain", allow_abbrev=False,
+                       description="Mesh a planar domain with all quads; print a one-line summary.")
+    p.add_argument("domain", metavar="DOMAIN",
+                   help="GeoJSON or WKT file, inline WKT/GeoJSON text, or the name of a shipped "
+                        "example (see 'quadfront examples')")
+    p.add_argument("-o", "--output", metavar="OUT",
+                   help="mesh file to write, format by extension (.vtu, .vtk, .msh, .xdmf, "
+                        ".inp, ...); default: write nothing, only report")
+    p.add_argument("--size", metavar="H", type=_number,
+                   help="approximate element size in domain units "
+                        "(default: 0.05 times the larger side of the bounding box)")
+    p.add_argument("--policy", default="rules",
+                   help="decision policy (default: rules; an unknown name lists the available)")
+    p.add_argument("--seed", metavar="N", type=int, default=0,
+                   help="random seed of the policy (default: 0)")
+    p.add_argument("--plot", metavar="PNG", help="also draw the mesh into this PNG file")
+    p.add_argument("--color", choices=_COLORS, help="colour the faces of the plot")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead")
+    p.add_argument("--no-smooth", action="store_true", help="skip the final smoothing")
+    p.add_argument("--max-elements", metavar="N", type=int, default=5_000_000,
+                   help="refuse sizes that would give more quads than this (default: 5000000)")
+    p.set_defaults(func=_cmd_mesh)
+
+    p = sub.add_parser("quality", help="report the quality of a mesh file", allow_abbrev=False,
+                       description="Print the quality report of a quad mesh file; with --domain "
+                                   "also check it against the domain (exit 1 if invalid).")
+    p.add_argument("mesh_file", metavar="MESH", help="mesh file (.vtu, .msh, .inp, ...)")
+    p.add_argument("--domain", metavar="DOMAIN",
+                   help="check the mesh against this domain (file or example name)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead")
+    p.set_defaults(func=_cmd_quality)
+
+    p = sub.add_parser("plot", help="draw a mesh file into a PNG", allow_abbrev=False,
+                       description="Draw a quad mesh file (edges and extraordinary points).")
+    p.add_argument("mesh_file", metavar="MESH", help="mesh file (.vtu, .msh, .inp, ...)")
+    p.add_argument("-o", "--output", metavar="PNG", required=True, help="PNG file to write")
+    p.add_argument("--color", choices=_COLORS, help="colour the faces")
+    p.set_defaults(func=_cmd_plot)
+
+    sub.add_parser("bench", help="run the benchmarks (quadfront bench --help)", add_help=False)
+    sub.add_parser("train", help="train the learned policies (not available yet)", add_help=False)
+
+    p = sub.add_parser("examples", help="list the shipped example domains", allow_abbrev=False,
+                       description="List the example domains; their names work as DOMAIN.")
+    p.set_defaults(func=_cmd_examples)
+    return top
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+# --- commands ----------------------------------------------------------------------------------
+
+
+def _cmd_mesh(args: argparse.Namespace) -> int:
+    from quadfront.io import check_extension
+    from quadfront.mesh import mesh
+
+    # Everything that can be refused is refused before meshing.
+    out = _writable(args.output, check_extension) if args.output else None
+    png = _writable(args.plot, _check_png) if args.plot else None
+    if args.color and not png:
+        raise OptionError("--color colours the plot: give --plot PNG too")
+    src = _domain_source(args.domain)
+
+    m = mesh(src, args.size, policy=args.policy, seed_value=args.seed,
+             smooth=not args.no_smooth, max_elements=args.max_elements)
+
+    written: list[Path] = []
+    try:
+        if out is not None:
+            written.append(m.write(out))
+        if png is not None:
+            written.append(m.save_png(png, color=args.color, region=m.region))
+    except BaseException:
+        for path in written:  # no half of the outputs either
+            path.unlink(missing_ok=True)
+        raise
+
+    rep = m.report()
+    n_fallbacks = sum(int(v) for v in rep.get("fallbacks", {}).values())
+    if args.json:
+        _print_json({"domain": args.domain, "output": _str(out), "plot": _str(png),
+                     **rep, "fallbacks_total": n_fallbacks})
+    else:
+        from quadfront.quality import format_summary
+
+        line = f"{format_summary(rep)}; {n_fallbacks} guard fallbacks"
+        if written:
+            line += "; wrote " + ", ".join(str(p) for p in written)
+        print(line)
+    return EXIT_OK
+
+
+def _cmd_quality(args: argparse.Namespace) -> int:
+    from quadfront.io import read
+    from quadfront.quality import format_summary, report
+
+    points, quads, _ = read(args.mesh_file)
+    rep = report(points, quads)
+    reasons: list[str] | None = None
+    if args.domain:
+        from quadfront.domain import load
+        from quadfront.validate import check
+
+        reasons = check(points, quads, load(_domain_source(args.domain)))
+
+    if args.json:
+        extra = {} if reasons is None else {"valid": not reasons, "reasons": reasons}
+        _print_json({"mesh": args.mesh_file, **rep, **extra})
+    else:
+        print(format_summary(rep))
+        if reasons is not None:
+            if reasons:
+                print(f"INVALID ({len(reasons)} problems):")
+                for reason in reasons:
+                    print(f"  {reason}")
+            else:
+                print("VALID")
+    return EXIT_INVALID if reasons else EXIT_OK
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from quadfront.io import read
+    from quadfront.plot import save_png
+
+    png = _writable(args.output, _check_png)
+    points, quads, region = read(args.mesh_file)
+    save_png(png, points, quads, color=args.color, region=region)
+    print(f"wrote {png} ({len(quads)} quads)")
+    return EXIT_OK
+
+
+def _cmd_examples(args: argparse.Namespace) -> int:
+    for name in examples.names():
+        print(name)
+    return EXIT_OK
+
+
+def _bench(argv: list[str]) -> int:
+    try:
+        from quadfront.bench.runner import main as bench_main
+    except ImportError as exc:
+        if getattr(exc, "name", None) == "gmsh":
+            raise OptionError("the benchmarks need Gmsh: pip install 'quadfront[bench]'") from exc
+        raise OptionError(f"the benchmarks are not available: {_one_line(exc)}") from exc
+    return int(bench_main(argv) or 0)
+
+
+def _train(argv: list[str]) -> int:
+    raise OptionError("training is not available yet (needs quadfront[learn], "
+                      "which this version does not ship)")
+
+
+# --- helpers -----------------------------------------------------------------------------------
+
+
+def _domain_source(arg: str) -> Any:
+    """A path for ``arg`` if the file exists, else the example of that name, else inline text."""
+    path = Path(arg)
+    try:
+        exists = path.exists()
+    except OSError:  # e.g. inline text too long for a file name
+        exists = False
+    if exists:
+        return path
+    if arg.removesuffix(".geojson") in examples.names() and "/" not in arg and os.sep not in arg:
+        return examples.path(arg)
+    if arg.lstrip()[:1] in ("{", "[") or "(" in arg:
+        return arg  # inline GeoJSON / WKT: quadfront.domain.load reads it or says why not
+    raise DomainError(f"file not found: {arg} (nor an example name; 'quadfront examples' "
+                      "lists them)")
+
+
+def _writable(arg: str, check: Any) -> Path:
+    path = Path(arg)
+    check(path)
+    if path.is_dir():
+        raise OptionError(f"cannot write '{path}': it is a directory")
+    if not path.parent.is_dir():
+        raise OptionError(f"cannot write '{path}': directory '{path.parent}' does not exist")
+    return path
+
+
+def _check_png(path: Path) -> None:
+    if path.suffix.lower() != ".png":
+        raise OptionError(f"the plot file must end in .png, got '{path}'")
+
+
+def _print_json(obj: dict) -> None:
+    print(json.dumps(_jsonable(obj), allow_nan=False))
+
+
+def _jsonable(x: Any) -> Any:
+    """Plain JSON values: numpy scalars and arrays unwrapped, non-finite floats as null."""
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if hasattr(x, "tolist"):  # numpy scalars and arrays
+        return _jsonable(x.tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if x is None or isinstance(x, (bool, int, float, str)):
+        return x
+    return str(x)
+
+
+def _str(path: Path | None) -> str | None:
+    return None if path is None else str(path)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+    return text or type(exc).__name__
+
+
+def _fail(message: str, code: int) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return code
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout is not a real file (tests)
+        pass
+
+
+def _exit_code(exc: SystemExit) -> int:
+    if exc.code is None:
+        return EXIT_OK
+    if isinstance(exc.code, int):
+        return exc.code
+    print(exc.code, file=sys.stderr)  # sys.exit("message") convention
+    return EXIT_USAGE
