@@ -553,7 +553,6 @@ def run(S, max_steps):
     buf = np.empty(4096, np.int64)
     q = np.empty((4, 2))
     nodes = np.empty(4, np.int64)
-    relax = 0
     while True:
         if C[C_STATUS] != STATUS_OK:
             C[C_RESULT] = RESULT_OVERFLOW
@@ -565,25 +564,21 @@ def run(S, max_steps):
             C[C_RESULT] = RESULT_STEPS
             return
         key, n, stamp = heap_pop(S)
-        if n < 0 or key >= REJECT_KEY:
-            if relax >= 2:
-                C[C_RESULT] = RESULT_STUCK
-                return
-            relax += 1
-            if n >= 0 and FN[n, ALIVE] == 1 and FN[n, STAMP] == stamp:
-                heap_push(S, F.heap_key(S, n), n, stamp)
-            for m in range(C[C_NN]):
-                if FN[m, ALIVE] == 1:
-                    heap_push(S, F.heap_key(S, m), m, FN[m, STAMP])
-            continue
+        if n < 0:
+            C[C_RESULT] = RESULT_STUCK
+            return
         if FN[n, ALIVE] != 1 or FN[n, STAMP] != stamp:
             continue
+        # a vertex rejected at relax level r waits in the heap with key >= (r + 1) * REJECT_KEY
+        relax = int(key // REJECT_KEY)
+        if relax > 2:
+            C[C_RESULT] = RESULT_STUCK
+            return
         loop = FN[n, LOOP]
         if LP[loop, L_COUNT] <= 4:
             LP[loop, L_HEAD] = n
             if try_close(S, loop, buf):
                 C[C_STEPS] += 1
-                relax = 0
                 continue
         cnt = rules_propose(S, n, PR, buf, relax)
         L = 0.5 * (F.edge_len(S, n) + F.edge_len(S, FN[n, PREV]))
@@ -615,10 +610,9 @@ def run(S, max_steps):
             done = True
         if done:
             C[C_STEPS] += 1
-            relax = 0
         else:
             C[C_FB_REJECT] += 1
-            heap_push(S, REJECT_KEY + FANG[n], n, stamp)
+            heap_push(S, (relax + 1) * REJECT_KEY + F.heap_key(S, n), n, stamp)
 
 
 # ---------------------------------------------------------------- Python side
@@ -643,9 +637,16 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
 
     ``points`` are in normalised coordinates (domain about 1 across).
     """
-    cap = int(expected_quads * 1.6) + 2 * len(points) + 256
+    used = np.unique(np.concatenate(loops))
+    n_in = len(points)
+    lmap = -np.ones(n_in, np.int64)
+    lmap[used] = np.arange(len(used))
+    lpts = points[used]
+    lloops = [lmap[lp] for lp in loops]
+    cap = int(expected_quads * 1.6) + 2 * len(lpts) + 256
     for _attempt in range(6):
-        S = F.new_front_state(points, boundary, loops, cap, cap, cell, seed_size, max_size)
+        S = F.new_front_state(lpts, boundary[used], lloops, cap, cap, cell, seed_size[used],
+                              max_size)
         max_steps = 30 * cap + 10_000
         run(S, max_steps)
         C = S[12]
@@ -654,6 +655,8 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
         cap *= 2
     P, FN, LP, Q = S[0], S[2], S[4], S[5]
     nq = int(C[C_NQ])
+    n_new = int(C[F.C_NP]) - len(used)
+    gmap = np.concatenate([used, n_in + np.arange(n_new)])
     remaining = []
     if C[C_RESULT] != RESULT_DONE:
         for li in range(int(C[F.C_NL])):
@@ -662,7 +665,7 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
                 h = LP[li, L_HEAD]
                 x = h
                 while True:
-                    ids.append(int(FN[x, V]))
+                    ids.append(int(gmap[FN[x, V]]))
                     x = FN[x, NEXT]
                     if x == h or len(ids) > len(FN):
                         break
@@ -670,8 +673,8 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
     names = {1: "type1", 2: "type2", 3: "type3", 4: "type4", 5: "snap", 6: "bridge",
              7: "split", 8: "close"}
     return EngineResult(
-        points=P[: int(C[F.C_NP])].copy(),
-        quads=Q[:nq].copy(),
+        points=np.vstack([points, P[len(used): int(C[F.C_NP])]]),
+        quads=gmap[Q[:nq]],
         steps=int(C[C_STEPS]),
         fallbacks={
             "next_proposal": int(C[C_FB_NEXT]),

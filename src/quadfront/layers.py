@@ -27,6 +27,7 @@ A selected boundary edge ``(a, b)`` is oriented as in its quad (the domain on it
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -220,7 +221,7 @@ def layer_heights_report(
         "first_height_max": float(ok.max()) if ok.size else float("nan"),
         "growth": ratios,
         "growth_median": float(np.median(ratios)) if ratios.size else float("nan"),
-        "n_edges": int(len(edges)),
+        "n_edges": len(edges),
     }
 
 
@@ -461,7 +462,7 @@ class _Layering:
         layered = []
         for a, c in sorted(self.sel):
             chain = [a, *b.splits.get((a, c), []), c]
-            layered.extend(zip(chain[:-1], chain[1:]))
+            layered.extend(itertools.pairwise(chain))
         layered_arr = np.array(layered, dtype=np.int64).reshape(-1, 2)
         self.warnings.extend(self._thinning_warnings(b.thinned))
         eps = (_interior_ep_count(b.quads, len(b.points))
@@ -597,7 +598,7 @@ class _Layering:
         for a, b in self.sel:
             nbr.setdefault(a, []).append(b)
             nbr.setdefault(b, []).append(a)
-        seen = set(v for v in seeds if v in nbr)
+        seen = {v for v in seeds if v in nbr}
         todo = list(seen)
         while todo:
             v = todo.pop()
@@ -719,12 +720,12 @@ class _Layering:
     # --- one attempt --------------------------------------------------------------------------
 
     def build(self, straight: dict[int, float], scale: dict[int, float]) -> _Build:
-        active = self.active
+        active = sorted(self.active)
         self._xy: list[tuple[float, float]] = []
         self._owner: dict[int, int] = {}
         self._boundary_new: list[int] = []
         rays = {a: self._rays(a, straight.get(a, 0.0)) for a in active}
-        room = {a: self._room(a, rays[a], active) * scale.get(a, 1.0) for a in active}
+        room = {a: self._room(a, rays[a], self.active) * scale.get(a, 1.0) for a in active}
         room = self._graded(room)
         self._H: dict[int, np.ndarray] = {}
         thinned = {}
@@ -1045,13 +1046,13 @@ class _Layering:
             left = [column(Pc)] + [spoke("s", jj) for jj in range(N, i, -1)]
             right = [spoke("r", jj) for jj in range(i + 1, N + 1)] + [column(Nc)]
             s_i, r_i = spoke("s", i), spoke("r", i)
-            for A, B in zip(left[:-1], left[1:]):
+            for A, B in itertools.pairwise(left):
                 cells.append((A(i - 1), B(i - 1), B(i), A(i)))
             L = left[-1]
             cells.append((L(i - 1), s_i(i - 1), M(i), L(i)))
             cells.append((s_i(i - 1), M(i - 1), r_i(i - 1), M(i)))
             F = right[0]
             cells.append((r_i(i - 1), F(i - 1), F(i), M(i)))
-            for A, B in zip(right[:-1], right[1:]):
+            for A, B in itertools.pairwise(right):
                 cells.append((A(i - 1), B(i - 1), B(i), A(i)))
         return geo, cells

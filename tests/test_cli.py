@@ -1,0 +1,285 @@
+"""The command line through ``quadfront.cli.main(argv)``: outputs, JSON, exit codes, bad input."""
+from __future__ import annotations
+
+import json
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadfront.mesh as mesh_module
+from quadfront import examples, io, quality
+from quadfront.cli import main
+from quadfront.errors import QuadfrontError
+
+# A polygonal example: the mesh boundary is the domain boundary exactly, so it validates against it.
+EXAMPLE = "l_shape"
+SIZE = "0.25"
+REQUIRED_JSON_KEYS = {"quads", "vertices", "time_s", "policy", "fallbacks", "type_counts"}
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def report_keys() -> set[str]:
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    return set(quality.report(pts, np.array([[0, 1, 2, 3]]), time_s=0.0))
+
+
+def assert_one_error_line(err: str) -> None:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("error: "), err
+    assert "Traceback" not in err
+
+
+@pytest.fixture(scope="module")
+def vtu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("cli") / f"{EXAMPLE}.vtu"
+    assert main(["mesh", EXAMPLE, "--size", SIZE, "-o", str(path)]) == 0
+    return path
+
+
+# --- mesh ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ext", [".vtu", ".inp", ".msh"])
+def test_mesh_writes_a_file_that_reads_back(capsys, tmp_path: Path, ext: str) -> None:
+    out = tmp_path / f"m{ext}"
+    code, stdout, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", out, "--json")
+    assert code == 0, err
+    rep = json.loads(stdout)
+    assert out.is_file()
+    points, quads, region = io.read(out)
+    assert len(quads) == rep["quads"] > 0
+    assert len(points) == rep["vertices"]
+    assert region is not None and (region == 0).all()
+    assert rep["output"] == str(out)
+
+
+def test_mesh_summary_is_one_line(capsys, tmp_path: Path) -> None:
+    out = tmp_path / "m.vtu"
+    code, stdout, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", out)
+    assert code == 0, err
+    lines = stdout.strip().splitlines()
+    assert len(lines) == 1
+    assert "quads" in lines[0] and "vertices" in lines[0] and "scaled Jacobian" in lines[0]
+    assert "fallbacks" in lines[0] and str(out) in lines[0]
+    assert err == ""
+
+
+def test_mesh_json_has_the_contract_keys(capsys) -> None:
+    code, stdout, err = run(capsys, "mesh", "two_regions", "--json")
+    assert code == 0, err
+    rep = json.loads(stdout)  # exactly one JSON object, nothing else on stdout
+    assert isinstance(rep, dict)
+    missing = (REQUIRED_JSON_KEYS | report_keys()) - set(rep)
+    assert not missing
+    assert rep["policy"] == "rules"
+    assert rep["quads"] > 0 and rep["time_s"] > 0
+    assert all(isinstance(v, int) for v in rep["fallbacks"].values())
+    assert rep["fallbacks_total"] == sum(rep["fallbacks"].values())
+    assert rep["output"] is None and rep["plot"] is None
+
+
+def test_mesh_without_output_writes_nothing_but_the_plot(capsys, tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "--plot", "m.png",
+                       "--color", "quality")
+    assert code == 0, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.png"]
+    assert (tmp_path / "m.png").read_bytes()[:8] == PNG_MAGIC
+
+
+def test_mesh_accepts_a_file_path_and_inline_wkt(capsys) -> None:
+    code, _, err = run(capsys, "mesh", examples.path(EXAMPLE), "--size", SIZE)
+    assert code == 0, err
+    code, stdout, err = run(capsys, "mesh", "POLYGON ((0 0, 2 0, 2 1, 0 1, 0 0))", "--size",
+                            "0.25", "--json")
+    assert code == 0, err
+    assert json.loads(stdout)["quads"] == 32
+
+
+def test_mesh_options_reach_the_mesher(capsys) -> None:
+    code, stdout, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "--seed", "3",
+                            "--no-smooth", "--max-elements", "100000", "--json")
+    assert code == 0, err
+    assert json.loads(stdout)["size"] == pytest.approx(0.25)
+
+
+# --- bad input: exit 2, one error line, no output ----------------------------------------------
+
+
+def _bad_cases() -> list[tuple[str, list[str], str]]:
+    """(id, argv with {tmp} for the temporary directory, text the error line must contain)."""
+    m = ["mesh", EXAMPLE, "-o", "{tmp}/out.vtu", "--plot", "{tmp}/out.png"]
+    return [
+        ("negative size", [*m, "--size", "-1"], "size"),
+        ("zero size", [*m, "--size", "0"], "size"),
+        ("nan size", [*m, "--size", "nan"], "size"),
+        ("inf size", [*m, "--size", "inf"], "size"),
+        ("-inf size", [*m, "--size=-inf"], "size"),
+        ("absurdly small size", [*m, "--size", "1e-12"], "small"),
+        ("too many elements", [*m, "--size", "1e-5"], "quads"),
+        ("max elements", [*m, "--size", SIZE, "--max-elements", "10"], "quads"),
+        ("non-positive max elements", [*m, "--max-elements", "0"], "max_elements"),
+        ("size not a number", [*m, "--size", "abc"], "--size"),
+        ("unknown policy", [*m, "--policy", "nosuch"], "unknown policy"),
+        ("missing domain file", ["mesh", "{tmp}/nosuch.geojson", "-o", "{tmp}/out.vtu"],
+         "not found"),
+        ("unknown extension", ["mesh", EXAMPLE, "-o", "{tmp}/out.foo"], "extension"),
+        ("no extension", ["mesh", EXAMPLE, "-o", "{tmp}/out"], "extension"),
+        ("missing directory", ["mesh", EXAMPLE, "-o", "{tmp}/no/out.vtu"], "does not exist"),
+        ("plot not png", ["mesh", EXAMPLE, "-o", "{tmp}/out.vtu", "--plot", "{tmp}/out.jpg"],
+         ".png"),
+        ("color without plot", ["mesh", EXAMPLE, "-o", "{tmp}/out.vtu", "--color", "quality"],
+         "--plot"),
+        ("unknown color", [*m, "--color", "pink"], "--color"),
+        ("self-crossing domain", ["mesh", "{tmp}/bowtie.geojson", "-o", "{tmp}/out.vtu"],
+         "crosses itself"),
+        ("empty domain file", ["mesh", "{tmp}/empty.geojson", "-o", "{tmp}/out.vtu"], ""),
+        ("unknown option", [*m, "--bogus"], "--bogus"),
+        ("missing command", [], "missing command"),
+        ("unknown command", ["frobnicate"], "frobnicate"),
+        ("training", ["train", "sl"], "training is not available"),
+        ("quality of a missing file", ["quality", "{tmp}/nosuch.vtu"], "no such file"),
+        ("quality of a garbage file", ["quality", "{tmp}/garbage.vtu"], "cannot read"),
+        ("plot without -o", ["plot", "{tmp}/garbage.vtu"], "--output"),
+        ("plot to a non-png", ["plot", "{tmp}/garbage.vtu", "-o", "{tmp}/out.jpg"], ".png"),
+    ]
+
+
+@pytest.mark.parametrize(("argv", "needle"), [c[1:] for c in _bad_cases()],
+                         ids=[c[0] for c in _bad_cases()])
+def test_bad_input_is_one_error_line_and_exit_2(capsys, tmp_path: Path, argv: list[str],
+                                                 needle: str) -> None:
+    (tmp_path / "bowtie.geojson").write_text(json.dumps(
+        {"type": "Polygon", "coordinates": [[[0, 0], [1, 1], [1, 0], [0, 1], [0, 0]]]}))
+    (tmp_path / "empty.geojson").write_text("")
+    (tmp_path / "garbage.vtu").write_text("not a mesh\n")
+    before = sorted(tmp_path.iterdir())
+    code, out, err = run(capsys, *(a.replace("{tmp}", str(tmp_path)) for a in argv))
+    assert code == 2
+    assert out == ""
+    assert_one_error_line(err)
+    assert needle in err
+    assert sorted(tmp_path.iterdir()) == before  # no output file, not even a temporary one
+
+
+def test_internal_error_is_exit_3_without_traceback(capsys, monkeypatch: pytest.MonkeyPatch,
+                                                    tmp_path: Path) -> None:
+    def broken(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(mesh_module, "mesh", broken)
+    monkeypatch.delenv("QUADFRONT_DEBUG", raising=False)
+    code, out, err = run(capsys, "mesh", EXAMPLE, "-o", tmp_path / "out.vtu")
+    assert code == 3
+    assert_one_error_line(err)
+    assert err.startswith("error: internal error: RuntimeError: boom")
+    assert not any(tmp_path.iterdir())
+
+    monkeypatch.setenv("QUADFRONT_DEBUG", "1")
+    code, out, err = run(capsys, "mesh", EXAMPLE)
+    assert code == 3
+    assert "Traceback" in err and "boom" in err
+
+
+def test_a_failed_second_write_removes_the_first(capsys, monkeypatch: pytest.MonkeyPatch,
+                                                 tmp_path: Path) -> None:
+    def failing_png(self, path, **kwargs):
+        raise QuadfrontError(f"cannot write '{path}': disk full")
+
+    monkeypatch.setattr(mesh_module.Mesh, "save_png", failing_png)
+    code, out, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", tmp_path / "out.vtu",
+                         "--plot", tmp_path / "out.png")
+    assert code == 2
+    assert_one_error_line(err)
+    assert not any(tmp_path.iterdir())
+
+
+# --- quality, plot, examples, bench, help ------------------------------------------------------
+
+
+def test_quality_says_valid_for_a_mesh_we_made(capsys, vtu: Path) -> None:
+    code, out, err = run(capsys, "quality", vtu, "--domain", EXAMPLE)
+    assert code == 0, err
+    lines = out.strip().splitlines()
+    assert lines[-1] == "VALID"
+    assert "quads" in lines[0]
+
+
+def test_quality_json(capsys, vtu: Path) -> None:
+    code, out, err = run(capsys, "quality", vtu, "--json")
+    assert code == 0, err
+    rep = json.loads(out)
+    assert report_keys() - {"time_s"} <= set(rep)
+    assert "valid" not in rep
+
+    code, out, err = run(capsys, "quality", vtu, "--domain", examples.path(EXAMPLE), "--json")
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["valid"] is True and rep["reasons"] == []
+
+
+def test_quality_against_another_domain_is_invalid_with_exit_1(capsys, vtu: Path,
+                                                               tmp_path: Path) -> None:
+    square = tmp_path / "square.wkt"
+    square.write_text("POLYGON ((0 0, 3 0, 3 3, 0 3, 0 0))")
+    code, out, err = run(capsys, "quality", vtu, "--domain", square)
+    assert code == 1
+    assert "INVALID" in out
+    assert err == ""
+
+
+def test_quality_of_two_regions_read_back(capsys, tmp_path: Path) -> None:
+    out = tmp_path / "two.inp"
+    assert run(capsys, "mesh", "two_regions", "-o", out)[0] == 0
+    code, stdout, err = run(capsys, "quality", out, "--domain", "two_regions")
+    assert code == 0, err
+    assert stdout.strip().endswith("VALID")
+
+
+def test_plot_writes_a_png(capsys, vtu: Path, tmp_path: Path) -> None:
+    png = tmp_path / "m.png"
+    code, out, err = run(capsys, "plot", vtu, "-o", png, "--color", "quality")
+    assert code == 0, err
+    assert png.read_bytes()[:8] == PNG_MAGIC
+    assert str(png) in out
+    code, _, err = run(capsys, "plot", vtu, "-o", tmp_path / "r.png", "--color", "region")
+    assert code == 0, err
+
+
+def test_examples_lists_the_names(capsys) -> None:
+    code, out, _ = run(capsys, "examples")
+    assert code == 0
+    assert out.split() == examples.names()
+    assert "gear" in out.split()
+
+
+def test_bench_forwards_its_arguments(capsys, monkeypatch: pytest.MonkeyPatch) -> None:
+    seen: list[list[str]] = []
+    fake = types.ModuleType("quadfront.bench.runner")
+    fake.main = lambda argv: seen.append(list(argv)) or 0
+    monkeypatch.setitem(sys.modules, "quadfront.bench.runner", fake)
+    assert main(["bench", "quality", "--json", "--size", "0.1"]) == 0
+    assert seen == [["quality", "--json", "--size", "0.1"]]
+
+    fake.main = lambda argv: 4
+    assert main(["bench", "speed"]) == 4
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["mesh", "--help"], ["quality", "--help"],
+                                  ["--version"]])
+def test_help_and_version_exit_0(capsys, argv: list[str]) -> None:
+    code, out, err = run(capsys, *argv)
+    assert code == 0
+    assert "quadfront" in out
+    assert err == ""
