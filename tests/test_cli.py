@@ -1,6 +1,7 @@
 """The command line through ``quadfront.cli.main(argv)``: outputs, JSON, exit codes, bad input."""
 from __future__ import annotations
 
+import importlib
 import json
 import sys
 import types
@@ -9,10 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import quadfront.mesh as mesh_module
 from quadfront import examples, io, quality
 from quadfront.cli import main
 from quadfront.errors import QuadfrontError
+
+# `quadfront.mesh` is the function; the module of the same name is reached through sys.modules.
+mesh_module = importlib.import_module("quadfront.mesh")
 
 # A polygonal example: the mesh boundary is the domain boundary exactly, so it validates against it.
 EXAMPLE = "l_shape"

@@ -229,11 +229,10 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
 
     for loop in remaining:
         done = False
-        if depth > 0:
-            small = _close_small(points, quads, boundary, loop, counts)
-            if small is not None:
-                points, quads, boundary = small
-                continue
+        small = _close_small(points, quads, boundary, loop, counts, good_only=depth == 0)
+        if small is not None:
+            points, quads, boundary = small
+            continue
         for rings in ((1, 2, 3) if depth < 2 else ()):
             sel = _quads_around(quads, loop, rings)
             edges = _hole_boundary(quads[sel], loop)
@@ -281,8 +280,85 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
     return points, quads, boundary
 
 
-def _close_small(points, quads, boundary, loop, counts):
+def _min_sj(points: np.ndarray, quads: np.ndarray) -> float:
+    p = points[quads]
+    e1 = np.roll(p, -1, axis=1) - p
+    e0 = p - np.roll(p, 1, axis=1)
+    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
+    ln = np.linalg.norm(e0, axis=2) * np.linalg.norm(e1, axis=2)
+    return float(np.min(cr / np.maximum(ln, 1e-300)))
+
+
+def hexagon_split(points: np.ndarray, h: np.ndarray):
+    """Best valid split of a six-edge loop: two quads by a long diagonal, or three around a centre.
+
+    Returns (new_points, quads, worst scaled Jacobian) or None.
+    """
+    best = None
+    for i in range(3):
+        r = np.roll(h, -i)
+        q = np.array([r[[0, 1, 2, 3]], r[[3, 4, 5, 0]]], np.int64)
+        w = _min_sj(points, q)
+        if w > 1e-3 and (best is None or w > best[2]):
+            best = (np.zeros((0, 2)), q, w)
+    base = len(points)
+    c = points[h].mean(axis=0)
+    allp = np.vstack([points, c])
+    for i in range(2):
+        r = np.roll(h, -i)
+        q = np.array([[r[0], r[1], r[2], base], [r[2], r[3], r[4], base],
+                      [r[4], r[5], r[0], base]], np.int64)
+        w = _min_sj(allp, q)
+        if w > 1e-3 and (best is None or w > best[2]):
+            best = (c[None], q, w)
+    return best
+
+
+def merge_close(points, quads, loop):
+    """Close a four-edge loop with one neighbouring quad as a hexagon; (quads_to_drop, new_points, quads)."""
+    m = len(loop)
+    if m != 4:
+        return None
+    best = None
+    loopl = [int(v) for v in loop]
+    # quads containing a reversed loop edge
+    for k in range(4):
+        a, b = loopl[k], loopl[(k + 1) % 4]
+        hit = np.nonzero(((quads == b) & (np.roll(quads, -1, axis=1) == a)).any(axis=1))[0]
+        for qi in hit:
+            q = [int(v) for v in quads[qi]]
+            j = q.index(b)
+            # quad CCW from b: b, a, c, d
+            c, d = q[(j + 2) % 4], q[(j + 3) % 4]
+            x, y = loopl[(k + 2) % 4], loopl[(k + 3) % 4]
+            hexa = np.array([a, c, d, b, x, y], np.int64)
+            if len(set(hexa.tolist())) != 6:
+                continue
+            res = hexagon_split(points, hexa)
+            if res is not None and (best is None or res[2] > best[3]):
+                best = (qi, res[0], res[1], res[2])
+    return best
+
+
+def _close_small(points, quads, boundary, loop, counts, good_only=False):
     """Pillow (four edges) or triangle split (more) of the loop itself, or None."""
+    if len(loop) == 6:
+        hx = hexagon_split(points, loop)
+        if hx is not None and hx[2] > 0.15:
+            counts["hexagon"] = counts.get("hexagon", 0) + 1
+            return (np.vstack([points, hx[0]]), np.vstack([quads, hx[1]]),
+                    np.concatenate([boundary, np.zeros(len(hx[0]), boundary.dtype)]))
+    if len(loop) == 4:
+        mc = merge_close(points, quads, loop)
+        if mc is not None and mc[3] > 0.15:
+            qi, newp, q, _ = mc
+            keep = np.ones(len(quads), bool)
+            keep[qi] = False
+            counts["merge_hexagon"] = counts.get("merge_hexagon", 0) + 1
+            return (np.vstack([points, newp]), np.vstack([quads[keep], q]),
+                    np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)]))
+    if good_only:
+        return None
     small = pillow(points, loop) if len(loop) == 4 else triangle_split(points, loop)
     if small is None:
         return None
