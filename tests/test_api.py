@@ -97,7 +97,7 @@ def test_quality_and_report() -> None:
     json.dumps(rep)  # plain values
 
 
-@pytest.mark.parametrize("ext", [".vtu", ".inp", ".msh", ".xdmf"])
+@pytest.mark.parametrize("ext", [".vtu", ".inp", ".msh"])
 def test_write_and_read_back(tmp_path: Path, ext: str) -> None:
     from quadfront import io
 

@@ -14,8 +14,8 @@ from quadfront import examples, io, quality
 from quadfront.cli import main
 from quadfront.errors import QuadfrontError
 
-# `quadfront.mesh` is the function; the module of the same name is reached through sys.modules.
-mesh_module = importlib.import_module("quadfront.mesh")
+# The module behind `quadfront.mesh`.
+mesh_module = importlib.import_module("quadfront.meshing")
 
 # A polygonal example: the mesh boundary is the domain boundary exactly, so it validates against it.
 EXAMPLE = "l_shape"
@@ -185,14 +185,27 @@ def test_internal_error_is_exit_3_without_traceback(capsys, monkeypatch: pytest.
     monkeypatch.delenv("QUADFRONT_DEBUG", raising=False)
     code, out, err = run(capsys, "mesh", EXAMPLE, "-o", tmp_path / "out.vtu")
     assert code == 3
+    assert out == ""
     assert_one_error_line(err)
     assert err.startswith("error: internal error: RuntimeError: boom")
     assert not any(tmp_path.iterdir())
 
     monkeypatch.setenv("QUADFRONT_DEBUG", "1")
-    code, out, err = run(capsys, "mesh", EXAMPLE)
+    code, _, err = run(capsys, "mesh", EXAMPLE)
     assert code == 3
     assert "Traceback" in err and "boom" in err
+
+
+def test_a_missing_optional_dependency_is_exit_2(capsys, monkeypatch: pytest.MonkeyPatch,
+                                                  tmp_path: Path) -> None:
+    def needs_h5py(self, path):
+        raise ModuleNotFoundError("No module named 'h5py'", name="h5py")
+
+    monkeypatch.setattr(mesh_module.Mesh, "write", needs_h5py)
+    code, out, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", tmp_path / "m.xdmf")
+    assert code == 2 and out == ""
+    assert_one_error_line(err)
+    assert "pip install h5py" in err
 
 
 def test_a_failed_second_write_removes_the_first(capsys, monkeypatch: pytest.MonkeyPatch,
@@ -201,7 +214,7 @@ def test_a_failed_second_write_removes_the_first(capsys, monkeypatch: pytest.Mon
         raise QuadfrontError(f"cannot write '{path}': disk full")
 
     monkeypatch.setattr(mesh_module.Mesh, "save_png", failing_png)
-    code, out, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", tmp_path / "out.vtu",
+    code, _, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", tmp_path / "out.vtu",
                          "--plot", tmp_path / "out.png")
     assert code == 2
     assert_one_error_line(err)

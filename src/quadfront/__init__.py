@@ -23,8 +23,8 @@ from quadfront.errors import (
 )
 
 # The function `mesh` replaces the submodule of the same name as the package attribute:
-# `quadfront.mesh(...)` meshes; the module stays importable as `from quadfront.mesh import ...`.
-from quadfront.mesh import POLICIES, Mesh, mesh
+# The meshing verb lives in quadfront.meshing; `quadfront.mesh` is the function.
+from quadfront.meshing import POLICIES, Mesh, mesh
 from quadfront.quality import report as quality_report
 from quadfront.validate import check
 

@@ -58,6 +58,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             traceback.print_exc()
         return _fail(_one_line(exc), EXIT_USAGE)
+    except ImportError as exc:  # an optional dependency a format or command needs
+        if debug:
+            traceback.print_exc()
+        hint = f" (pip install {exc.name.split('.')[0]})" if exc.name else ""
+        return _fail(f"{_one_line(exc)}{hint}", EXIT_USAGE)
     except OSError as exc:  # the environment (permissions, full disk), not quadfront
         if debug:
             traceback.print_exc()
@@ -154,7 +159,7 @@ def _number(text: str) -> float:
 
 def _cmd_mesh(args: argparse.Namespace) -> int:
     from quadfront.io import check_extension
-    from quadfront.mesh import mesh
+    from quadfront.meshing import mesh
 
     # Everything that can be refused is refused before meshing.
     out = _writable(args.output, check_extension) if args.output else None
@@ -192,6 +197,10 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+CHORD_RTOL = 0.1
+CHORD_AREA_RTOL = 5e-3
+
+
 def _cmd_quality(args: argparse.Namespace) -> int:
     from quadfront.io import read
     from quadfront.quality import format_summary, report
@@ -203,7 +212,15 @@ def _cmd_quality(args: argparse.Namespace) -> int:
         from quadfront.domain import load
         from quadfront.validate import check
 
-        reasons = check(points, quads, load(_domain_source(args.domain)))
+        dom = load(_domain_source(args.domain))
+        reasons = check(points, quads, dom)
+        if reasons:
+            # curved input boundaries are approximated by chords between seeds
+            chordal = check(points, quads, dom, chord_rtol=CHORD_RTOL, area_rtol=CHORD_AREA_RTOL)
+            if not chordal:
+                reasons = []
+                rep["boundary"] = (f"chords of the curved domain boundary (midpoints within "
+                                   f"{CHORD_RTOL:g} of their edge length)")
 
     if args.json:
         extra = {} if reasons is None else {"valid": not reasons, "reasons": reasons}

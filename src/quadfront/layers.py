@@ -61,6 +61,8 @@ _TURN_B = 0.2
 _MAX_ROUNDS = 200
 _SHRINK = 0.6
 _HOPELESS = 0.02
+# template (b): how far its corner vertices reach, as a fraction of the parallelogram's diagonal
+_B_REACH = (1.0, 0.8, 0.65)
 # a chain end whose single quad opens wider than this cannot end the layers (degenerate cell)
 _MAX_END_ANGLE = math.radians(150.0)
 
@@ -371,7 +373,6 @@ class _Layering:
             for j in range(4):
                 self.dedge[(c[j], c[(j + 1) % 4])] = (q, j)
         self._check_input_quads(touched)
-        self.valence, self.on_boundary = _valence(qs, len(pts))
 
         sel: set[tuple[int, int]] = set()
         for a, b in edges.tolist():
@@ -830,29 +831,91 @@ class _Layering:
                counts: dict[str, int]) -> list[tuple[int, int, int, int]]:
         """Split one input quad by its templates, one boundary feature at a time: a corner with
         two layered edges (c)/(d), then a layered edge (a), then a boundary vertex (b)."""
-        active = self.active
-        out = []
-        stack = [(corners, sides, sflag)]
-        while stack:
-            c, sd, sf = stack.pop()
-            cd = [j for j in range(4) if sf[j] and sf[j - 1]]
-            if len(cd) > 1:
-                raise _Unsupported(q)
-            if cd:
-                cells, rest = self._template_cd(q, cd[0], c, sd, counts)
-            elif any(sf):
-                cells, rest = self._template_a(q, sf.index(True), c, sd, sf)
-                counts["a"] += 1
-            elif any(v in active for v in c):
-                j = next(j for j in range(4) if c[j] in active)
-                cells, rest = self._template_b(q, j, c, sd, sf, counts)
+        cells, _, used = self._solve(q, (corners, sides, sflag))
+        for k, v in used.items():
+            counts[k] += v
+        return cells
+
+    def _solve(self, q: int, piece: tuple[list[int], list[list[int]], list[bool]]
+               ) -> tuple[list[tuple[int, ...]], float, dict[str, int]]:
+        """Cells, their worst scaled Jacobian and the templates used, for one piece of quad
+        ``q``. Where template (b) can close its hexagon three ways, the ways are tried in order
+        of preference until every cell below is strictly convex (two boundary vertices in one
+        quad can need a particular pair of choices)."""
+        c, sd, sf = piece
+        cd = [j for j in range(4) if sf[j] and sf[j - 1]]
+        if len(cd) > 1:
+            raise _Unsupported(q)
+        used = {"a": 0, "b": 0, "b_merged": 0, "c": 0, "d": 0}
+        if cd:
+            cells, rest, kind = self._template_cd(q, cd[0], c, sd)
+        elif any(sf):
+            cells, rest = self._template_a(q, sf.index(True), c, sd, sf)
+            kind = "a"
+        elif any(v in self.active for v in c):
+            j = next(j for j in range(4) if c[j] in self.active)
+            block = self._template_b(q, j, c, sd, sf)
+            if isinstance(block, list):                      # merged (b): nothing to choose
+                cells, rest, kind = [], block, "b_merged"
             else:
-                if any(sd):
-                    raise _Unsupported(q)
-                cells, rest = [tuple(c)], []
-            out.extend(cells)
-            stack.extend(rest)
-        return out
+                return self._solve_b(q, *block, used)
+        else:
+            if any(sd):
+                raise _Unsupported(q)
+            return [tuple(c)], self._quality([tuple(c)]), used
+        used[kind] += 1
+        out = list(cells)
+        worst = self._quality(cells) if cells else math.inf
+        for r in rest:
+            sub, qual, sub_used = self._solve(q, r)
+            out += sub
+            worst = min(worst, qual)
+            for k, v in sub_used.items():
+                used[k] += v
+        return out, worst, used
+
+    def _solve_b(self, q: int, options: tuple[float, ...], make: Callable, used: dict[str, int]
+                 ) -> tuple[list[tuple[int, ...]], float, dict[str, int]]:
+        """Template (b) made the first way that leaves every cell below it valid (else the
+        best way)."""
+        used["b"] += 1
+        tried: list[tuple[float, float]] = []
+        for option in (*options, None):
+            last = option is None
+            if last:                                   # none valid: redo the best one
+                option = max(tried)[1]
+            mark = self._mark()
+            cells, rest = make(option)
+            out, worst = list(cells), self._quality(cells)
+            sub_used = dict.fromkeys(used, 0)
+            for r in rest:
+                sub, qual, u = self._solve(q, r)
+                out += sub
+                worst = min(worst, qual)
+                for key, v in u.items():
+                    sub_used[key] += v
+            if worst > MIN_SCALED_JACOBIAN or last:
+                for key, v in sub_used.items():
+                    used[key] += v
+                return out, worst, used
+            tried.append((worst, option))
+            self._restore(mark)
+        raise AssertionError("unreachable")
+
+    def _quality(self, cells: list[tuple[int, ...]]) -> float:
+        xy = np.array([[self._pos(k) for k in cell] for cell in cells])
+        return float(_min_sj(xy).min())
+
+    def _mark(self) -> int:
+        return len(self._xy)
+
+    def _restore(self, mark: int) -> None:
+        """Forget the points added since ``mark`` (a rejected way of closing template (b))."""
+        first = len(self.pts) + mark
+        del self._xy[mark:]
+        for i in [i for i in self._owner if i >= first]:
+            del self._owner[i]
+        self._boundary_new = [i for i in self._boundary_new if i < first]
 
     def _template_a(self, q: int, j: int, c: list[int], sd: list[list[int]], sf: list[bool]):
         """Template (a): the quad's edge ``u -> w`` is on the boundary; the layer lines join
@@ -869,81 +932,54 @@ class _Layering:
                 [False, False, sf[(j + 2) % 4], False])
         return cells, [rest]
 
-    def _template_b(self, q: int, j: int, c: list[int], sd: list[list[int]], sf: list[bool],
-                    counts: dict[str, int]):
+    def _template_b(self, q: int, j: int, c: list[int], sd: list[list[int]], sf: list[bool]):
         """Template (b): the quad touches the boundary at ``v`` only; per layer a corner cell
-        and two strips wrap around ``v``, the innermost corner vertex being a valence-3 EP.
+        and two strips wrap around ``v``, the innermost corner vertex being a valence-3 EP, and
+        the rest (a hexagon) splits into two quads by the diagonal from the outermost corner
+        vertex to the opposite vertex.
 
-        The rest of the quad, a hexagon, is split into two quads by the diagonal from the
-        outermost layer to the opposite vertex, or to one of the two side vertices when that
-        adds no EP there (a valence-3 or boundary vertex) and keeps quality. When both sides
-        carry the same stack (merged (b)), the quad is not split: its corner moves to the top.
+        Returns the ways to try (how far the corner vertices reach along the corner's diagonal:
+        the parallelogram first, shorter ones where two boundary vertices share the quad) and
+        a function making the cells and remaining pieces for one way. When both sides carry
+        the same stack (merged (b)), the quad is not split: its corner moves to the top, and
+        only that piece is returned.
         """
         N = self.N
         v, b, cc, d = c[j], c[(j + 1) % 4], c[(j + 2) % 4], c[j - 1]
         B = self._leading(v, sd[j], q)
         D = self._trailing(v, sd[j - 1], q)
         rest_b, rest_d = sd[j][N:], sd[j - 1][:len(sd[j - 1]) - N]
-        if B == D:
-            counts["b_merged"] += 1
-            return [], [([B[-1], b, cc, d], [rest_b, sd[(j + 1) % 4], sd[(j + 2) % 4], rest_d],
-                          [False, sf[(j + 1) % 4], sf[(j + 2) % 4], False])]
-        counts["b"] += 1
-        pv = self._pos(v)
-        V = [self._add(self._pos(B[i]) + self._pos(D[i]) - pv) for i in range(N)]
-        cells = [(v, B[0], V[0], D[0])]
-        for i in range(N - 1):
-            cells.append((B[i], B[i + 1], V[i + 1], V[i]))
-            cells.append((V[i], V[i + 1], D[i + 1], D[i]))
-        Vn, Bn, Dn = V[-1], B[-1], D[-1]
-        # the three ways to split the hexagon Bn b cc d Dn Vn: (far vertex, near vertex)
-        options = []
-        for far, near in ((cc, Vn), (d, Bn), (b, Dn)):
-            if far == cc:
-                halves = [(Bn, b, cc, Vn), (Vn, cc, d, Dn)]
-            elif far == d:
-                halves = [(Bn, b, cc, d), (d, Dn, Vn, Bn)]
-            else:
-                halves = [(b, cc, d, Dn), (Dn, Vn, Bn, b)]
-            quality = float(_min_sj(np.array([[self._pos(k) for k in h] for h in halves])).min())
-            options.append((self._ep_cost(far), far != cc, -quality, far, near, quality))
-        good = [o for o in options if o[5] >= 0.3] or [max(options, key=lambda o: o[5])]
-        _, _, _, far, near, _ = min(good)
-        diag: list[int] = []
-        if far in self.active:
-            # the layers of the far vertex cross the new diagonal as well
-            pf = self._pos(far)
-            vec = self._pos(near) - pf
-            H = self._H[far]
-            ln = math.hypot(*vec)
-            k = min(1.0, 0.45 * ln / max(H[-1], 1e-300))
-            diag = [self._add(pf + (H[i] * k / ln) * vec, owner=far) for i in range(1, N + 1)]
-        back = diag[::-1]
         s1, s2 = sf[(j + 1) % 4], sf[(j + 2) % 4]
-        if far == cc:
-            rest = [([Bn, b, cc, Vn], [rest_b, sd[(j + 1) % 4], diag, []], [False, s1, False, False]),
-                    ([Vn, cc, d, Dn], [back, sd[(j + 2) % 4], rest_d, []], [False, s2, False, False])]
-        elif far == d:
-            rest = [([Bn, b, cc, d], [rest_b, sd[(j + 1) % 4], sd[(j + 2) % 4], diag],
-                     [False, s1, s2, False]),
-                    ([d, Dn, Vn, Bn], [rest_d, [], [], back], [False, False, False, False])]
-        else:
-            rest = [([b, cc, d, Dn], [sd[(j + 1) % 4], sd[(j + 2) % 4], rest_d, back],
-                     [s1, s2, False, False]),
-                    ([Dn, Vn, Bn, b], [[], [], rest_b, diag], [False, False, False, False])]
-        return cells, rest
+        if B == D:
+            return [([B[-1], b, cc, d], [rest_b, sd[(j + 1) % 4], sd[(j + 2) % 4], rest_d],
+                     [False, s1, s2, False])]
 
-    def _ep_cost(self, w: int) -> int:
-        """EPs added by one more edge at vertex ``w`` (boundary vertices are not EPs; a new
-        vertex is taken as regular)."""
-        if w >= len(self.pts):
-            return 1
-        if self.on_boundary[w]:
-            return 0
-        return {3: -1, 4: 1}.get(int(self.valence[w]), 0)
+        def make(reach: float) -> tuple[list[tuple[int, ...]], list[tuple]]:
+            pv = self._pos(v)
+            V = [self._add(pv + reach * (self._pos(B[i]) + self._pos(D[i]) - 2.0 * pv))
+                 for i in range(N)]
+            cells = [(v, B[0], V[0], D[0])]
+            for i in range(N - 1):
+                cells.append((B[i], B[i + 1], V[i + 1], V[i]))
+                cells.append((V[i], V[i + 1], D[i + 1], D[i]))
+            diag: list[int] = []
+            if cc in self.active:
+                # the layers of the opposite vertex cross the new diagonal as well
+                pc = self._pos(cc)
+                vec = self._pos(V[-1]) - pc
+                H = self._H[cc]
+                ln = math.hypot(*vec)
+                k = min(1.0, 0.45 * ln / max(H[-1], 1e-300))
+                diag = [self._add(pc + (H[i] * k / ln) * vec, owner=cc) for i in range(1, N + 1)]
+            rest = [([B[-1], b, cc, V[-1]], [rest_b, sd[(j + 1) % 4], diag, []],
+                     [False, s1, False, False]),
+                    ([V[-1], cc, d, D[-1]], [diag[::-1], sd[(j + 2) % 4], rest_d, []],
+                     [False, s2, False, False])]
+            return cells, rest
 
-    def _template_cd(self, q: int, j: int, c: list[int], sd: list[list[int]],
-                     counts: dict[str, int]):
+        return _B_REACH, make
+
+    def _template_cd(self, q: int, j: int, c: list[int], sd: list[list[int]]):
         """Templates (c) and (d) at corner ``a``, both of whose edges are on the boundary.
 
         (c) runs the layer lines' corners up the bisector (one valence-3 EP). (d) inserts
@@ -995,7 +1031,6 @@ class _Layering:
         use_d = q_d > MIN_SCALED_JACOBIAN and q_d >= D_OVER_C * q_c or q_c <= MIN_SCALED_JACOBIAN
         geo.update(d_geo)
         cells = d_cells if use_d else c_cells
-        counts["d" if use_d else "c"] += 1
         ids: dict[Any, int] = {}
 
         def real(k: Any) -> int:
@@ -1014,7 +1049,7 @@ class _Layering:
         rest = ([real(k) for k in remainder],
                 [[], [], sd[(j + 1) % 4][N:], sd[(j + 2) % 4][:len(sd[(j + 2) % 4]) - N]],
                 [False, False, False, False])
-        return out, [rest]
+        return out, [rest], "d" if use_d else "c"
 
     def _d_layout(self, Pc: list[int], Nc: list[int], H: np.ndarray, pa: np.ndarray,
                   un: np.ndarray, up: np.ndarray, spread: float, M: Callable[[int], Any],

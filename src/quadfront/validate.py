@@ -38,6 +38,7 @@ def check(
     corners: np.ndarray | None = None,
     tol: float | None = None,
     area_rtol: float = AREA_RTOL,
+    chord_rtol: float | None = None,
 ) -> list[str]:
     """Why the mesh breaks the invariants, one human line per problem; empty when valid.
 
@@ -50,6 +51,11 @@ def check(
     midpoint lies on the domain boundary (shared curves between regions are interior).
     ``corners`` ``(k, 2)`` must be mesh vertices; by default, with a domain, every domain vertex
     where the boundary turns by more than `CORNER_TURN_DEG` degrees.
+
+    ``chord_rtol`` accepts a mesh whose boundary edges are chords of a curved (densely
+    sampled) domain boundary: each boundary-edge midpoint may then lie up to
+    ``chord_rtol`` times the edge's length from the domain boundary (vertices must still lie
+    on it); pair it with a matching ``area_rtol``.
     """
     tol = DEFAULT_TOL if tol is None else float(tol)
     pts, qs, reasons = _structure(points, quads)
@@ -81,7 +87,8 @@ def check(
         local_regions = [(frame.to_local(ext), [frame.to_local(h) for h in holes])
                          for ext, holes in regions]
         reasons += _area(area, local_regions, frame, area_rtol)
-        reasons += _on_domain_boundary(pts, p, edges[counts == 1], local_regions, frame)
+        reasons += _on_domain_boundary(pts, p, edges[counts == 1], local_regions, frame,
+                                       chord_rtol)
         if corners is None:
             corners = np.concatenate([_turning_vertices(r) for ext, holes in regions
                                       for r in (ext, *holes)])
@@ -466,7 +473,7 @@ def _domain_boundary(regions: list) -> np.ndarray:
 
 
 def _on_domain_boundary(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regions: list,
-                        frame: _Frame) -> list[str]:
+                        frame: _Frame, chord_rtol: float | None = None) -> list[str]:
     """Every mesh boundary vertex and boundary-edge midpoint lies on the domain boundary."""
     tree = shapely.STRtree(shapely.linestrings(_domain_boundary(regions)))
 
@@ -488,7 +495,12 @@ def _on_domain_boundary(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regi
         bad_v.size, "boundary vertices off the domain boundary",
     )
     mid = 0.5 * (p[bedges[:, 0]] + p[bedges[:, 1]])
-    bad_e = off(mid)
+    if chord_rtol is None or not len(mid):
+        bad_e = off(mid)
+    else:
+        _, dmid = tree.query_nearest(shapely.points(mid), return_distance=True, all_matches=False)
+        lim = np.maximum(frame.eps, chord_rtol * np.hypot(*(p[bedges[:, 1]] - p[bedges[:, 0]]).T))
+        bad_e = np.flatnonzero(dmid > lim)
     reasons += _capped(
         (f"boundary edge {bedges[e, 0]}-{bedges[e, 1]} leaves the domain boundary: its midpoint "
          f"{_xy(0.5 * (pts[bedges[e, 0]] + pts[bedges[e, 1]]))} is "

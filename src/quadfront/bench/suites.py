@@ -296,51 +296,56 @@ def glyphs(text: str, resolution: float = 0.01) -> Domain:
     return text_domain(text, resolution=resolution)
 
 
-def _segments_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Whether segment a-b meets each segment c[i]-d[i] (touching counts)."""
-
-    def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
-                       - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
-
-    o1, o2 = orient(a, b, c), orient(a, b, d)
-    o3, o4 = orient(c, d, a), orient(c, d, b)
-    return (o1 != o2) & (o3 != o4)
+def _orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Sign of the turn p -> q -> r (broadcasting over leading axes)."""
+    return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                   - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
 
 
-def random_polygon(rng: np.random.Generator, n: int, tries_per_point: int = 200,
-                   restarts: int = 10_000) -> Ring:
+def _crossing_any(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """For each segment a[t]-b[t] (t rows), whether it meets any segment c[s]-d[s] (touching counts)."""
+    a, b = a[:, None, :], b[:, None, :]
+    c, d = c[None, :, :], d[None, :, :]
+    hit = (_orient(a, b, c) != _orient(a, b, d)) & (_orient(c, d, a) != _orient(c, d, b))
+    return hit.any(axis=1)
+
+
+def random_polygon(rng: np.random.Generator, n: int, tries_per_point: int = 64,
+                   max_draws: int = 5_000_000) -> Ring:
     """``n`` random points in the unit square joined in order, rejecting crossing segments.
 
     The paper's training-domain recipe: each new point is drawn until the segment from the
-    previous point crosses no earlier segment (and, for the last point, the closing segment
-    crosses none either); a polygon that gets stuck is started over. Corners can be slivers
-    far below one degree.
+    previous point crosses no earlier segment. The closing segment back to the first point
+    must cross none either, at every step (so the polygon can always be closed). When ``tries_per_point`` draws all fail the walk is stuck: the
+    last few points are dropped and drawn again (more of them each time it stays stuck). Corners can be slivers far below a degree.
     """
     if n < 3:
         raise ValueError(f"a polygon needs at least 3 points, got {n}")
-    for _ in range(restarts):
-        pts = np.empty((n, 2))
-        pts[0] = rng.random(2)
-        k = 1
-        while k < n:
-            for _ in range(tries_per_point):
-                p = rng.random(2)
-                # segments pts[i] -> pts[i+1] for i < k - 1 (the one ending at pts[k-1] is adjacent)
-                m = max(k - 2, 0)
-                ok = not _segments_cross(pts[k - 1], p, pts[:m], pts[1 : m + 1]).any()
-                if ok and k == n - 1:
-                    # closing p -> pts[0]: not adjacent to segments 1 .. k-2, nor the new one
-                    ok = not _segments_cross(p, pts[0], pts[1 : k - 1], pts[2:k]).any()
-                if ok:
-                    pts[k] = p
-                    k += 1
-                    break
-            else:
-                break
-        if k == n:
-            return pts
-    raise RuntimeError(f"no {n}-point polygon found in {restarts} restarts")
+    pts = np.empty((n, 2))
+    pts[0] = rng.random(2)
+    k, draws, stuck = 1, 0, 0
+    while k < n:
+        if draws > max_draws:
+            raise RuntimeError(f"no {n}-point polygon found in {max_draws} draws")
+        cand = rng.random((tries_per_point, 2))
+        draws += tries_per_point
+        m = max(k - 2, 0)
+        # segments pts[i] -> pts[i+1], i < k - 1 (the one ending at pts[k-1] is adjacent)
+        prev = np.broadcast_to(pts[k - 1], cand.shape)
+        ok = ~_crossing_any(prev, cand, pts[:m], pts[1 : m + 1])
+        if k >= 2:
+            # closing p -> pts[0]: not adjacent to segments 1 .. k-2 (nor to the new one)
+            first = np.broadcast_to(pts[0], cand.shape)
+            ok &= ~_crossing_any(cand, first, pts[1 : k - 1], pts[2:k])
+        good = np.flatnonzero(ok)
+        if len(good):
+            pts[k] = cand[good[0]]
+            k += 1
+            stuck = 0
+        else:
+            stuck += 1
+            k = max(1, k - int(rng.integers(1, 2 + 2 ** min(stuck, 7))))
+    return pts
 
 
 def annulus(r_in: float, r_out: float = 1.0, offset: Sequence[float] = (0.0, 0.0),
