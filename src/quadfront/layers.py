@@ -46,10 +46,13 @@ ROOM_FRACTION = 0.7
 GRADING = 1.5
 #: Every corner of an output quad has a scaled Jacobian above this (strictly convex, CCW).
 MIN_SCALED_JACOBIAN = 1e-3
-#: Where a boundary vertex has two interior edges and the domain's inner angle there is at most
-#: this, both edges share one stack (merged template (b): one valence-5 EP instead of (b)'s
-#: valence-3 EP and raised opposite vertex); sharper reflex corners get template (b).
-MERGE_MAX_ANGLE = math.radians(225.0)
+#: Where the domain's inner angle at a boundary vertex is at most this, all its interior edges
+#: share one stack (merged template (b): one EP of valence 3 + k instead of two per (b) quad:
+#: (b)'s valence-3 vertex and its raised opposite vertex); sharper reflex corners get (b).
+MERGE_MAX_ANGLE = math.radians(250.0)
+#: A quad narrower than this at a boundary vertex is not split by template (b): the stacks on
+#: its two sides merge (its corner moves up the stack), within groups spanning twice this.
+MERGE_SLIVER = math.radians(30.0)
 #: Template (d) is used instead of (c) unless its worst scaled Jacobian is below this fraction
 #: of (c)'s: (d) adds no EP, (c) adds one.
 D_OVER_C = 0.75
@@ -611,29 +614,47 @@ class _Layering:
 
     # --- geometry of the stacks ---------------------------------------------------------------
 
+    def _groups(self, a: int) -> list[list[int]]:
+        """The interior edges of ``a`` (fan indices ``1 .. k``) grouped into shared stacks.
+
+        Near a straight boundary all of them share one stack (merged (b)): the quads between
+        them keep their shape and only their corner moves up the stack, adding one EP in all
+        instead of template (b)'s two per quad. At sharper corners each edge gets its own stack
+        and template (b) wraps the layers around the corner, except across sliver quads, which
+        are merged with their neighbours (no sliver is split further)."""
+        fan = self.fans[a]
+        phi = fan.angles
+        k = len(fan.quads) - 1
+        if k == 0:
+            return []
+        if self._out_sel(a) and self._in_sel(a) and phi[-1] <= MERGE_MAX_ANGLE:
+            return [list(range(1, k + 1))]
+        groups = [[1]]
+        for j in range(1, k):
+            thin = phi[j + 1] - phi[j] < MERGE_SLIVER
+            if thin and phi[j + 1] - phi[groups[-1][0]] <= 2.0 * MERGE_SLIVER:
+                groups[-1].append(j + 1)
+            else:
+                groups.append([j + 1])
+        return groups
+
     def _rays(self, a: int, straight: float) -> list[_Ray]:
-        """The rays of ``a``: one per unselected edge at ``a`` (interior edges, and the boundary
-        edge where a layered chain ends); ``straight`` in [0, 1] blends each ray back from the
-        boundary normal to its mesh edge. Two interior edges at a nearly straight boundary
-        share one ray along the normal (the merged template (b))."""
+        """The rays of ``a``: one per group of interior edges, and one on the boundary edge
+        where a layered chain ends. A ray leans from its edges toward the boundary normal (the
+        bisector when it serves both boundary edges); ``straight`` in [0, 1] blends it back to
+        its edge (the middle of its edges)."""
         fan = self.fans[a]
         phi = fan.angles
         k = len(fan.quads) - 1
         theta = phi[-1]
         out_sel, in_sel = self._out_sel(a), self._in_sel(a)
         pa = self.pts[a]
-        if k == 2 and out_sel and in_sel and theta <= MERGE_MAX_ANGLE:
-            gap = phi[2] - phi[1]
-            lo, hi = phi[1] + 0.15 * gap, phi[2] - 0.15 * gap
-            use = (1.0 - straight) * min(max(0.5 * theta, lo), hi) \
-                + straight * 0.5 * (phi[1] + phi[2])
-            s = 2.0 / (math.sin(use) + math.sin(theta - use))
-            return [_Ray((fan.spokes[1], fan.spokes[2]), _rot(fan.e0, use), s, False,
-                         (use - phi[1], phi[2] - use))]
         rays = []
-        for j in range(1, k + 1):
-            lo_a = j == 1 and out_sel
-            hi_a = j == k and in_sel
+        for group in self._groups(a):
+            first, last = group[0], group[-1]
+            lo_a = first == 1 and out_sel
+            hi_a = last == k and in_sel
+            middle = 0.5 * (phi[first] + phi[last])
             if lo_a and hi_a:
                 ideal = 0.5 * theta
             elif lo_a:
@@ -641,10 +662,10 @@ class _Layering:
             elif hi_a:
                 ideal = theta - 0.5 * math.pi
             else:
-                ideal = phi[j]
-            lo = phi[j] - (_TURN_A if lo_a else _TURN_B) * (phi[j] - phi[j - 1])
-            hi = phi[j] + (_TURN_A if hi_a else _TURN_B) * (phi[j + 1] - phi[j])
-            use = (1.0 - straight) * min(max(ideal, lo), hi) + straight * phi[j]
+                ideal = middle
+            lo = phi[first] - (_TURN_A if lo_a else _TURN_B) * (phi[first] - phi[first - 1])
+            hi = phi[last] + (_TURN_A if hi_a else _TURN_B) * (phi[last + 1] - phi[last])
+            use = (1.0 - straight) * min(max(ideal, lo), hi) + straight * middle
             if lo_a and hi_a:
                 s = 2.0 / (math.sin(use) + math.sin(theta - use))
             elif lo_a:
@@ -653,7 +674,8 @@ class _Layering:
                 s = 1.0 / math.sin(theta - use)
             else:
                 s = 1.0
-            rays.append(_Ray((fan.spokes[j],), _rot(fan.e0, use), s, False, (use - phi[j],)))
+            rays.append(_Ray(tuple(fan.spokes[j] for j in group), _rot(fan.e0, use), s, False,
+                             tuple(use - phi[j] for j in group)))
         if out_sel and not in_sel:
             s = 1.0 / math.sin(theta) if k == 0 else 1.0
             rays.append(_Ray((fan.spokes[-1],), _unit(self.pts[fan.spokes[-1]] - pa), s, True,
@@ -665,15 +687,16 @@ class _Layering:
 
     def _room(self, a: int, rays: list[_Ray], active: set[int]) -> float:
         """The tallest stack that fits at ``a``: a fraction of the room along each ray, inside
-        each template-(b) corner and inside a template-(c)/(d) corner quad."""
+        each quad whose corner moves up a shared stack, inside each template-(b) corner and
+        inside a template-(c)/(d) corner quad."""
         pa = self.pts[a]
         fan = self.fans[a]
         room = math.inf
         by_w = {w: r for r in rays for w in r.ws}
         for r in rays:
-            for w, turn in zip(r.ws, r.turns):
+            for w, turn in zip(r.ws, r.turns, strict=True):
                 share = 0.5 if w in active else 1.0
-                length = math.hypot(*(self.pts[w] - pa)) * math.cos(turn)
+                length = math.hypot(*(self.pts[w] - pa)) * max(math.cos(turn), 0.3)
                 room = min(room, ROOM_FRACTION * share * length / r.s)
         spokes = fan.spokes
         for j, q in enumerate(fan.quads):
@@ -683,10 +706,8 @@ class _Layering:
             if lo is not None and lo is hi:                # merged (b): a moves up the ray
                 e = self.pts[spokes[j + 1]] - self.pts[spokes[j]]
                 r0 = self.pts[spokes[j]] - pa
-                den = lo.u[0] * e[1] - lo.u[1] * e[0]
-                if den != 0.0:
-                    reach = (r0[0] * e[1] - r0[1] * e[0]) / den
-                    room = min(room, ROOM_FRACTION * max(reach, 0.0) / lo.s)
+                gap = abs(r0[0] * e[1] - r0[1] * e[0]) / math.hypot(*e)
+                room = min(room, ROOM_FRACTION * gap / lo.s)
             elif lo is not None and hi is not None:        # template (b) at a
                 reach = math.hypot(*(lo.s * lo.u + hi.s * hi.u))
                 room = min(room, ROOM_FRACTION * math.hypot(*opposite) / reach)
