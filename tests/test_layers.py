@@ -51,7 +51,7 @@ def _boundary(quads: np.ndarray) -> np.ndarray:
 
 def square_hole(h: float = 0.25) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """[-2, 2]^2 minus [-1, 1]^2, structured; returns points, quads, hole edges."""
-    k = int(round(4 / h))
+    k = round(4 / h)
     xs = np.linspace(-2.0, 2.0, k + 1)
     x, y = np.meshgrid(xs, xs, indexing="ij")
     pts = np.stack([x.ravel(), y.ravel()], 1)
@@ -331,6 +331,41 @@ def test_merged_b_on_a_straight_boundary() -> None:
     assert res.template_counts["b_merged"] == 1 and res.template_counts["b"] == 0
     assert res.eps_added == 1
     assert_heights(res, 0.004, 1.2, 4)
+
+
+def test_merged_b_with_three_interior_edges() -> None:
+    """Three interior edges at a boundary vertex on a straight wall: one shared stack and one
+    EP, where template (b) in the two middle quads would add up to four."""
+    corners = np.array([[0, 0], [2, 0], [2, 1.6], [1.2, 1.2], [0.9, 2.3], [0, 1.6],
+                        [-0.9, 2.3], [-1.2, 1.2], [-2, 1.6], [-2, 0]], float)
+    coarse = np.array([[0, 1, 2, 3], [0, 3, 4, 5], [0, 5, 6, 7], [0, 7, 8, 9]])
+    pts, quads = _patches(corners, coarse, 2)
+    assert _corner_sj(pts, quads).min() > 0
+    edges = _boundary(quads)
+    wall = edges[(np.abs(pts[edges][:, :, 1]) < 1e-12).all(axis=1)]
+    res = add_layers(pts, quads, wall, n_layers=5, thickness=0.003, growth=1.2)
+    assert_valid(pts, quads, res)
+    assert res.template_counts["b"] == 0 and res.template_counts["b_merged"] == 2
+    assert res.eps_added == 1
+    assert_heights(res, 0.003, 1.2, 5)
+
+
+def test_sliver_fan_at_a_sharp_trailing_edge() -> None:
+    """A trailing-edge vertex (inner angle 345 degrees) in a fan of twelve 29-degree quads:
+    template (b) wraps the layers around it, the slivers between share stacks; valid."""
+    half = np.radians(7.5)
+    phis = np.linspace(-np.pi + half, np.pi - half, 13)
+    ring = np.stack([np.cos(phis), np.sin(phis)], 1)
+    mid = 0.5 * (phis[1:] + phis[:-1])
+    outer = 1.5 * np.stack([np.cos(mid), np.sin(mid)], 1)
+    pts = np.vstack([[0.0, 0.0], ring, outer])
+    quads = np.array([[0, 1 + j, 14 + j, 2 + j] for j in range(12)])
+    edges = np.array([[0, 1], [13, 0]])
+    for n_layers in (1, 4, 10):
+        res = add_layers(pts, quads, edges, n_layers=n_layers, thickness=0.005, growth=1.2)
+        assert_valid(pts, quads, res)
+        assert res.template_counts["b"] >= 1 and res.template_counts["b_merged"] >= 1
+        assert_heights(res, 0.005, 1.2, n_layers)
 
 
 def test_sharp_trailing_edge_and_spike_stay_valid() -> None:

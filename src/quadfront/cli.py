@@ -183,14 +183,16 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
         raise
 
     rep = m.report()
-    n_fallbacks = sum(int(v) for v in rep.get("fallbacks", {}).values())
+    n_fallbacks = int(rep.get("fallbacks_total",
+                              sum(int(v) for v in rep.get("fallbacks", {}).values())))
     if args.json:
         _print_json({"domain": args.domain, "output": _str(out), "plot": _str(png),
                      **rep, "fallbacks_total": n_fallbacks})
     else:
         from quadfront.quality import format_summary
 
-        line = f"{format_summary(rep)}; {n_fallbacks} guard fallbacks"
+        line = (f"{format_summary(rep)}; {n_fallbacks} guard fallbacks in "
+                f"{rep.get('steps', 0)} steps")
         if written:
             line += "; wrote " + ", ".join(str(p) for p in written)
         print(line)

@@ -4,22 +4,33 @@ The paper's four split templates, applied to an existing all-quad mesh:
 
 - **(a)** a quad with one edge on the boundary splits into layer cells stacked on that edge
   (two quads for one layer);
-- **(b)** a quad touching the boundary at one vertex only splits into a corner cell and
-  two strips per layer (three quads for one layer), adding one valence-3 EP;
+- **(b)** a quad touching the boundary at one vertex only splits into a corner cell and two
+  strips per layer, and two quads for the rest (three quads for one layer); its innermost
+  corner vertex is a valence-3 EP (and the diagonal raises the opposite vertex's valence);
 - **(c)** a quad with two adjacent edges on the boundary splits along its corner diagonal
   (three quads for one layer), adding one valence-3 EP;
 - **(d)** the same quad with new vertices inserted on both boundary edges (four quads for one
-  layer), adding no EP.
+  layer), adding no EP; it is preferred to (c) wherever it keeps quality.
 
 The paper repeats the split once per layer; here the whole stack of ``N`` layers is inserted at
-once, which gives the same topology as ``N`` repeated splits while placing every layer exactly:
-the layer lines sit at cumulative heights ``T, T + T G, T + T G + T G^2, ...`` above the
-boundary. Each boundary vertex gets one stack of ``N`` layer vertices on every mesh edge leaving
-it into the interior (its "rays"), generated once per edge so that neighbouring quads, whatever
-their region, stay conformal. Rays lean toward the averaged inward normal; where the quads are
-too thin for the stack it is thinned (first the growth, then the first height) and a warning
-names the place; every output quad is checked strictly convex and counter-clockwise, and where
-one is not the stack there is straightened and thinned until it is.
+once, with the topology of ``N`` repeated splits and every layer placed exactly: the layer lines
+sit at cumulative heights ``T, T + T G, T + T G + T G^2, ...`` above the boundary.
+
+Each layered boundary vertex gets stacks of ``N`` layer vertices ("rays") on the mesh edges
+leaving it into the interior, generated once per edge so that neighbouring quads, whatever their
+region, stay conformal; each quad touching the boundary is then split by its templates, one
+boundary feature at a time. Rays lean toward the averaged inward normal. Where the boundary is
+nearly straight, all the interior edges of a vertex share one ray and the quads between them
+only have their corner moved up the stack (merged (b): one EP instead of two per (b)); sliver
+quads at sharper corners are merged the same way rather than split. Where a selected chain
+ends, its layers run into the unselected boundary (new vertices on its polyline).
+
+Where the quads are too thin for the stack it is thinned, the growth first and then the first
+height, and a warning names the place (a layer cannot stop in the middle of a loop without
+breaking conformity, so the count is kept). Every new quad is checked strictly convex and
+counter-clockwise; where one is not, the rays there are straightened back onto their edges and
+the stacks thinned until it is, and if that fails the chain is shortened there (or the loop left
+unlayered) with a warning: the result is never an invalid mesh.
 
 Conventions follow `docs/internals.md`: points ``(n, 2)`` float64, quads ``(m, 4)`` int64 CCW.
 A selected boundary edge ``(a, b)`` is oriented as in its quad (the domain on its left).
@@ -44,7 +55,8 @@ __all__ = ["LayerResult", "add_layers", "layer_heights_report"]
 ROOM_FRACTION = 0.7
 #: Stack heights of neighbouring boundary vertices differ by at most this factor.
 GRADING = 1.5
-#: Every corner of an output quad has a scaled Jacobian above this (strictly convex, CCW).
+#: Every corner of a split quad has a scaled Jacobian above this, or above half its input
+#: quad's worst when that is smaller (strictly convex and counter-clockwise either way).
 MIN_SCALED_JACOBIAN = 1e-3
 #: Where the domain's inner angle at a boundary vertex is at most this, all its interior edges
 #: share one stack (merged template (b): one EP of valence 3 + k instead of two per (b) quad:
@@ -200,17 +212,13 @@ def layer_heights_report(
         q, j = slot[alive] // 4, slot[alive] % 4
         c = qs[q, (j + 2) % 4]
         d = qs[q, (j + 3) % 4]
-        pa, pb = pts[a[alive]], pts[b[alive]]
-        e = pb - pa
+        pa = pts[a[alive]]
+        e = pts[b[alive]] - pa
         ln = np.hypot(e[:, 0], e[:, 1])
         ln[ln == 0] = np.nan
-
-        def dist(v: np.ndarray, pa: np.ndarray = pa, e: np.ndarray = e,
-                 ln: np.ndarray = ln) -> np.ndarray:
-            r = pts[v] - pa
-            return (e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]) / ln
-
-        heights[layer, alive] = 0.5 * (dist(c) + dist(d))
+        rc, rd = pts[c] - pa, pts[d] - pa
+        heights[layer, alive] = 0.5 * ((e[:, 0] * rc[:, 1] - e[:, 1] * rc[:, 0])
+                                       + (e[:, 0] * rd[:, 1] - e[:, 1] * rd[:, 0])) / ln
         na, nb = a.copy(), b.copy()
         na[alive], nb[alive] = d, c
         a, b = na, nb
@@ -281,7 +289,7 @@ def _xy(p: Iterable[float]) -> str:
 
 
 class _Unsupported(Exception):
-    """A quad whose boundary pattern no template covers (the loops through it are dropped)."""
+    """A quad whose boundary pattern no template covers (the layers give way there)."""
 
     def __init__(self, quad: int) -> None:
         super().__init__(quad)
@@ -307,7 +315,7 @@ class _Fan:
 @dataclass
 class _Ray:
     """One stack of layer vertices from ``a``, at ``a + H_i * s * u``, on the edges from ``a``
-    to each of ``ws`` (two edges for a merged template (b)); ``turns`` are the angles between
+    to each of ``ws`` (several for a merged template (b)); ``turns`` are the angles between
     ``u`` and those edges."""
 
     ws: tuple[int, ...]
@@ -376,6 +384,7 @@ class _Layering:
             for j in range(4):
                 self.dedge[(c[j], c[(j + 1) % 4])] = (q, j)
         self._check_input_quads(touched)
+        self._outgoing = self._outgoing_boundary_edges()
 
         sel: set[tuple[int, int]] = set()
         for a, b in edges.tolist():
@@ -511,8 +520,12 @@ class _Layering:
     # --- topology -----------------------------------------------------------------------------
 
     def _check_input_quads(self, touched: np.ndarray) -> None:
+        """Refuse inverted or degenerate quads near the boundary; note how good each is (a
+        split cell must reach `MIN_SCALED_JACOBIAN`, or half its quad's own if that is less)."""
         sj = _min_sj(self.pts[self.qs[touched]])
-        bad = np.flatnonzero(sj <= MIN_SCALED_JACOBIAN)
+        self.limit = np.full(len(self.qs), MIN_SCALED_JACOBIAN)
+        self.limit[touched] = np.minimum(MIN_SCALED_JACOBIAN, 0.5 * sj)
+        bad = np.flatnonzero(sj <= 1e-12)
         if bad.size:
             q = int(touched[bad[0]])
             raise MeshingError(
@@ -521,7 +534,8 @@ class _Layering:
                 "layers need a valid mesh")
 
     def _fan(self, a: int) -> _Fan:
-        n = self._out_cache().get(a)
+        """The fan of quads around boundary vertex ``a`` (a walk across its interior edges)."""
+        n = self._outgoing.get(a)
         if n is None:
             raise MeshingError(f"boundary vertex {a} at {_xy(self.pts[a])} has more than one "
                                "outgoing boundary edge (a pinched boundary); layers need a "
@@ -540,17 +554,14 @@ class _Layering:
             q, j = self.dedge[(a, int(pv))]
         return _Fan(quads, spokes, np.array(angles), _unit(self.pts[n] - pa))
 
-    def _out_cache(self) -> dict[int, int]:
-        if not hasattr(self, "_outgoing"):
-            self._outgoing = {}
-            for (u, w) in self.dedge:
-                if (w, u) not in self.dedge:
-                    if u in self._outgoing and self._outgoing[u] != w:
-                        self._outgoing[u] = -1
-                    else:
-                        self._outgoing[u] = w
-            self._outgoing = {u: w for u, w in self._outgoing.items() if w >= 0}
-        return self._outgoing
+    def _outgoing_boundary_edges(self) -> dict[int, int]:
+        """``a -> n`` for every boundary edge ``(a, n)`` near the selection (a vertex with two
+        outgoing boundary edges, a pinch, is left out)."""
+        out: dict[int, int] = {}
+        for (u, w) in self.dedge:
+            if (w, u) not in self.dedge:
+                out[u] = -1 if u in out else w
+        return {u: w for u, w in out.items() if w >= 0}
 
     @property
     def active(self) -> set[int]:
@@ -742,6 +753,8 @@ class _Layering:
     # --- one attempt --------------------------------------------------------------------------
 
     def build(self, straight: dict[int, float], scale: dict[int, float]) -> _Build:
+        """One attempt, with the rays of each vertex straightened by ``straight`` and its
+        room scaled by ``scale``: the split mesh and the quads whose cells failed."""
         active = sorted(self.active)
         self._xy: list[tuple[float, float]] = []
         self._owner: dict[int, int] = {}
@@ -796,9 +809,9 @@ class _Layering:
         keep = np.setdiff1d(np.arange(len(self.qs)), np.array(sorted(done), dtype=np.int64))
         quads = np.concatenate([self.qs[keep], new])
         par = np.concatenate([keep, np.array(parent, dtype=np.int64)])
+        parent_arr = np.array(parent, dtype=np.int64)
         sj = _min_sj(points[new]) if len(new) else np.empty(0)
-        bad = np.array(parent, dtype=np.int64)[sj <= MIN_SCALED_JACOBIAN] if len(new) \
-            else np.empty(0, np.int64)
+        bad = parent_arr[sj <= self.limit[parent_arr]]
         return _Build(points, quads, par, np.unique(bad), counts, splits, thinned)
 
     def _graded(self, room: dict[int, float]) -> dict[int, float]:
@@ -915,7 +928,7 @@ class _Layering:
                 worst = min(worst, qual)
                 for key, v in u.items():
                     sub_used[key] += v
-            if worst > MIN_SCALED_JACOBIAN or last:
+            if worst > self.limit[q] or last:
                 for key, v in sub_used.items():
                     used[key] += v
                 return out, worst, used
@@ -1038,18 +1051,21 @@ class _Layering:
         remainder = (Pc[N], M(N), Nc[N], x)
         q_c = quality(c_cells + [remainder])
 
+        # the spokes' feet: orthogonal to the edges first, then nearer or farther, within the
+        # edges (their far ends carry the neighbours' stacks)
         best = None
         foot = H[N] / math.tan(half)
-        limit = 0.45 * min(math.hypot(*(self._pos(n) - pa)), math.hypot(*(self._pos(p) - pa)))
+        span = 0.45 * min(math.hypot(*(self._pos(n) - pa)), math.hypot(*(self._pos(p) - pa)))
         for f in (1.0, 0.8, 1.25, 0.6, 1.6, 0.4, 2.2, 0.25):
-            sig = min(foot * f, limit)
-            d_geo, d_cells = self._d_layout(Pc, Nc, H, pa, un, up, sig / H[N], M, where)
+            spread = min(foot * f, span) / H[N]
+            d_geo, d_cells = self._d_layout(Pc, Nc, H, pa, un, up, spread, M, where)
             geo.update(d_geo)
             qd = quality(d_cells + [remainder])
             if best is None or qd > best[0]:
-                best = (qd, sig, d_geo, d_cells)
-        q_d, _, d_geo, d_cells = best
-        use_d = q_d > MIN_SCALED_JACOBIAN and q_d >= D_OVER_C * q_c or q_c <= MIN_SCALED_JACOBIAN
+                best = (qd, d_geo, d_cells)
+        q_d, d_geo, d_cells = best
+        lim = self.limit[q]
+        use_d = q_d > lim and q_d >= D_OVER_C * q_c or q_c <= lim
         geo.update(d_geo)
         cells = d_cells if use_d else c_cells
         ids: dict[Any, int] = {}

@@ -148,11 +148,20 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         points[: len(seeds.points)] = seeds.points
     t1 = time.perf_counter()
     bedges, btags = _boundary(quads, seeds)
+    rejected = fallbacks.pop("vertex_rejected", 0)
+    loops_closed = fallbacks.pop("loops_closed_by_last_resort", 0)
+    steps = sum(types.values())
+    total = sum(fallbacks.values())
     info = {
         "policy": policy,
         "size": size,
         "time_s": t1 - t0,
+        "steps": steps,
         "fallbacks": fallbacks,
+        "fallbacks_total": total,
+        "fallback_rate": total / steps if steps else 0.0,
+        "candidates_rejected": rejected,
+        "loops_closed_by_last_resort": loops_closed,
         "type_counts": types,
     }
     m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Polygon, box
+from shapely.geometry.base import BaseGeometry
 
 from quadfront.domain import Domain, load
 
@@ -36,6 +37,8 @@ __all__ = [
 
 Ring = np.ndarray
 """An open ring, (n, 2) float64."""
+
+_UNIT = box(0.0, 0.0, 1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -119,7 +122,7 @@ def slot_hole(width: float, length: float = 1.2, angle_deg: float = 20.0) -> Dom
 def sector(angle_deg: float, radius: float = 1.0, arc_segments: int | None = None) -> Domain:
     """A circular sector with its tip at the origin: one corner of ``angle_deg``."""
     a = math.radians(angle_deg)
-    n = arc_segments or max(4, int(math.ceil(angle_deg / 2.0)))
+    n = arc_segments or max(4, math.ceil(angle_deg / 2.0))
     t = np.linspace(0.0, a, n + 1)
     arc = np.column_stack([radius * np.cos(t), radius * np.sin(t)])
     return load(np.vstack([[(0.0, 0.0)], arc]))
@@ -214,7 +217,7 @@ def disc_sectors(rng: np.random.Generator, sectors: int = 3, core: float = 0.0,
         spoke[-1] = outer[e]
         if inner is not None:
             # snap the start to the nearest core vertex (its angle moves by < half a segment)
-            j = int(round((theta[0] % (2.0 * np.pi)) / (2.0 * np.pi) * n_core)) % n_core
+            j = round((theta[0] % (2.0 * np.pi)) / (2.0 * np.pi) * n_core) % n_core
             spoke[0] = inner[j]
             starts.append(j)
         else:
@@ -283,8 +286,8 @@ def _element(code: str, chord: float, deflection_deg: float, le: Sequence[float]
 def three_element_airfoil(n: int = 80) -> Domain:
     """A box with a slat, a cambered main element and a deflected flap cut out (exterior flow)."""
     main = _element("2412", 1.0, 0.0, (0.0, 0.0), n)
-    slat = _element("4412", 0.16, -28.0, (-0.16, -0.075), n // 2)
-    flap = _element("4412", 0.32, 25.0, (0.955, -0.055), n // 2)
+    slat = _element("4412", 0.16, -28.0, (-0.165, -0.08), n // 2)
+    flap = _element("4412", 0.32, 25.0, (0.92, -0.035), n // 2)
     box = _rect(-0.7, -0.9, 1.9, 0.7)
     return load([box, main[::-1], slat[::-1], flap[::-1]])
 
@@ -310,41 +313,66 @@ def _crossing_any(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) ->
     return hit.any(axis=1)
 
 
-def random_polygon(rng: np.random.Generator, n: int, tries_per_point: int = 64,
-                   max_draws: int = 5_000_000) -> Ring:
-    """``n`` random points in the unit square joined in order, rejecting crossing segments.
+def _visible(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> BaseGeometry:
+    """The part of the unit square seen from ``q`` past the segments a[i]-b[i].
 
-    The paper's training-domain recipe: each new point is drawn until the segment from the
-    previous point crosses no earlier segment. The closing segment back to the first point
-    must cross none either, at every step (so the polygon can always be closed). When ``tries_per_point`` draws all fail the walk is stuck: the
-    last few points are dropped and drawn again (more of them each time it stays stuck). Corners can be slivers far below a degree.
+    Each segment's shadow is the region behind it in the cone from ``q``, closed by an arc of
+    radius 3 about ``q`` (beyond the square wherever ``q`` is inside it).
+    """
+    if len(a) == 0:
+        return _UNIT
+    ang_a = np.arctan2(*(a - q).T[::-1])
+    ang_b = np.arctan2(*(b - q).T[::-1])
+    turn = (ang_a - ang_b + np.pi) % (2.0 * np.pi) - np.pi
+    ang = ang_b[None, :] + np.linspace(0.0, 1.0, 9)[:, None] * turn[None, :]
+    arc = q + 3.0 * np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (9, segments, 2)
+    shadows = shapely.polygons(np.concatenate([a[None], b[None], arc]).transpose(1, 0, 2))
+    return _UNIT.difference(shapely.union_all(shapely.make_valid(shadows)))
+
+
+def _uniform_in(rng: np.random.Generator, region: BaseGeometry) -> np.ndarray:
+    """A point uniformly distributed in a polygonal region (through its triangulation)."""
+    tris = shapely.get_parts(shapely.constrained_delaunay_triangles(region))
+    area = shapely.area(tris)
+    corners = shapely.get_coordinates(tris[rng.choice(len(tris), p=area / area.sum())])[:3]
+    u, v = rng.random(2)
+    if u + v > 1.0:
+        u, v = 1.0 - u, 1.0 - v
+    return corners[0] + u * (corners[1] - corners[0]) + v * (corners[2] - corners[0])
+
+
+def random_polygon(rng: np.random.Generator, n: int) -> Ring:
+    """``n`` random points in the unit square joined in order without crossing segments.
+
+    The paper's training-boundary recipe (section 3.1: sample points, connect them in order,
+    check each new segment against the existing edges), with every prefix kept closable:
+    point k is uniform over the points p of the square for which neither pts[k-1] -> p nor
+    the closing p -> pts[0] crosses an existing edge. That is the distribution of drawing
+    uniform points until one passes the check, computed from the visible region instead of
+    by rejection (whose acceptance rate collapses beyond ~50 points). Corners can be
+    slivers far below one degree.
     """
     if n < 3:
         raise ValueError(f"a polygon needs at least 3 points, got {n}")
     pts = np.empty((n, 2))
     pts[0] = rng.random(2)
-    k, draws, stuck = 1, 0, 0
-    while k < n:
-        if draws > max_draws:
-            raise RuntimeError(f"no {n}-point polygon found in {max_draws} draws")
-        cand = rng.random((tries_per_point, 2))
-        draws += tries_per_point
+    for k in range(1, n):
         m = max(k - 2, 0)
-        # segments pts[i] -> pts[i+1], i < k - 1 (the one ending at pts[k-1] is adjacent)
-        prev = np.broadcast_to(pts[k - 1], cand.shape)
-        ok = ~_crossing_any(prev, cand, pts[:m], pts[1 : m + 1])
+        # edges pts[i] -> pts[i+1], i < k - 1 (the one ending at pts[k-1] is adjacent)
+        region = _visible(pts[k - 1], pts[:m], pts[1 : m + 1])
         if k >= 2:
-            # closing p -> pts[0]: not adjacent to segments 1 .. k-2 (nor to the new one)
-            first = np.broadcast_to(pts[0], cand.shape)
-            ok &= ~_crossing_any(cand, first, pts[1 : k - 1], pts[2:k])
-        good = np.flatnonzero(ok)
-        if len(good):
-            pts[k] = cand[good[0]]
-            k += 1
-            stuck = 0
+            # the closing edge p -> pts[0] is adjacent to the edge pts[0] -> pts[1]
+            region = region.intersection(_visible(pts[0], pts[1 : k - 1], pts[2:k]))
+        for _ in range(100):
+            p = _uniform_in(rng, region)
+            crossing = _crossing_any(pts[k - 1][None], p[None], pts[:m], pts[1 : m + 1])
+            if k >= 2:
+                crossing |= _crossing_any(p[None], pts[0][None], pts[1 : k - 1], pts[2:k])
+            if not crossing[0]:  # the region's boundary is rounded; recheck exactly
+                break
         else:
-            stuck += 1
-            k = max(1, k - int(rng.integers(1, 2 + 2 ** min(stuck, 7))))
+            raise RuntimeError(f"no valid point {k} of a {n}-point random polygon")
+        pts[k] = p
     return pts
 
 
@@ -394,12 +422,22 @@ def plate_with_holes(width: float = 2.0, height: float = 1.0) -> Domain:
 
 
 def heldout(seed: int = 12345) -> list[Case]:
-    """The held-out benchmark set (37 cases), deterministic for a given ``seed``."""
+    """The held-out benchmark set (37 cases, plain shapes first), deterministic in ``seed``."""
     cases: list[Case] = []
 
     def add(name: str, domain: Domain, quads: float, *tags: str, size: float | None = None
             ) -> None:
         cases.append(Case(name, domain, size or _size_for(domain, quads), tags))
+
+    add("l_shape", letter_shape("L"), 700, "letter")
+    add("t_shape", letter_shape("T"), 700, "letter")
+    add("circle", _place(load(_circle((0.0, 0.0), 1.0, 128)), 1e4, (2e4, -3e4)), 1200, "circle",
+        "curved", "scaled", "offset")
+    add("u_shape", _place(letter_shape("U"), 1e3, (1e5, 1e5)), 900, "letter", "scaled", "offset")
+    add("annulus", annulus(0.5), 1200, "annulus", "holes", "curved")
+    add("annulus_eccentric", annulus(0.45, offset=(0.4, 0.1)), 1500, "annulus", "holes",
+        "curved", "thin")
+    add("gear_28", gear(holes=5), 2500, "gear", "holes")
 
     h = 0.04  # the slots' element size: slot widths are multiples of it
     for k in (1.5, 2.0, 3.0):
@@ -411,16 +449,20 @@ def heldout(seed: int = 12345) -> list[Case]:
         add(f"sector_{a:g}deg", sector(a), 800, "acute", "wedge")
     add("triangle_12deg", isosceles(12.0), 700, "acute", "wedge")
 
-    add("star5", _place(star(5, 1.0, 0.38), 1e-2, (3.0, -2.0)), 1200, "star", "acute",
+    add("star5", _place(star(5, 1.0, 0.25), 1e-2, (3.0, -2.0)), 1000, "star", "acute",
         "scaled", "offset")
-    add("star12_sharp", star(12, 1.0, 0.72), 1500, "star", "acute")
+    add("star8_sharp", star(8, 1.0, 0.3), 1200, "star", "acute")
     rng = _rng(seed, "star9_random")
-    add("star9_random", star(9, 1.0, rng.uniform(0.3, 0.6, 9), rng.uniform(0.8, 1.2, 9)), 1500,
-        "star", "acute", "random")
+    add("star9_random", star(9, 1.0, rng.uniform(0.25, 0.45, 9), rng.uniform(0.8, 1.2, 9)),
+        1200, "star", "acute", "random")
 
-    add("spiral_channel", spiral(), 0, "channel", "thin", "curved", size=0.025)
-    add("coastline", _place(coastline(_rng(seed, "coastline")), 1e4, (4.5e5, 5.2e6)), 3000,
-        "coastline", "holes", "many-vertices", "scaled", "offset")
+    for n in (4, 8, 12, 20, 32, 50, 76, 100):
+        name = f"random_n{n}"
+        dom = load(random_polygon(_rng(seed, name), n))
+        placed = ("scaled", "offset") if n == 20 else ()
+        if placed:
+            dom = _place(dom, 1e3, (-2e3, 5e2))
+        add(name, dom, 600 + 12 * n, "random", *placed)
 
     add("disc_3_sectors", disc_sectors(_rng(seed, "disc_3_sectors"), 3), 1500,
         "multi-region", "curved")
@@ -428,31 +470,16 @@ def heldout(seed: int = 12345) -> list[Case]:
         2000, "multi-region", "curved")
     add("rect_2_sines", rect_sines(), 2000, "multi-region", "curved")
 
-    add("airfoil_3_element", three_element_airfoil(), 0, "exterior", "holes", "acute", "curved",
-        size=0.03)
-
     add("glyph_8", glyphs("8"), 800, "glyph", "holes")
     add("glyph_B", _place(glyphs("B"), 1e-3), 800, "glyph", "holes", "scaled")
-    add("glyph_amp", glyphs("&"), 900, "glyph", "holes", "acute")
+    add("glyph_amp", glyphs("&"), 900, "glyph", "holes")
     add("glyph_R2", glyphs("R2"), 1200, "glyph", "holes", "multi-region")
 
-    for n in (4, 8, 12, 20, 32, 50, 76, 100):
-        name = f"random_n{n}"
-        ring = random_polygon(_rng(seed, name), n)
-        dom = load(ring)
-        if n == 20:
-            dom = _place(dom, 1e3, (-2e3, 5e2))
-        add(name, dom, 600 + 12 * n, "random", *(("scaled", "offset") if n == 20 else ()))
-
-    add("annulus", annulus(0.5), 1200, "annulus", "holes", "curved")
-    add("annulus_eccentric", annulus(0.45, offset=(0.4, 0.1)), 1500, "annulus", "holes",
-        "curved", "thin")
-    add("l_shape", letter_shape("L"), 700, "letter")
-    add("t_shape", letter_shape("T"), 700, "letter")
-    add("u_shape", _place(letter_shape("U"), 1e3, (1e5, 1e5)), 900, "letter", "scaled", "offset")
-    add("gear_28", gear(holes=5), 2500, "gear", "holes")
-    add("circle", _place(load(_circle((0.0, 0.0), 1.0, 128)), 1e4, (2e4, -3e4)), 1200, "circle",
-        "curved", "scaled", "offset")
+    add("spiral_channel", spiral(), 0, "channel", "thin", "curved", size=0.025)
+    add("coastline", _place(coastline(_rng(seed, "coastline")), 1e4, (4.5e5, 5.2e6)), 3000,
+        "coastline", "holes", "many-vertices", "scaled", "offset")
+    add("airfoil_3_element", three_element_airfoil(), 0, "exterior", "holes", "curved",
+        size=0.03)
     return cases
 
 
@@ -477,11 +504,3 @@ def small_domain(target_quads: int = 1000) -> tuple[Domain, float]:
 def tiny_domain() -> tuple[Domain, float]:
     """(domain, size) of a few dozen quads: a square with a hole, for warm-up calls."""
     return load([_rect(0.0, 0.0, 1.0, 1.0), _circle((0.5, 0.5), 0.2, 16, clockwise=True)]), 0.2
-
-
-def _check_shapely(domain: Domain) -> bool:
-    """Whether every region of ``domain`` is a valid shapely polygon (a debugging aid)."""
-    return all(shapely.is_valid(r.to_shapely()) for r in domain.regions)
-
-
-del Point

@@ -1,0 +1,560 @@
+"""The ``quadfront bench`` subcommand: quality over a suite, throughput and start-up time.
+
+    quadfront bench quality [--suite heldout] [--policy rules] [--jobs N] [--json FILE] [--gmsh]
+    quadfront bench speed [--quads 100000] [--policy rules] [--repeat 1]
+    quadfront bench startup
+
+``quality`` meshes every case of a suite in worker processes (spawned; a case that raises,
+hangs past ``--timeout`` or kills its worker is reported as invalid, never fatal), validates
+every mesh and prints one row per case and a summary; ``--gmsh`` adds Gmsh's all-quad route
+(Frontal-Delaunay for quads + Blossom + subdivision) on the same domain and size, side by
+side. ``speed`` times quadfront and Gmsh on the same ~100k-quad domain in one run.
+``startup`` times the ``quadfront mesh`` command end to end. Output is plain text tables;
+results are printed in case order, so the output depends only on the measurements.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
+from pathlib import Path
+from typing import Any
+
+from quadfront.bench.suites import SUITES, Case, small_domain, speed_domain, tiny_domain
+from quadfront.domain import min_corner_angle
+
+__all__ = ["main", "run_case", "summarize"]
+
+GMSH_TIMEOUT_S = 120.0
+"""Wall-clock limit for one Gmsh run (it can stall on thin slots)."""
+SJ_GOOD = 0.3
+"""A mesh whose worst scaled Jacobian is at least this counts as free of bad elements."""
+SMOOTH_ANGLE_DEG = 20.0
+"""Cases whose sharpest corner is at least this are held to the SJ_GOOD bar."""
+
+
+# --------------------------------------------------------------------------- one case
+
+
+def _mesh_numbers(points: Any, quads: Any, time_s: float | None) -> dict[str, Any]:
+    from quadfront.quality import report
+
+    rep = report(points, quads, time_s=time_s)
+    keys = ("quads", "vertices", "sj_worst", "sj_mean", "ep_frac", "cep_frac", "angle_min",
+            "angle_max", "aspect_worst", "r_fin")
+    return {k: rep.get(k) for k in keys}
+
+
+def _error(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"[:300]
+
+
+def run_case(case: Case, policy: str = "rules", gmsh: bool = False,
+             gmsh_timeout: float = GMSH_TIMEOUT_S) -> dict[str, Any]:
+    """Mesh and validate one case (and with ``gmsh`` also through Gmsh); a JSON-able record.
+
+    Exceptions become ``error`` strings: the engine is allowed to fail, the benchmark is not.
+    """
+    rec: dict[str, Any] = {
+        "name": case.name,
+        "tags": list(case.tags),
+        "size": case.size,
+        "min_angle": min_corner_angle(case.domain),
+        "valid": False,
+        "error": None,
+    }
+    t0 = time.perf_counter()
+    try:
+        from quadfront.meshing import mesh
+
+        m = mesh(case.domain, case.size, policy=policy, validate=False)
+        rec["wall_s"] = time.perf_counter() - t0
+        rec.update(_mesh_numbers(m.points, m.quads, m.info.get("time_s")))
+        rec["time_s"] = float(m.info.get("time_s", rec["wall_s"]))
+        rec["fallbacks"] = {str(k): int(v) for k, v in m.info.get("fallbacks", {}).items()}
+        rec["steps"] = int(sum(m.info.get("type_counts", {}).values()))
+        reasons = m.validate()
+        rec["valid"] = not reasons
+        rec["reasons"] = reasons[:3]
+    except Exception as exc:  # noqa: BLE001 - a failing case is a result, not a crash
+        rec["error"] = _error(exc)
+        rec["wall_s"] = time.perf_counter() - t0
+    if gmsh:
+        rec["gmsh"] = _run_gmsh(case, gmsh_timeout)
+    return rec
+
+
+def _run_gmsh(case: Case, timeout: float) -> dict[str, Any]:
+    from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
+    from quadfront.validate import check
+
+    if not gmsh_available():
+        return {"valid": False, "error": "gmsh is not installed"}
+    out: dict[str, Any] = {"valid": False, "error": None}
+    t0 = time.perf_counter()
+    try:
+        points, quads, info = gmsh_quad_mesh(case.domain, case.size, timeout=timeout)
+        out["wall_s"] = time.perf_counter() - t0
+        out.update(_mesh_numbers(points, quads, info["time_s"]))
+        out["time_s"] = float(info["time_s"])
+        out["triangles"] = int(info.get("triangles", 0))
+        reasons = check(points, quads, case.domain)
+        if out["triangles"]:
+            reasons.insert(0, f"{out['triangles']} triangles left")
+        out["valid"] = not reasons
+        out["reasons"] = reasons[:3]
+    except Exception as exc:  # noqa: BLE001 - includes TimeoutError and Gmsh's own failures
+        out["error"] = _error(exc)
+        out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+# --------------------------------------------------------------------------- worker pool
+
+
+def _worker(conn: Connection) -> None:
+    """Worker process: run the tasks received on ``conn`` until it receives None."""
+    while True:
+        task = conn.recv()
+        if task is None:
+            return
+        try:
+            rec = run_case(*task)
+        except BaseException as exc:  # noqa: BLE001 - e.g. an import error outside the case
+            rec = _failed(task[0], _error(exc), task[2])
+        conn.send(rec)
+
+
+@dataclass
+class _Slot:
+    process: Any
+    conn: Connection
+    task: int | None = None
+    started: float = field(default=0.0)
+
+
+def _failed(case: Case, reason: str, gmsh: bool) -> dict[str, Any]:
+    rec: dict[str, Any] = {"name": case.name, "tags": list(case.tags), "size": case.size,
+                           "min_angle": min_corner_angle(case.domain), "valid": False,
+                           "error": reason}
+    if gmsh:
+        rec["gmsh"] = {"valid": False, "error": f"not run ({reason})"}
+    return rec
+
+
+def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = False,
+              jobs: int = 2, timeout: float | None = None,
+              progress: Callable[[int, dict[str, Any]], None] | None = None
+              ) -> list[dict[str, Any]]:
+    """Records of `run_case` for every case, in case order.
+
+    ``jobs`` >= 1: that many spawned worker processes; a case running longer than ``timeout``
+    seconds, or whose worker dies, is recorded as failed and its worker replaced. ``jobs`` 0:
+    run in this process (no isolation, no timeout).
+    """
+    results: list[dict[str, Any] | None] = [None] * len(cases)
+
+    def done(i: int, rec: dict[str, Any]) -> None:
+        results[i] = rec
+        if progress is not None:
+            progress(i, rec)
+
+    if jobs <= 0:
+        for i, case in enumerate(cases):
+            done(i, run_case(case, policy, gmsh))
+        return [r for r in results if r is not None]
+
+    ctx = mp.get_context("spawn")
+    pending = deque(range(len(cases)))
+    slots: list[_Slot] = []
+
+    def start() -> _Slot:
+        parent, child = ctx.Pipe()
+        process = ctx.Process(target=_worker, args=(child,), daemon=True)
+        process.start()
+        child.close()
+        return _Slot(process, parent)
+
+    def assign(slot: _Slot) -> None:
+        slot.task = None
+        if pending:
+            i = pending.popleft()
+            slot.conn.send((cases[i], policy, gmsh))
+            slot.task, slot.started = i, time.monotonic()
+
+    def replace(slot: _Slot) -> _Slot:
+        _stop(slot)
+        return start()
+
+    try:
+        for _ in range(min(jobs, len(cases))):
+            slot = start()
+            slots.append(slot)
+            assign(slot)
+        while any(s.task is not None for s in slots):
+            busy = {s.conn: s for s in slots if s.task is not None}
+            for conn in wait(list(busy), timeout=0.5):
+                slot = busy[conn]
+                i = slot.task
+                if i is None:
+                    continue
+                try:
+                    rec = conn.recv()
+                except (EOFError, OSError):
+                    slot.process.join(5.0)
+                    code = slot.process.exitcode
+                    rec = _failed(cases[i], f"worker process died (exit code {code})", gmsh)
+                    slots[slots.index(slot)] = slot = replace(slot)
+                done(i, rec)
+                assign(slot)
+            if timeout is not None:
+                now = time.monotonic()
+                for k, slot in enumerate(slots):
+                    if slot.task is not None and now - slot.started > timeout:
+                        i = slot.task
+                        slots[k] = slot = replace(slot)
+                        done(i, _failed(cases[i], f"timed out after {timeout:g} s", gmsh))
+                        assign(slot)
+    finally:
+        for slot in slots:
+            _stop(slot, graceful=slot.task is None)
+    return [r for r in results if r is not None]
+
+
+def _stop(slot: _Slot, graceful: bool = False) -> None:
+    """End a worker started by `run_cases` (asked to exit when idle, else killed)."""
+    if graceful and slot.process.is_alive():
+        try:
+            slot.conn.send(None)
+        except OSError:
+            pass
+        slot.process.join(2.0)
+    if slot.process.is_alive():
+        slot.process.kill()
+        slot.process.join(5.0)
+    slot.conn.close()
+
+
+# --------------------------------------------------------------------------- summary
+
+
+def _fmt(value: Any, spec: str = ".3f") -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return format(value, spec)
+
+
+def _table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A plain-text table: first column left-aligned, the others right-aligned."""
+    widths = [max(len(h), *(len(r[c]) for r in rows)) if rows else len(h)
+              for c, h in enumerate(headers)]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(cell.ljust(w) if c == 0 else cell.rjust(w)
+                         for c, (cell, w) in enumerate(zip(cells, widths))).rstrip()
+
+    return "\n".join([line(headers), line(["-" * w for w in widths]), *map(line, rows)])
+
+
+def _status(rec: dict[str, Any]) -> str:
+    if rec.get("error"):
+        return "ERROR"
+    return "ok" if rec.get("valid") else "INVALID"
+
+
+def _side_summary(recs: Sequence[dict[str, Any]], angles: Sequence[float]) -> dict[str, Any]:
+    """Quality numbers over one mesher's records (``angles``: each case's sharpest corner)."""
+    valid = [r for r in recs if r.get("valid")]
+    smooth = [(r, a) for r, a in zip(recs, angles) if a >= SMOOTH_ANGLE_DEG]
+    smooth_valid = [r for r, _ in smooth if r.get("valid")]
+    sj_smooth = [r["sj_worst"] for r in smooth_valid]
+    ep = [r["ep_frac"] for r in valid]
+    return {
+        "valid": len(valid),
+        "total": len(recs),
+        "sj_mean_mean": _mean([r["sj_mean"] for r in valid]),
+        "sj_worst_smooth": min(sj_smooth) if sj_smooth else None,
+        "smooth_cases": len(smooth),
+        "smooth_sj_ok": sum(s >= SJ_GOOD for s in sj_smooth),
+        "ep_frac_mean": _mean(ep),
+        "ep_frac_max": max(ep) if ep else None,
+        "quads": sum(int(r.get("quads") or 0) for r in recs),
+        "time_s": sum(float(r.get("time_s") or 0.0) for r in recs),
+    }
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return sum(values) / len(values) if values else None
+
+
+def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The suite summary: validity, scaled Jacobian, EPs, guard fallbacks (and Gmsh's)."""
+    angles = [r["min_angle"] for r in records]
+    out = _side_summary(records, angles)
+    kinds: dict[str, int] = {}
+    for r in records:
+        for k, v in (r.get("fallbacks") or {}).items():
+            kinds[k] = kinds.get(k, 0) + v
+    out["fallbacks"] = dict(sorted(kinds.items()))
+    out["fallbacks_total"] = sum(kinds.values())
+    out["steps"] = sum(int(r.get("steps") or 0) for r in records)
+    out["failed"] = [r["name"] for r in records if not r.get("valid")]
+    if any("gmsh" in r for r in records):
+        out["gmsh"] = _side_summary([r.get("gmsh", {}) for r in records], angles)
+        out["gmsh"]["failed"] = [r["name"] for r in records if not r.get("gmsh", {}).get("valid")]
+    return out
+
+
+def _summary_text(s: dict[str, Any], label: str = "quadfront") -> list[str]:
+    lines = [
+        f"{label}: valid {s['valid']}/{s['total']}; {s['quads']} quads in {s['time_s']:.2f} s",
+        f"  mean sj_mean (valid meshes): {_fmt(s['sj_mean_mean'])}",
+        (f"  worst sj_worst, cases with min corner >= {SMOOTH_ANGLE_DEG:g} deg: "
+         f"{_fmt(s['sj_worst_smooth'])}; sj_worst >= {SJ_GOOD:g} on {s['smooth_sj_ok']} of "
+         f"{s['smooth_cases']} such cases (invalid ones count as below)"),
+        (f"  ep_frac (valid meshes): mean {_fmt(s['ep_frac_mean'], '.2%')}, "
+         f"max {_fmt(s['ep_frac_max'], '.2%')}"),
+    ]
+    if s.get("failed"):
+        lines.append(f"  not valid: {', '.join(s['failed'])}")
+    return lines
+
+
+def _print_quality(records: Sequence[dict[str, Any]], summary: dict[str, Any],
+                   out: Any) -> None:
+    with_gmsh = "gmsh" in summary
+    headers = ["case", "quads", "sj_worst", "sj_mean", "ep%", "fallbk", "time_s", "status"]
+    if with_gmsh:
+        headers += ["| gmsh", "g_quads", "g_sj_worst", "g_sj_mean", "g_ep%", "g_time_s"]
+    rows = []
+    for r in records:
+        row = [r["name"], _fmt(r.get("quads"), "d"), _fmt(r.get("sj_worst")),
+               _fmt(r.get("sj_mean")), _fmt(_pct(r.get("ep_frac")), ".1f"),
+               _fmt(sum((r.get("fallbacks") or {}).values()) if "fallbacks" in r else None, "d"),
+               _fmt(r.get("time_s")), _status(r)]
+        if with_gmsh:
+            g = r.get("gmsh", {})
+            row += [f"| {_status(g)}", _fmt(g.get("quads"), "d"), _fmt(g.get("sj_worst")),
+                    _fmt(g.get("sj_mean")), _fmt(_pct(g.get("ep_frac")), ".1f"),
+                    _fmt(g.get("time_s"))]
+        rows.append(row)
+    print(_table(headers, rows), file=out)
+    problems = [(r["name"], "quadfront", r) for r in records if not r.get("valid")]
+    if with_gmsh:
+        problems += [(r["name"], "gmsh", r["gmsh"]) for r in records
+                     if not r.get("gmsh", {}).get("valid")]
+    if problems:
+        print("\nproblems:", file=out)
+        for name, who, r in problems:
+            why = r.get("error") or "; ".join(r.get("reasons") or []) or "unknown"
+            print(f"  {name} [{who}]: {why}", file=out)
+    print(file=out)
+    for line in _summary_text(summary):
+        print(line, file=out)
+    steps = summary["steps"]
+    total = summary["fallbacks_total"]
+    print(f"  guard fallbacks: {total} over {steps} steps ({_fmt(_ratio(total, steps), '.2%')})",
+          file=out)
+    for kind, count in summary["fallbacks"].items():
+        print(f"    {kind:32s} {count:8d}  ({_fmt(_ratio(count, steps), '.2%')} of steps)",
+              file=out)
+    if with_gmsh:
+        for line in _summary_text(summary["gmsh"], "gmsh (subdivision)"):
+            print(line, file=out)
+
+
+def _pct(x: float | None) -> float | None:
+    return None if x is None else 100.0 * x
+
+
+def _ratio(a: float, b: float) -> float | None:
+    return a / b if b else None
+
+
+# --------------------------------------------------------------------------- subcommands
+
+
+def _cmd_quality(args: argparse.Namespace) -> int:
+    cases = SUITES[args.suite](seed=args.seed)
+    if args.only:
+        wanted = [w.strip() for w in args.only.split(",") if w.strip()]
+        unknown = sorted(set(wanted) - {c.name for c in cases})
+        if unknown:
+            print(f"error: no case named {', '.join(unknown)} in suite {args.suite}",
+                  file=sys.stderr)
+            return 2
+        cases = [c for c in cases if c.name in wanted]
+    if args.limit is not None:
+        cases = cases[: args.limit]
+    print(f"suite {args.suite} (seed {args.seed}): {len(cases)} cases, policy {args.policy}, "
+          f"{args.jobs} jobs{', with gmsh' if args.gmsh else ''}", flush=True)
+
+    def progress(i: int, rec: dict[str, Any]) -> None:
+        if not args.quiet:
+            print(f"  [{i + 1}/{len(cases)}] {rec['name']}: {_status(rec)}", file=sys.stderr,
+                  flush=True)
+
+    case_timeout = args.timeout + (GMSH_TIMEOUT_S + 30.0 if args.gmsh else 0.0)
+    records = run_cases(cases, policy=args.policy, gmsh=args.gmsh, jobs=args.jobs,
+                        timeout=case_timeout, progress=progress)
+    summary = summarize(records)
+    _print_quality(records, summary, sys.stdout)
+    if args.json:
+        payload = {"suite": args.suite, "seed": args.seed, "policy": args.policy,
+                   "cases": records, "summary": summary}
+        Path(args.json).write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _cmd_speed(args: argparse.Namespace) -> int:
+    from quadfront.meshing import mesh
+    from quadfront.validate import check
+
+    domain, size = speed_domain(args.quads)
+    tiny, tiny_size = tiny_domain()
+    print(f"speed: plate with holes, size {size:.6g} (target {args.quads} quads), "
+          f"policy {args.policy}, best of {args.repeat}", flush=True)
+    rows = []
+    ours: tuple[float, float] | None = None
+    try:
+        mesh(tiny, tiny_size, policy=args.policy, validate=False)  # numba compilation
+        best = None
+        for _ in range(max(1, args.repeat)):
+            t0 = time.perf_counter()
+            m = mesh(domain, size, policy=args.policy, validate=False)
+            wall = time.perf_counter() - t0
+            if best is None or m.info["time_s"] < best[0].info["time_s"]:
+                best = (m, wall)
+        m, wall = best  # type: ignore[misc]
+        t0 = time.perf_counter()
+        reasons = m.validate()
+        check_s = time.perf_counter() - t0
+        n = len(m.quads)
+        ours = (n / m.info["time_s"], n / wall)
+        rows.append(["quadfront", str(n), _fmt(m.info["time_s"]), f"{ours[0]:.0f}",
+                     _fmt(wall), f"{ours[1]:.0f}", "yes" if not reasons else "NO"])
+        if reasons:
+            print(f"quadfront mesh invalid: {'; '.join(reasons[:3])}")
+        print(f"quadfront validation took {check_s:.2f} s (not timed)")
+    except Exception as exc:  # noqa: BLE001 - report, never crash
+        print(f"quadfront failed: {_error(exc)}")
+        rows.append(["quadfront", "-", "-", "-", "-", "-", "ERROR"])
+
+    theirs: tuple[float, float] | None = None
+    from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
+
+    if gmsh_available():
+        try:
+            gmsh_quad_mesh(tiny, tiny_size)  # load the library, first-call costs
+            t0 = time.perf_counter()
+            points, quads, info = gmsh_quad_mesh(domain, size)
+            wall = time.perf_counter() - t0
+            reasons = check(points, quads, domain)
+            if info.get("triangles"):
+                reasons.insert(0, f"{info['triangles']} triangles left")
+            n = len(quads)
+            theirs = (n / info["time_s"], n / wall)
+            rows.append(["gmsh subdivision", str(n), _fmt(info["time_s"]), f"{theirs[0]:.0f}",
+                         _fmt(wall), f"{theirs[1]:.0f}", "yes" if not reasons else "NO"])
+            if reasons:
+                print(f"gmsh mesh invalid: {'; '.join(reasons[:3])}")
+        except Exception as exc:  # noqa: BLE001
+            print(f"gmsh failed: {_error(exc)}")
+            rows.append(["gmsh subdivision", "-", "-", "-", "-", "-", "ERROR"])
+    else:
+        print("gmsh is not installed: no comparison")
+    print(_table(["mesher", "quads", "time_s", "quads/s", "wall_s", "quads/s(wall)", "valid"],
+                 rows))
+    if ours and theirs:
+        print(f"ratio quadfront/gmsh: {ours[0] / theirs[0]:.2f}x by meshing time, "
+              f"{ours[1] / theirs[1]:.2f}x by wall time")
+    return 0 if ours else 1
+
+
+def _cli_command() -> list[str]:
+    """How to run the ``quadfront`` command: the installed script, else the module."""
+    script = Path(sys.executable).with_name("quadfront")
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-m", "quadfront"]
+
+
+def _cmd_startup(args: argparse.Namespace) -> int:
+    domain, size = small_domain(args.quads)
+    package_root = str(Path(__file__).resolve().parents[2])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
+    with tempfile.TemporaryDirectory(prefix="quadfront-startup-") as tmp:
+        src = Path(tmp, "domain.geojson")
+        src.write_text(json.dumps(domain.to_geojson()), encoding="utf-8")
+        cmd = [*_cli_command(), "mesh", str(src), "--size", repr(size), "-o",
+               str(Path(tmp, "x.vtu"))]
+        print(f"startup: {' '.join(cmd[-6:])} (~{args.quads} quads)")
+        times = []
+        for run in (1, 2):
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, env=env, capture_output=True, text=True,
+                                  stdin=subprocess.DEVNULL, check=False)
+            times.append(time.perf_counter() - t0)
+            if proc.returncode != 0:
+                last = (proc.stderr.strip().splitlines() or [f"exit code {proc.returncode}"])[-1]
+                print(f"run {run} failed (exit code {proc.returncode}): {last}")
+                return 1
+            print(f"run {run}: {times[-1]:.2f} s wall  | {proc.stdout.strip()[:120]}")
+    print(f"startup (second run, end to end): {times[1]:.2f} s")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quadfront bench",
+                                     description="Benchmarks of quadfront, side by side with Gmsh.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    q = sub.add_parser("quality", help="mesh and validate every case of a suite")
+    q.add_argument("--suite", default="heldout", choices=sorted(SUITES))
+    q.add_argument("--seed", type=int, default=12345, help="seed of the suite's generators")
+    q.add_argument("--policy", default="rules")
+    q.add_argument("--jobs", type=int, default=2,
+                   help="worker processes (0: run in this process, no timeout)")
+    q.add_argument("--json", metavar="FILE", help="also write every record and the summary")
+    q.add_argument("--gmsh", action="store_true", help="also mesh each case with Gmsh")
+    q.add_argument("--limit", type=int, help="only the first N cases")
+    q.add_argument("--only", metavar="NAMES", help="only these cases (comma-separated)")
+    q.add_argument("--timeout", type=float, default=600.0,
+                   help="seconds per case before it counts as failed (default 600)")
+    q.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    q.set_defaults(func=_cmd_quality)
+
+    s = sub.add_parser("speed", help="quads per second, quadfront and Gmsh on the same domain")
+    s.add_argument("--quads", type=int, default=100_000, help="target quads (default 100000)")
+    s.add_argument("--policy", default="rules")
+    s.add_argument("--repeat", type=int, default=1, help="quadfront runs; the fastest counts")
+    s.set_defaults(func=_cmd_speed)
+
+    u = sub.add_parser("startup", help="wall time of `quadfront mesh` on a small domain")
+    u.add_argument("--quads", type=int, default=1000, help="target quads (default 1000)")
+    u.set_defaults(func=_cmd_startup)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``quadfront bench ARGS``; returns the exit code."""
+    args = _parser().parse_args(list(argv) if argv is not None else None)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
