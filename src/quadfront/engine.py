@@ -40,6 +40,7 @@ WEDGE_EPS = 1e-7     # angular margin of the wedge test (radians)
 NEAR_VERTEX = 0.30   # new vertex at least this many local lengths from other front edges
 NEAR_EDGE = 0.08     # new edges at least this many local lengths from other front edges
 THRESH = (0.30, 0.10, 1e-12)
+NEAR_RELAX = (1.0, 0.6, 0.15)   # the closeness margins shrink as the thresholds relax
 REJECT_KEY = 20.0
 
 
@@ -62,7 +63,7 @@ def _wedge_ok(S, node, qxn, qyn, qxp, qyp, same_next, same_prev):
 
 
 @njit(cache=True)
-def guard(S, q, nodes, L, buf):
+def guard(S, q, nodes, L, buf, relax=0):
     """Clearance of the quad q (4, 2) with corners at front nodes (or -1 = new vertex); -1 if invalid.
 
     The clearance is the distance from the new vertices to the nearest front
@@ -99,8 +100,8 @@ def guard(S, q, nodes, L, buf):
     m = grid_query(S, xmin, ymin, xmax, ymax, buf)
     if m >= buf.shape[0]:
         return -1.0
-    tv2 = (NEAR_VERTEX * L) ** 2
-    te2 = (NEAR_EDGE * L) ** 2
+    tv2 = (NEAR_VERTEX * NEAR_RELAX[relax] * L) ** 2
+    te2 = (NEAR_EDGE * NEAR_RELAX[relax] * L) ** 2
     tiny2 = (1e-6 * L) ** 2
     clear2 = L * L
     for i in range(m):
@@ -593,7 +594,7 @@ def run(S, max_steps):
                 adj = raw if guard_chain(S, n, int(PR[i, 6]), L, buf) else -1.0
             else:
                 _proposal_quad(S, n, PR, i, q, nodes)
-                c = guard(S, q, nodes, L, buf)
+                c = guard(S, q, nodes, L, buf, relax)
                 adj = -1.0 if c < 0.0 else raw * _clearance_factor(c)
             if adj >= THRESH[relax] and adj > best_score:
                 best = i

@@ -55,13 +55,13 @@ def chain_loops(edges: list[tuple[int, int]], points: np.ndarray) -> list[np.nda
     return loops
 
 
-def _convex_ok(points: np.ndarray, quads: np.ndarray) -> bool:
+def _convex_ok(points: np.ndarray, quads: np.ndarray, tol: float = 1e-4) -> bool:
     p = points[quads]
     e1 = np.roll(p, -1, axis=1) - p
     e0 = p - np.roll(p, 1, axis=1)
     cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
     ln = np.linalg.norm(e0, axis=2) * np.linalg.norm(e1, axis=2)
-    return bool(np.all(cr > 1e-4 * ln))
+    return bool(np.all(cr > tol * ln))
 
 
 def triangle_split(points: np.ndarray, loop: np.ndarray):
@@ -130,31 +130,46 @@ def triangle_split(points: np.ndarray, loop: np.ndarray):
 
 
 def pillow(points: np.ndarray, loop: np.ndarray, tries: int = 4000, seed: int = 0):
-    """Fill a loop of four edges with five quads: an inner copy joined by a ring of four.
+    """Fill a loop of four or six edges with an inner copy joined by a ring of quads.
 
-    Works for darts (one reflex corner), which no single quad can fill. The
-    inner vertices are searched among random convex combinations of the loop
-    vertices (seeded, vectorised); the placement with the best worst scaled
-    Jacobian among the valid ones wins. Returns (new_points (4, 2), quads (5, 4))
-    or None when no tried placement is valid.
+    Four edges: the inner copy is one quad (five in all); six edges: the inner
+    hexagon is split into three quads around a centre (nine in all). This
+    closes darts and other shapes no single quad or hexagon split can fill.
+    The inner vertices are searched among random convex combinations of the
+    loop vertices (seeded, vectorised); the placement with the best worst
+    scaled Jacobian among the valid ones wins. Returns (new_points, quads) or None.
     """
-    if len(loop) != 4:
+    n = len(loop)
+    if n not in (4, 6):
         return None
     p = points[loop]
     base = len(points)
-    ids = np.arange(base, base + 4)
-    quads = np.array([[loop[k], loop[(k + 1) % 4], ids[(k + 1) % 4], ids[k]] for k in range(4)]
-                     + [list(ids)], np.int64)
+    ids = np.arange(base, base + n)
+    ring = [[loop[k], loop[(k + 1) % n], ids[(k + 1) % n], ids[k]] for k in range(n)]
+    local = [[k, (k + 1) % n, n + (k + 1) % n, n + k] for k in range(n)]
+    if n == 4:
+        inner_q = [list(ids)]
+        local += [[4, 5, 6, 7]]
+        extra = 0
+    else:
+        c = base + n
+        inner_q = [[ids[0], ids[1], ids[2], c], [ids[2], ids[3], ids[4], c],
+                   [ids[4], ids[5], ids[0], c]]
+        local += [[6, 7, 8, 12], [8, 9, 10, 12], [10, 11, 6, 12]]
+        extra = 1
+    quads = np.array(ring + inner_q, np.int64)
     rng = np.random.default_rng(seed)
-    w = rng.dirichlet(np.ones(4), size=(tries, 4))            # (tries, 4 inner, 4 weights)
-    own = rng.uniform(0.2, 0.9, size=(tries, 4, 1))
-    w = (1 - own) * w + own * np.eye(4)[None]
-    inner = w @ p                                               # (tries, 4, 2)
-    allp = np.concatenate([np.broadcast_to(p, (tries, 4, 2)), inner], axis=1)
-    local = np.array([[k, (k + 1) % 4, 4 + (k + 1) % 4, 4 + k] for k in range(4)] + [[4, 5, 6, 7]])
-    c = allp[:, local]                                          # (tries, 5, 4, 2)
-    e1 = np.roll(c, -1, axis=2) - c
-    e0 = c - np.roll(c, 1, axis=2)
+    w = rng.dirichlet(np.ones(n), size=(tries, n))
+    own = rng.uniform(0.2, 0.9, size=(tries, n, 1))
+    w = (1 - own) * w + own * np.eye(n)[None]
+    inner = w @ p
+    if extra:
+        centre = inner.mean(axis=1, keepdims=True)
+        inner = np.concatenate([inner, centre], axis=1)
+    allp = np.concatenate([np.broadcast_to(p, (tries, n, 2)), inner], axis=1)
+    cq = allp[:, np.array(local)]
+    e1 = np.roll(cq, -1, axis=2) - cq
+    e0 = cq - np.roll(cq, 1, axis=2)
     cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
     sj = cr / (np.linalg.norm(e0, axis=3) * np.linalg.norm(e1, axis=3) + 1e-300)
     worst = sj.min(axis=(1, 2))
@@ -168,6 +183,56 @@ def _turn(p, k):
     a = p[k] - p[k - 1]
     b = p[(k + 1) % len(p)] - p[k]
     return a[0] * b[1] - a[1] * b[0]
+
+
+def region_split_fine(points: np.ndarray, loops: list[np.ndarray]):
+    """Like ``region_split`` but on all seeds: every boundary edge gets its midpoint.
+
+    Used when the every-other-seed polygon is not simple (input vertices that
+    turn by less than the corner angle lie between corners). The region's
+    boundary edges are halved, so it is used only for regions without shared
+    curves. Returns (new_points, quads, {(a, b): midpoint id}) or None.
+    """
+    import shapely
+
+    ext = points[loops[0]]
+    poly = shapely.Polygon(ext, [points[lp] for lp in loops[1:]])
+    if not poly.is_valid or poly.area <= 0:
+        return None
+    key = {tuple(points[v]): int(v) for lp in loops for v in lp}
+    new_pts: list[np.ndarray] = []
+    base = len(points)
+    mid_of: dict[tuple[int, int], int] = {}
+    split: dict[tuple[int, int], int] = {}
+    bset = {(int(lp[i]), int(lp[(i + 1) % len(lp)])) for lp in loops for i in range(len(lp))}
+
+    def new_point(xy):
+        new_pts.append(np.asarray(xy, float))
+        return base + len(new_pts) - 1
+
+    quads = []
+    for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
+        xy = np.asarray(t.exterior.coords)[:3]
+        ids = [key[tuple(p)] for p in xy]
+        if polygon_area(xy) < 0:
+            ids = ids[::-1]
+        a, b, c = ids
+        g = new_point(points[[a, b, c]].mean(axis=0))
+        m = {}
+        for i, j in ((a, b), (b, c), (c, a)):
+            if (i, j) not in mid_of:
+                mid_of[(i, j)] = mid_of[(j, i)] = new_point(0.5 * (points[i] + points[j]))
+                if (i, j) in bset:
+                    split[(i, j)] = mid_of[(i, j)]
+            m[(i, j)] = mid_of[(i, j)]
+        quads.append((a, m[(a, b)], g, m[(c, a)]))
+        quads.append((b, m[(b, c)], g, m[(a, b)]))
+        quads.append((c, m[(c, a)], g, m[(b, c)]))
+    allp = np.vstack([points] + ([np.array(new_pts)] if new_pts else []))
+    q = np.array(quads, np.int64)
+    if not _convex_ok(allp, q, tol=1e-8):
+        return None
+    return np.array(new_pts).reshape(-1, 2), q, split
 
 
 def region_split(points: np.ndarray, loops: list[np.ndarray]):
@@ -218,7 +283,7 @@ def region_split(points: np.ndarray, loops: list[np.ndarray]):
         quads.append((c, m[(c, a)], g, m[(b, c)]))
     allp = np.vstack([points] + ([np.array(new_pts)] if new_pts else []))
     q = np.array(quads, np.int64)
-    if not _convex_ok(allp, q):
+    if not _convex_ok(allp, q, tol=1e-8):
         return None
     return np.array(new_pts).reshape(-1, 2), q
 
@@ -342,15 +407,16 @@ def merge_close(points, quads, loop):
 
 def _close_small(points, quads, boundary, loop, counts, good_only=False):
     """Pillow (four edges) or triangle split (more) of the loop itself, or None."""
+    floor = 0.15 if good_only else 1e-3
     if len(loop) == 6:
         hx = hexagon_split(points, loop)
-        if hx is not None and hx[2] > 0.15:
+        if hx is not None and hx[2] > floor:
             counts["hexagon"] = counts.get("hexagon", 0) + 1
             return (np.vstack([points, hx[0]]), np.vstack([quads, hx[1]]),
                     np.concatenate([boundary, np.zeros(len(hx[0]), boundary.dtype)]))
     if len(loop) == 4:
         mc = merge_close(points, quads, loop)
-        if mc is not None and mc[3] > 0.15:
+        if mc is not None and mc[3] > floor:
             qi, newp, q, _ = mc
             keep = np.ones(len(quads), bool)
             keep[qi] = False
@@ -359,11 +425,14 @@ def _close_small(points, quads, boundary, loop, counts, good_only=False):
                     np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)]))
     if good_only:
         return None
-    small = pillow(points, loop) if len(loop) == 4 else triangle_split(points, loop)
+    small = triangle_split(points, loop) if len(loop) > 4 else None
+    key = "triangle_split"
+    if small is None:
+        small = pillow(points, loop)
+        key = "pillow"
     if small is None:
         return None
     newp, q = small
-    key = "pillow" if len(loop) == 4 else "triangle_split"
     counts[key] = counts.get(key, 0) + 1
     return (np.vstack([points, newp]), np.vstack([quads, q]),
             np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)]))

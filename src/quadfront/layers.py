@@ -74,7 +74,7 @@ D_OVER_C = 0.75
 _TURN_A = 0.45
 _TURN_B = 0.2
 _MAX_ROUNDS = 200
-_SHRINK = 0.6
+_SHRINK = 0.5
 _HOPELESS = 0.02
 # template (b): how far its corner vertices reach, as a fraction of the parallelogram's diagonal
 _B_REACH = (1.0, 0.8, 0.65)
@@ -370,6 +370,7 @@ class _Layering:
                  thickness: float, growth: float,
                  curve: Callable[[np.ndarray], np.ndarray] | None) -> None:
         self.pts, self.qs, self.N = pts, qs, n_layers
+        self._pts_list = pts.tolist()
         self.T, self.G, self.curve = thickness, growth, curve
         self.warnings: list[str] = []
         cum = np.cumsum(thickness * growth ** np.arange(n_layers))
@@ -426,18 +427,12 @@ class _Layering:
                 continue
             if b.bad.size == 0:
                 return self._finish(b, reg)
-            active = self.active
             hopeless = set()
-            for q in b.bad.tolist():
-                for v in self.qs[q].tolist():
-                    if v not in active:
-                        continue
-                    if straight.get(v, 0.0) < 1.0:
-                        straight[v] = 1.0
-                    else:
-                        scale[v] = scale.get(v, 1.0) * _SHRINK
-                        if scale[v] < _HOPELESS:
-                            hopeless.add(v)
+            for v in set(self.qs[b.bad].ravel().tolist()) & self.active:
+                straight[v] = 1.0
+                scale[v] = scale.get(v, 1.0) * _SHRINK
+                if scale[v] < _HOPELESS:
+                    hopeless.add(v)
             if hopeless:
                 self._give_up(hopeless, "every stack tried there inverted a quad")
                 for v in hopeless:
@@ -696,42 +691,85 @@ class _Layering:
             rays.append(_Ray((fan.spokes[0],), fan.e0.copy(), s, True, (0.0,)))
         return rays
 
-    def _room(self, a: int, rays: list[_Ray], active: set[int]) -> float:
-        """The tallest stack that fits at ``a``: a fraction of the room along each ray, inside
-        each quad whose corner moves up a shared stack, inside each template-(b) corner and
-        inside a template-(c)/(d) corner quad."""
+    def _room(self, a: int, rays: dict[int, list[_Ray]], active: set[int]) -> float:
+        """The tallest stack that fits at ``a``: a fraction of the room along each ray, then
+        for each quad around ``a`` the height at which what remains of it (after the layer
+        cells, with the neighbours' stacks as tall) is still convex."""
         pa = self.pts[a]
         fan = self.fans[a]
         room = math.inf
-        by_w = {w: r for r in rays for w in r.ws}
-        for r in rays:
+        by_w = {w: r for r in rays[a] for w in r.ws}
+        for r in rays[a]:
             for w, turn in zip(r.ws, r.turns, strict=True):
                 share = 0.5 if w in active else 1.0
                 length = math.hypot(*(self.pts[w] - pa)) * max(math.cos(turn), 0.3)
                 room = min(room, ROOM_FRACTION * share * length / r.s)
-        spokes = fan.spokes
         for j, q in enumerate(fan.quads):
-            lo, hi = by_w.get(spokes[j]), by_w.get(spokes[j + 1])
-            c = self.qs[q].tolist()
-            opposite = self.pts[c[(c.index(a) + 2) % 4]] - pa
-            if lo is not None and lo is hi:                # merged (b): a moves up the ray
-                e = self.pts[spokes[j + 1]] - self.pts[spokes[j]]
-                r0 = self.pts[spokes[j]] - pa
-                gap = abs(r0[0] * e[1] - r0[1] * e[0]) / math.hypot(*e)
-                room = min(room, ROOM_FRACTION * gap / lo.s)
-            elif lo is not None and hi is not None:        # template (b) at a
-                reach = math.hypot(*(lo.s * lo.u + hi.s * hi.u))
-                room = min(room, ROOM_FRACTION * math.hypot(*opposite) / reach)
-            elif lo is None and hi is None:                # template (c)/(d) at a
+            lo, hi = by_w.get(fan.spokes[j]), by_w.get(fan.spokes[j + 1])
+            if lo is None and hi is None:                  # template (c)/(d) at a
+                c = self.qs[q].tolist()
+                opposite = self.pts[c[(c.index(a) + 2) % 4]] - pa
                 half = 0.5 * fan.angles[-1]
                 bis = _rot(fan.e0, half)
                 room = min(room, ROOM_FRACTION * float(opposite @ bis) * math.sin(half))
+                continue
+            rest = self._remainders(a, q, lo, hi, rays)
+            if rest is None or self._convex(rest(room)):
+                continue
+            lo_h, hi_h = 0.0, room
+            for _ in range(14):
+                mid = 0.5 * (lo_h + hi_h)
+                if self._convex(rest(mid)):
+                    lo_h = mid
+                else:
+                    hi_h = mid
+            room = min(room, ROOM_FRACTION * lo_h)
         return max(room, 0.0)
 
+    def _remainders(self, a: int, q: int, lo: _Ray | None, hi: _Ray | None,
+                    rays: dict[int, list[_Ray]]) -> Callable[[float], list[np.ndarray]] | None:
+        """What remains of quad ``q`` once stacks of height ``H`` are cut out at ``a`` (and at
+        the other end of its layered edge), as a function of ``H``."""
+        c = self.qs[q].tolist()
+        j = c.index(a)
+        P = [self.pts[v] for v in c]
+        pa = P[j]
+
+        def tip(v: int, toward: int) -> tuple[np.ndarray, float] | None:
+            r = next((r for r in rays.get(v, ()) if toward in r.ws), None)
+            return None if r is None else (r.s * r.u, r)
+
+        if lo is not None and lo is hi:                      # merged (b): the corner moves
+            step = lo.s * lo.u
+            return lambda H: [[pa + H * step, P[(j + 1) % 4], P[(j + 2) % 4], P[j - 1]]]
+        if lo is not None and hi is not None:                # template (b)
+            vb, vd = lo.s * lo.u, hi.s * hi.u
+            return lambda H: [[pa + H * vb, P[(j + 1) % 4], P[(j + 2) % 4], pa + H * (vb + vd)],
+                              [pa + H * (vb + vd), P[(j + 2) % 4], P[j - 1], pa + H * vd]]
+        # template (a): the layered edge is (a, next) or (previous, a)
+        k = j if (c[j], c[(j + 1) % 4]) in self.sel else (j - 1) % 4
+        u, w = c[k], c[(k + 1) % 4]
+        tu, tw = tip(u, c[k - 1]), tip(w, c[(k + 2) % 4])
+        if tu is None or tw is None:
+            return None
+        pu, pw = P[k], P[(k + 1) % 4]
+        px, py = P[(k + 2) % 4], P[k - 1]
+        return lambda H: [[pu + H * tu[0], pw + H * tw[0], px, py]]
+
+    def _convex(self, quads: list[list[np.ndarray]]) -> bool:
+        for quad in quads:
+            for k in range(4):
+                e1 = quad[(k + 1) % 4] - quad[k]
+                e2 = quad[k - 1] - quad[k]
+                cross = e1[0] * e2[1] - e1[1] * e2[0]
+                if cross <= MIN_SCALED_JACOBIAN * math.hypot(*e1) * math.hypot(*e2):
+                    return False
+        return True
+
     def _stack(self, room: float) -> tuple[np.ndarray, tuple[float, float, float] | None]:
-        """Cumulative heights ``(N + 1,)`` within ``room``: nominal if it fits, else the growth
-        is lowered (first height kept), else the first height too. The second value is
-        ``(room, first height, growth)`` when thinned."""
+        """Cumulative heights ``(N + 1,)`` within ``room``: nominal if it fits, else with the
+        growth lowered (first height kept), else the nominal stack scaled down (growth kept).
+        The second value is ``(room, first height, growth)`` when thinned."""
         nom = self.nominal
         N, T, G = self.N, self.T, self.G
         if nom[-1] <= room:
@@ -760,7 +798,7 @@ class _Layering:
         self._owner: dict[int, int] = {}
         self._boundary_new: list[int] = []
         rays = {a: self._rays(a, straight.get(a, 0.0)) for a in active}
-        room = {a: self._room(a, rays[a], self.active) * scale.get(a, 1.0) for a in active}
+        room = {a: self._room(a, rays, self.active) * scale.get(a, 1.0) for a in active}
         room = self._graded(room)
         self._H: dict[int, np.ndarray] = {}
         thinned = {}
@@ -873,9 +911,9 @@ class _Layering:
     def _solve(self, q: int, piece: tuple[list[int], list[list[int]], list[bool]]
                ) -> tuple[list[tuple[int, ...]], float, dict[str, int]]:
         """Cells, their worst scaled Jacobian and the templates used, for one piece of quad
-        ``q``. Where template (b) can close its hexagon three ways, the ways are tried in order
-        of preference until every cell below is strictly convex (two boundary vertices in one
-        quad can need a particular pair of choices)."""
+        ``q``. Template (b) has a few ways (how far its corner vertices reach): they are tried
+        in order until every cell below is valid (two boundary vertices in one quad can need
+        the second one's corner pulled in)."""
         c, sd, sf = piece
         cd = [j for j in range(4) if sf[j] and sf[j - 1]]
         if len(cd) > 1:
@@ -937,8 +975,17 @@ class _Layering:
         raise AssertionError("unreachable")
 
     def _quality(self, cells: list[tuple[int, ...]]) -> float:
-        xy = np.array([[self._pos(k) for k in cell] for cell in cells])
-        return float(_min_sj(xy).min())
+        """Worst corner scaled Jacobian of a few cells (plain Python: they are small)."""
+        n0, base, new = len(self.pts), self._pts_list, self._xy
+        worst = math.inf
+        for cell in cells:
+            xy = [base[i] if i < n0 else new[i - n0] for i in cell]
+            for k in range(4):
+                (x0, y0), (x1, y1), (x2, y2) = xy[k - 1], xy[k], xy[(k + 1) % 4]
+                ax, ay, bx, by = x2 - x1, y2 - y1, x0 - x1, y0 - y1
+                den = math.sqrt((ax * ax + ay * ay) * (bx * bx + by * by))
+                worst = min(worst, (ax * by - ay * bx) / den if den > 0 else -1.0)
+        return worst
 
     def _mark(self) -> int:
         return len(self._xy)
@@ -947,9 +994,10 @@ class _Layering:
         """Forget the points added since ``mark`` (a rejected way of closing template (b))."""
         first = len(self.pts) + mark
         del self._xy[mark:]
-        for i in [i for i in self._owner if i >= first]:
-            del self._owner[i]
-        self._boundary_new = [i for i in self._boundary_new if i < first]
+        while self._owner and next(reversed(self._owner)) >= first:
+            self._owner.popitem()
+        while self._boundary_new and self._boundary_new[-1] >= first:
+            self._boundary_new.pop()
 
     def _template_a(self, q: int, j: int, c: list[int], sd: list[list[int]], sf: list[bool]):
         """Template (a): the quad's edge ``u -> w`` is on the boundary; the layer lines join

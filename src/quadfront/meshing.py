@@ -126,8 +126,17 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     regions = []
     fallbacks: dict[str, int] = {}
     types: dict[str, int] = {}
+    parent_edge: dict[tuple[int, int], tuple[int, int]] = {}
     for r, loops in enumerate(seeds.loops):
-        newp, quads = _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types)
+        shared = any(seeds.boundary_tag.get((min(a, b), max(a, b))) == "shared"
+                     for lp in loops for a, b in zip(lp, np.roll(lp, -1)))
+        splits: dict[tuple[int, int], int] = {}
+        newp, quads = _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared,
+                                   splits)
+        for (a, b), k in splits.items():
+            mid = n_total + k
+            parent_edge[(min(a, mid), max(a, mid))] = (min(a, b), max(a, b))
+            parent_edge[(min(b, mid), max(b, mid))] = (min(a, b), max(a, b))
         quads = quads.copy()
         is_new = quads >= len(pts_n)
         quads[is_new] += n_total - len(pts_n)
@@ -138,7 +147,10 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     points = np.vstack(all_points)
     quads = np.vstack(all_quads) if all_quads else np.zeros((0, 4), np.int64)
     region = np.concatenate(regions) if regions else np.zeros(0, np.int32)
-    points, quads = _compact(points, quads, len(seeds.points))
+    points, quads, new_id = _compact(points, quads, len(seeds.points))
+    if parent_edge and new_id is not None:
+        parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
+                       for (a, b), v in parent_edge.items()}
     fixed = np.zeros(len(points), bool)
     fixed[: len(seeds.points)] = True
     if smooth and len(quads):
@@ -147,7 +159,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         points = _smooth(points, quads, fixed)
         points[: len(seeds.points)] = seeds.points
     t1 = time.perf_counter()
-    bedges, btags = _boundary(quads, seeds)
+    bedges, btags = _boundary(quads, seeds, parent_edge)
     rejected = fallbacks.pop("vertex_rejected", 0)
     loops_closed = fallbacks.pop("loops_closed_by_last_resort", 0)
     steps = sum(types.values())
@@ -174,7 +186,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     return m
 
 
-def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types):
+def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
+                 edge_splits=None):
     """Run the engine on one region; returns (new points (normalised), quads on local ids)."""
     from .engine import advance
     from .fallback import close_remaining
@@ -209,9 +222,14 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types):
             fallbacks["loops_closed_by_last_resort"] = \
                 fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
         except MeshingError:
-            from .fallback import region_split
+            from .fallback import region_split, region_split_fine
 
             whole = region_split(P, lp_local)
+            if whole is None and not shared:
+                whole = region_split_fine(P, lp_local)
+                if whole is not None:
+                    for (a, b), mid in whole[2].items():
+                        edge_splits[(int(ids[a]), int(ids[b]))] = mid - len(P)
             if whole is None:
                 raise
             points = np.vstack([P, whole[0]])
@@ -231,17 +249,20 @@ def _compact(points, quads, n_fixed):
     used[quads.ravel()] = True
     used[:n_fixed] = True
     if used.all():
-        return points, quads
+        return points, quads, None
     new_id = np.cumsum(used) - 1
-    return points[used], new_id[quads]
+    return points[used], new_id[quads], new_id
 
 
-def _boundary(quads, seeds):
+def _boundary(quads, seeds, parent_edge):
     from .quality import boundary_edges
 
     be = boundary_edges(quads)
-    tags = np.array([seeds.boundary_tag.get((min(a, b), max(a, b)), "outer") for a, b in be],
-                    dtype=object)
+
+    def tag(a, b):
+        e = (min(a, b), max(a, b))
+        return seeds.boundary_tag.get(parent_edge.get(e, e), "outer")
+    tags = np.array([tag(int(a), int(b)) for a, b in be], dtype=object)
     shared = [k for k, v in seeds.boundary_tag.items() if v == "shared"]
     if shared:
         se = np.array(shared, np.int64)

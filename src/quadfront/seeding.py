@@ -44,6 +44,14 @@ MIN_SIZE_DIVISOR = 8.0
 GRADATION = 0.35
 """Bound on |ds/dt| along the boundary: neighbouring spacings differ by about exp(0.35) ~ 1.42."""
 
+LFS_FACTOR = 0.0
+"""Where the boundary across the domain is d away, seeds are at most this times d apart.
+
+0 turns the narrow-part bound off (the default: on the held-out set, refining narrow parts
+made more fronts meet and lowered quality more than it helped)."""
+ACROSS_ARC = 2.5
+"""A boundary point is across the domain when the way to it along the ring exceeds this x distance."""
+
 COARSEN = 1.1
 """Rounding a chain's edge count to even may coarsen its spacing by at most this factor."""
 REFINE_TOLERANCE = 0.9
@@ -216,11 +224,65 @@ class _Boundary:
         return f"({x:.6g}, {y:.6g})"
 
     def size_function(self, s_a: float) -> None:
-        """Eq. 1 with k = 2 pi / ELEMENTS_PER_TURN, bounded to [s_a / 8, s_a], per vertex."""
+        """Eq. 1 with k = 2 pi / ELEMENTS_PER_TURN, bounded to [s_a / 8, s_a], per vertex.
+
+        Narrow parts also bound the size: a vertex whose distance to another part of the
+        boundary (across the domain, not its own neighbourhood) is ``d`` gets at most
+        ``LFS_FACTOR * d``, so a channel thinner than ``s_a`` still gets elements across it.
+        """
         k = 2 * math.pi / ELEMENTS_PER_TURN
-        s = np.clip(k * self.rho, s_a / MIN_SIZE_DIVISOR, s_a)
+        s = k * self.rho
+        if LFS_FACTOR > 0:
+            s = np.minimum(s, LFS_FACTOR * self.feature_size(s_a))
+        s = np.clip(s, s_a / MIN_SIZE_DIVISOR, s_a)
         self.s_v = np.full(len(self.xy), s_a)
         np.minimum.at(self.s_v, self.gv, s)
+
+    def feature_size(self, s_a: float) -> np.ndarray:
+        """Distance from each input vertex to the boundary across the domain (inf beyond s_a).
+
+        A segment counts as *across* when it lies on another ring, or when the way along the
+        ring to it is more than ``ACROSS_ARC`` times its distance (on a gently curving side
+        the way along equals the distance).
+        """
+        import shapely
+
+        xy = self.xy[self.gv]
+        m = len(xy)
+        nxt = self.nxt
+        csum = np.cumsum(self.seglen)
+        ring_start_sum = (csum - self.seglen)[self.start]
+        arc = (csum - self.seglen) - ring_start_sum[self.ring_of]
+        ring_len = np.add.reduceat(self.seglen, self.start)
+        lfs = np.full(m, np.inf)
+        if m > 2_000_000:
+            return lfs
+        segs = shapely.linestrings(np.stack([xy, xy[nxt]], axis=1))
+        tree = shapely.STRtree(segs)
+        vi, si = tree.query(shapely.points(xy), predicate="dwithin", distance=s_a / max(LFS_FACTOR, 1e-3))
+        gv = self.gv
+        keep = (gv[si] != gv[vi]) & (gv[nxt[si]] != gv[vi])
+        # the other region's copy of a curve this ring shares is this ring's own curve
+        keep &= ~((self.other[si] == self.ring_of[vi]) & (self.ring_of[si] != self.ring_of[vi]))
+        vi, si = vi[keep], si[keep]
+        if not len(vi):
+            return lfs
+        a = xy[si]
+        b = xy[nxt[si]]
+        p = xy[vi]
+        ab = b - a
+        ll = np.einsum("ij,ij->i", ab, ab)
+        t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+        d = np.linalg.norm(a + t[:, None] * ab - p, axis=1)
+        same = self.ring_of[vi] == self.ring_of[si]
+        along = np.abs(arc[si] + t * self.seglen[si] - arc[vi])
+        rl = ring_len[self.ring_of[vi]]
+        along = np.minimum(along, rl - along)
+        across = ~same | (along > ACROSS_ARC * d)
+        np.minimum.at(lfs, vi[across], d[across])
+        out = np.full(len(self.xy), np.inf)
+        np.minimum.at(out, self.gv, lfs)
+        return out[self.gv]
 
     def chains(self) -> None:
         """Rotate rings to start at a break and cut them into chains, each identified once."""

@@ -124,13 +124,28 @@ def _run_gmsh(case: Case, timeout: float) -> dict[str, Any]:
 # --------------------------------------------------------------------------- worker pool
 
 
+def _warm_up(policy: str) -> None:
+    """Mesh a tiny domain once so compilation and cache loading stay out of the timings."""
+    try:
+        from quadfront.meshing import mesh
+
+        domain, size = tiny_domain()
+        mesh(domain, size, policy=policy, validate=False)
+    except Exception:  # noqa: BLE001, S110 - a broken engine shows up in the real cases
+        pass
+
+
 def _worker(conn: Connection) -> None:
     """Worker process: run the tasks received on ``conn`` until it receives None."""
+    warm: set[str] = set()
     while True:
         task = conn.recv()
         if task is None:
             return
         try:
+            if task[1] not in warm:
+                _warm_up(task[1])
+                warm.add(task[1])
             rec = run_case(*task)
         except BaseException as exc:  # noqa: BLE001 - e.g. an import error outside the case
             rec = _failed(task[0], _error(exc), task[2])
@@ -172,6 +187,7 @@ def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = Fals
             progress(i, rec)
 
     if jobs <= 0:
+        _warm_up(policy)
         for i, case in enumerate(cases):
             done(i, run_case(case, policy, gmsh))
         return [r for r in results if r is not None]
@@ -387,17 +403,19 @@ def _ratio(a: float, b: float) -> float | None:
 
 
 def _cmd_quality(args: argparse.Namespace) -> int:
-    cases = SUITES[args.suite](seed=args.seed)
+    suite = SUITES[args.suite]
+    names = suite.names()
     if args.only:
-        wanted = [w.strip() for w in args.only.split(",") if w.strip()]
-        unknown = sorted(set(wanted) - {c.name for c in cases})
+        wanted = {w.strip() for w in args.only.split(",") if w.strip()}
+        unknown = sorted(wanted - set(names))
         if unknown:
             print(f"error: no case named {', '.join(unknown)} in suite {args.suite}",
                   file=sys.stderr)
             return 2
-        cases = [c for c in cases if c.name in wanted]
+        names = [n for n in names if n in wanted]
     if args.limit is not None:
-        cases = cases[: args.limit]
+        names = names[: max(0, args.limit)]
+    cases = suite.cases(seed=args.seed, names=names)
     print(f"suite {args.suite} (seed {args.seed}): {len(cases)} cases, policy {args.policy}, "
           f"{args.jobs} jobs{', with gmsh' if args.gmsh else ''}", flush=True)
 
@@ -502,7 +520,8 @@ def _cmd_startup(args: argparse.Namespace) -> int:
         src.write_text(json.dumps(domain.to_geojson()), encoding="utf-8")
         cmd = [*_cli_command(), "mesh", str(src), "--size", repr(size), "-o",
                str(Path(tmp, "x.vtu"))]
-        print(f"startup: {' '.join(cmd[-6:])} (~{args.quads} quads)")
+        print(f"startup: quadfront mesh DOMAIN --size {size:.6g} -o OUT.vtu "
+              f"(plate with holes, ~{args.quads} quads; {' '.join(cmd[:-6])})")
         times = []
         for run in (1, 2):
             t0 = time.perf_counter()

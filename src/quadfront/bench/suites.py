@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +28,9 @@ from quadfront.domain import Domain, load
 __all__ = [
     "SUITES",
     "Case",
+    "Suite",
     "heldout",
+    "heldout_names",
     "random_polygon",
     "small_domain",
     "speed_domain",
@@ -39,6 +41,7 @@ Ring = np.ndarray
 """An open ring, (n, 2) float64."""
 
 _UNIT = box(0.0, 0.0, 1.0, 1.0)
+_REJECTION_BATCH = 256
 
 
 @dataclass(frozen=True)
@@ -330,27 +333,35 @@ def _visible(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> BaseGeometry:
     return _UNIT.difference(shapely.union_all(shapely.make_valid(shadows)))
 
 
-def _uniform_in(rng: np.random.Generator, region: BaseGeometry) -> np.ndarray:
-    """A point uniformly distributed in a polygonal region (through its triangulation)."""
+def _uniform_in(rng: np.random.Generator, region: BaseGeometry, count: int) -> np.ndarray:
+    """``count`` points uniformly distributed in a polygonal region (by its triangulation)."""
     tris = shapely.get_parts(shapely.constrained_delaunay_triangles(region))
     area = shapely.area(tris)
-    corners = shapely.get_coordinates(tris[rng.choice(len(tris), p=area / area.sum())])[:3]
-    u, v = rng.random(2)
-    if u + v > 1.0:
-        u, v = 1.0 - u, 1.0 - v
-    return corners[0] + u * (corners[1] - corners[0]) + v * (corners[2] - corners[0])
+    corners = shapely.get_coordinates(tris).reshape(len(tris), 4, 2)[:, :3]
+    pick = corners[rng.choice(len(tris), size=count, p=area / area.sum())]
+    u, v = rng.random((2, count, 1))
+    flip = (u + v) > 1.0
+    u, v = np.where(flip, 1.0 - u, u), np.where(flip, 1.0 - v, v)
+    return pick[:, 0] + u * (pick[:, 1] - pick[:, 0]) + v * (pick[:, 2] - pick[:, 0])
 
 
-def random_polygon(rng: np.random.Generator, n: int) -> Ring:
+def _angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """The unsigned angle a-b-c in degrees, in [0, 180] (broadcasting)."""
+    u, v = a - b, c - b
+    cross = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    return np.degrees(np.abs(np.arctan2(cross, (u * v).sum(axis=-1))))
+
+
+def random_polygon(rng: np.random.Generator, n: int, min_angle: float = 0.01) -> Ring:
     """``n`` random points in the unit square joined in order without crossing segments.
 
     The paper's training-boundary recipe (section 3.1: sample points, connect them in order,
     check each new segment against the existing edges), with every prefix kept closable:
     point k is uniform over the points p of the square for which neither pts[k-1] -> p nor
-    the closing p -> pts[0] crosses an existing edge. That is the distribution of drawing
-    uniform points until one passes the check, computed from the visible region instead of
-    by rejection (whose acceptance rate collapses beyond ~50 points). Corners can be
-    slivers far below one degree.
+    the closing p -> pts[0] crosses an existing edge: drawn by rejection while that is
+    cheap, else from the computed visible region (rejection alone stalls beyond ~50
+    points). Corners can be slivers far below one degree, but not below ``min_angle``
+    degrees (nor reflex within it of 360): those are spikes float64 cannot resolve.
     """
     if n < 3:
         raise ValueError(f"a polygon needs at least 3 points, got {n}")
@@ -358,21 +369,33 @@ def random_polygon(rng: np.random.Generator, n: int) -> Ring:
     pts[0] = rng.random(2)
     for k in range(1, n):
         m = max(k - 2, 0)
-        # edges pts[i] -> pts[i+1], i < k - 1 (the one ending at pts[k-1] is adjacent)
-        region = _visible(pts[k - 1], pts[:m], pts[1 : m + 1])
-        if k >= 2:
+
+        def feasible(p: np.ndarray, k: int = k, m: int = m) -> np.ndarray:
+            # edges pts[i] -> pts[i+1], i < k - 1 (the one ending at pts[k-1] is adjacent);
             # the closing edge p -> pts[0] is adjacent to the edge pts[0] -> pts[1]
-            region = region.intersection(_visible(pts[0], pts[1 : k - 1], pts[2:k]))
-        for _ in range(100):
-            p = _uniform_in(rng, region)
-            crossing = _crossing_any(pts[k - 1][None], p[None], pts[:m], pts[1 : m + 1])
+            ok = ~_crossing_any(np.broadcast_to(pts[k - 1], p.shape), p, pts[:m], pts[1 : m + 1])
             if k >= 2:
-                crossing |= _crossing_any(p[None], pts[0][None], pts[1 : k - 1], pts[2:k])
-            if not crossing[0]:  # the region's boundary is rounded; recheck exactly
-                break
-        else:
-            raise RuntimeError(f"no valid point {k} of a {n}-point random polygon")
-        pts[k] = p
+                ok &= ~_crossing_any(p, np.broadcast_to(pts[0], p.shape), pts[1 : k - 1],
+                                     pts[2:k])
+                ok &= _angle(pts[k - 2], pts[k - 1], p) > min_angle
+                ok &= _angle(pts[k - 1], p, pts[0]) > min_angle
+                ok &= _angle(p, pts[0], pts[1]) > min_angle
+            return ok
+
+        # Plain rejection first (cheap while the feasible region is large), then sampling of
+        # the computed region: both give a point uniform over the feasible set.
+        cand = rng.random((_REJECTION_BATCH, 2))
+        good = np.flatnonzero(feasible(cand))
+        if len(good) == 0:
+            region = _visible(pts[k - 1], pts[:m], pts[1 : m + 1])
+            if k >= 2:
+                region = region.intersection(_visible(pts[0], pts[1 : k - 1], pts[2:k]))
+            # the region's boundary is rounded: recheck each sample exactly
+            cand = _uniform_in(rng, region, _REJECTION_BATCH)
+            good = np.flatnonzero(feasible(cand))
+            if len(good) == 0:
+                raise RuntimeError(f"no valid point {k} of a {n}-point random polygon")
+        pts[k] = cand[good[0]]
     return pts
 
 
@@ -421,73 +444,129 @@ def plate_with_holes(width: float = 2.0, height: float = 1.0) -> Domain:
 # --------------------------------------------------------------------------- suites
 
 
-def heldout(seed: int = 12345) -> list[Case]:
-    """The held-out benchmark set (37 cases, plain shapes first), deterministic in ``seed``."""
-    cases: list[Case] = []
+@dataclass(frozen=True)
+class _Spec:
+    """How to build one case: ``build(rng)`` gives the domain; size from ``quads`` or fixed."""
 
-    def add(name: str, domain: Domain, quads: float, *tags: str, size: float | None = None
-            ) -> None:
-        cases.append(Case(name, domain, size or _size_for(domain, quads), tags))
+    name: str
+    build: Callable[[np.random.Generator], Domain]
+    quads: float = 0.0
+    tags: tuple[str, ...] = ()
+    size: float | None = None
 
-    add("l_shape", letter_shape("L"), 700, "letter")
-    add("t_shape", letter_shape("T"), 700, "letter")
-    add("circle", _place(load(_circle((0.0, 0.0), 1.0, 128)), 1e4, (2e4, -3e4)), 1200, "circle",
-        "curved", "scaled", "offset")
-    add("u_shape", _place(letter_shape("U"), 1e3, (1e5, 1e5)), 900, "letter", "scaled", "offset")
-    add("annulus", annulus(0.5), 1200, "annulus", "holes", "curved")
-    add("annulus_eccentric", annulus(0.45, offset=(0.4, 0.1)), 1500, "annulus", "holes",
-        "curved", "thin")
-    add("gear_28", gear(holes=5), 2500, "gear", "holes")
+    def case(self, seed: int) -> Case:
+        domain = self.build(_rng(seed, self.name))
+        return Case(self.name, domain, self.size or _size_for(domain, self.quads), self.tags)
 
-    h = 0.04  # the slots' element size: slot widths are multiples of it
-    for k in (1.5, 2.0, 3.0):
-        add(f"slot_w{k:g}h", slot(k * h), 0, "slot", "thin", size=h)
-    add("slot_bent_w2h", slot(2 * h, depth=0.6, bent=True), 0, "slot", "thin", size=h)
-    add("slot_hole_w2h", slot_hole(2 * h), 0, "slot", "thin", "holes", size=h)
 
-    for a in (10.0, 15.0, 25.0):
-        add(f"sector_{a:g}deg", sector(a), 800, "acute", "wedge")
-    add("triangle_12deg", isosceles(12.0), 700, "acute", "wedge")
+def _random_case(n: int, scale: float = 1.0, offset: Sequence[float] = (0.0, 0.0)
+                 ) -> Callable[[np.random.Generator], Domain]:
+    def build(rng: np.random.Generator) -> Domain:
+        return _place(load(random_polygon(rng, n)), scale, offset)
 
-    add("star5", _place(star(5, 1.0, 0.25), 1e-2, (3.0, -2.0)), 1000, "star", "acute",
-        "scaled", "offset")
-    add("star8_sharp", star(8, 1.0, 0.3), 1200, "star", "acute")
-    rng = _rng(seed, "star9_random")
-    add("star9_random", star(9, 1.0, rng.uniform(0.25, 0.45, 9), rng.uniform(0.8, 1.2, 9)),
-        1200, "star", "acute", "random")
+    return build
 
+
+_SLOT_SIZE = 0.04
+"""The slots' element size: slot widths are multiples of it."""
+
+
+def _heldout_specs() -> list[_Spec]:
+    h = _SLOT_SIZE
+    specs = [
+        _Spec("l_shape", lambda rng: letter_shape("L"), 700, ("letter",)),
+        _Spec("t_shape", lambda rng: letter_shape("T"), 700, ("letter",)),
+        _Spec("circle", lambda rng: _place(load(_circle((0.0, 0.0), 1.0, 128)), 1e4, (2e4, -3e4)),
+              1200, ("circle", "curved", "scaled", "offset")),
+        _Spec("u_shape", lambda rng: _place(letter_shape("U"), 1e3, (1e5, 1e5)), 900,
+              ("letter", "scaled", "offset")),
+        _Spec("annulus", lambda rng: annulus(0.5), 1200, ("annulus", "holes", "curved")),
+        _Spec("annulus_eccentric", lambda rng: annulus(0.45, offset=(0.4, 0.1)), 1500,
+              ("annulus", "holes", "curved", "thin")),
+        _Spec("gear_28", lambda rng: gear(holes=5), 2500, ("gear", "holes")),
+    ]
+    specs += [_Spec(f"slot_w{k:g}h", lambda rng, k=k: slot(k * h), tags=("slot", "thin"), size=h)
+              for k in (1.5, 2.0, 3.0)]
+    specs += [
+        _Spec("slot_bent_w2h", lambda rng: slot(2 * h, depth=0.6, bent=True),
+              tags=("slot", "thin"), size=h),
+        _Spec("slot_hole_w2h", lambda rng: slot_hole(2 * h), tags=("slot", "thin", "holes"),
+              size=h),
+    ]
+    specs += [_Spec(f"sector_{a:g}deg", lambda rng, a=a: sector(a), 800, ("acute", "wedge"))
+              for a in (10.0, 15.0, 25.0)]
+    specs += [
+        _Spec("triangle_12deg", lambda rng: isosceles(12.0), 700, ("acute", "wedge")),
+        _Spec("star5", lambda rng: _place(star(5, 1.0, 0.25), 1e-2, (3.0, -2.0)), 1000,
+              ("star", "acute", "scaled", "offset")),
+        _Spec("star8_sharp", lambda rng: star(8, 1.0, 0.3), 1200, ("star", "acute")),
+        _Spec("star9_random",
+              lambda rng: star(9, 1.0, rng.uniform(0.25, 0.45, 9), rng.uniform(0.8, 1.2, 9)),
+              1200, ("star", "acute", "random")),
+    ]
     for n in (4, 8, 12, 20, 32, 50, 76, 100):
-        name = f"random_n{n}"
-        dom = load(random_polygon(_rng(seed, name), n))
-        placed = ("scaled", "offset") if n == 20 else ()
-        if placed:
-            dom = _place(dom, 1e3, (-2e3, 5e2))
-        add(name, dom, 600 + 12 * n, "random", *placed)
+        if n == 20:
+            specs.append(_Spec(f"random_n{n}", _random_case(n, 1e3, (-2e3, 5e2)), 600 + 12 * n,
+                               ("random", "scaled", "offset")))
+        else:
+            specs.append(_Spec(f"random_n{n}", _random_case(n), 600 + 12 * n, ("random",)))
+    specs += [
+        _Spec("disc_3_sectors", lambda rng: disc_sectors(rng, 3), 1500,
+              ("multi-region", "curved")),
+        _Spec("disc_4_sectors_core", lambda rng: disc_sectors(rng, 4, core=0.35), 2000,
+              ("multi-region", "curved")),
+        _Spec("rect_2_sines", lambda rng: rect_sines(), 2000, ("multi-region", "curved")),
+        _Spec("glyph_8", lambda rng: glyphs("8"), 800, ("glyph", "holes")),
+        _Spec("glyph_B", lambda rng: _place(glyphs("B"), 1e-3), 800,
+              ("glyph", "holes", "scaled")),
+        _Spec("glyph_amp", lambda rng: glyphs("&"), 900, ("glyph", "holes")),
+        _Spec("glyph_R2", lambda rng: glyphs("R2"), 1200, ("glyph", "holes", "multi-region")),
+        _Spec("spiral_channel", lambda rng: spiral(), tags=("channel", "thin", "curved"),
+              size=0.025),
+        _Spec("coastline", lambda rng: _place(coastline(rng), 1e4, (4.5e5, 5.2e6)), 3000,
+              ("coastline", "holes", "many-vertices", "scaled", "offset")),
+        _Spec("airfoil_3_element", lambda rng: three_element_airfoil(),
+              tags=("exterior", "holes", "curved"), size=0.03),
+    ]
+    return specs
 
-    add("disc_3_sectors", disc_sectors(_rng(seed, "disc_3_sectors"), 3), 1500,
-        "multi-region", "curved")
-    add("disc_4_sectors_core", disc_sectors(_rng(seed, "disc_4_sectors_core"), 4, core=0.35),
-        2000, "multi-region", "curved")
-    add("rect_2_sines", rect_sines(), 2000, "multi-region", "curved")
 
-    add("glyph_8", glyphs("8"), 800, "glyph", "holes")
-    add("glyph_B", _place(glyphs("B"), 1e-3), 800, "glyph", "holes", "scaled")
-    add("glyph_amp", glyphs("&"), 900, "glyph", "holes")
-    add("glyph_R2", glyphs("R2"), 1200, "glyph", "holes", "multi-region")
-
-    add("spiral_channel", spiral(), 0, "channel", "thin", "curved", size=0.025)
-    add("coastline", _place(coastline(_rng(seed, "coastline")), 1e4, (4.5e5, 5.2e6)), 3000,
-        "coastline", "holes", "many-vertices", "scaled", "offset")
-    add("airfoil_3_element", three_element_airfoil(), 0, "exterior", "holes", "curved",
-        size=0.03)
-    return cases
+def heldout_names() -> list[str]:
+    """Names of the held-out cases, in suite order (plain shapes first); builds nothing."""
+    return [spec.name for spec in _heldout_specs()]
 
 
-SUITES: dict[str, Callable[..., list[Case]]] = {"heldout": heldout}
-"""Suite name -> generator (called with ``seed=``)."""
+def heldout(seed: int = 12345, names: Collection[str] | None = None) -> list[Case]:
+    """The held-out benchmark set (37 cases), deterministic in ``seed``.
 
-# quads * size**2 / area measured for the rules policy on plate_with_holes (sizes 0.004-0.01).
-_PLATE_QUAD_DENSITY = 1.0
+    ``names``: build only these cases (suite order is kept); an unknown name is a ValueError.
+    Each case draws from its own generator seeded by ``(seed, name)``, so a subset is
+    bitwise the same as in the full set.
+    """
+    specs = _heldout_specs()
+    if names is not None:
+        unknown = sorted(set(names) - {spec.name for spec in specs})
+        if unknown:
+            raise ValueError(f"no held-out case named {', '.join(unknown)}")
+        specs = [spec for spec in specs if spec.name in set(names)]
+    return [spec.case(seed) for spec in specs]
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named benchmark set: its case names (cheap) and a builder of a subset of cases."""
+
+    names: Callable[[], list[str]]
+    cases: Callable[..., list[Case]]
+    """``cases(seed=..., names=...)``"""
+
+
+SUITES: dict[str, Suite] = {"heldout": Suite(heldout_names, heldout)}
+"""Suite name -> Suite."""
+
+_PLATE_QUAD_DENSITY = 1.07
+"""quads * size**2 / area of the rules policy on `plate_with_holes` (1.07 at 100k quads, 1.15
+at 1k: the curved hole boundaries are seeded finer)."""
 
 
 def speed_domain(target_quads: int = 100_000) -> tuple[Domain, float]:

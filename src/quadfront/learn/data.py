@@ -35,8 +35,9 @@ DATA_VERSION = 1
 FAMILIES = ("paper", "blob", "holes", "ortho", "exterior", "shared")
 #: default share of each family (see ``family_of``): half the paper's polygons, half the wider set
 MIX = {"paper": 0.5, "blob": 0.1, "holes": 0.12, "ortho": 0.1, "exterior": 0.08, "shared": 0.1}
-QUALITY_FLOOR = 0.2   # teacher meshes whose worst scaled Jacobian is below this are dropped
-SHARP_TEACHER = 20.0  # ... except at input corners sharper than this (degrees), where no quad can be good
+MEAN_FLOOR = 0.85     # teacher meshes of a lower mean scaled Jacobian (or any inverted quad) are dropped
+QUALITY_FLOOR = 0.2   # a teacher quad below this scaled Jacobian gives no pi_b/pi_c/pi_d row
+SHARP_TEACHER = 20.0  # degrees: input corners this sharp allow no good quad (reported apart)
 
 
 def default_cache() -> Path:
@@ -60,39 +61,53 @@ def _segments_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) 
     return (o1 * o2 <= 0) & (o3 * o4 <= 0)
 
 
-def paper_polygon(rng: np.random.Generator, n: int | None = None, tries: int = 400) -> np.ndarray:
+def _cross_any(a: np.ndarray, p: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """For each candidate p[i]: does segment a-p[i] (a (2,) or (T, 2)) touch any segment c[j]-d[j]?"""
+    if len(c) == 0:
+        return np.zeros(len(p), bool)
+    a = np.broadcast_to(a, p.shape)[:, None, :]
+    q = p[:, None, :]
+    c = c[None]
+    d = d[None]
+
+    def orient(u, v, w):
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (
+            w[..., 0] - u[..., 0])
+    return ((orient(a, q, c) * orient(a, q, d) <= 0) & (orient(c, d, a) * orient(c, d, q) <= 0)).any(1)
+
+
+def paper_polygon(rng: np.random.Generator, n: int | None = None, tries: int = 256) -> np.ndarray:
     """The paper's random polygon: n points in the unit square joined in order without crossings.
 
     A point whose segment to the previous one crosses an earlier segment (or, for
-    the last point, whose closing segment does) is re-drawn; a dead end restarts.
+    the last points, whose closing segment would) is re-drawn, ``tries`` draws at
+    a time; when none fits, the walk backs up (further after repeated dead ends:
+    it can trap itself in a pocket of its own path). The last sixth of the
+    points must each see the first point, so a long walk cannot box itself in.
     """
     if n is None:
         n = 2 * int(rng.integers(2, 51))
-    while True:
-        pts = [rng.random(2)]
-        ok = True
-        for k in range(1, n):
-            last = k == n - 1
-            for _ in range(tries):
-                p = rng.random(2)
-                if k >= 2:
-                    arr = np.array(pts)
-                    # segment pts[-1] -> p against all earlier non-adjacent segments
-                    c, d = arr[:-2], arr[1:-1]
-                    if _segments_cross(pts[-1], p, c, d).any():
-                        continue
-                if last:
-                    arr = np.array(pts)
-                    c, d = arr[1:-1], arr[2:]
-                    if len(c) and _segments_cross(p, arr[0], c, d).any():
-                        continue
-                pts.append(p)
-                break
-            else:
-                ok = False
-                break
-        if ok:
-            return np.array(pts)
+    pts = [rng.random(2)]
+    fails = streak = 0
+    while len(pts) < n:
+        k = len(pts)
+        arr = np.array(pts)
+        cand = rng.random((tries, 2))
+        bad = _cross_any(arr[-1], cand, arr[:-2], arr[1:-1]) if k >= 2 else np.zeros(tries, bool)
+        if k >= n - max(3, n // 6) and k >= 3:  # the closing segment must stay possible
+            bad |= _cross_any(arr[0], cand, arr[1:-1], arr[2:])
+        good = np.flatnonzero(~bad)
+        if len(good):
+            pts.append(cand[good[0]])
+            streak = 0
+            continue
+        fails += 1
+        streak += 1
+        back = min(k - 1, int(rng.integers(1, 2 + 2 ** min(streak, 6))))
+        del pts[k - back:]
+        if fails > 20 * n:
+            pts, fails = [rng.random(2)], 0
+    return np.array(pts)
 
 
 def _blob(rng: np.random.Generator, center=(0.0, 0.0), radius=1.0, m: int | None = None,
@@ -191,7 +206,7 @@ def make_domain(family: str, seed: int, index: int) -> tuple[Domain, float]:
 
     for attempt in range(50):
         rng = np.random.default_rng([seed, index, attempt])
-        rel = math.exp(rng.uniform(math.log(0.03), math.log(0.07)))
+        rel = math.exp(rng.uniform(math.log(0.05), math.log(0.12)))
         try:
             if family == "paper":
                 src: Any = paper_polygon(rng).tolist()
@@ -243,7 +258,8 @@ def make_domain(family: str, seed: int, index: int) -> tuple[Domain, float]:
                 if len(pieces) < 2:
                     continue
                 src = {"type": "FeatureCollection", "features": [
-                    {"type": "Feature", "properties": {}, "geometry": mapping(p)} for p in pieces]}
+                    {"type": "Feature", "properties": {},
+                     "geometry": json.loads(json.dumps(mapping(p)))} for p in pieces]}
             else:
                 raise ValueError(f"unknown domain family {family!r}")
             if family in ("ortho", "exterior") and rng.random() < 0.3:
@@ -349,10 +365,10 @@ def teach(family: str, seed: int, index: int, route: str = "subdivision",
                        size=float(size), info=meta)
 
 
-def accepted(t: TeacherMesh, floor: float = QUALITY_FLOOR) -> bool:
-    """The quality floor: all quads, none inverted, worst scaled Jacobian >= floor off sharp corners."""
-    i = t.info
-    return i["triangles"] == 0 and i["sj_worst"] > 0.0 and i["sj_worst_off_sharp"] >= floor
+def accepted(info: dict, mean_floor: float = MEAN_FLOOR) -> bool:
+    """The teacher quality floor: all quads, none inverted, mean scaled Jacobian >= mean_floor."""
+    return ("error" not in info and info["triangles"] == 0 and info["sj_worst"] > 0.0
+            and info["sj_mean"] >= mean_floor)
 
 
 def _cache_path(cache: Path, family: str, seed: int, index: int, route: str) -> Path:
@@ -415,8 +431,10 @@ class DataArgs:
     """domain seed: domain i is fixed by (seed, i)"""
     route: str = "subdivision"
     """Gmsh teacher route (see bench.gmsh_peer.ROUTES)"""
+    mean_floor: float = MEAN_FLOOR
+    """teacher meshes with an inverted quad or a lower mean scaled Jacobian are dropped"""
     floor: float = QUALITY_FLOOR
-    """teacher meshes with a worst scaled Jacobian below this (off sharp corners) are dropped"""
+    """teacher quads below this scaled Jacobian give no pi_b / pi_c / pi_d row"""
     workers: int = 2
     """parallel processes for the teacher and the replay"""
     timeout: float = 60.0
@@ -456,8 +474,7 @@ def build_dataset(args: DataArgs) -> Path:
                                args.timeout, mix)
     t_teacher = time.perf_counter() - t0
     ok = [s for s in summaries if "error" not in s]
-    kept = [s for s in ok if s["triangles"] == 0 and s["sj_worst"] > 0
-            and s["sj_worst_off_sharp"] >= args.floor]
+    kept = [s for s in ok if accepted(s, args.mean_floor)]
     by_family: dict[str, list[int]] = {}
     for s in summaries:
         c = by_family.setdefault(s["family"], [0, 0, 0, 0])
@@ -466,11 +483,11 @@ def build_dataset(args: DataArgs) -> Path:
         c[2] += s in kept
         c[3] += s.get("quads", 0) if s in kept else 0
     print(f"teacher: {len(summaries)} domains, {len(ok)} meshed, {len(kept)} above the floor "
-          f"{args.floor} ({t_teacher:.0f} s)")
+          f"(no inverted quad, mean SJ >= {args.mean_floor}) ({t_teacher:.0f} s)")
     for fam, (n, m, k, q) in sorted(by_family.items()):
         print(f"  {fam:9s} domains {n:4d}  meshed {m:4d}  kept {k:4d}  quads {q:7d}")
     t1 = time.perf_counter()
-    rows, stats = replay_files([s["path"] for s in kept], args.workers)
+    rows, stats = replay_files([s["path"] for s in kept], args.workers, args.floor)
     t_replay = time.perf_counter() - t1
     out = Path(args.out) if args.out else cache / f"sl-dataset-v{DATA_VERSION}-{args.seed}-{args.domains}.npz"
     summary = {"args": asdict(args), "teacher_time_s": t_teacher, "replay_time_s": t_replay,
