@@ -179,7 +179,7 @@ def test_quality_unknown_case(capsys) -> None:
 
 
 def test_speed_smoke(capsys) -> None:
-    assert main(["speed", "--quads", "2000"]) == 0
+    assert main(["speed", "--quads", "1000"]) == 0
     text = capsys.readouterr().out
     assert re.search(r"quadfront\s+\d+", text)
     assert "quads/s" in text

@@ -120,6 +120,14 @@ def _parser() -> _Parser:
     p.add_argument("--no-smooth", action="store_true", help="skip the final smoothing")
     p.add_argument("--max-elements", metavar="N", type=int, default=5_000_000,
                    help="refuse sizes that would give more quads than this (default: 5000000)")
+    p.add_argument("--boundary-layers", metavar="N", type=int, default=0,
+                   help="add N boundary layers after meshing (paper Fig. 7 templates)")
+    p.add_argument("--bl-thickness", metavar="T", type=_number,
+                   help="height of the first boundary layer (default: size / 10)")
+    p.add_argument("--bl-growth", metavar="G", type=_number, default=1.2,
+                   help="growth ratio of the layers toward the interior (default: 1.2)")
+    p.add_argument("--bl-on", choices=("holes", "outer", "all"), default="holes",
+                   help="which boundaries get layers (default: holes)")
     p.set_defaults(func=_cmd_mesh)
 
     p = sub.add_parser("quality", help="report the quality of a mesh file", allow_abbrev=False,
@@ -169,7 +177,9 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     src = _domain_source(args.domain)
 
     m = mesh(src, args.size, policy=args.policy, seed_value=args.seed,
-             smooth=not args.no_smooth, max_elements=args.max_elements)
+             smooth=not args.no_smooth, max_elements=args.max_elements,
+             boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
+             bl_growth=args.bl_growth, bl_on=args.bl_on)
 
     written: list[Path] = []
     try:
@@ -193,6 +203,13 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
 
         line = (f"{format_summary(rep)}; {n_fallbacks} guard fallbacks in "
                 f"{rep.get('steps', 0)} steps")
+        if rep.get("layers"):
+            line += (f"; {rep['layers']} layers, first height {rep['layer_first_height']:.3g}, "
+                     f"growth {rep['layer_growth']:.3g}, {rep['layer_eps_added']} EPs added, "
+                     f"worst aspect {rep['aspect_worst_without_layers']:.3g} -> "
+                     f"{rep['aspect_worst']:.3g}")
+            for w in rep.get("layer_warning_text", [])[:3]:
+                print(f"warning: {w}", file=sys.stderr)
         if written:
             line += "; wrote " + ", ".join(str(p) for p in written)
         print(line)

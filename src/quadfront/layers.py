@@ -70,7 +70,7 @@ MERGE_SLIVER = math.radians(30.0)
 D_OVER_C = 0.75
 
 # A ray turns from its mesh edge toward the boundary normal by at most this fraction of the
-# angle to the neighbouring edge: more next to a template-(a) quad, less next to a (b) quad.
+# angle of the quad it turns into: more into a template-(a) quad, less into or away from a (b).
 _TURN_A = 0.45
 _TURN_B = 0.2
 _MAX_ROUNDS = 200
@@ -669,8 +669,14 @@ class _Layering:
                 ideal = theta - 0.5 * math.pi
             else:
                 ideal = middle
-            lo = phi[first] - (_TURN_A if lo_a else _TURN_B) * (phi[first] - phi[first - 1])
-            hi = phi[last] + (_TURN_A if hi_a else _TURN_B) * (phi[last + 1] - phi[last])
+            below, above = phi[first] - phi[first - 1], phi[last + 1] - phi[last]
+            lo = phi[first] - (_TURN_A if lo_a else _TURN_B) * below
+            hi = phi[last] + (_TURN_A if hi_a else _TURN_B) * above
+            # turning away from a template-(b) quad widens its corner cells: as little
+            if not hi_a:
+                lo = max(lo, phi[first] - _TURN_B * above)
+            if not lo_a:
+                hi = min(hi, phi[last] + _TURN_B * below)
             use = (1.0 - straight) * min(max(ideal, lo), hi) + straight * middle
             if lo_a and hi_a:
                 s = 2.0 / (math.sin(use) + math.sin(theta - use))
@@ -735,9 +741,10 @@ class _Layering:
         P = [self.pts[v] for v in c]
         pa = P[j]
 
-        def tip(v: int, toward: int) -> tuple[np.ndarray, float] | None:
+        def tip(v: int, toward: int) -> np.ndarray | None:
+            """Where the stack of ``v`` toward ``toward`` goes, per unit height."""
             r = next((r for r in rays.get(v, ()) if toward in r.ws), None)
-            return None if r is None else (r.s * r.u, r)
+            return None if r is None else r.s * r.u
 
         if lo is not None and lo is hi:                      # merged (b): the corner moves
             step = lo.s * lo.u
@@ -754,9 +761,10 @@ class _Layering:
             return None
         pu, pw = P[k], P[(k + 1) % 4]
         px, py = P[(k + 2) % 4], P[k - 1]
-        return lambda H: [[pu + H * tu[0], pw + H * tw[0], px, py]]
+        return lambda H: [[pu + H * tu, pw + H * tw, px, py]]
 
     def _convex(self, quads: list[list[np.ndarray]]) -> bool:
+        """Every corner of every quad strictly convex (scaled Jacobian above the minimum)."""
         for quad in quads:
             for k in range(4):
                 e1 = quad[(k + 1) % 4] - quad[k]

@@ -96,16 +96,23 @@ def _check_options(size, policy, max_elements):
     return size
 
 
+LAYER_TARGETS = {"holes": ("hole",), "outer": ("outer",), "all": ("hole", "outer")}
+
+
 def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY, seed_value: int = 0,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
-         callback=None) -> Mesh:
+         boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
+         bl_on: str = "holes", callback=None) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
     or coordinate lists. ``size`` is the approximate element size s_a in domain units
-    (default: 0.05 times the larger side of the bounding box).
+    (default: 0.05 times the larger side of the bounding box). ``boundary_layers`` N > 0 adds N
+    layers (first height ``bl_thickness``, default size / 10, growing by ``bl_growth``) along
+    the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
     """
     size = _check_options(size, policy, max_elements)
+    _check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()
     xmin, ymin, xmax, ymax = dom.bounds
@@ -158,8 +165,13 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
 
         points = _smooth(points, quads, fixed)
         points[: len(seeds.points)] = seeds.points
-    t1 = time.perf_counter()
     bedges, btags = _boundary(quads, seeds, parent_edge)
+    layer_info = None
+    if boundary_layers:
+        points, quads, region, bedges, btags, layer_info = _add_layers(
+            points, quads, region, bedges, btags, boundary_layers,
+            bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on)
+    t1 = time.perf_counter()
     rejected = fallbacks.pop("vertex_rejected", 0)
     loops_closed = fallbacks.pop("loops_closed_by_last_resort", 0)
     steps = sum(types.values())
@@ -176,6 +188,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         "loops_closed_by_last_resort": loops_closed,
         "type_counts": types,
     }
+    if layer_info is not None:
+        info.update(layer_info)
     m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
              boundary_tag=btags, info=info, domain=dom, seeds=seeds)
     if validate:
@@ -184,6 +198,52 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             raise MeshingError("engine produced an invalid mesh (please report): "
                                + "; ".join(reasons[:3]))
     return m
+
+
+def _check_layer_options(n, thickness, growth, on):
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0 or n > 100:
+        raise OptionError(f"boundary layers must be a whole number from 0 to 100, got {n!r}")
+    if thickness is not None and not (isinstance(thickness, (int, float)) and
+                                      math.isfinite(thickness) and thickness > 0):
+        raise OptionError(f"boundary-layer thickness must be a positive number, got {thickness!r}")
+    if not (isinstance(growth, (int, float)) and math.isfinite(growth) and growth > 0):
+        raise OptionError(f"boundary-layer growth must be a positive number, got {growth!r}")
+    if on not in LAYER_TARGETS:
+        raise OptionError(f"--bl-on must be one of {', '.join(LAYER_TARGETS)}, got {on!r}")
+
+
+def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
+    """Boundary layers (paper §3.1, Fig. 7) after meshing; returns the new mesh and report fields."""
+    from . import quality
+    from .layers import add_layers
+
+    sel = np.isin(btags, LAYER_TARGETS[on])
+    if not sel.any():
+        raise OptionError(f"the domain has no '{on}' boundary to put layers on")
+    before = quality.report(points, quads)
+    res = add_layers(points, quads, bedges[sel], n_layers=n, thickness=thickness, growth=growth,
+                     region=region)
+    parent = {}
+    for (a, b), mids in res.edge_splits.items():
+        chain = [a, *mids, b]
+        for u, v in zip(chain[:-1], chain[1:]):
+            parent[(min(u, v), max(u, v))] = (min(a, b), max(a, b))
+    old = {(min(int(a), int(b)), max(int(a), int(b))): t for (a, b), t in zip(bedges, btags)}
+    from .quality import boundary_edges as _be
+
+    nb = _be(res.quads)
+    tags = []
+    for a, b in nb:
+        e = (min(int(a), int(b)), max(int(a), int(b)))
+        tags.append(old.get(parent.get(e, e), "outer"))
+    shared = [(a, b) for (a, b), t in zip(bedges, btags) if t == "shared"]
+    nb_all = np.vstack([nb, np.array(shared, np.int64).reshape(-1, 2)])
+    tags_all = np.array(tags + ["shared"] * len(shared))
+    info = res.report()
+    info["aspect_worst_without_layers"] = before["aspect_worst"]
+    info["layer_warning_text"] = list(res.warnings)
+    return res.points, res.quads, res.region.astype(np.int32), nb_all.astype(np.int64), \
+        tags_all, info
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
