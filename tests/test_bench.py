@@ -173,6 +173,17 @@ def test_quality_smoke(tmp_path, capsys) -> None:
     assert data["summary"]["total"] == 3
 
 
+@pytest.mark.parametrize("flag", ["--gmsh", "--gmsh-seeds"])
+def test_quality_side_by_side_with_gmsh(flag: str, capsys) -> None:
+    pytest.importorskip("gmsh")
+    assert main(["quality", "--only", "l_shape,sector_25deg", flag, "--jobs", "2",
+                 "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r"quadfront: valid \d+/2", text)
+    assert re.search(r"gmsh \(subdivision.*\): valid \d+/2", text)
+    assert "g_sj_worst" in text
+
+
 def test_quality_unknown_case(capsys) -> None:
     assert main(["quality", "--only", "no_such_case", "--jobs", "0"]) == 2
     assert "no_such_case" in capsys.readouterr().err

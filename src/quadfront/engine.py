@@ -547,13 +547,18 @@ def _clearance_factor(c):
 
 
 @njit(cache=True)
-def run(S, max_steps):
-    """Advance the front until every loop is closed, it is stuck, or the step bound is hit."""
+def run(S, max_steps, max_pops):
+    """Advance the front until every loop is closed, it is stuck, or a bound is hit.
+
+    ``max_steps`` bounds the front updates, ``max_pops`` the candidates examined; either
+    ends the run with the loops left for the fallbacks (meshing always terminates).
+    """
     P, FN, FANG, LP, C = S[0], S[2], S[3], S[4], S[12]
     PR = np.zeros((PR_ROWS, PR_COLS))
     buf = np.empty(4096, np.int64)
     q = np.empty((4, 2))
     nodes = np.empty(4, np.int64)
+    pops = 0
     while True:
         if C[C_STATUS] != STATUS_OK:
             C[C_RESULT] = RESULT_OVERFLOW
@@ -561,9 +566,10 @@ def run(S, max_steps):
         if C[C_ALIVE_LOOPS] == 0:
             C[C_RESULT] = RESULT_DONE
             return
-        if C[C_STEPS] >= max_steps:
+        if C[C_STEPS] >= max_steps or pops >= max_pops:
             C[C_RESULT] = RESULT_STEPS
             return
+        pops += 1
         key, n, stamp = heap_pop(S)
         if n < 0:
             C[C_RESULT] = RESULT_STUCK
@@ -644,16 +650,14 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
     lmap[used] = np.arange(len(used))
     lpts = points[used]
     lloops = [lmap[lp] for lp in loops]
-    cap = int(expected_quads * 1.6) + 2 * len(lpts) + 256
-    for _attempt in range(6):
-        S = F.new_front_state(lpts, boundary[used], lloops, cap, cap, cell, seed_size[used],
-                              max_size)
-        max_steps = 30 * cap + 10_000
-        run(S, max_steps)
-        C = S[12]
-        if C[C_RESULT] != RESULT_OVERFLOW:
-            break
-        cap *= 2
+    nb = len(lpts)
+    # The step bound (DESIGN: meshing always terminates) and capacities that cannot be
+    # exceeded before it: every step adds at most one quad and, on average, about one vertex.
+    max_steps = int(2.5 * expected_quads) + 2 * nb + 1000
+    S = F.new_front_state(lpts, boundary[used], lloops, nb + 2 * max_steps + 64,
+                          max_steps + nb + 64, cell, seed_size[used], max_size)
+    run(S, max_steps, 40 * max_steps + 100_000)
+    C = S[12]
     P, FN, LP, Q = S[0], S[2], S[4], S[5]
     nq = int(C[C_NQ])
     n_new = int(C[F.C_NP]) - len(used)
@@ -683,7 +687,7 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
             "relaxed_quality": int(C[C_FB_RELAX1]),
             "any_valid": int(C[C_FB_RELAX2]),
             "front_split": int(C[C_FB_SPLIT]),
-            "step_bound": int(C[C_RESULT] == RESULT_STEPS),
+            "step_bound": int(C[C_RESULT] in (RESULT_STEPS, RESULT_OVERFLOW)),
         },
         type_counts={names[t]: int(C[C_TYPES + t]) for t in names},
         remaining=remaining,

@@ -472,3 +472,129 @@ def _loop_sizes(points, loops):
         e = np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1)
         sizes[lp] = 0.5 * (e + np.roll(e, 1))
     return sizes
+
+
+def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fixed: np.ndarray,
+                  advance_fn, *, threshold: float = 0.3, max_patches: int = 2000):
+    """Re-mesh the patch around each quad whose scaled Jacobian is below ``threshold``.
+
+    The patch (the bad quad and the quads sharing a vertex with it, same region) is
+    removed and its hole meshed again by the advancing front, from a fresh start; the new
+    patch is kept only when its worst scaled Jacobian beats the old one. Fixed (boundary)
+    vertices stay where they are. Returns (points, quads, region, number of patches replaced).
+    """
+    from .quality import per_quad_scaled_jacobian
+
+    sj = per_quad_scaled_jacobian(points, quads)
+    bad = np.argsort(sj)
+    bad = bad[sj[bad] < threshold][:max_patches]
+    if not len(bad):
+        return points, quads, region, 0
+    n = len(points)
+    # vertex -> quads
+    order = np.argsort(quads.ravel(), kind="stable")
+    vq = order // 4
+    starts = np.searchsorted(quads.ravel()[order], np.arange(n + 1))
+    alive = np.ones(len(quads), bool)
+    touched = np.zeros(len(quads), bool)
+    new_pts: list[np.ndarray] = []
+    new_quads: list[np.ndarray] = []
+    new_region: list[int] = []
+    replaced = 0
+    base = n
+    for qi in bad:
+        if touched[qi]:
+            continue
+        verts = quads[qi]
+        patch = np.unique(np.concatenate([vq[starts[v]:starts[v + 1]] for v in verts]))
+        patch = patch[(region[patch] == region[qi]) & alive[patch] & ~touched[patch]]
+        if qi not in patch:
+            continue
+        swap = _swap(points, quads, region, alive, touched, vq, starts, qi)
+        if swap is not None and swap[2] > float(sj[qi]) + 0.05:
+            nb, q, _, newp = swap
+            q = q.copy()
+            isnew = q >= n
+            q[isnew] = q[isnew] - n + base
+            base += len(newp)
+            new_pts.append(newp)
+            new_quads.append(q)
+            new_region.extend([int(region[qi])] * len(q))
+            alive[[qi, nb]] = False
+            touched[[qi, nb]] = True
+            replaced += 1
+            continue
+        edges = _hole_boundary(quads[patch], np.zeros(0, np.int64))
+        loops = chain_loops(edges, points)
+        if loops is None or len(loops) != 1 or len(loops[0]) % 2:
+            continue
+        loop = loops[0]
+        if len(set(loop.tolist())) != len(loop):
+            continue
+        old = float(sj[patch].min())
+        best = None
+        if len(loop) == 6:
+            hx = hexagon_split(points, loop)
+            if hx is not None:
+                best = (hx[0], hx[1], hx[2])
+        sizes = _loop_sizes(points, [loop])
+        try:
+            res = advance_fn(points, [loop], fixed.astype(np.int64), sizes, float(sizes[loop].max()))
+        except Exception:  # a patch that cannot be re-advanced keeps its quads
+            res = None
+        if res is not None and not res.remaining and len(res.quads):
+            newp = res.points[n:]
+            allp = np.vstack([points, newp])
+            w = _min_sj(allp, res.quads)
+            if best is None or w > best[2]:
+                best = (newp, res.quads, w)
+        if best is None or best[2] <= old + 0.05:
+            continue
+        newp, q, _ = best
+        # renumber the patch's new vertices into the global list
+        q = q.copy()
+        isnew = q >= n
+        q[isnew] = q[isnew] - n + base
+        base += len(newp)
+        new_pts.append(newp)
+        new_quads.append(q)
+        new_region.extend([int(region[qi])] * len(q))
+        alive[patch] = False
+        touched[patch] = True
+        replaced += 1
+    if not replaced:
+        return points, quads, region, 0
+    points = np.vstack([points] + new_pts)
+    quads = np.vstack([quads[alive]] + new_quads)
+    region = np.concatenate([region[alive], np.array(new_region, region.dtype)])
+    return points, quads, region, replaced
+
+
+def _swap(points, quads, region, alive, touched, vq, starts, qi):
+    """Best re-split of quad qi and one edge neighbour as a hexagon (the quad 'diagonal swap').
+
+    Returns (neighbour, quads, worst scaled Jacobian of the pair's replacement, new points)
+    or None.
+    """
+    q = [int(v) for v in quads[qi]]
+    best = None
+    for k in range(4):
+        a, b = q[k], q[(k + 1) % 4]
+        cand = np.intersect1d(vq[starts[a]:starts[a + 1]], vq[starts[b]:starts[b + 1]])
+        for nb in cand:
+            if nb == qi or not alive[nb] or touched[nb] or region[nb] != region[qi]:
+                continue
+            r = [int(v) for v in quads[nb]]
+            j = r.index(b)
+            if r[(j + 1) % 4] != a:
+                continue
+            c, d = r[(j + 2) % 4], r[(j + 3) % 4]
+            # hexagon: a -> (rest of qi) -> b -> c -> d -> a
+            x, y = q[(k + 2) % 4], q[(k + 3) % 4]
+            hexa = np.array([b, x, y, a, c, d], np.int64)
+            if len(set(hexa.tolist())) != 6:
+                continue
+            hx = hexagon_split(points, hexa)
+            if hx is not None and (best is None or hx[2] > best[2]):
+                best = (int(nb), hx[1], hx[2], hx[0])
+    return best

@@ -161,10 +161,31 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     fixed = np.zeros(len(points), bool)
     fixed[: len(seeds.points)] = True
     if smooth and len(quads):
+        from .fallback import improve_worst
         from .smoothing import smooth as _smooth
 
         points = _smooth(points, quads, fixed)
         points[: len(seeds.points)] = seeds.points
+        fixed_n = np.zeros(len(points), bool)
+        fixed_n[: len(seeds.points)] = True
+        patched = 0
+        for _pass in range(3):
+            pn = (points - center) / scale
+            pn, quads, region, done = improve_worst(pn, quads, region, fixed_n, _advance_patch)
+            if not done:
+                break
+            patched += done
+            points = np.vstack([points, pn[len(points):] * scale + center])
+            fixed_n = np.zeros(len(points), bool)
+            fixed_n[: len(seeds.points)] = True
+            points = _smooth(points, quads, fixed_n)
+            points[: len(seeds.points)] = seeds.points
+        if patched:
+            fallbacks["quality_repatch"] = patched
+            points, quads, new_id = _compact(points, quads, len(seeds.points))
+            if parent_edge and new_id is not None:
+                parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
+                               for (a, b), v in parent_edge.items()}
     bedges, btags = _boundary(quads, seeds, parent_edge)
     layer_info = None
     if boundary_layers:
@@ -301,6 +322,16 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     out[is_b] = ids[quads[is_b]]
     out[~is_b] = quads[~is_b] - len(P) + len(pts_n)
     return points[len(P):], out
+
+
+def _advance_patch(pts, lps, bnd, sizes, mx):
+    """The engine on the hole of a removed patch (normalised coordinates)."""
+    from .engine import advance
+
+    e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
+    cell = 2.0 * float(np.median(sizes[np.concatenate(lps)]))
+    return advance(pts, lps, bnd, expected_quads=e, cell=cell,
+                   seed_size=np.maximum(sizes, 1e-12), max_size=mx)
 
 
 def _compact(points, quads, n_fixed):

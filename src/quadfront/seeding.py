@@ -91,15 +91,33 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
                     for _, _, ring in rings)
     _check_count(s_a, area / s_a**2 + perimeter / s_a, max_elements)
 
-    b = _Boundary(rings)
-    b.size_function(s_a)
-    b.chains()
-    b.cap_short_chains()
-    b.grade()
-    b.count_edges()
-    b.match_rounding()
-    _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
-    return b.place(len(domain.regions))
+    seeds = None
+    for corner_turn in (CORNER_TURN, 0.0):
+        b = _Boundary(rings, corner_turn)
+        b.size_function(s_a)
+        b.chains()
+        b.cap_short_chains()
+        b.grade()
+        b.count_edges()
+        b.match_rounding()
+        _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
+        seeds = b.place(len(domain.regions))
+        if _simple(seeds):
+            break
+        # Seeds cut across an input vertex that turns by less than the corner angle and the
+        # chord met another part of the boundary (a sliver): keep every input vertex.
+    return seeds
+
+
+def _simple(seeds: Seeds) -> bool:
+    """Whether every region's seeded boundary is still a valid polygon with holes."""
+    import shapely
+
+    for loops in seeds.loops:
+        poly = shapely.Polygon(seeds.points[loops[0]], [seeds.points[lp] for lp in loops[1:]])
+        if not poly.is_valid:
+            return False
+    return True
 
 
 def _check_size(size: float) -> float:
@@ -154,7 +172,8 @@ def _rings(domain: Domain) -> list[tuple[int, int, np.ndarray]]:
 class _Boundary:
     """All rings concatenated, with global vertex ids, chains and sizes; one seeding pass."""
 
-    def __init__(self, rings: list[tuple[int, int, np.ndarray]]) -> None:
+    def __init__(self, rings: list[tuple[int, int, np.ndarray]],
+                 corner_turn: float = CORNER_TURN) -> None:
         self.region = np.array([r for r, _, _ in rings])
         self.ring_index = np.array([j for _, j, _ in rings])
         counts = np.array([len(ring) for _, _, ring in rings])
@@ -208,7 +227,7 @@ class _Boundary:
         chord = np.linalg.norm(u + w, axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             rho = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1) * chord / (2 * np.abs(cross))
-        self.rho = np.where((cross == 0) | (self.turn > CORNER_TURN), np.inf, rho)
+        self.rho = np.where((cross == 0) | (self.turn > corner_turn), np.inf, rho)
         self.seglen = np.linalg.norm(w, axis=1)
 
         # A junction: the rings along the edge before and after differ, or another ring (or
@@ -217,7 +236,7 @@ class _Boundary:
         lab_in, lab_out = self.other[self.prv], self.other
         junction = (lab_in != lab_out) | (occurrences[self.gv] > 1 + (lab_out >= 0))
         self.corner_v = np.zeros(nv, dtype=bool)
-        self.corner_v[self.gv[(self.turn > CORNER_TURN) | junction]] = True
+        self.corner_v[self.gv[(self.turn > corner_turn) | junction]] = True
 
     def _at(self, p: int) -> str:
         x, y = self.xy[self.gv[p]]

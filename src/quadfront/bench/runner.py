@@ -1,6 +1,7 @@
 """The ``quadfront bench`` subcommand: quality over a suite, throughput and start-up time.
 
-    quadfront bench quality [--suite heldout] [--policy rules] [--jobs N] [--json FILE] [--gmsh]
+    quadfront bench quality [--suite heldout] [--policy rules] [--jobs N] [--json FILE]
+                            [--gmsh | --gmsh-seeds] [--limit N] [--only NAMES]
     quadfront bench speed [--quads 100000] [--policy rules] [--repeat 1]
     quadfront bench startup
 
@@ -8,8 +9,8 @@
 hangs past ``--timeout`` or kills its worker is reported as invalid, never fatal), validates
 every mesh and prints one row per case and a summary; ``--gmsh`` adds Gmsh's all-quad route
 (Frontal-Delaunay for quads + Blossom + subdivision) on the same domain and size, side by
-side. ``speed`` times quadfront and Gmsh on the same ~100k-quad domain in one run.
-``startup`` times the ``quadfront mesh`` command end to end. Output is plain text tables;
+side (``--gmsh-seeds``: on quadfront's boundary seeds, so both share the boundary).
+``speed`` times quadfront and Gmsh on the same ~100k-quad domain in one run. ``startup`` times the ``quadfront mesh`` command end to end. Output is plain text tables;
 results are printed in case order, so the output depends only on the measurements.
 """
 
@@ -34,7 +35,7 @@ from typing import Any
 from quadfront.bench.suites import SUITES, Case, small_domain, speed_domain, tiny_domain
 from quadfront.domain import min_corner_angle
 
-__all__ = ["main", "run_case", "summarize"]
+__all__ = ["Task", "main", "run_cases", "run_gmsh", "run_quadfront", "run_tasks", "summarize"]
 
 GMSH_TIMEOUT_S = 120.0
 """Wall-clock limit for one Gmsh run (it can stall on thin slots)."""
@@ -61,20 +62,28 @@ def _error(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0] if text else ''}"[:300]
 
 
-def run_case(case: Case, policy: str = "rules", gmsh: bool = False,
-             gmsh_timeout: float = GMSH_TIMEOUT_S) -> dict[str, Any]:
-    """Mesh and validate one case (and with ``gmsh`` also through Gmsh); a JSON-able record.
+@dataclass(frozen=True)
+class Task:
+    """One mesher on one case: ``mesher`` is "quadfront" or "gmsh"."""
+
+    case: Case
+    mesher: str
+    policy: str = "rules"
+    gmsh_seeds: bool = False
+
+
+def case_record(case: Case) -> dict[str, Any]:
+    """What a record says about the case itself (name, tags, size, sharpest corner)."""
+    return {"name": case.name, "tags": list(case.tags), "size": case.size,
+            "min_angle": min_corner_angle(case.domain)}
+
+
+def run_quadfront(case: Case, policy: str = "rules") -> dict[str, Any]:
+    """Mesh (unvalidated) then validate one case; a JSON-able record of the numbers.
 
     Exceptions become ``error`` strings: the engine is allowed to fail, the benchmark is not.
     """
-    rec: dict[str, Any] = {
-        "name": case.name,
-        "tags": list(case.tags),
-        "size": case.size,
-        "min_angle": min_corner_angle(case.domain),
-        "valid": False,
-        "error": None,
-    }
+    rec: dict[str, Any] = {"valid": False, "error": None}
     t0 = time.perf_counter()
     try:
         from quadfront.meshing import mesh
@@ -91,34 +100,54 @@ def run_case(case: Case, policy: str = "rules", gmsh: bool = False,
     except Exception as exc:  # noqa: BLE001 - a failing case is a result, not a crash
         rec["error"] = _error(exc)
         rec["wall_s"] = time.perf_counter() - t0
-    if gmsh:
-        rec["gmsh"] = _run_gmsh(case, gmsh_timeout)
     return rec
 
 
-def _run_gmsh(case: Case, timeout: float) -> dict[str, Any]:
-    from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
-    from quadfront.validate import check
+def run_gmsh(case: Case, timeout: float = GMSH_TIMEOUT_S, seeds: bool = False
+             ) -> dict[str, Any]:
+    """Mesh one case with Gmsh's all-quad subdivision route and validate it; a record.
 
-    if not gmsh_available():
-        return {"valid": False, "error": "gmsh is not installed"}
-    out: dict[str, Any] = {"valid": False, "error": None}
+    ``seeds``: Gmsh gets quadfront's boundary seeds for the case (the same boundary
+    discretisation; validated against the seeded polygon), else the domain's own vertices.
+    """
+    rec: dict[str, Any] = {"valid": False, "error": None}
     t0 = time.perf_counter()
     try:
-        points, quads, info = gmsh_quad_mesh(case.domain, case.size, timeout=timeout)
-        out["wall_s"] = time.perf_counter() - t0
-        out.update(_mesh_numbers(points, quads, info["time_s"]))
-        out["time_s"] = float(info["time_s"])
-        out["triangles"] = int(info.get("triangles", 0))
-        reasons = check(points, quads, case.domain)
-        if out["triangles"]:
-            reasons.insert(0, f"{out['triangles']} triangles left")
-        out["valid"] = not reasons
-        out["reasons"] = reasons[:3]
+        from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
+        from quadfront.meshing import seeded_domain
+        from quadfront.seeding import seed
+        from quadfront.validate import check
+
+        if not gmsh_available():
+            rec["error"] = "gmsh is not installed"
+            return rec
+        fixed = seed(case.domain, case.size) if seeds else None
+        points, quads, info = gmsh_quad_mesh(case.domain, case.size, seeds=fixed,
+                                             timeout=timeout)
+        rec["wall_s"] = time.perf_counter() - t0
+        rec.update(_mesh_numbers(points, quads, info["time_s"]))
+        rec["time_s"] = float(info["time_s"])
+        rec["triangles"] = int(info.get("triangles", 0))
+        if fixed is None:
+            reasons = check(points, quads, case.domain)
+        else:
+            reasons = check(points, quads, seeded_domain(fixed),
+                            corners=fixed.points[fixed.corner])
+        if rec["triangles"]:
+            reasons.insert(0, f"{rec['triangles']} triangles left")
+        rec["valid"] = not reasons
+        rec["reasons"] = reasons[:3]
     except Exception as exc:  # noqa: BLE001 - includes TimeoutError and Gmsh's own failures
-        out["error"] = _error(exc)
-        out["wall_s"] = time.perf_counter() - t0
-    return out
+        rec["error"] = _error(exc)
+        rec["wall_s"] = time.perf_counter() - t0
+    return rec
+
+
+def run_task(task: Task) -> dict[str, Any]:
+    """The record of one task (see `run_quadfront`, `run_gmsh`)."""
+    if task.mesher == "gmsh":
+        return run_gmsh(task.case, seeds=task.gmsh_seeds)
+    return run_quadfront(task.case, task.policy)
 
 
 # --------------------------------------------------------------------------- worker pool
@@ -143,12 +172,12 @@ def _worker(conn: Connection) -> None:
         if task is None:
             return
         try:
-            if task[1] not in warm:
-                _warm_up(task[1])
-                warm.add(task[1])
-            rec = run_case(*task)
+            if task.mesher == "quadfront" and task.policy not in warm:
+                _warm_up(task.policy)
+                warm.add(task.policy)
+            rec = run_task(task)
         except BaseException as exc:  # noqa: BLE001 - e.g. an import error outside the case
-            rec = _failed(task[0], _error(exc), task[2])
+            rec = {"valid": False, "error": _error(exc)}
         conn.send(rec)
 
 
@@ -160,26 +189,17 @@ class _Slot:
     started: float = field(default=0.0)
 
 
-def _failed(case: Case, reason: str, gmsh: bool) -> dict[str, Any]:
-    rec: dict[str, Any] = {"name": case.name, "tags": list(case.tags), "size": case.size,
-                           "min_angle": min_corner_angle(case.domain), "valid": False,
-                           "error": reason}
-    if gmsh:
-        rec["gmsh"] = {"valid": False, "error": f"not run ({reason})"}
-    return rec
-
-
-def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = False,
-              jobs: int = 2, timeout: float | None = None,
+def run_tasks(tasks: Sequence[Task], *, jobs: int = 2, timeout: float | None = None,
               progress: Callable[[int, dict[str, Any]], None] | None = None
               ) -> list[dict[str, Any]]:
-    """Records of `run_case` for every case, in case order.
+    """Records of `run_task` for every task, in task order.
 
-    ``jobs`` >= 1: that many spawned worker processes; a case running longer than ``timeout``
-    seconds, or whose worker dies, is recorded as failed and its worker replaced. ``jobs`` 0:
-    run in this process (no isolation, no timeout).
+    ``jobs`` >= 1: that many spawned worker processes; a quadfront task running longer than
+    ``timeout`` seconds (a Gmsh task: its own limit plus a margin), or whose worker dies, is
+    recorded as failed and its worker replaced. ``jobs`` 0: run in this process (no
+    isolation, no timeout).
     """
-    results: list[dict[str, Any] | None] = [None] * len(cases)
+    results: list[dict[str, Any]] = [{} for _ in tasks]
 
     def done(i: int, rec: dict[str, Any]) -> None:
         results[i] = rec
@@ -187,13 +207,19 @@ def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = Fals
             progress(i, rec)
 
     if jobs <= 0:
-        _warm_up(policy)
-        for i, case in enumerate(cases):
-            done(i, run_case(case, policy, gmsh))
-        return [r for r in results if r is not None]
+        for policy in sorted({t.policy for t in tasks if t.mesher == "quadfront"}):
+            _warm_up(policy)
+        for i, task in enumerate(tasks):
+            done(i, run_task(task))
+        return results
+
+    def limit(task: Task) -> float | None:
+        if task.mesher == "gmsh":
+            return GMSH_TIMEOUT_S + 30.0
+        return timeout
 
     ctx = mp.get_context("spawn")
-    pending = deque(range(len(cases)))
+    pending = deque(range(len(tasks)))
     slots: list[_Slot] = []
 
     def start() -> _Slot:
@@ -207,50 +233,80 @@ def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = Fals
         slot.task = None
         if pending:
             i = pending.popleft()
-            slot.conn.send((cases[i], policy, gmsh))
+            slot.conn.send(tasks[i])
             slot.task, slot.started = i, time.monotonic()
 
-    def replace(slot: _Slot) -> _Slot:
-        _stop(slot)
-        return start()
+    def replace(k: int) -> _Slot:
+        _stop(slots[k])
+        slots[k] = start()
+        return slots[k]
 
     try:
-        for _ in range(min(jobs, len(cases))):
-            slot = start()
-            slots.append(slot)
-            assign(slot)
+        for _ in range(min(jobs, len(tasks))):
+            slots.append(start())
+            assign(slots[-1])
         while any(s.task is not None for s in slots):
-            busy = {s.conn: s for s in slots if s.task is not None}
+            busy = {s.conn: k for k, s in enumerate(slots) if s.task is not None}
             for conn in wait(list(busy), timeout=0.5):
-                slot = busy[conn]
-                i = slot.task
+                k = busy[conn]
+                i = slots[k].task
                 if i is None:
                     continue
                 try:
                     rec = conn.recv()
                 except (EOFError, OSError):
-                    slot.process.join(5.0)
-                    code = slot.process.exitcode
-                    rec = _failed(cases[i], f"worker process died (exit code {code})", gmsh)
-                    slots[slots.index(slot)] = slot = replace(slot)
+                    slots[k].process.join(5.0)
+                    code = slots[k].process.exitcode
+                    rec = {"valid": False, "error": f"worker process died (exit code {code})"}
+                    replace(k)
                 done(i, rec)
-                assign(slot)
-            if timeout is not None:
-                now = time.monotonic()
-                for k, slot in enumerate(slots):
-                    if slot.task is not None and now - slot.started > timeout:
-                        i = slot.task
-                        slots[k] = slot = replace(slot)
-                        done(i, _failed(cases[i], f"timed out after {timeout:g} s", gmsh))
-                        assign(slot)
+                assign(slots[k])
+            now = time.monotonic()
+            for k, slot in enumerate(slots):
+                if slot.task is None:
+                    continue
+                allowed = limit(tasks[slot.task])
+                if allowed is not None and now - slot.started > allowed:
+                    i = slot.task
+                    done(i, {"valid": False, "error": f"timed out after {allowed:g} s"})
+                    assign(replace(k))
     finally:
         for slot in slots:
             _stop(slot, graceful=slot.task is None)
-    return [r for r in results if r is not None]
+    return results
+
+
+def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = False,
+              gmsh_seeds: bool = False, jobs: int = 2, timeout: float | None = None,
+              progress: Callable[[str, str, dict[str, Any]], None] | None = None
+              ) -> list[dict[str, Any]]:
+    """One record per case, in case order: the case, quadfront's numbers, ``gmsh`` (if asked).
+
+    ``progress(case name, mesher, record)`` is called as each task finishes.
+    """
+    tasks = []
+    for case in cases:
+        tasks.append(Task(case, "quadfront", policy))
+        if gmsh:
+            tasks.append(Task(case, "gmsh", policy, gmsh_seeds))
+
+    def report(i: int, rec: dict[str, Any]) -> None:
+        if progress is not None:
+            progress(tasks[i].case.name, tasks[i].mesher, rec)
+
+    results = run_tasks(tasks, jobs=jobs, timeout=timeout, progress=report)
+    records: dict[str, dict[str, Any]] = {}
+    for task, rec in zip(tasks, results):
+        entry = records.setdefault(task.case.name, case_record(task.case))
+        if task.mesher == "gmsh":
+            entry["gmsh"] = rec
+        else:
+            entry.update(rec)
+    return [records[case.name] for case in cases]
 
 
 def _stop(slot: _Slot, graceful: bool = False) -> None:
-    """End a worker started by `run_cases` (asked to exit when idle, else killed)."""
+    """End a worker started by `run_tasks` (asked to exit when idle, else killed)."""
     if graceful and slot.process.is_alive():
         try:
             slot.conn.send(None)
@@ -349,11 +405,11 @@ def _summary_text(s: dict[str, Any], label: str = "quadfront") -> list[str]:
 
 
 def _print_quality(records: Sequence[dict[str, Any]], summary: dict[str, Any],
-                   out: Any) -> None:
+                   out: Any, seeds: bool = False) -> None:
     with_gmsh = "gmsh" in summary
     headers = ["case", "quads", "sj_worst", "sj_mean", "ep%", "fallbk", "time_s", "status"]
     if with_gmsh:
-        headers += ["| gmsh", "g_quads", "g_sj_worst", "g_sj_mean", "g_ep%", "g_time_s"]
+        headers += ["|", "gmsh", "g_quads", "g_sj_worst", "g_sj_mean", "g_ep%", "g_time_s"]
     rows = []
     for r in records:
         row = [r["name"], _fmt(r.get("quads"), "d"), _fmt(r.get("sj_worst")),
@@ -362,7 +418,7 @@ def _print_quality(records: Sequence[dict[str, Any]], summary: dict[str, Any],
                _fmt(r.get("time_s")), _status(r)]
         if with_gmsh:
             g = r.get("gmsh", {})
-            row += [f"| {_status(g)}", _fmt(g.get("quads"), "d"), _fmt(g.get("sj_worst")),
+            row += ["|", _status(g), _fmt(g.get("quads"), "d"), _fmt(g.get("sj_worst")),
                     _fmt(g.get("sj_mean")), _fmt(_pct(g.get("ep_frac")), ".1f"),
                     _fmt(g.get("time_s"))]
         rows.append(row)
@@ -387,7 +443,8 @@ def _print_quality(records: Sequence[dict[str, Any]], summary: dict[str, Any],
         print(f"    {kind:32s} {count:8d}  ({_fmt(_ratio(count, steps), '.2%')} of steps)",
               file=out)
     if with_gmsh:
-        for line in _summary_text(summary["gmsh"], "gmsh (subdivision)"):
+        label = "gmsh (subdivision" + (", quadfront's seeds)" if seeds else ")")
+        for line in _summary_text(summary["gmsh"], label):
             print(line, file=out)
 
 
@@ -416,21 +473,27 @@ def _cmd_quality(args: argparse.Namespace) -> int:
     if args.limit is not None:
         names = names[: max(0, args.limit)]
     cases = suite.cases(seed=args.seed, names=names)
+    gmsh = args.gmsh or args.gmsh_seeds
+    peer = ", with gmsh" + (" on quadfront's seeds" if args.gmsh_seeds else "") if gmsh else ""
     print(f"suite {args.suite} (seed {args.seed}): {len(cases)} cases, policy {args.policy}, "
-          f"{args.jobs} jobs{', with gmsh' if args.gmsh else ''}", flush=True)
+          f"{args.jobs} jobs{peer}", flush=True)
+    finished = 0
+    n_tasks = len(cases) * (2 if gmsh else 1)
 
-    def progress(i: int, rec: dict[str, Any]) -> None:
+    def progress(name: str, mesher: str, rec: dict[str, Any]) -> None:
+        nonlocal finished
+        finished += 1
         if not args.quiet:
-            print(f"  [{i + 1}/{len(cases)}] {rec['name']}: {_status(rec)}", file=sys.stderr,
+            print(f"  [{finished}/{n_tasks}] {name} {mesher}: {_status(rec)}", file=sys.stderr,
                   flush=True)
 
-    case_timeout = args.timeout + (GMSH_TIMEOUT_S + 30.0 if args.gmsh else 0.0)
-    records = run_cases(cases, policy=args.policy, gmsh=args.gmsh, jobs=args.jobs,
-                        timeout=case_timeout, progress=progress)
+    records = run_cases(cases, policy=args.policy, gmsh=gmsh, gmsh_seeds=args.gmsh_seeds,
+                        jobs=args.jobs, timeout=args.timeout, progress=progress)
     summary = summarize(records)
-    _print_quality(records, summary, sys.stdout)
+    _print_quality(records, summary, sys.stdout, seeds=args.gmsh_seeds)
     if args.json:
         payload = {"suite": args.suite, "seed": args.seed, "policy": args.policy,
+                   "gmsh": "seeds" if args.gmsh_seeds else ("domain" if gmsh else None),
                    "cases": records, "summary": summary}
         Path(args.json).write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")
@@ -549,11 +612,14 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--jobs", type=int, default=2,
                    help="worker processes (0: run in this process, no timeout)")
     q.add_argument("--json", metavar="FILE", help="also write every record and the summary")
-    q.add_argument("--gmsh", action="store_true", help="also mesh each case with Gmsh")
+    q.add_argument("--gmsh", action="store_true",
+                   help="also mesh each case with Gmsh's all-quad route (timeout 120 s)")
+    q.add_argument("--gmsh-seeds", action="store_true",
+                   help="like --gmsh, giving Gmsh quadfront's boundary seeds (same boundary)")
     q.add_argument("--limit", type=int, help="only the first N cases")
     q.add_argument("--only", metavar="NAMES", help="only these cases (comma-separated)")
-    q.add_argument("--timeout", type=float, default=600.0,
-                   help="seconds per case before it counts as failed (default 600)")
+    q.add_argument("--timeout", type=float, default=120.0,
+                   help="seconds per quadfront mesh before it counts as failed (default 120)")
     q.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     q.set_defaults(func=_cmd_quality)
 

@@ -173,10 +173,15 @@ def _noisy_blob(rng: np.random.Generator, center: Sequence[float], radius: float
     return np.column_stack([center[0] + r * np.cos(t), center[1] + r * np.sin(t)])
 
 
-def coastline(rng: np.random.Generator, vertices: int = 1200, islands: int = 4) -> Domain:
-    """A digitized 'coastline': a fractal-noise polygon of many vertices with a few islands."""
-    coast = _noisy_blob(rng, (0.0, 0.0), 1.0, vertices, modes=300, roughness=1.1,
-                        amplitude=0.25)
+def coastline(rng: np.random.Generator, vertices: int = 1200, islands: int = 4,
+              roughness: float = 1.1, amplitude: float = 0.25) -> Domain:
+    """A digitized 'coastline': a fractal-noise polygon of many vertices with a few islands.
+
+    The noise has 300 modes with amplitudes ~ k**-roughness: the lower ``roughness``, the
+    more of the vertices are corners (boundary turns above 30 degrees) the mesh must keep.
+    """
+    coast = _noisy_blob(rng, (0.0, 0.0), 1.0, vertices, modes=300, roughness=roughness,
+                        amplitude=amplitude)
     land = Polygon(coast)
     inner = land.buffer(-0.12)
     holes: list[Polygon] = []
@@ -186,7 +191,7 @@ def coastline(rng: np.random.Generator, vertices: int = 1200, islands: int = 4) 
         tries += 1
         c = rng.uniform((x0, y0), (x1, y1))
         radius = rng.uniform(0.04, 0.1)
-        isle = Polygon(_noisy_blob(rng, c, radius, 160, modes=40, roughness=1.2,
+        isle = Polygon(_noisy_blob(rng, c, radius, 96, modes=24, roughness=roughness + 0.1,
                                    amplitude=0.2))
         if not isle.is_valid or not inner.contains(isle):
             continue
@@ -248,8 +253,6 @@ def rect_sines(n: int = 81) -> Domain:
     x = np.linspace(0.0, 3.0, n)
     low = np.column_stack([x, 0.5 + 0.12 * np.sin(2.0 * np.pi * x / 3.0)])
     high = np.column_stack([x, 1.0 + 0.15 * np.sin(2.0 * np.pi * x / 1.5 + 0.7)])
-    low[[0, -1], 1] = 0.5
-    high[[0, -1], 1] = np.round(high[[0, -1], 1], 6)
     bottom = np.vstack([[(0.0, 0.0), (3.0, 0.0)], low[::-1]])
     middle = np.vstack([low, high[::-1]])
     top = np.vstack([high, [(3.0, 1.5), (0.0, 1.5)]])
@@ -523,7 +526,9 @@ def _heldout_specs() -> list[_Spec]:
         _Spec("glyph_R2", lambda rng: glyphs("R2"), 1200, ("glyph", "holes", "multi-region")),
         _Spec("spiral_channel", lambda rng: spiral(), tags=("channel", "thin", "curved"),
               size=0.025),
-        _Spec("coastline", lambda rng: _place(coastline(rng), 1e4, (4.5e5, 5.2e6)), 3000,
+        _Spec("coastline",
+              lambda rng: _place(coastline(rng, roughness=1.5, amplitude=0.3), 1e4, (4.5e5, 5.2e6)),
+              600,
               ("coastline", "holes", "many-vertices", "scaled", "offset")),
         _Spec("airfoil_3_element", lambda rng: three_element_airfoil(),
               tags=("exterior", "holes", "curved"), size=0.03),

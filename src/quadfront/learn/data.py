@@ -445,6 +445,9 @@ class DataArgs:
     """dataset file (default CACHE/sl-dataset-v{DATA_VERSION}-{seed}-{domains}.npz)"""
     paper_only: bool = False
     """use only the paper's random polygons (no wider family)"""
+    compare_routes: int = 0
+    """instead of a dataset: mesh this many training domains with every Gmsh route and print
+    the quality of each (how the teacher route was chosen)"""
 
 
 def _parse(argv: Sequence[str] | None, cls: type, prog: str, doc: str) -> Any:
@@ -500,8 +503,41 @@ def build_dataset(args: DataArgs) -> Path:
     return out
 
 
+def compare_routes(n: int, seed: int = 0, timeout: float = 30.0,
+                   routes: Sequence[str] = ("subdivision", "recombine", "quasi")) -> dict:
+    """Teacher quality of each Gmsh route on training domains 0..n-1 (not cached)."""
+    table = {}
+    for route in routes:
+        res = []
+        for i in range(n):
+            try:
+                t = teach(family_of(seed, i), seed, i, route, timeout)
+                res.append(t.info)
+            except (QuadfrontError, TimeoutError, RuntimeError) as exc:
+                res.append({"error": str(exc)})
+        ok = [r for r in res if "error" not in r]
+        allq = [r for r in ok if r["triangles"] == 0]
+        table[route] = {
+            "domains": n, "meshed": len(ok), "all_quad": len(allq),
+            "valid_all_quad": sum(r["sj_worst"] > 0 for r in allq),
+            "above_floor": sum(accepted(r) for r in ok),
+            "sj_mean": float(np.mean([r["sj_mean"] for r in ok])) if ok else None,
+            "sj_worst_median": float(np.median([r["sj_worst"] for r in ok])) if ok else None,
+            "ep_frac": float(np.mean([r["ep_frac"] for r in ok])) if ok else None,
+            "time_s": float(np.mean([r["time_s"] for r in ok])) if ok else None}
+        print(route, json.dumps(table[route]), flush=True)
+    return table
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``quadfront train data``: make the SL dataset (teacher meshes, replay)."""
     args = _parse(argv, DataArgs, "quadfront train data", build_dataset.__doc__ or "")
+    if args.compare_routes:
+        compare_routes(args.compare_routes, args.seed, args.timeout)
+        return 0
     build_dataset(args)
     return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
