@@ -21,6 +21,7 @@ from .front import (ALIVE, C_ALIVE_LOOPS, C_NN, C_NQ, C_STATUS, L_ALIVE, L_COUNT
                     NEXT, PAR, PREV, STAMP, STATUS_OK, V, add_quad, grid_query, heap_pop, heap_push,
                     kill_loop, kill_node, new_loop, new_node, new_point, touch_edge)
 from .geometry import angle_from, orient, point_segment_dist2, quad_min_sj, segment_segment_dist2
+from .policy.sl import dummy_weights, net_propose
 from .policy.rules import (PR_COLS, PR_ROWS, T_BRIDGE, T_CONNECT, T_LEFT, T_ONE, T_RIGHT, T_SNAP,
                            T_TWO, rules_propose)
 
@@ -31,6 +32,7 @@ C_FB_REJECT = 11    # reference vertex rejected (nothing valid and good enough)
 C_FB_RELAX1 = 12    # step taken with relaxed quality threshold
 C_FB_RELAX2 = 13    # step taken accepting any valid quad
 C_FB_SPLIT = 14     # front split / merge by a chain (Theorem 1)
+C_FB_RULES = 15     # learned policy: the step came from the rules, not the networks
 C_TYPES = 20        # C[C_TYPES + t] counts update type t (1..7); C_TYPES + 8 closures
 C_RESULT = 40
 RESULT_DONE, RESULT_STUCK, RESULT_STEPS, RESULT_OVERFLOW = 0, 1, 2, 3
@@ -547,17 +549,25 @@ def _clearance_factor(c):
 
 
 @njit(cache=True)
-def run(S, max_steps, max_pops):
+def run(S, max_steps, max_pops, policy_kind, W):
     """Advance the front until every loop is closed, it is stuck, or a bound is hit.
 
     ``max_steps`` bounds the front updates, ``max_pops`` the candidates examined; either
     ends the run with the loops left for the fallbacks (meshing always terminates).
+    ``policy_kind`` 0 is the rule policy, 1 the learned one with weights ``W``
+    (policy/sl.py; eight flat arrays, see policy/net.py).
     """
     P, FN, FANG, LP, C = S[0], S[2], S[3], S[4], S[12]
     PR = np.zeros((PR_ROWS, PR_COLS))
     buf = np.empty(4096, np.int64)
     q = np.empty((4, 2))
     nodes = np.empty(4, np.int64)
+    width = 8 + max(W[1][:, 1].max(), W[3][:, 1].max(), W[5][:, 1].max(), W[7][:, 1].max(),
+                    W[1][:, 2].max(), W[3][:, 2].max(), W[5][:, 2].max(), W[7][:, 2].max())
+    xs = np.zeros(width)
+    hs = np.zeros(width)
+    us = np.zeros(width)
+    outs = np.zeros(8)
     pops = 0
     while True:
         if C[C_STATUS] != STATUS_OK:
@@ -587,7 +597,10 @@ def run(S, max_steps, max_pops):
             if try_close(S, loop, buf):
                 C[C_STEPS] += 1
                 continue
-        cnt = rules_propose(S, n, PR, buf, relax)
+        if policy_kind == 1:
+            cnt = net_propose(S, n, PR, buf, relax, W, xs, hs, us, outs)
+        else:
+            cnt = rules_propose(S, n, PR, buf, relax)
         L = 0.5 * (F.edge_len(S, n) + F.edge_len(S, FN[n, PREV]))
         best = -1
         best_score = 0.0
@@ -613,6 +626,8 @@ def run(S, max_steps, max_pops):
                 C[C_FB_RELAX1] += 1
             elif relax == 2:
                 C[C_FB_RELAX2] += 1
+            if policy_kind == 1 and PR[best, 8] == 0.0:
+                C[C_FB_RULES] += 1
             apply(S, n, PR, best)
             done = True
         if done:
@@ -639,10 +654,11 @@ class EngineResult:
 
 def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
             *, expected_quads: int, cell: float, seed_size: np.ndarray,
-            max_size: float) -> EngineResult:
+            max_size: float, weights: tuple | None = None) -> EngineResult:
     """Mesh one region whose front loops (ids into ``points``) have even edge counts.
 
-    ``points`` are in normalised coordinates (domain about 1 across).
+    ``points`` are in normalised coordinates (domain about 1 across). ``weights``
+    (the eight arrays of a learned policy) selects the learned policy; None the rules.
     """
     used = np.unique(np.concatenate(loops))
     n_in = len(points)
@@ -656,7 +672,8 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
     max_steps = int(2.5 * expected_quads) + 2 * nb + 1000
     S = F.new_front_state(lpts, boundary[used], lloops, nb + 2 * max_steps + 64,
                           max_steps + nb + 64, cell, seed_size[used], max_size)
-    run(S, max_steps, 40 * max_steps + 100_000)
+    kind = 0 if weights is None else 1
+    run(S, max_steps, 40 * max_steps + 100_000, kind, dummy_weights() if weights is None else weights)
     C = S[12]
     P, FN, LP, Q = S[0], S[2], S[4], S[5]
     nq = int(C[C_NQ])
@@ -687,6 +704,7 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
             "relaxed_quality": int(C[C_FB_RELAX1]),
             "any_valid": int(C[C_FB_RELAX2]),
             "front_split": int(C[C_FB_SPLIT]),
+            "rules_fallback": int(C[C_FB_RULES]),
             "step_bound": int(C[C_RESULT] in (RESULT_STEPS, RESULT_OVERFLOW)),
         },
         type_counts={names[t]: int(C[C_TYPES + t]) for t in names},

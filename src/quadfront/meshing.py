@@ -15,8 +15,20 @@ from .errors import MeshingError, OptionError, SizeError
 from .geometry import polygon_area
 from .seeding import Seeds, seed
 
-POLICIES = ("rules",)
+POLICIES = ("rules", "sl")
 DEFAULT_POLICY = "rules"
+_WEIGHTS: dict = {}
+
+
+def policy_weights(policy: str):
+    """The engine's weight arrays for ``policy`` (None for the rules), loaded once."""
+    if policy == "rules":
+        return None
+    if policy not in _WEIGHTS:
+        from .policy.net import load_weights
+
+        _WEIGHTS[policy] = load_weights(policy=policy).arrays()
+    return _WEIGHTS[policy]
 
 
 @dataclass
@@ -112,6 +124,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
     """
     size = _check_options(size, policy, max_elements)
+    weights = policy_weights(policy)
     _check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()
@@ -139,7 +152,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
                      for lp in loops for a, b in zip(lp, np.roll(lp, -1)))
         splits: dict[tuple[int, int], int] = {}
         newp, quads = _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared,
-                                   splits)
+                                   splits, weights)
         for (a, b), k in splits.items():
             mid = n_total + k
             parent_edge[(min(a, mid), max(a, mid))] = (min(a, b), max(a, b))
@@ -268,7 +281,7 @@ def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
-                 edge_splits=None):
+                 edge_splits=None, weights=None):
     """Run the engine on one region; returns (new points (normalised), quads on local ids)."""
     from .engine import advance
     from .fallback import close_remaining
@@ -284,7 +297,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     cell = 2.0 * med
     boundary = np.ones(len(P), np.int64)
     res = advance(P, lp_local, boundary, expected_quads=expected, cell=cell, seed_size=sz,
-                  max_size=size_n)
+                  max_size=size_n, weights=weights)
     for k, v in res.fallbacks.items():
         fallbacks[k] = fallbacks.get(k, 0) + v
     for k, v in res.type_counts.items():

@@ -1,0 +1,140 @@
+"""The learned policy inside the engine: pi_a .. pi_d propose, the rules back them up.
+
+For a candidate P0 the state vector (state.py) goes through pi_a (accept or
+reject the reference vertex), pi_b (the update type), and pi_c / pi_d (the new
+vertices of types 1 and 4, in normalised polar coordinates). The network's
+types come first, most probable first; the rule proposals follow as the
+fallback, so when the guard rejects every network proposal the step still
+happens and is counted (``rules_fallback``). Proposal rows are the same as the
+rules' (policy/rules.py), with column 8 = 1 for a network proposal.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..front import L_COUNT, LOOP, NEXT, PREV, V, size_at
+from ..state import decode_vertex, state_vector
+from .net import mlp_forward, softmax_inplace
+from .rules import T_LEFT, T_ONE, T_RIGHT, T_TWO, rules_propose, score_quad
+
+NET_FLOOR = 0.15   # a network quad below this squareness is not proposed (the rules take over)
+SRC_COL = 8
+
+
+@njit(cache=True)
+def _quad_of(S, n, t, x1, y1, x2, y2, q, nodes):
+    P, FN = S[0], S[2]
+    r1 = FN[n, NEXT]
+    l1 = FN[n, PREV]
+    if t == T_ONE:
+        ids = (l1, n, r1, -1)
+    elif t == T_RIGHT:
+        ids = (l1, n, r1, FN[r1, NEXT])
+    elif t == T_LEFT:
+        ids = (FN[l1, PREV], l1, n, r1)
+    else:
+        ids = (n, r1, -1, -1)
+    for k in range(4):
+        nodes[k] = ids[k]
+        if ids[k] >= 0:
+            v = FN[ids[k], V]
+            q[k, 0] = P[v, 0]
+            q[k, 1] = P[v, 1]
+    if t == T_ONE:
+        q[3, 0] = x1
+        q[3, 1] = y1
+    elif t == T_TWO:
+        q[2, 0] = x1
+        q[2, 1] = y1
+        q[3, 0] = x2
+        q[3, 1] = y2
+
+
+@njit(cache=True)
+def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
+    """Fill PR with the network's proposals (best first) followed by the rules'; return the count.
+
+    At relax level 0 a candidate pi_a rejects gets no proposal (it goes to the back of
+    the heap, as the paper's Algorithm 1); at higher levels the networks still rank
+    first but pi_a no longer vetoes.
+    """
+    FN, LP = S[2], S[4]
+    pa, ta, pb, tb, pc, tc, pd, td = W
+    state_vector(S, n, x, buf)
+    o2 = out[:2]
+    mlp_forward(x, pa, ta, o2, h, u)
+    softmax_inplace(o2)
+    if relax == 0 and o2[1] < 0.5:
+        return 0
+    o4 = out[:4]
+    mlp_forward(x, pb, tb, o4, h, u)
+    softmax_inplace(o4)
+    probs = o4.copy()
+    count = LP[FN[n, LOOP], L_COUNT]
+    q = np.empty((4, 2))
+    nodes = np.empty(4, np.int64)
+    fin = np.zeros(4, np.int64)
+    P = S[0]
+    ht = size_at(S, P[FN[n, V], 0], P[FN[n, V], 1])
+    k = 0
+    for _rank in range(4):
+        t = int(np.argmax(probs)) + 1
+        p = probs[t - 1]
+        probs[t - 1] = -1.0
+        if p < 0.02:
+            break
+        if (t == T_RIGHT or t == T_LEFT) and count < 6:
+            continue
+        x1 = y1 = x2 = y2 = 0.0
+        if t == T_ONE:
+            o2c = out[:2]
+            mlp_forward(x, pc, tc, o2c, h, u)
+            x1, y1 = decode_vertex(S, n, o2c[0], o2c[1])
+        elif t == T_TWO:
+            o4d = out[:4]
+            mlp_forward(x, pd, td, o4d, h, u)
+            x1, y1 = decode_vertex(S, n, o4d[0], o4d[1])
+            x2, y2 = decode_vertex(S, n, o4d[2], o4d[3])
+        _quad_of(S, n, t, x1, y1, x2, y2, q, nodes)
+        fin[:] = 0
+        if t == T_ONE:
+            fin[1] = 1
+        elif t == T_RIGHT or t == T_LEFT:
+            fin[1] = 1
+            fin[2] = 1
+        s = score_quad(S, q, nodes, fin, ht)
+        if s < NET_FLOOR:
+            continue
+        PR[k, 0] = t
+        PR[k, 1] = 1.0 + p
+        PR[k, 2] = x1
+        PR[k, 3] = y1
+        PR[k, 4] = x2
+        PR[k, 5] = y2
+        PR[k, 6] = -1
+        PR[k, 7] = 0
+        PR[k, SRC_COL] = 1.0
+        k += 1
+    # the rules as the fallback, after the network's rows
+    m = rules_propose(S, n, PR[k:], buf, relax)
+    for i in range(k, k + m):
+        PR[i, SRC_COL] = 0.0
+    return k + m
+
+
+def weights_tuple(w) -> tuple:
+    """The eight flat arrays of a PolicyWeights for the engine."""
+    return w.arrays()
+
+
+def dummy_weights() -> tuple:
+    """Placeholder arrays of the right types for the rules policy."""
+    p = np.zeros(1)
+    t = np.zeros((2, 3), np.int64)
+    return (p, t, p, t, p, t, p, t)
+
+
+def scratch_size(W) -> int:
+    return int(max(max(t[:, 1].max(), t[:, 2].max()) for t in W[1::2])) + 8
+
