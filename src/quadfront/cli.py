@@ -147,7 +147,8 @@ def _parser() -> _Parser:
     p.set_defaults(func=_cmd_plot)
 
     sub.add_parser("bench", help="run the benchmarks (quadfront bench --help)", add_help=False)
-    sub.add_parser("train", help="train the learned policies (not available yet)", add_help=False)
+    sub.add_parser("train", help="make teacher data or train the learned policy "
+                                 "(quadfront train data|sl --help)", add_help=False)
 
     p = sub.add_parser("examples", help="list the shipped example domains", allow_abbrev=False,
                        description="List the example domains; their names work as DOMAIN.")
@@ -283,9 +284,26 @@ def _bench(argv: list[str]) -> int:
     return int(bench_main(argv) or 0)
 
 
+_TRAIN = {"data": "quadfront.learn.data", "sl": "quadfront.learn.train_sl"}
+
+
 def _train(argv: list[str]) -> int:
-    raise OptionError("training is not available yet (needs quadfront[learn], "
-                      "which this version does not ship)")
+    """``quadfront train data|sl ...``: teacher data and replay, or supervised training."""
+    if not argv or argv[0] not in _TRAIN:
+        if argv and argv[0] == "rl":
+            raise OptionError("reinforcement training (train rl) is not available yet")
+        raise OptionError("usage: quadfront train data|sl [options] "
+                          "(quadfront train sl --help for the options)")
+    import importlib
+
+    try:
+        module = importlib.import_module(_TRAIN[argv[0]])
+        if argv[0] == "sl":
+            import torch  # noqa: F401  (only the training needs it)
+    except ImportError as exc:
+        raise OptionError("training needs quadfront[learn]: pip install '.[learn]' "
+                          f"({_one_line(exc)})") from exc
+    return int(module.main(argv[1:]) or 0)
 
 
 # --- helpers -----------------------------------------------------------------------------------
