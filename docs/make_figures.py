@@ -1,0 +1,60 @@
+"""Regenerate the README figures: python docs/make_figures.py (writes docs/img/*.png)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+import quadfront
+
+OUT = Path(__file__).resolve().parent / "img"
+
+
+def airfoil_layers() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    m = quadfront.mesh(quadfront.examples.path("airfoil_box"), size=0.02, boundary_layers=4,
+                       bl_thickness=0.0015, bl_growth=1.3)
+    assert m.validate() == []
+    hole = m.boundary_edges[m.boundary_tag == "hole"]
+    xy = m.points[np.unique(hole)]
+    te = xy[np.argmax(xy[:, 0])]
+    le = xy[np.argmin(xy[:, 0])]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5))
+    m.plot(ax=axes[0], title=f"airfoil in a box, 4 layers ({len(m.quads)} quads)")
+    w = 0.03
+    m.plot(ax=axes[1], zoom=(te[0] - w, te[1] - w, te[0] + w, te[1] + w), title="trailing edge")
+    m.plot(ax=axes[2], zoom=(le[0] - w, le[1] - w, le[0] + w, le[1] + w), title="leading edge")
+    fig.tight_layout()
+    OUT.mkdir(exist_ok=True)
+    fig.savefig(OUT / "airfoil_layers.png", dpi=90)
+    info = m.info
+    print(f"airfoil_layers: first height {info['layer_first_height']:.4g}, growth "
+          f"{info['layer_growth']:.3g}, EPs added {info['layer_eps_added']}, worst aspect "
+          f"{info['aspect_worst_without_layers']:.3g} -> {m.quality()['aspect_worst']:.3g}")
+
+
+def examples() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = ["square_hole", "gear", "two_regions", "text"]
+    fig, axes = plt.subplots(1, 4, figsize=(20, 5))
+    for ax, name in zip(axes, names):
+        m = quadfront.mesh(quadfront.examples.path(name))
+        q = m.quality()
+        m.plot(ax=ax, color="quality",
+               title=f"{name}: {len(m.quads)} quads, SJ min {q['sj_worst']:.2f} "
+                     f"mean {q['sj_mean']:.2f}, EP {100 * q['ep_frac']:.1f}%")
+    fig.tight_layout()
+    fig.savefig(OUT / "examples.png", dpi=70)
+
+
+if __name__ == "__main__":
+    airfoil_layers()
+    examples()
