@@ -17,13 +17,47 @@ import numpy as np
 from numba import njit
 
 from . import front as F
-from .front import (ALIVE, C_ALIVE_LOOPS, C_NN, C_NQ, C_STATUS, L_ALIVE, L_COUNT, L_HEAD, LOOP,
-                    NEXT, PAR, PREV, STAMP, STATUS_OK, V, add_quad, grid_query, heap_pop, heap_push,
-                    kill_loop, kill_node, new_loop, new_node, new_point, touch_edge)
+from .front import (
+    ALIVE,
+    C_ALIVE_LOOPS,
+    C_NN,
+    C_NQ,
+    C_STATUS,
+    L_ALIVE,
+    L_COUNT,
+    L_HEAD,
+    LOOP,
+    NEXT,
+    PAR,
+    PREV,
+    STAMP,
+    STATUS_OK,
+    V,
+    add_quad,
+    grid_query,
+    heap_pop,
+    heap_push,
+    kill_loop,
+    kill_node,
+    new_loop,
+    new_node,
+    new_point,
+    touch_edge,
+)
 from .geometry import angle_from, orient, point_segment_dist2, quad_min_sj, segment_segment_dist2
+from .policy.rules import (
+    PR_COLS,
+    PR_ROWS,
+    T_BRIDGE,
+    T_CONNECT,
+    T_LEFT,
+    T_ONE,
+    T_RIGHT,
+    T_SNAP,
+    T_TWO,
+    rules_propose,
+)
 from .policy.sl import dummy_weights, net_propose
-from .policy.rules import (PR_COLS, PR_ROWS, T_BRIDGE, T_CONNECT, T_LEFT, T_ONE, T_RIGHT, T_SNAP,
-                           T_TWO, rules_propose)
 
 # counters in C (front.C_SIZE = 64 slots; 0-8 are the front's own)
 C_STEPS = 9
@@ -557,7 +591,7 @@ def run(S, max_steps, max_pops, policy_kind, W):
     ``policy_kind`` 0 is the rule policy, 1 the learned one with weights ``W``
     (policy/sl.py; eight flat arrays, see policy/net.py).
     """
-    P, FN, FANG, LP, C = S[0], S[2], S[3], S[4], S[12]
+    FN, LP, C = S[2], S[4], S[12]
     PR = np.zeros((PR_ROWS, PR_COLS))
     buf = np.empty(4096, np.int64)
     q = np.empty((4, 2))

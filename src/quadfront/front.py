@@ -99,7 +99,6 @@ def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.nda
 
 @njit(cache=True)
 def _init_front(S):
-    FN = S[2]
     C = S[12]
     for n in range(C[C_NN]):
         touch_edge(S, n)
