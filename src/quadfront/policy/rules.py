@@ -28,6 +28,7 @@ T_ONE, T_RIGHT, T_LEFT, T_TWO, T_SNAP, T_BRIDGE, T_CONNECT = 1, 2, 3, 4, 5, 6, 7
 PR_COLS = 10
 PR_ROWS = 48
 DEG = math.pi / 180.0
+FLAT_BOUNDARY = 150.0 * DEG
 
 
 @njit(cache=True)
@@ -83,6 +84,9 @@ def score_quad(S, q, nodes, final_extra, ht):
             continue
         if final_extra[k] == 1:
             s *= _valence_factor(S, FN[n, V], 1)
+            if S[1][FN[n, V], BFLAG] == 1 and corner_angle(q, k) > FLAT_BOUNDARY:
+                # a boundary vertex left with one quad and a flat corner: a sliver quad
+                s *= 0.1
         else:
             s *= _residual_factor(FANG[n] - corner_angle(q, k))
     return s
