@@ -10,6 +10,8 @@ rules' (policy/rules.py), with column 8 = 1 for a network proposal.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -18,7 +20,8 @@ from ..state import decode_vertex, state_vector
 from .net import mlp_forward, softmax_inplace
 from .rules import T_LEFT, T_ONE, T_RIGHT, T_TWO, rules_propose, score_quad
 
-NET_FLOOR = 0.15   # a network quad below this squareness is not proposed (the rules take over)
+NET_FLOOR = 0.15
+SIZE_BAND = (0.7, 1.4)  # new edges relative to the target size (see _sized)   # a network quad below this squareness is not proposed (the rules take over)
 SRC_COL = 8
 
 
@@ -49,6 +52,26 @@ def _quad_of(S, n, t, x1, y1, x2, y2, q, nodes):
         q[2, 1] = y1
         q[3, 0] = x2
         q[3, 1] = y2
+
+
+@njit(cache=True)
+def _sized(S, va, vb, x, y, ht):
+    """Keep the network's direction but bound the new edges to [0.7, 1.4] x the target size.
+
+    The networks place vertices from the teacher's local sizes; without this bound a small
+    bias compounds row after row (the mesh drifts finer or coarser than asked for).
+    """
+    P = S[0]
+    ax, ay = P[va, 0], P[va, 1]
+    d = math.hypot(x - ax, y - ay)
+    if d <= 0.0:
+        return x, y
+    f = 1.0
+    if d < SIZE_BAND[0] * ht:
+        f = SIZE_BAND[0] * ht / d
+    elif d > SIZE_BAND[1] * ht:
+        f = SIZE_BAND[1] * ht / d
+    return ax + f * (x - ax), ay + f * (y - ay)
 
 
 @njit(cache=True)
@@ -91,11 +114,14 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
             o2c = out[:2]
             mlp_forward(x, pc, tc, o2c, h, u)
             x1, y1 = decode_vertex(S, n, o2c[0], o2c[1])
+            x1, y1 = _sized(S, FN[FN[n, NEXT], V], FN[FN[n, PREV], V], x1, y1, ht)
         elif t == T_TWO:
             o4d = out[:4]
             mlp_forward(x, pd, td, o4d, h, u)
             x1, y1 = decode_vertex(S, n, o4d[0], o4d[1])
             x2, y2 = decode_vertex(S, n, o4d[2], o4d[3])
+            x1, y1 = _sized(S, FN[FN[n, NEXT], V], -1, x1, y1, ht)
+            x2, y2 = _sized(S, FN[n, V], -1, x2, y2, ht)
         _quad_of(S, n, t, x1, y1, x2, y2, q, nodes)
         fin[:] = 0
         if t == T_ONE:
