@@ -194,3 +194,12 @@ def test_speed_smoke(capsys) -> None:
     text = capsys.readouterr().out
     assert re.search(r"quadfront\s+\d+", text)
     assert "quads/s" in text
+
+
+def test_layers_runner_reports_validity_and_targets(capsys):
+    from quadfront.bench.runner import main
+
+    assert main(["layers", "--layers", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "valid 5/5" in out
+    assert "height and growth on target" in out

@@ -32,7 +32,7 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
-from quadfront.bench.suites import SUITES, Case, small_domain, speed_domain, tiny_domain
+from quadfront.bench.suites import SUITES, Case, heldout, small_domain, speed_domain, tiny_domain
 from quadfront.domain import min_corner_angle
 
 __all__ = ["Task", "main", "run_cases", "run_gmsh", "run_quadfront", "run_tasks", "summarize"]
@@ -600,6 +600,40 @@ def _cmd_startup(args: argparse.Namespace) -> int:
     return 0
 
 
+LAYER_CASES = ("airfoil_3_element", "annulus", "slot_hole_w2h", "glyph_B", "coastline")
+
+
+def _cmd_layers(args: argparse.Namespace) -> int:
+    """Boundary layers on held-out domains with holes: validity, first height and growth."""
+    from quadfront.meshing import mesh
+
+    cases = heldout(seed=args.seed, names=list(LAYER_CASES))
+    print(f"layers on holes: T = size / {args.t_ratio:g}, G = {args.growth:g} "
+          "(targets: first height within 5 % of T, growth within 10 % of G, medians)")
+    print(f"{'case':20s} {'N':>3s} {'valid':>5s} {'h/T':>6s} {'growth':>7s} {'target':>6s} "
+          f"{'EPs+':>5s} {'aspect':>14s} {'warnings':>8s}")
+    misses = invalid = 0
+    for c in cases:
+        for n in args.layers:
+            t = c.size / args.t_ratio
+            m = mesh(c.domain, size=c.size, boundary_layers=n, bl_thickness=t,
+                     bl_growth=args.growth, bl_on="holes", validate=False)
+            ok = not m.validate()
+            invalid += not ok
+            i = m.info
+            hit = abs(i["layer_first_height"] - t) <= 0.05 * t and (
+                n == 1 or abs(i["layer_growth"] - args.growth) <= 0.1 * args.growth)
+            misses += not hit
+            aspect = f"{i['aspect_worst_without_layers']:.3g}->{m.quality()['aspect_worst']:.3g}"
+            print(f"{c.name:20s} {n:3d} {'yes' if ok else 'NO':>5s} "
+                  f"{i['layer_first_height'] / t:6.3f} {i['layer_growth']:7.3f} "
+                  f"{'ok' if hit else 'MISS':>6s} {i['layer_eps_added']:5d} {aspect:>14s} "
+                  f"{i['layer_warnings']:8d}")
+    total = len(cases) * len(args.layers)
+    print(f"valid {total - invalid}/{total}; height and growth on target {total - misses}/{total}")
+    return 0 if invalid == 0 else 1
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quadfront bench",
                                      description="Benchmarks of quadfront, side by side with Gmsh.")
@@ -632,6 +666,13 @@ def _parser() -> argparse.ArgumentParser:
     u = sub.add_parser("startup", help="wall time of `quadfront mesh` on a small domain")
     u.add_argument("--quads", type=int, default=1000, help="target quads (default 1000)")
     u.set_defaults(func=_cmd_startup)
+
+    la = sub.add_parser("layers", help="boundary layers on held-out domains with holes")
+    la.add_argument("--layers", type=int, nargs="+", default=[1, 3, 6, 10])
+    la.add_argument("--t-ratio", type=float, default=40.0, help="T = size / this (default 40)")
+    la.add_argument("--growth", type=float, default=1.2)
+    la.add_argument("--seed", type=int, default=12345)
+    la.set_defaults(func=_cmd_layers)
     return parser
 
 
