@@ -64,68 +64,74 @@ def _convex_ok(points: np.ndarray, quads: np.ndarray, tol: float = 1e-4) -> bool
     return bool(np.all(cr > tol * ln))
 
 
-def triangle_split(points: np.ndarray, loop: np.ndarray):
-    """Quads filling an even loop by the coarse-triangle split, or None when not valid.
+def _split_triangles(points: np.ndarray, loops: list[np.ndarray], mid_of: dict, tol: float):
+    """Quads of the polygon with holes ``loops``: its constrained Delaunay triangles, each
+    split into three quads around its centroid (always convex for a proper triangle).
 
-    Returns (new_points (k, 2), quads (m, 4)) where quads index the
-    concatenation of ``points`` and ``new_points``.
+    ``mid_of`` maps an edge (a, b) (both directions) to the vertex serving as its midpoint;
+    edges not in it get a new midpoint, recorded in it. Returns (new_points, quads) or None
+    when the polygon is not valid or a quad is not strictly convex (relative ``tol``).
     """
     import shapely
 
+    poly = shapely.Polygon(points[loops[0]], [points[lp] for lp in loops[1:]])
+    if not poly.is_valid or poly.area <= 0:
+        return None
+    key = {tuple(points[v]): int(v) for lp in loops for v in lp}
+    new_pts: list[np.ndarray] = []
+    base = len(points)
+    quads = []
+    for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
+        xy = np.asarray(t.exterior.coords)[:3]
+        try:
+            ids = [key[tuple(p)] for p in xy]
+        except KeyError:
+            return None
+        if polygon_area(xy) < 0:
+            ids = ids[::-1]
+        a, b, c = ids
+        new_pts.append(points[[a, b, c]].mean(axis=0))
+        g = base + len(new_pts) - 1
+        for i, j in ((a, b), (b, c), (c, a)):
+            if (i, j) not in mid_of:
+                new_pts.append(0.5 * (points[i] + points[j]))
+                mid_of[(i, j)] = mid_of[(j, i)] = base + len(new_pts) - 1
+        quads.append((a, mid_of[(a, b)], g, mid_of[(c, a)]))
+        quads.append((b, mid_of[(b, c)], g, mid_of[(a, b)]))
+        quads.append((c, mid_of[(c, a)], g, mid_of[(b, c)]))
+    newp = np.array(new_pts).reshape(-1, 2)
+    q = np.array(quads, np.int64)
+    if not _convex_ok(np.vstack([points, newp]), q, tol=tol):
+        return None
+    return newp, q
+
+
+def _coarse_midpoints(loops: list[np.ndarray]) -> tuple[list[np.ndarray], dict]:
+    """Every other vertex of each loop, and the skipped ones as midpoints of the coarse edges."""
+    coarse = [lp[0::2] for lp in loops]
+    mid_of = {}
+    for lp, cl in zip(loops, coarse):
+        for i in range(len(cl)):
+            a, b = int(cl[i]), int(cl[(i + 1) % len(cl)])
+            mid_of[(a, b)] = mid_of[(b, a)] = int(lp[2 * i + 1])
+    return coarse, mid_of
+
+
+def triangle_split(points: np.ndarray, loop: np.ndarray):
+    """Quads filling an even loop by the coarse-triangle split, or None when not valid.
+
+    Every other loop vertex makes the coarse polygon (both choices are tried); the skipped
+    vertices serve as the midpoints of its edges. Returns (new_points (k, 2), quads (m, 4))
+    where quads index the concatenation of ``points`` and ``new_points``.
+    """
     n = len(loop)
     if n % 2 or n < 6:
         return None
     for parity in (0, 1):
-        coarse = loop[parity::2]
-        fine = loop[(parity + 1) % 2::2]
-        if parity == 1:
-            fine = np.roll(fine, -0)
-        cxy = points[coarse]
-        poly = shapely.Polygon(cxy)
-        if not poly.is_valid or poly.area <= 0:
-            continue
-        tris = shapely.get_parts(shapely.constrained_delaunay_triangles(poly))
-        key = {tuple(p): i for i, p in enumerate(cxy)}
-        mid_of = {}
-        nc = len(coarse)
-        for i in range(nc):
-            mid_of[(i, (i + 1) % nc)] = int(fine[i])
-            mid_of[((i + 1) % nc, i)] = int(fine[i])
-        new_pts: list[np.ndarray] = []
-        base = len(points)
-
-        def new_point(xy):
-            new_pts.append(np.asarray(xy, float))
-            return base + len(new_pts) - 1
-
-        quads = []
-        ok = True
-        for t in tris:
-            xy = np.asarray(t.exterior.coords)[:3]
-            try:
-                ids = [key[tuple(p)] for p in xy]
-            except KeyError:
-                ok = False
-                break
-            if polygon_area(xy) < 0:
-                ids = ids[::-1]
-            a, b, c = ids
-            g = new_point(cxy[[a, b, c]].mean(axis=0))
-            m = {}
-            for i, j in ((a, b), (b, c), (c, a)):
-                if (i, j) not in mid_of:
-                    mid_of[(i, j)] = mid_of[(j, i)] = new_point(0.5 * (cxy[i] + cxy[j]))
-                m[(i, j)] = mid_of[(i, j)]
-            ga, gb, gc = int(coarse[a]), int(coarse[b]), int(coarse[c])
-            quads.append((ga, m[(a, b)], g, m[(c, a)]))
-            quads.append((gb, m[(b, c)], g, m[(a, b)]))
-            quads.append((gc, m[(c, a)], g, m[(b, c)]))
-        if not ok:
-            continue
-        allp = np.vstack([points] + ([np.array(new_pts)] if new_pts else []))
-        q = np.array(quads, np.int64)
-        if _convex_ok(allp, q):
-            return (np.array(new_pts).reshape(-1, 2), q)
+        coarse, mid_of = _coarse_midpoints([np.roll(loop, -parity)])
+        res = _split_triangles(points, coarse, mid_of, tol=1e-4)
+        if res is not None:
+            return res
     return None
 
 
@@ -193,46 +199,13 @@ def region_split_fine(points: np.ndarray, loops: list[np.ndarray]):
     boundary edges are halved, so it is used only for regions without shared
     curves. Returns (new_points, quads, {(a, b): midpoint id}) or None.
     """
-    import shapely
-
-    ext = points[loops[0]]
-    poly = shapely.Polygon(ext, [points[lp] for lp in loops[1:]])
-    if not poly.is_valid or poly.area <= 0:
-        return None
-    key = {tuple(points[v]): int(v) for lp in loops for v in lp}
-    new_pts: list[np.ndarray] = []
-    base = len(points)
     mid_of: dict[tuple[int, int], int] = {}
-    split: dict[tuple[int, int], int] = {}
-    bset = {(int(lp[i]), int(lp[(i + 1) % len(lp)])) for lp in loops for i in range(len(lp))}
-
-    def new_point(xy):
-        new_pts.append(np.asarray(xy, float))
-        return base + len(new_pts) - 1
-
-    quads = []
-    for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
-        xy = np.asarray(t.exterior.coords)[:3]
-        ids = [key[tuple(p)] for p in xy]
-        if polygon_area(xy) < 0:
-            ids = ids[::-1]
-        a, b, c = ids
-        g = new_point(points[[a, b, c]].mean(axis=0))
-        m = {}
-        for i, j in ((a, b), (b, c), (c, a)):
-            if (i, j) not in mid_of:
-                mid_of[(i, j)] = mid_of[(j, i)] = new_point(0.5 * (points[i] + points[j]))
-                if (i, j) in bset:
-                    split[(i, j)] = mid_of[(i, j)]
-            m[(i, j)] = mid_of[(i, j)]
-        quads.append((a, m[(a, b)], g, m[(c, a)]))
-        quads.append((b, m[(b, c)], g, m[(a, b)]))
-        quads.append((c, m[(c, a)], g, m[(b, c)]))
-    allp = np.vstack([points] + ([np.array(new_pts)] if new_pts else []))
-    q = np.array(quads, np.int64)
-    if not _convex_ok(allp, q, tol=1e-8):
+    res = _split_triangles(points, loops, mid_of, tol=1e-8)
+    if res is None:
         return None
-    return np.array(new_pts).reshape(-1, 2), q, split
+    edges = [(int(a), int(b)) for lp in loops for a, b in zip(lp, np.roll(lp, -1))]
+    split = {e: mid_of[e] for e in edges}
+    return res[0], res[1], split
 
 
 def region_split(points: np.ndarray, loops: list[np.ndarray]):
@@ -243,49 +216,8 @@ def region_split(points: np.ndarray, loops: list[np.ndarray]):
     even number of edges), so corners stay and the skipped seeds serve as the
     midpoints of the coarse boundary edges. Returns (new_points, quads) or None.
     """
-    import shapely
-
-    coarse = [lp[0::2] for lp in loops]
-    fine = [lp[1::2] for lp in loops]
-    poly = shapely.Polygon(points[coarse[0]], [points[c] for c in coarse[1:]])
-    if not poly.is_valid or poly.area <= 0:
-        return None
-    key = {}
-    mid_of = {}
-    for c, f in zip(coarse, fine):
-        for i in range(len(c)):
-            key[tuple(points[c[i]])] = int(c[i])
-            a, b = int(c[i]), int(c[(i + 1) % len(c)])
-            mid_of[(a, b)] = mid_of[(b, a)] = int(f[i])
-    tris = shapely.get_parts(shapely.constrained_delaunay_triangles(poly))
-    new_pts: list[np.ndarray] = []
-    base = len(points)
-
-    def new_point(xy):
-        new_pts.append(np.asarray(xy, float))
-        return base + len(new_pts) - 1
-
-    quads = []
-    for t in tris:
-        xy = np.asarray(t.exterior.coords)[:3]
-        ids = [key[tuple(p)] for p in xy]
-        if polygon_area(xy) < 0:
-            ids = ids[::-1]
-        a, b, c = ids
-        g = new_point(points[[a, b, c]].mean(axis=0))
-        m = {}
-        for i, j in ((a, b), (b, c), (c, a)):
-            if (i, j) not in mid_of:
-                mid_of[(i, j)] = mid_of[(j, i)] = new_point(0.5 * (points[i] + points[j]))
-            m[(i, j)] = mid_of[(i, j)]
-        quads.append((a, m[(a, b)], g, m[(c, a)]))
-        quads.append((b, m[(b, c)], g, m[(a, b)]))
-        quads.append((c, m[(c, a)], g, m[(b, c)]))
-    allp = np.vstack([points] + ([np.array(new_pts)] if new_pts else []))
-    q = np.array(quads, np.int64)
-    if not _convex_ok(allp, q, tol=1e-8):
-        return None
-    return np.array(new_pts).reshape(-1, 2), q
+    coarse, mid_of = _coarse_midpoints(loops)
+    return _split_triangles(points, coarse, mid_of, tol=1e-8)
 
 
 def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, counts, depth=0):
@@ -380,7 +312,10 @@ def hexagon_split(points: np.ndarray, h: np.ndarray):
 
 
 def merge_close(points, quads, loop):
-    """Close a four-edge loop with one neighbouring quad as a hexagon; (quads_to_drop, new_points, quads)."""
+    """Close a four-edge loop with a neighbouring quad as a hexagon split.
+
+    Returns (quad to drop, new points, quads, worst scaled Jacobian) or None.
+    """
     m = len(loop)
     if m != 4:
         return None
@@ -539,7 +474,8 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
                 best = (hx[0], hx[1], hx[2])
         sizes = _loop_sizes(points, [loop])
         try:
-            res = advance_fn(points, [loop], fixed.astype(np.int64), sizes, float(sizes[loop].max()))
+            res = advance_fn(points, [loop], fixed.astype(np.int64), sizes,
+                             float(sizes[loop].max()))
         except Exception:  # a patch that cannot be re-advanced keeps its quads
             res = None
         if res is not None and not res.remaining and len(res.quads):
