@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import os
 import re
-import secrets
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +17,7 @@ from typing import Any
 import meshio
 import numpy as np
 
+from quadfront._files import atomic_path
 from quadfront.errors import OptionError, QuadfrontError
 
 __all__ = ["SUPPORTED_EXTENSIONS", "check_extension", "read", "to_meshio", "write"]
@@ -151,7 +150,7 @@ def write(
     points, quads, region = _checked(points, quads, region)
     if ext == ".inp":
         edges, tags = _checked_boundary(boundary_edges, boundary_tag, quads, len(points))
-        with _atomic(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as fh:
+        with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as fh:
             fh.writelines(_abaqus_lines(points, quads, region, edges, tags))
         return path
 
@@ -159,7 +158,7 @@ def write(
     coords = _with_z(points) if fmt.dim == 3 else points
     cells = quads.astype(np.int32) if len(points) < 2**31 else quads  # PLY has no int64
     mesh = meshio.Mesh(coords, [("quad", cells)], cell_data=_cell_data(fmt, region, len(quads)))
-    with _atomic(path) as tmp:
+    with atomic_path(path) as tmp:
         try:
             meshio.write(tmp, mesh, file_format=fmt.file_format, **fmt.kwargs)
         except meshio.WriteError as exc:
@@ -279,36 +278,6 @@ def _planar(points: np.ndarray, path: Path) -> np.ndarray:
 # --- atomic writing ----------------------------------------------------------------------------
 
 
-@contextmanager
-def _atomic(path: Path) -> Iterator[Path]:
-    """Yield a fresh temporary path next to ``path``; rename it into place on success, else delete it."""
-    parent = path.parent
-    if not parent.is_dir():
-        raise QuadfrontError(f"cannot write '{path}': directory '{parent}' does not exist")
-    tmp = _fresh_temp(path)
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise QuadfrontError(f"cannot write '{path}': {exc.strerror or exc}") from exc
-        raise
-
-
-def _fresh_temp(path: Path) -> Path:
-    """Create an empty, uniquely named file beside ``path`` (mode from the umask, like open)."""
-    for _ in range(100):
-        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(4)}.tmp{path.suffix}")
-        try:
-            fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise QuadfrontError(f"cannot write '{path}': {exc.strerror or exc}") from exc
-        os.close(fd)
-        return tmp
-    raise QuadfrontError(f"cannot write '{path}': no free temporary name")
 
 
 # --- meshio reading ----------------------------------------------------------------------------

@@ -7,13 +7,13 @@ NaN-separated path and faces as one PolyCollection, so 200k quads take a couple 
 from __future__ import annotations
 
 import os
-import secrets
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from quadfront._files import atomic_path
 from quadfront.errors import OptionError, QuadfrontError
 
 if TYPE_CHECKING:
@@ -132,15 +132,8 @@ def save_png(
     plot(points, quads, ax=ax, **kw)
     fig.tight_layout(pad=0.3)
 
-    tmp = _fresh_temp(path)
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise QuadfrontError(f"cannot write '{path}': {exc.strerror or exc}") from exc
-        raise
     return path
 
 
@@ -248,16 +241,3 @@ def _pyplot() -> Any:
     return plt
 
 
-def _fresh_temp(path: Path) -> Path:
-    """Create an empty, uniquely named file beside ``path`` (mode from the umask, like open)."""
-    for _ in range(100):
-        tmp = path.with_name(f".{path.stem}.{secrets.token_hex(4)}.tmp{path.suffix}")
-        try:
-            fd = os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise QuadfrontError(f"cannot write '{path}': {exc.strerror or exc}") from exc
-        os.close(fd)
-        return tmp
-    raise QuadfrontError(f"cannot write '{path}': no free temporary name")
