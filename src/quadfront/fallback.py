@@ -326,13 +326,8 @@ def merge_close(points, quads, loop):
         a, b = loopl[k], loopl[(k + 1) % 4]
         hit = np.nonzero(((quads == b) & (np.roll(quads, -1, axis=1) == a)).any(axis=1))[0]
         for qi in hit:
-            q = [int(v) for v in quads[qi]]
-            j = q.index(b)
-            # quad CCW from b: b, a, c, d
-            c, d = q[(j + 2) % 4], q[(j + 3) % 4]
-            x, y = loopl[(k + 2) % 4], loopl[(k + 3) % 4]
-            hexa = np.array([a, c, d, b, x, y], np.int64)
-            if len(set(hexa.tolist())) != 6:
+            hexa = _union_hexagon(loopl, k, [int(v) for v in quads[qi]])
+            if hexa is None:
                 continue
             res = hexagon_split(points, hexa)
             if res is not None and (best is None or res[2] > best[3]):
@@ -506,6 +501,21 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     return points, quads, region, replaced
 
 
+def _union_hexagon(p: list[int], k: int, n: list[int]) -> np.ndarray | None:
+    """The six-edge boundary of two CCW four-cycles sharing an edge, or None.
+
+    ``p[k] -> p[k + 1]`` is the shared edge in ``p``; ``n`` must run along it backwards.
+    """
+    a, b = p[k], p[(k + 1) % 4]
+    j = n.index(b) if b in n else -1
+    if j < 0 or n[(j + 1) % 4] != a:
+        return None
+    hexa = [b, p[(k + 2) % 4], p[(k + 3) % 4], a, n[(j + 2) % 4], n[(j + 3) % 4]]
+    if len(set(hexa)) != 6:
+        return None
+    return np.array(hexa, np.int64)
+
+
 def _swap(points, quads, region, alive, touched, vq, starts, qi):
     """Best re-split of quad qi and one edge neighbour as a hexagon (the quad 'diagonal swap').
 
@@ -520,15 +530,8 @@ def _swap(points, quads, region, alive, touched, vq, starts, qi):
         for nb in cand:
             if nb == qi or not alive[nb] or touched[nb] or region[nb] != region[qi]:
                 continue
-            r = [int(v) for v in quads[nb]]
-            j = r.index(b)
-            if r[(j + 1) % 4] != a:
-                continue
-            c, d = r[(j + 2) % 4], r[(j + 3) % 4]
-            # hexagon: a -> (rest of qi) -> b -> c -> d -> a
-            x, y = q[(k + 2) % 4], q[(k + 3) % 4]
-            hexa = np.array([b, x, y, a, c, d], np.int64)
-            if len(set(hexa.tolist())) != 6:
+            hexa = _union_hexagon(q, k, [int(v) for v in quads[nb]])
+            if hexa is None:
                 continue
             hx = hexagon_split(points, hexa)
             if hx is not None and (best is None or hx[2] > best[2]):

@@ -114,7 +114,7 @@ LAYER_TARGETS = {"holes": ("hole",), "outer": ("outer",), "all": ("hole", "outer
 def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY, seed_value: int = 0,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
-         bl_on: str = "holes", callback=None) -> Mesh:
+         bl_on: str = "holes") -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
