@@ -20,10 +20,23 @@ DEFAULT_POLICY = "rules"
 _WEIGHTS: dict = {}
 
 
-def policy_weights(policy: str):
-    """The engine's weight arrays for ``policy`` (None for the rules), loaded once."""
+def policy_weights(policy: str, weights: Any = None):
+    """The engine's weight arrays for ``policy`` (None for the rules), loaded once.
+
+    ``weights`` overrides the shipped file: a path to a weights ``.npz``, a
+    ``PolicyWeights``, or the engine tuple itself (``PolicyWeights.arrays(noise)``,
+    as the RL episodes pass it).
+    """
     if policy == "rules":
         return None
+    if weights is not None:
+        from .policy.net import PolicyWeights, load_weights
+
+        if isinstance(weights, tuple):
+            return weights
+        if isinstance(weights, PolicyWeights):
+            return weights.arrays()
+        return load_weights(weights).arrays()
     if policy not in _WEIGHTS:
         from .policy.net import load_weights
 
@@ -114,7 +127,7 @@ LAYER_TARGETS = {"holes": ("hole",), "outer": ("outer",), "all": ("hole", "outer
 def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY, seed_value: int = 0,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
-         bl_on: str = "holes") -> Mesh:
+         bl_on: str = "holes", weights: Any = None) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -122,9 +135,11 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     (default: 0.05 times the larger side of the bounding box). ``boundary_layers`` N > 0 adds N
     layers (first height ``bl_thickness``, default size / 10, growing by ``bl_growth``) along
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
+    ``weights`` (a learned policy only) replaces the shipped weights: a ``.npz`` path or a
+    ``PolicyWeights``.
     """
     size = _check_options(size, policy, max_elements)
-    weights = policy_weights(policy)
+    weights = policy_weights(policy, weights)
     _check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()

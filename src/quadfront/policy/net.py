@@ -165,11 +165,18 @@ class PolicyWeights:
         """Largest layer width (size of the scratch vectors of ``mlp_forward``)."""
         return int(max(t[:, 1].max() for t in self.table.values()))
 
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """(params_a, table_a, params_b, table_b, params_c, table_c, params_d, table_d)."""
+    def arrays(self, noise: tuple[float, float, float] | None = None) -> tuple[np.ndarray, ...]:
+        """The engine's weight tuple: (params_a, table_a, .., params_d, table_d, noise).
+
+        ``noise`` is (eta, alpha, sigma2) of the RL exploration (paper eqs. 9-10):
+        pi_a / pi_b probabilities become eta p + (1 - eta) Dir(alpha) and the action is
+        sampled from them; pi_c / pi_d outputs get N(0, sigma2 I). None: deterministic
+        (most probable first, no noise), as ``quadfront mesh`` runs.
+        """
         out: list[np.ndarray] = []
         for k in NET_NAMES:
             out += [self.params[k], self.table[k]]
+        out.append(np.array(noise if noise is not None else (1.0, 0.0, 0.0), np.float64))
         return tuple(out)
 
     def predict(self, name: str, x: np.ndarray) -> np.ndarray:

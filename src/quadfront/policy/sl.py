@@ -75,25 +75,63 @@ def _sized(S, va, vb, x, y, ht):
 
 
 @njit(cache=True)
+def _mix_dirichlet(p, eta, alpha):
+    """p <- eta p + (1 - eta) Dir(alpha) in place (a Dirichlet draw is normalised gammas)."""
+    m = p.shape[0]
+    g = np.empty(m)
+    s = 0.0
+    for i in range(m):
+        g[i] = np.random.gamma(alpha, 1.0)
+        s += g[i]
+    for i in range(m):
+        d = g[i] / s if s > 0.0 else 1.0 / m
+        p[i] = eta * p[i] + (1.0 - eta) * d
+
+
+@njit(cache=True)
+def seed_noise(seed):
+    """Seed numba's generator (the exploration noise of ``net_propose``)."""
+    np.random.seed(seed)
+
+
+@njit(cache=True)
 def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
     """Fill PR with the network's proposals (best first) followed by the rules'; return the count.
 
     At relax level 0 a candidate pi_a rejects gets no proposal (it goes to the back of
     the heap, as the paper's Algorithm 1); at higher levels the networks still rank
-    first but pi_a no longer vetoes.
+    first but pi_a no longer vetoes. With exploration noise (``W[8]``, eta < 1) pi_a's
+    accept and pi_b's first type are sampled from the noisy probabilities.
     """
     FN, LP = S[2], S[4]
-    pa, ta, pb, tb, pc, tc, pd, td = W
+    pa, ta, pb, tb, pc, tc, pd, td, noise = W
+    eta, sigma = noise[0], math.sqrt(noise[2])
+    explore = eta < 1.0
     state_vector(S, n, x, buf)
     o2 = out[:2]
     mlp_forward(x, pa, ta, o2, h, u)
     softmax_inplace(o2)
-    if relax == 0 and o2[1] < 0.5:
+    if explore:
+        _mix_dirichlet(o2, eta, noise[1])
+        if relax == 0 and np.random.random() >= o2[1]:
+            return 0
+    elif relax == 0 and o2[1] < 0.5:
         return 0
     o4 = out[:4]
     mlp_forward(x, pb, tb, o4, h, u)
     softmax_inplace(o4)
+    if explore:
+        _mix_dirichlet(o4, eta, noise[1])
     probs = o4.copy()
+    first = -1
+    if explore:  # sample the first type tried; the others follow most probable first
+        r = np.random.random()
+        acc = 0.0
+        for i in range(4):
+            acc += probs[i]
+            if r < acc:
+                first = i
+                break
     count = LP[FN[n, LOOP], L_COUNT]
     q = np.empty((4, 2))
     nodes = np.empty(4, np.int64)
@@ -103,6 +141,8 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
     k = 0
     for _rank in range(4):
         t = int(np.argmax(probs)) + 1
+        if _rank == 0 and first >= 0:
+            t = first + 1
         p = probs[t - 1]
         probs[t - 1] = -1.0
         if p < 0.02:
@@ -113,11 +153,17 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
         if t == T_ONE:
             o2c = out[:2]
             mlp_forward(x, pc, tc, o2c, h, u)
+            if explore:
+                for i in range(2):
+                    o2c[i] += sigma * np.random.standard_normal()
             x1, y1 = decode_vertex(S, n, o2c[0], o2c[1])
             x1, y1 = _sized(S, FN[FN[n, NEXT], V], FN[FN[n, PREV], V], x1, y1, ht)
         elif t == T_TWO:
             o4d = out[:4]
             mlp_forward(x, pd, td, o4d, h, u)
+            if explore:
+                for i in range(4):
+                    o4d[i] += sigma * np.random.standard_normal()
             x1, y1 = decode_vertex(S, n, o4d[0], o4d[1])
             x2, y2 = decode_vertex(S, n, o4d[2], o4d[3])
             x1, y1 = _sized(S, FN[FN[n, NEXT], V], -1, x1, y1, ht)
@@ -133,7 +179,7 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
         if s < NET_FLOOR:
             continue
         PR[k, 0] = t
-        PR[k, 1] = 1.0 + p
+        PR[k, 1] = 1.0 + p if not (explore and _rank == 0) else 2.0  # a sampled type goes first
         PR[k, 2] = x1
         PR[k, 3] = y1
         PR[k, 4] = x2
@@ -149,16 +195,16 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
     return k + m
 
 
-def weights_tuple(w) -> tuple:
-    """The eight flat arrays of a PolicyWeights for the engine."""
-    return w.arrays()
+def weights_tuple(w, noise=None) -> tuple:
+    """The engine's arrays of a PolicyWeights (eight flat arrays and the noise vector)."""
+    return w.arrays(noise)
 
 
 def dummy_weights() -> tuple:
     """Placeholder arrays of the right types for the rules policy."""
     p = np.zeros(1)
     t = np.zeros((2, 3), np.int64)
-    return (p, t, p, t, p, t, p, t)
+    return (p, t, p, t, p, t, p, t, np.array((1.0, 0.0, 0.0)))
 
 
 def scratch_size(W) -> int:
