@@ -151,7 +151,7 @@ def _bad_cases() -> list[tuple[str, list[str], str]]:
         ("unknown option", [*m, "--bogus"], "--bogus"),
         ("missing command", [], "missing command"),
         ("unknown command", ["frobnicate"], "frobnicate"),
-        ("reinforcement training", ["train", "rl"], "not available yet"),
+        ("unknown training stage", ["train", "rlx"], "usage: quadfront train"),
         ("training without a stage", ["train"], "usage: quadfront train"),
         ("quality of a missing file", ["quality", "{tmp}/nosuch.vtu"], "no such file"),
         ("quality of a garbage file", ["quality", "{tmp}/garbage.vtu"], "cannot read"),

@@ -148,7 +148,7 @@ def _parser() -> _Parser:
 
     sub.add_parser("bench", help="run the benchmarks (quadfront bench --help)", add_help=False)
     sub.add_parser("train", help="make teacher data or train the learned policy "
-                                 "(quadfront train data|sl --help)", add_help=False)
+                                 "(quadfront train data|sl|rl --help)", add_help=False)
 
     p = sub.add_parser("examples", help="list the shipped example domains", allow_abbrev=False,
                        description="List the example domains; their names work as DOMAIN.")
@@ -284,21 +284,20 @@ def _bench(argv: list[str]) -> int:
     return int(bench_main(argv) or 0)
 
 
-_TRAIN = {"data": "quadfront.learn.data", "sl": "quadfront.learn.train_sl"}
+_TRAIN = {"data": "quadfront.learn.data", "sl": "quadfront.learn.train_sl",
+          "rl": "quadfront.learn.train_rl"}
 
 
 def _train(argv: list[str]) -> int:
-    """``quadfront train data|sl ...``: teacher data and replay, or supervised training."""
+    """``quadfront train data|sl|rl ...``: teacher data and replay, supervised or RL training."""
     if not argv or argv[0] not in _TRAIN:
-        if argv and argv[0] == "rl":
-            raise OptionError("reinforcement training (train rl) is not available yet")
-        raise OptionError("usage: quadfront train data|sl [options] "
+        raise OptionError("usage: quadfront train data|sl|rl [options] "
                           "(quadfront train sl --help for the options)")
     import importlib
 
     try:
         module = importlib.import_module(_TRAIN[argv[0]])
-        if argv[0] == "sl":
+        if argv[0] in ("sl", "rl"):
             import torch  # noqa: F401  (only the training needs it)
     except ImportError as exc:
         raise OptionError("training needs quadfront[learn]: pip install '.[learn]' "

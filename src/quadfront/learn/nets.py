@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -68,6 +69,22 @@ class PolicyNet(nn.Module):
         for blk in self.blocks:
             h = blk(h)
         return self.head(h)
+
+    @classmethod
+    def from_layers(cls, name: str, layers: list[tuple[np.ndarray, np.ndarray]]) -> PolicyNet:
+        """The network whose ``layers()`` are ``layers`` (an exported ``.npz``'s, folded
+        standardisation kept in the first layer: mean 0, std 1), e.g. to fine-tune it."""
+        width, in_dim = layers[0][0].shape
+        model = cls(NetConfig(name=name, in_dim=in_dim, width=width, blocks=(len(layers) - 2) // 2))
+        mods = [model.inp]
+        for blk in model.blocks:
+            mods += [blk.fc1, blk.fc2]
+        mods.append(model.head)
+        with torch.no_grad():
+            for m, (w, b) in zip(mods, layers, strict=True):
+                m.weight.copy_(torch.from_numpy(np.asarray(w, np.float32)))
+                m.bias.copy_(torch.from_numpy(np.asarray(b, np.float32)))
+        return model
 
     def layers(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """(W (out, in), b (out,)) in forward order, standardisation folded into the first layer."""

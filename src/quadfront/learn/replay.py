@@ -182,7 +182,11 @@ def replay_teacher(path: str | Path, floor: float = 0.0) -> tuple[dict[str, np.n
     """Replay every region of a cached teacher mesh (``data.TeacherMesh`` file)."""
     from .data import TeacherMesh
 
-    t = TeacherMesh.load(Path(path))
+    return replay_mesh(TeacherMesh.load(Path(path)), floor)
+
+
+def replay_mesh(t, floor: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
+    """Replay every region of a ``data.TeacherMesh`` (a Gmsh teacher or an RL episode's mesh)."""
     boundary = np.zeros(len(t.points), np.int64)
     boundary[: t.n_seeds] = 1
     seed_size = np.zeros(len(t.points))

@@ -109,17 +109,26 @@ def evaluate(name: str, pred: np.ndarray, y: np.ndarray) -> dict:
     return {"n": int(len(y)), "mse": float(((pred - y) ** 2).sum(1).mean())}
 
 
-def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print) -> PolicyNet:
-    """Train one network on rows (x, y); returns the model (eval mode)."""
+def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
+              init: PolicyNet | None = None, progress: bool = True) -> PolicyNet:
+    """Train one network on rows (x, y); returns the model (eval mode).
+
+    ``init`` fine-tunes that model (RL) instead of a fresh one (SL); ``args`` gives
+    epochs, batch, lr, weight decay, gamma and seed either way.
+    """
     from tqdm import tqdm
 
-    cfg = NetConfig(name=name, width=args.width, blocks=args.blocks)
-    model = PolicyNet(cfg)
     xt = torch.from_numpy(x.astype(np.float32))
     classify = name in ("a", "b")
     yt = torch.from_numpy(y.astype(np.int64) if classify else y.astype(np.float32))
-    model.in_mean.copy_(xt.mean(0))
-    model.in_std.copy_(xt.std(0).clamp_min(1e-3))
+    if init is None:
+        cfg = NetConfig(name=name, width=args.width, blocks=args.blocks)
+        model = PolicyNet(cfg)
+        model.in_mean.copy_(xt.mean(0))
+        model.in_std.copy_(xt.std(0).clamp_min(1e-3))
+    else:
+        model = init
+        cfg = model.cfg
     alpha = None
     if classify:
         freq = torch.bincount(yt, minlength=cfg.out_dim).double() / len(yt)
@@ -130,7 +139,7 @@ def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print) ->
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps,
                                                 pct_start=0.1)
     gen = torch.Generator().manual_seed(args.seed + ord(name))
-    bar = tqdm(range(args.epochs), desc=f"pi_{name}", unit="epoch")
+    bar = tqdm(range(args.epochs), desc=f"pi_{name}", unit="epoch", disable=not progress)
     for _epoch in bar:
         model.train()
         perm = torch.randperm(len(xt), generator=gen)

@@ -1,0 +1,427 @@
+"""Reinforcement fine-tuning of the policy networks (paper §3.3, Algorithm 2, eqs. 9-13).
+
+    quadfront train rl [--rounds 8] [--domains 24] [--episodes 8] [--top-k 4] [--workers 2] ...
+
+Starting from the SL networks (the shipped ``sl.npz`` or ``--sl``), every round
+
+1. meshes each training domain ``--episodes`` times with exploration noise:
+   pi_a / pi_b probabilities eta p + (1 - eta) Dir(alpha) with the action sampled
+   from them, N(0, sigma2 I) on pi_c / pi_d's outputs (paper eqs. 9-10;
+   eta 0.99, alpha 0.05, sigma2 1e-4);
+2. scores each mesh by R_fin = mean(R^s R^ep) + min(R^s R^ep) (eqs. 11-13,
+   ``quality.r_fin``) and keeps, per domain, the ``--top-k`` best meshes among
+   those that beat the domain's best so far when they were made (the first
+   entry to beat is the noise-free mesh of the starting networks);
+3. replays the kept meshes (``replay.replay_mesh``, the dataset extraction of
+   issue #3) into rows for pi_a .. pi_d and fine-tunes the current networks on
+   them (focal loss / MSE as SL, small learning rate);
+4. evaluates the noise-free policy on the training domains and on separate
+   validation domains (R_fin, EP fraction, mean scaled Jacobian).
+
+The weights of the round with the best validation R_fin are exported
+(``policy/weights/rl.npz`` by default); a PNG plots R_fin, EP fraction and mean
+scaled Jacobian by round. Episodes run in ``--workers`` processes; the run
+resumes from its checkpoint directory (``--resume``, on by default) and is
+seeded (domains, noise, batch order). Meshes are scored as ``quadfront mesh``
+makes them (fallbacks, smoothing and re-patching included: what a user gets).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..policy import net as policy_net
+from .data import _parse, default_cache, family_of, make_domain
+
+#: salt of the validation domains' seed (never the training domains')
+VAL_SALT = 7919
+
+
+@dataclass
+class Args:
+    """Options of ``quadfront train rl``."""
+
+    sl: str = ""
+    """starting weights (default: the shipped policy/weights/sl.npz)"""
+    out: str = ""
+    """weights .npz to write (default: the package's policy/weights/rl.npz)"""
+    checkpoint: str = ""
+    """checkpoint directory (default CACHE/rl-SEED)"""
+    resume: bool = True
+    """continue from the checkpoint directory when it holds a run"""
+    seed: int = 1
+    """seed of the domains, the noise and the batch order"""
+    domains: int = 24
+    """training domains (random, the mix of `quadfront train data`)"""
+    val_domains: int = 12
+    """validation domains (another seed) that choose the exported round"""
+    rounds: int = 8
+    """rounds of (episodes, store, retraining)"""
+    episodes: int = 8
+    """noisy episodes per domain and round"""
+    top_k: int = 4
+    """meshes kept per domain"""
+    workers: int = 2
+    """episode processes"""
+    epochs: int = 3
+    """passes over the kept meshes' rows per round and network"""
+    lr: float = 3e-4
+    """peak learning rate of the fine-tuning (AdamW, one cycle per round)"""
+    batch: int = 512
+    """rows per step"""
+    weight_decay: float = 1e-4
+    """AdamW weight decay"""
+    gamma: float = 2.0
+    """focal loss focusing parameter"""
+    eta: float = 0.99
+    """weight of the network's probabilities against the Dirichlet noise"""
+    alpha: float = 0.05
+    """Dirichlet concentration"""
+    sigma2: float = 1e-4
+    """variance of the Gaussian noise on pi_c / pi_d outputs"""
+    threads: int = 2
+    """torch CPU threads"""
+    max_quads: int = 2500
+    """skip training domains whose noise-free mesh has more quads (episode time)"""
+    time_budget: float = 0.0
+    """stop after the round that passes this many minutes (0: no limit)"""
+    plot: str = ""
+    """PNG of R_fin / EP / scaled Jacobian by round (default CHECKPOINT/rl-rounds.png)"""
+
+
+# ---------------------------------------------------------------- episodes (worker side)
+
+_CACHE: dict = {}
+
+
+def _weights(path: str):
+    key = (path, Path(path).stat().st_mtime_ns)
+    if _CACHE.get("wkey") != key:
+        _CACHE["wkey"] = key
+        _CACHE["w"] = policy_net.load_weights(path)
+    return _CACHE["w"]
+
+
+def _domain(spec: tuple[str, int, int]):
+    if spec not in _CACHE:
+        _CACHE[spec] = make_domain(*spec)
+    return _CACHE[spec]
+
+
+def episode(job: tuple) -> dict:
+    """Mesh one domain with the weights at ``path``; noise (eta, alpha, sigma2) or None.
+
+    Returns the scores and, for a valid mesh, its arrays in ``data.TeacherMesh`` form.
+    """
+    from ..errors import QuadfrontError
+    from ..meshing import mesh
+    from ..policy.sl import seed_noise
+
+    path, d, spec, ep_seed, noise = job
+    dom, size = _domain(spec)
+    w = _weights(path)
+    seed_noise(int(ep_seed))
+    t0 = time.perf_counter()
+    try:
+        m = mesh(dom, size, policy="sl", weights=w.arrays(noise), seed_value=int(ep_seed) % 2**31)
+    except QuadfrontError as exc:
+        return {"dom": d, "seed": ep_seed, "valid": False, "error": str(exc)}
+    rep = m.report()
+    valid = not m.validate()
+    steps = max(rep.get("steps", 0), 1)
+    out = {"dom": d, "seed": ep_seed, "valid": valid, "r_fin": float(rep["r_fin"] or 0.0),
+           "ep_frac": float(rep["ep_frac"]), "sj_mean": float(rep["sj_mean"]),
+           "quads": int(len(m.quads)), "time_s": time.perf_counter() - t0,
+           "rules_fallback": rep["fallbacks"].get("rules_fallback", 0) / steps}
+    if valid:
+        out["mesh"] = {"points": m.points, "quads": m.quads, "region": np.asarray(m.region),
+                       "n_seeds": len(m.seeds.points), "loops": m.seeds.loops,
+                       "seed_size": np.asarray(m.seeds.size, float), "size": float(size)}
+    return out
+
+
+def replay_entry(entry: dict) -> dict[str, np.ndarray]:
+    """Rows for pi_a .. pi_d from a kept mesh (its ``mesh`` arrays)."""
+    from .data import TeacherMesh
+    from .replay import replay_mesh
+
+    t = TeacherMesh(info={}, **entry["mesh"])
+    rows, _ = replay_mesh(t)
+    return rows
+
+
+# ---------------------------------------------------------------- the store
+
+
+class Store:
+    """Per domain, the ``k`` best meshes by R_fin that beat the domain's best when made."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+        self.best: dict[int, float] = {}       # best R_fin so far per domain (the baseline first)
+        self.entries: dict[int, list[dict]] = {}
+
+    def offer(self, rec: dict) -> bool:
+        d = rec["dom"]
+        if not rec.get("valid") or rec["r_fin"] <= self.best.get(d, -np.inf):
+            return False
+        self.best[d] = rec["r_fin"]
+        lst = self.entries.setdefault(d, [])
+        lst.append(rec)
+        lst.sort(key=lambda e: -e["r_fin"])
+        del lst[self.k:]
+        return True
+
+    def all(self) -> list[dict]:
+        return [e for d in sorted(self.entries) for e in self.entries[d]]
+
+    def save(self, folder: Path) -> None:
+        from .data import TeacherMesh
+
+        tmp = folder.with_name(folder.name + ".tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        index = {"k": self.k, "best": {str(d): v for d, v in self.best.items()}, "entries": []}
+        for i, e in enumerate(self.all()):
+            TeacherMesh(info={}, **e["mesh"]).save(tmp / f"{i:05d}.npz")
+            index["entries"].append({key: v for key, v in e.items() if key not in ("mesh", "rows")}
+                                    | {"file": f"{i:05d}.npz"})
+        (tmp / "index.json").write_text(json.dumps(index))
+        shutil.rmtree(folder, ignore_errors=True)
+        tmp.rename(folder)
+
+    @classmethod
+    def load(cls, folder: Path) -> Store:
+        from .data import TeacherMesh
+
+        index = json.loads((folder / "index.json").read_text())
+        s = cls(index["k"])
+        s.best = {int(d): v for d, v in index["best"].items()}
+        for e in index["entries"]:
+            t = TeacherMesh.load(folder / e.pop("file"))
+            e["mesh"] = {"points": t.points, "quads": t.quads, "region": t.region,
+                         "n_seeds": t.n_seeds, "loops": t.loops, "seed_size": t.seed_size,
+                         "size": t.size}
+            s.entries.setdefault(e["dom"], []).append(e)
+        return s
+
+
+# ---------------------------------------------------------------- the loop
+
+
+def _summary(recs: Sequence[dict]) -> dict:
+    ok = [r for r in recs if r.get("valid")]
+    return {"valid": len(ok), "n": len(recs),
+            "r_fin": float(np.mean([r["r_fin"] for r in ok])) if ok else None,
+            "ep_frac": float(np.mean([r["ep_frac"] for r in ok])) if ok else None,
+            "sj_mean": float(np.mean([r["sj_mean"] for r in ok])) if ok else None,
+            "rules_fallback": float(np.mean([r["rules_fallback"] for r in ok])) if ok else None}
+
+
+def _fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int) -> tuple[dict, dict]:
+    """Fine-tune each network on the rows (from its current layers); new layers and row counts."""
+    import torch
+
+    from .nets import PolicyNet
+    from .train_sl import Args as SLArgs
+    from .train_sl import train_net
+
+    sl_args = SLArgs(epochs=args.epochs, batch=args.batch, lr=args.lr,
+                     weight_decay=args.weight_decay, gamma=args.gamma, seed=args.seed + 101 * rnd)
+    torch.manual_seed(args.seed + 101 * rnd)
+    new, counts = {}, {}
+    for k in policy_net.NET_NAMES:
+        x, y = rows.get(f"x_{k}"), rows.get(f"y_{k}")
+        counts[k] = 0 if x is None else len(x)
+        if x is None or len(x) < 64 or (k in "ab" and len(np.unique(y)) < 2):
+            new[k] = layers[k]          # too few rows for this network: keep it
+            continue
+        model = PolicyNet.from_layers(k, layers[k])
+        model = train_net(k, x, y, sl_args, init=model, progress=False)
+        new[k] = [(w.numpy(), b.numpy()) for w, b in model.layers()]
+    return new, counts
+
+
+def _layers_of(w: policy_net.PolicyWeights) -> dict:
+    out = {}
+    for k in policy_net.NET_NAMES:
+        t, p = w.table[k], w.params[k]
+        out[k] = [(p[o:o + m * n].reshape(m, n).copy(), p[o + m * n:o + m * n + m].copy())
+                  for o, m, n in t]
+    return out
+
+
+def _plot(history: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    r = [h["round"] for h in history]
+    fig, ax = plt.subplots(1, 3, figsize=(12, 3.4))
+    for key, title, a in (("r_fin", "R_fin (eq. 13)", ax[0]), ("ep_frac", "EP fraction", ax[1]),
+                          ("sj_mean", "mean scaled Jacobian", ax[2])):
+        a.plot(r, [h["train"][key] for h in history], "o-", label="training domains")
+        a.plot(r, [h["val"][key] for h in history], "s-", label="validation domains")
+        if key == "r_fin":
+            a.plot(r, [h["store_r_fin"] for h in history], "^--", label="kept meshes (best)")
+        a.set_title(title)
+        a.set_xlabel("round (0 = SL)")
+        a.grid(alpha=0.3)
+    ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(args: Args) -> dict:
+    """Algorithm 2 with a top-K store; returns the history by round."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    import torch
+    from tqdm import tqdm
+
+    torch.set_num_threads(args.threads)
+    t_start = time.perf_counter()
+    ck = Path(args.checkpoint) if args.checkpoint else default_cache() / f"rl-{args.seed}"
+    ck.mkdir(parents=True, exist_ok=True)
+    sl_path = Path(args.sl) if args.sl else policy_net.default_path("sl")
+    out = Path(args.out) if args.out else policy_net.default_path("rl")
+    state_file = ck / "state.json"
+    cur = ck / "current.npz"
+    best_file = ck / "best.npz"
+    train_specs = [(family_of(args.seed, i), args.seed, i) for i in range(args.domains)]
+    vseed = args.seed + VAL_SALT
+    val_specs = [(family_of(vseed, i), vseed, i) for i in range(args.val_domains)]
+    noise = (args.eta, args.alpha, args.sigma2)
+    ctx = mp.get_context("spawn")
+    pool = cf.ProcessPoolExecutor(max_workers=max(1, args.workers), mp_context=ctx)
+
+    def run_jobs(jobs: list, desc: str) -> list[dict]:
+        res = []
+        with tqdm(total=len(jobs), desc=desc, unit="mesh", leave=False) as bar:
+            for r in pool.map(episode, jobs, chunksize=1):
+                res.append(r)
+                bar.update()
+        return res
+
+    def evaluate(path: Path) -> tuple[list[dict], list[dict]]:
+        tr = run_jobs([(str(path), d, s, 0, None) for d, s in enumerate(train_specs)], "eval")
+        va = run_jobs([(str(path), d, s, 0, None) for d, s in enumerate(val_specs)], "val")
+        return tr, va
+
+    try:
+        if args.resume and state_file.exists() and cur.exists():
+            state = json.loads(state_file.read_text())
+            store = Store.load(ck / "store")
+            print(f"resuming {ck}: {state['round']} rounds done")
+        else:
+            shutil.copyfile(sl_path, cur)
+            tr, va = evaluate(cur)
+            keep = [r["valid"] and r["quads"] <= args.max_quads for r in tr]
+            store = Store(args.top_k)
+            for r, k in zip(tr, keep, strict=True):
+                if k:
+                    store.best[r["dom"]] = r["r_fin"]   # the SL mesh is the bar to beat
+            hist0 = {"round": 0, "train": _summary([r for r, k in zip(tr, keep, strict=True) if k]),
+                     "val": _summary(va),
+                     "store_r_fin": float(np.mean(list(store.best.values()))), "kept": 0,
+                     "episodes": 0, "time_s": time.perf_counter() - t_start}
+            state = {"round": 0, "domains": [d for d, k in enumerate(keep) if k],
+                     "history": [hist0], "best_val": hist0["val"]["r_fin"], "best_round": 0,
+                     "args": asdict(args), "sl": str(sl_path)}
+            shutil.copyfile(cur, best_file)
+            store.save(ck / "store")
+            state_file.write_text(json.dumps(state))
+            _print_round(hist0)
+        doms = state["domains"]
+        print(f"training domains: {len(doms)} of {args.domains} "
+              f"(families {sorted({train_specs[d][0] for d in doms})}); validation: {len(val_specs)}")
+        rows_cache: dict[int, dict] = {}
+        while state["round"] < args.rounds:
+            rnd = state["round"] + 1
+            t0 = time.perf_counter()
+            rng = np.random.default_rng([args.seed, rnd])
+            jobs = [(str(cur), d, train_specs[d], int(rng.integers(1, 2**62)), noise)
+                    for d in doms for _ in range(args.episodes)]
+            recs = run_jobs(jobs, f"round {rnd} episodes")
+            kept = sum(store.offer(r) for r in recs)
+            entries = store.all()
+            todo = [e for e in entries if id(e) not in rows_cache]
+            for e, rows in zip(todo, pool.map(replay_entry, todo, chunksize=1), strict=True):
+                rows_cache[id(e)] = rows
+            live = {id(e) for e in entries}
+            for key in [k for k in rows_cache if k not in live]:
+                del rows_cache[key]
+            merged: dict[str, np.ndarray] = {}
+            if entries:
+                for key in rows_cache[id(entries[0])]:
+                    merged[key] = np.concatenate([rows_cache[id(e)][key] for e in entries])
+            layers = _layers_of(policy_net.load_weights(cur))
+            if merged:
+                layers, counts = _fine_tune(layers, merged, args, rnd)
+                policy_net.save_weights(cur, layers, training={"rl_round": rnd, "args": asdict(args)},
+                                        metrics={}, policy="rl")
+            else:
+                counts = {}
+            tr, va = evaluate(cur)
+            h = {"round": rnd, "train": _summary([r for r in tr if r["dom"] in doms]),
+                 "val": _summary(va), "store_r_fin": float(np.mean(list(store.best.values()))),
+                 "kept": kept, "episodes": len(recs),
+                 "episode_summary": _summary(recs), "rows": counts,
+                 "time_s": time.perf_counter() - t0}
+            state["history"].append(h)
+            state["round"] = rnd
+            if (h["val"]["r_fin"] or -1) > (state["best_val"] or -1) and \
+                    h["val"]["valid"] == len(val_specs):
+                state["best_val"], state["best_round"] = h["val"]["r_fin"], rnd
+                shutil.copyfile(cur, best_file)
+            store.save(ck / "store")
+            state_file.write_text(json.dumps(state))
+            _print_round(h)
+            if args.time_budget and (time.perf_counter() - t_start) / 60 > args.time_budget:
+                print(f"time budget of {args.time_budget:g} min reached after round {rnd}")
+                break
+    finally:
+        pool.shutdown(cancel_futures=True)
+    plot = Path(args.plot) if args.plot else ck / "rl-rounds.png"
+    _plot(state["history"], plot)
+    w = policy_net.load_weights(best_file)
+    training = {"from": Path(state["sl"]).name, "best_round": state["best_round"],
+                "rounds": state["round"], "args": asdict(args),
+                "history": [{k: v for k, v in h.items() if k != "episode_summary"}
+                            for h in state["history"]]}
+    policy_net.save_weights(out, _layers_of(w), training=training,
+                            metrics={"validation": state["history"][state["best_round"]]["val"]},
+                            policy="rl")
+    print(f"weights: {out} (round {state['best_round']} of {state['round']}, best validation "
+          f"R_fin {state['best_val']:.4f}); plot: {plot}; checkpoint: {ck}")
+    return state
+
+
+def _print_round(h: dict) -> None:
+    def f(s: dict) -> str:
+        if s["r_fin"] is None:
+            return f"valid {s['valid']}/{s['n']}"
+        return (f"R_fin {s['r_fin']:.4f}  EP {100 * s['ep_frac']:5.2f}%  SJ {s['sj_mean']:.3f}  "
+                f"valid {s['valid']}/{s['n']}")
+    print(f"round {h['round']:2d}  train: {f(h['train'])}  |  val: {f(h['val'])}  |  "
+          f"kept {h['kept']} of {h['episodes']}  ({h['time_s']:.0f} s)", flush=True)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``quadfront train rl``."""
+    run(_parse(argv, Args, "quadfront train rl", __doc__ or ""))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
