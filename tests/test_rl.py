@@ -1,0 +1,83 @@
+"""RL fine-tuning (learn/train_rl.py): exploration noise, the top-K store, a tiny run."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quadfront as qf
+from quadfront.learn.data import family_of, make_domain
+from quadfront.learn.train_rl import Store, episode
+from quadfront.policy.net import default_path, load_weights
+from quadfront.policy.sl import seed_noise
+
+NOISE = (0.99, 0.05, 1e-4)
+
+
+def _domain():
+    return make_domain("holes", 3, 1)
+
+
+def test_noise_off_is_the_shipped_policy():
+    dom, size = _domain()
+    w = load_weights(policy="sl")
+    a = qf.mesh(dom, size, policy="sl")
+    b = qf.mesh(dom, size, policy="sl", weights=w.arrays(None))
+    assert a.validate() == [] and b.validate() == []
+    assert np.array_equal(a.quads, b.quads) and np.allclose(a.points, b.points)
+
+
+def test_noise_is_seeded_and_explores():
+    dom, size = _domain()
+    w = load_weights(policy="sl")
+    base = qf.mesh(dom, size, policy="sl")
+    runs = []
+    for s in (11, 11, 12, 13, 14):
+        seed_noise(s)
+        m = qf.mesh(dom, size, policy="sl", weights=w.arrays(NOISE))
+        assert m.validate() == []
+        runs.append(m)
+    assert np.array_equal(runs[0].quads, runs[1].quads)          # same seed, same mesh
+    assert np.allclose(runs[0].points, runs[1].points)
+    assert any(len(m.quads) != len(base.quads) or not np.allclose(m.points[:len(base.points)],
+               base.points[:len(m.points)]) for m in runs[2:])  # the noise changes the mesh
+
+
+def test_episode_scores_a_valid_mesh_and_returns_its_arrays():
+    spec = (family_of(1, 0), 1, 0)
+    rec = episode((str(default_path("sl")), 0, spec, 5, NOISE))
+    assert rec["valid"] and rec["r_fin"] > 0 and 0 <= rec["ep_frac"] < 1
+    m = rec["mesh"]
+    assert m["quads"].shape[1] == 4 and m["n_seeds"] > 0
+    assert qf.quality_report(m["points"], m["quads"])["r_fin"] == pytest.approx(rec["r_fin"])
+
+
+def test_store_keeps_top_k_of_meshes_beating_the_best():
+    s = Store(2)
+    s.best[0] = 0.5                               # the SL mesh's R_fin
+    assert not s.offer({"dom": 0, "valid": True, "r_fin": 0.4})
+    assert not s.offer({"dom": 0, "valid": False, "r_fin": 0.9})
+    assert s.offer({"dom": 0, "valid": True, "r_fin": 0.6})
+    assert not s.offer({"dom": 0, "valid": True, "r_fin": 0.55})   # not above the best so far
+    assert s.offer({"dom": 0, "valid": True, "r_fin": 0.7})
+    assert s.offer({"dom": 0, "valid": True, "r_fin": 0.8})
+    assert [e["r_fin"] for e in s.all()] == [0.8, 0.7]
+    assert s.best[0] == 0.8
+
+
+def test_tiny_rl_run_writes_weights_plot_and_resumes(tmp_path):
+    pytest.importorskip("torch")
+    pytest.importorskip("tqdm")
+    from quadfront.learn.train_rl import Args, run
+
+    args = Args(domains=2, val_domains=1, rounds=1, episodes=2, workers=1, epochs=1,
+                checkpoint=str(tmp_path / "ck"), out=str(tmp_path / "rl.npz"))
+    state = run(args)
+    assert state["round"] == 1 and len(state["history"]) == 2
+    w = load_weights(tmp_path / "rl.npz")
+    assert w.header["policy"] == "rl"
+    assert (tmp_path / "ck" / "rl-rounds.png").stat().st_size > 1000
+    m = qf.mesh(*make_domain("holes", 3, 1), policy="sl", weights=tmp_path / "rl.npz")
+    assert m.validate() == []
+    args.rounds = 2
+    state = run(args)                               # resumes after round 1
+    assert state["round"] == 2 and len(state["history"]) == 3
