@@ -527,3 +527,10 @@ def test_heights_report_on_a_hand_made_stack() -> None:
     assert rep["first_height_median"] == pytest.approx(0.1)
     assert rep["growth_median"] == pytest.approx(2.0)
     np.testing.assert_allclose(rep["growth"], [2.0, 2.0])
+
+
+def test_stack_height():
+    from quadfront.layers import stack_height
+
+    assert stack_height(3, 1.0, 2.0) == pytest.approx(7.0)
+    assert stack_height(4, 0.5, 1.0) == pytest.approx(2.0)

@@ -43,3 +43,41 @@ def test_cli_layers(tmp_path, capsys):
     assert main(["mesh", "square_hole", "-o", str(tmp_path / "x.vtu"), "--bl-growth", "-1",
                  "--boundary-layers", "2"]) == 2
     assert not (tmp_path / "x.vtu").exists()
+
+
+def _square_with_round_hole(radius, n=64):
+    import numpy as np
+
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    hole = np.c_[5 + radius * np.cos(th), 5 + radius * np.sin(th)][::-1].tolist()
+    return {"type": "Polygon",
+            "coordinates": [[[0, 0], [10, 0], [10, 10], [0, 10], [0, 0]], hole + [hole[0]]]}
+
+
+@pytest.mark.parametrize("n", [6, 10])
+def test_small_island_gets_room_for_the_whole_stack(n):
+    # the stack (0.65 x size for 10 layers) is taller than the curvature-refined first row
+    # around an island 1.2 x size across: the first row is re-made as a band, seeds unchanged
+    dom = _square_with_round_hole(0.6)
+    t = 1.0 / 40
+    m = quadfront.mesh(dom, size=1.0, boundary_layers=n, bl_thickness=t, bl_growth=1.2)
+    assert m.validate() == []
+    assert m.quality()["sj_worst"] > 0
+    info = m.info
+    assert info["layer_bands"] == 1
+    assert abs(info["layer_first_height"] - t) <= 0.05 * t
+    assert abs(info["layer_growth"] - 1.2) <= 0.1 * 1.2
+    plain = quadfront.mesh(dom, size=1.0)
+    assert len(m.seeds.points) == len(plain.seeds.points)
+
+
+def test_no_room_in_a_narrow_gap_is_said_and_the_mesh_stays_valid():
+    # the hole comes within 0.3 of the outer boundary: no band fits, the stack is thinned
+    m = quadfront.mesh(_square_with_round_hole(4.7), size=1.0, boundary_layers=10,
+                       bl_thickness=1.0 / 40, bl_growth=1.2)
+    assert m.validate() == []
+    assert m.info["layer_bands"] == 0
+    text = m.info["layer_warning_text"]
+    assert any(w.startswith("no room made for the layers") for w in text)
+    assert any(w.startswith("layers thinned") for w in text)
+    assert m.info["layer_warnings"] == len(text)

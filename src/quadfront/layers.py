@@ -25,7 +25,12 @@ only have their corner moved up the stack (merged (b): one EP instead of two per
 quads at sharper corners are merged the same way rather than split. Where a selected chain
 ends, its layers run into the unselected boundary (new vertices on its polyline).
 
-Where the quads are too thin for the stack it is thinned, the growth first and then the first
+Before the split, `make_room` (called by `meshing.mesh`) leaves room where the first row of
+quads is too thin for the whole stack (small curvature-refined holes, many layers): around such
+a closed loop it replaces the nearby quads by a band of one quad per boundary edge, thick enough
+for the stack, and the advancing front meshes between the band and the rest; the boundary keeps
+its seeds. A loop where that cannot be done validly and about as well keeps its quads (a note
+says why). Where the quads are still too thin for the stack it is thinned, the growth first and then the first
 height, and a warning names the place (a layer cannot stop in the middle of a loop without
 breaking conformity, so the count is kept). Every new quad is checked strictly convex and
 counter-clockwise; where one is not, the rays there are straightened back onto their edges and
@@ -48,7 +53,8 @@ import numpy as np
 
 from .errors import MeshingError
 
-__all__ = ["LayerResult", "add_layers", "layer_heights_report"]
+__all__ = ["LayerResult", "RoomResult", "add_layers", "layer_heights_report", "make_room",
+           "stack_height"]
 
 #: The stack may use at most this fraction of the room along a ray (of half the edge when both
 #: ends of the edge carry a stack).
@@ -116,6 +122,13 @@ class LayerResult:
             "layer_templates": dict(self.template_counts),
             "layer_warnings": len(self.warnings),
         }
+
+
+def stack_height(n_layers: int, thickness: float, growth: float) -> float:
+    """Total height ``T (G^N - 1) / (G - 1)`` of ``N`` layers (``N T`` when ``G`` is 1)."""
+    if abs(growth - 1.0) < 1e-12:
+        return n_layers * thickness
+    return thickness * (growth ** n_layers - 1.0) / (growth - 1.0)
 
 
 def add_layers(
@@ -1184,3 +1197,301 @@ class _Layering:
             for A, B in itertools.pairwise(right):
                 cells.append((A(i - 1), B(i - 1), B(i), A(i)))
         return geo, cells
+
+
+# ---------------------------------------------------------------------------------------------
+# making room: a band of one row along a loop whose first row is too thin for the stack
+# ---------------------------------------------------------------------------------------------
+
+#: A closed layered loop gets a band when one of its vertices' shortest interior edge is below
+#: this many times the stack's height over `ROOM_FRACTION`; the band is that thick.
+BAND_MARGIN = 1.15
+# quads this close to the band (x its thickness) are re-meshed too; tried in turn until the
+# re-meshed quads are about as good as the quads they replace
+_BAND_CLEARANCE = (0.35, 0.8, 1.5)
+_BAND_QUALITY = 0.2         # ... their worst scaled Jacobian at least this (or the old worst)
+_BAND_MIN_SJ = 0.05         # every band quad at least this square in its worst corner
+_BAND_SMOOTH = 60           # sweeps that straighten the band's directions along the loop
+_BAND_MIN_DOT = 0.35        # a band direction stays this far inside both boundary edges' normals
+
+
+@dataclass
+class RoomResult:
+    """`make_room`'s mesh, how many loops got a band and, per loop that needed one and did not
+    get it, why."""
+
+    points: np.ndarray
+    quads: np.ndarray
+    region: np.ndarray
+    banded: int
+    notes: list[str]
+    new_id: np.ndarray | None = None
+    """Old vertex id -> new (vertices no quad uses any more are dropped), or None."""
+
+
+def make_room(
+    points: np.ndarray,
+    quads: np.ndarray,
+    region: np.ndarray,
+    boundary_edges: np.ndarray,
+    stack: float,
+    advance: Callable[..., Any],
+) -> RoomResult:
+    """Leave room for a layer stack of height ``stack`` along the closed loops of
+    ``boundary_edges`` whose first row of quads is too thin for it.
+
+    Around such a loop, the quads near it are removed and replaced by a band of one quad per
+    boundary edge, ``BAND_MARGIN * stack / ROOM_FRACTION`` thick, and ``advance(xy, loops)``
+    meshes what lies between the band and the rest of the mesh (``xy`` ``(k, 2)``, ``loops``
+    the outer CCW and the band's CW loop as ids into ``xy``; it returns the new points and the
+    quads on ids into ``xy`` followed by them). The
+    boundary itself is untouched (same vertices, same edges), so its seeds keep their
+    curvature. A loop where that fails (the band would reach another boundary, cross itself,
+    or the re-meshing fails or is not valid) keeps its quads; ``notes`` says where.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    qs = np.asarray(quads, dtype=np.int64)
+    reg = np.asarray(region)
+    notes: list[str] = []
+    if stack <= 0 or len(qs) == 0:
+        return RoomResult(pts, qs, reg, 0, notes)
+    need = stack / ROOM_FRACTION
+    directed = {(int(a), int(b)) for q in qs.tolist() for a, b in zip(q, q[1:] + q[:1])}
+    nxt: dict[int, int] = {}
+    for a, b in np.asarray(boundary_edges, dtype=np.int64).reshape(-1, 2).tolist():
+        if (a, b) not in directed:
+            a, b = b, a
+        if (a, b) in directed and (b, a) not in directed:
+            nxt[a] = b
+    loops, seen = [], set()
+    for v0 in sorted(nxt):
+        if v0 in seen:
+            continue
+        loop, v = [], v0
+        while v in nxt and v not in seen:
+            seen.add(v)
+            loop.append(v)
+            v = nxt[v]
+        if v == v0 and len(loop) >= 3:
+            loops.append(loop)
+    short = _shortest_interior_edge(pts, qs)
+    banded = 0
+    for loop in loops:
+        if short[loop].min() * BAND_MARGIN >= need:
+            continue
+        out = None
+        for clearance in _BAND_CLEARANCE:
+            try:
+                out = _band(pts, qs, reg, loop, BAND_MARGIN * need, clearance, advance)
+                break
+            except _NoBand as err:
+                why = err
+                if err.final:
+                    break
+        if out is None:
+            notes.append(f"no room made for the layers along the loop through "
+                         f"{_xy(pts[loop[0]])}: {why}")
+            continue
+        pts, qs, reg = out
+        banded += 1
+    new_id = None
+    if banded:
+        used = np.zeros(len(pts), dtype=bool)
+        used[qs.ravel()] = True
+        if not used.all():
+            new_id = np.cumsum(used) - 1
+            pts, qs = pts[used], new_id[qs]
+    return RoomResult(pts, qs, reg, banded, notes, new_id)
+
+
+class _NoBand(Exception):
+    """Why a loop cannot get a band; ``final`` when a wider re-meshed area cannot help."""
+
+    def __init__(self, why: str, final: bool = False) -> None:
+        super().__init__(why)
+        self.final = final
+
+
+def _shortest_interior_edge(pts: np.ndarray, qs: np.ndarray) -> np.ndarray:
+    """Per vertex, the shortest mesh edge at it that is not on the boundary (inf if none)."""
+    n = len(pts)
+    a = qs.ravel()
+    b = np.roll(qs, -1, axis=1).ravel()
+    key, cnt = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_counts=True)
+    u, w = key // n, key % n
+    inner = cnt == 2
+    ln = np.hypot(*(pts[u[inner]] - pts[w[inner]]).T)
+    out = np.full(n, np.inf)
+    np.minimum.at(out, u[inner], ln)
+    np.minimum.at(out, w[inner], ln)
+    return out
+
+
+def _band_directions(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions into the domain at each vertex of loop ``P`` (domain on the left),
+    smoothed along the loop so that neighbouring rays do not cross, and the factor by which a
+    ray is longer than its height above the boundary."""
+    e_out = np.roll(P, -1, axis=0) - P
+    e_in = P - np.roll(P, 1, axis=0)
+    n_out = np.stack([-e_out[:, 1], e_out[:, 0]], axis=1)
+    n_in = np.stack([-e_in[:, 1], e_in[:, 0]], axis=1)
+    n_out /= np.linalg.norm(n_out, axis=1)[:, None]
+    n_in /= np.linalg.norm(n_in, axis=1)[:, None]
+    bis = n_out + n_in
+    ln = np.linalg.norm(bis, axis=1)
+    flat = ln < 1e-9                                  # a spike: the edge direction reversed
+    bis[flat] = _unit_rows(e_in[flat])
+    bis[~flat] /= ln[~flat, None]
+    d = bis.copy()
+    for _ in range(_BAND_SMOOTH):
+        s = np.roll(d, 1, axis=0) + 2.0 * d + np.roll(d, -1, axis=0)
+        s = _unit_rows(s)
+        ok = (np.einsum("ij,ij->i", s, n_in) > _BAND_MIN_DOT) & \
+             (np.einsum("ij,ij->i", s, n_out) > _BAND_MIN_DOT)
+        d[ok] = s[ok]
+    # the height above the boundary of a point at distance 1 along d: the smaller of the two
+    # edges' normal components
+    h = np.minimum(np.einsum("ij,ij->i", d, n_in), np.einsum("ij,ij->i", d, n_out))
+    return d, 1.0 / np.clip(h, _BAND_MIN_DOT, 1.0)
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+
+
+def _band(pts: np.ndarray, qs: np.ndarray, reg: np.ndarray, loop: list[int], thick: float,
+          clearance: float, advance: Callable[..., Any]
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The mesh with a band of ``thick`` along ``loop`` and the quads within ``clearance *
+    thick`` of it re-meshed; raises `_NoBand`."""
+    import shapely
+
+    m = len(loop)
+    L = np.array(loop, dtype=np.int64)
+    P = pts[L]
+    d, stretch = _band_directions(P)
+    O = P + (thick * np.minimum(stretch, 3.0))[:, None] * d
+    n0 = len(pts)
+    o_ids = n0 + np.arange(m)
+    band = np.stack([L, np.roll(L, -1), np.roll(o_ids, -1), o_ids], axis=1)
+    allp = np.vstack([pts, O])
+    if _min_sj(allp[band]).min() < _BAND_MIN_SJ:
+        raise _NoBand("the band's rays would cross (the boundary curves too sharply inward)",
+                      final=True)
+    ring = shapely.LinearRing(O)
+    if not ring.is_simple:
+        raise _NoBand("the band's far side would cross itself", final=True)
+    band_poly = shapely.union_all([shapely.Polygon(allp[b]) for b in band.tolist()])
+    reach = band_poly.buffer(clearance * thick)
+    polys = shapely.polygons(pts[qs])
+    tree = shapely.STRtree(polys)
+    hit = np.zeros(len(qs), dtype=bool)
+    hit[tree.query(reach, predicate="intersects")] = True
+    # every quad at a loop vertex goes too, and whatever the removed quads enclose
+    hit |= np.isin(qs, L).any(axis=1)
+    cavity_edges, removed = _cavity(pts, qs, hit, set(zip(loop, loop[1:] + loop[:1])))
+    if len(set(reg[removed].tolist())) > 1:
+        raise _NoBand("the band would reach another region", final=True)
+    outer = _single_loop(cavity_edges)
+    if outer is None:
+        raise _NoBand("the quads to re-mesh around the band do not form one ring")
+    outer_poly = shapely.Polygon(pts[outer])
+    if not outer_poly.is_valid or not outer_poly.exterior.is_ccw:
+        raise _NoBand("the quads around the band do not enclose it")
+    if not outer_poly.buffer(-0.1 * clearance * thick).contains(ring):
+        raise _NoBand("the band would come too close to the rest of the mesh")
+    # the annulus between the band and the kept quads, meshed by the advancing front
+    loc = np.concatenate([outer, o_ids])
+    lp_outer = np.arange(len(outer))
+    lp_band = len(outer) + np.arange(m)
+    try:
+        new_xy, fill_local = advance(allp[loc], [lp_outer, lp_band])
+    except Exception as err:  # noqa: BLE001 - any engine failure keeps the original quads
+        raise _NoBand(f"the advancing front could not mesh around the band ({err})") from None
+    new_xy = np.asarray(new_xy, dtype=np.float64).reshape(-1, 2)
+    if not len(fill_local):
+        raise _NoBand("the advancing front could not mesh around the band")
+    gid = np.concatenate([loc, n0 + m + np.arange(len(new_xy))])
+    fill = gid[np.asarray(fill_local, dtype=np.int64)]
+    out_pts = np.vstack([allp, new_xy])
+    keep = np.flatnonzero(~removed)
+    out_q = np.vstack([qs[keep], band, fill])
+    r0 = reg[removed][0]
+    out_r = np.concatenate([reg[keep], np.full(len(band) + len(fill), r0, dtype=reg.dtype)])
+    from .smoothing import smooth
+
+    fixed = np.ones(len(out_pts), dtype=bool)
+    fixed[n0 + m:] = False
+    out_pts = smooth(out_pts, out_q, fixed)
+    new = np.vstack([band, fill])
+    worst = float(_min_sj(out_pts[new]).min())
+    if worst < min(_BAND_QUALITY, float(_min_sj(pts[qs[removed]]).min())):
+        raise _NoBand(f"the quads re-meshed around the band would be poor (worst scaled "
+                      f"Jacobian {worst:.2g})")
+    area_old = _area(pts[qs[removed]]).sum()
+    area_new = _area(out_pts[new]).sum()
+    if not abs(area_new - area_old) <= 1e-9 * max(abs(area_old), 1e-300) + 1e-12:
+        raise _NoBand("the quads around the band would not cover the removed ones exactly")
+    return out_pts, out_q, out_r
+
+
+def _area(xy: np.ndarray) -> np.ndarray:
+    x, y = xy[..., 0], xy[..., 1]
+    return 0.5 * (x * np.roll(y, -1, axis=-1) - np.roll(x, -1, axis=-1) * y).sum(axis=-1)
+
+
+def _cavity(pts: np.ndarray, qs: np.ndarray, hit: np.ndarray,
+            loop_e: set[tuple[int, int]]) -> tuple[list[tuple[int, int]], np.ndarray]:
+    """The directed boundary (removed quads on the left) of the removed quads, less the loop's
+    own edges, after adding the kept quads the removed ones enclose; and the removed mask."""
+    removed = hit.copy()
+    for _ in range(50):
+        cnt: set[tuple[int, int]] = set()
+        for q in qs[removed].tolist():
+            cnt.update(zip(q, q[1:] + q[:1]))
+        edges = [e for e in cnt if (e[1], e[0]) not in cnt and e not in loop_e]
+        loops = _loops_of(edges)
+        if loops is None or len(loops) <= 1:
+            return edges, removed
+        # several loops: all but the outermost bound kept patches inside; remove those too
+        areas = [abs(_area(pts[np.array(lp)])) for lp in loops]
+        big = int(np.argmax(areas))
+        inner = np.zeros(len(pts), dtype=bool)
+        for k, lp in enumerate(loops):
+            if k != big:
+                inner[lp] = True
+        add = ~removed & inner[qs].any(axis=1)
+        if not add.any():
+            return edges, removed
+        removed |= add
+    return edges, removed
+
+
+def _loops_of(edges: list[tuple[int, int]]) -> list[list[int]] | None:
+    out: dict[int, int] = {}
+    for a, b in edges:
+        if a in out:
+            return None
+        out[a] = b
+    loops, seen = [], set()
+    for v0 in out:
+        if v0 in seen:
+            continue
+        lp, v = [], v0
+        while v not in seen:
+            if v not in out:
+                return None
+            seen.add(v)
+            lp.append(v)
+            v = out[v]
+        if v != v0:
+            return None
+        loops.append(lp)
+    return loops
+
+
+def _single_loop(edges: list[tuple[int, int]]) -> np.ndarray | None:
+    loops = _loops_of(edges)
+    if loops is None or len(loops) != 1 or len(loops[0]) % 2:
+        return None
+    return np.array(loops[0], dtype=np.int64)

@@ -270,6 +270,14 @@ def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
     if not sel.any():
         raise OptionError(f"the domain has no '{on}' boundary to put layers on")
     before = quality.report(points, quads)
+    from .layers import _interior_ep_count, make_room, stack_height
+
+    points0, quads0 = points, quads
+    room = make_room(points, quads, region, bedges[sel], stack_height(n, thickness, growth),
+                     _mesh_annulus)
+    points, quads, region = room.points, room.quads, room.region
+    if room.new_id is not None:
+        bedges = room.new_id[bedges]
     res = add_layers(points, quads, bedges[sel], n_layers=n, thickness=thickness, growth=growth,
                      region=region)
     parent = {}
@@ -290,9 +298,30 @@ def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
     tags_all = np.array(tags + ["shared"] * len(shared))
     info = res.report()
     info["aspect_worst_without_layers"] = before["aspect_worst"]
-    info["layer_warning_text"] = list(res.warnings)
+    # EPs the layers added, counted against the mesh without layers (the bands included)
+    info["layer_eps_added"] = int(_interior_ep_count(res.quads, len(res.points))
+                                  - _interior_ep_count(quads0, len(points0)))
+    info["layer_bands"] = room.banded
+    info["layer_warning_text"] = room.notes + list(res.warnings)
+    info["layer_warnings"] = len(info["layer_warning_text"])
     return res.points, res.quads, res.region.astype(np.int32), nb_all.astype(np.int64), \
         tags_all, info
+
+
+def _mesh_annulus(xy, loops):
+    """Mesh the region between boundary-layer room and the rest of the mesh (`make_room`):
+    ``loops`` (outer CCW, inner CW) are ids into ``xy``; returns new points and quads."""
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    center, scale = 0.5 * (lo + hi), float(max(hi - lo))
+    pn = (xy - center) / scale
+    sizes = np.zeros(len(pn))
+    for lp in loops:
+        e = np.linalg.norm(np.roll(pn[lp], -1, axis=0) - pn[lp], axis=1)
+        sizes[lp] = 0.5 * (e + np.roll(e, 1))
+    fb: dict[str, int] = {}
+    newp, quads = _mesh_region(pn, sizes, loops, float(sizes.max()), fb, {}, shared=True,
+                               edge_splits={})
+    return newp * scale + center, quads
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
