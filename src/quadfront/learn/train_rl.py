@@ -89,6 +89,16 @@ class Args:
     """torch CPU threads"""
     max_quads: int = 2500
     """skip training domains whose noise-free mesh has more quads (episode time)"""
+    min_sj: float = 0.75
+    """skip training domains whose SL mesh has a lower mean scaled Jacobian or needed the
+    region-split last resort (their meshes are the fallbacks', nothing to learn from)"""
+    floor: float = 0.3
+    """a kept mesh's quad below this scaled Jacobian gives no pi_b / pi_c / pi_d row"""
+    sl_data: str = ""
+    """SL dataset whose rows are mixed into every retraining (default: the newest in the cache;
+    "none" for none) so the networks do not forget what the teacher taught them"""
+    sl_mix: float = 1.0
+    """SL rows per kept-mesh row in each retraining"""
     time_budget: float = 0.0
     """stop after the round that passes this many minutes (0: no limit)"""
     plot: str = ""
@@ -129,7 +139,8 @@ def episode(job: tuple) -> dict:
     seed_noise(int(ep_seed))
     t0 = time.perf_counter()
     try:
-        m = mesh(dom, size, policy="sl", weights=w.arrays(noise), seed_value=int(ep_seed) % 2**31)
+        m = mesh(dom, size, policy="sl", weights=w.arrays(noise), seed_value=int(ep_seed) % 2**31,
+                 validate=False)
     except QuadfrontError as exc:
         return {"dom": d, "seed": ep_seed, "valid": False, "error": str(exc)}
     rep = m.report()
@@ -138,7 +149,9 @@ def episode(job: tuple) -> dict:
     out = {"dom": d, "seed": ep_seed, "valid": valid, "r_fin": float(rep["r_fin"] or 0.0),
            "ep_frac": float(rep["ep_frac"]), "sj_mean": float(rep["sj_mean"]),
            "quads": int(len(m.quads)), "time_s": time.perf_counter() - t0,
-           "rules_fallback": rep["fallbacks"].get("rules_fallback", 0) / steps}
+           "rules_fallback": rep["fallbacks"].get("rules_fallback", 0) / steps,
+           "region_split": int(rep["fallbacks"].get("region_split", 0)
+                               + rep["fallbacks"].get("region_split_fine", 0))}
     if valid:
         out["mesh"] = {"points": m.points, "quads": m.quads, "region": np.asarray(m.region),
                        "n_seeds": len(m.seeds.points), "loops": m.seeds.loops,
@@ -146,13 +159,14 @@ def episode(job: tuple) -> dict:
     return out
 
 
-def replay_entry(entry: dict) -> dict[str, np.ndarray]:
-    """Rows for pi_a .. pi_d from a kept mesh (its ``mesh`` arrays)."""
+def replay_entry(job: tuple) -> dict[str, np.ndarray]:
+    """Rows for pi_a .. pi_d from a kept mesh (its ``mesh`` arrays), with a quality floor."""
     from .data import TeacherMesh
     from .replay import replay_mesh
 
+    entry, floor = job
     t = TeacherMesh(info={}, **entry["mesh"])
-    rows, _ = replay_mesh(t)
+    rows, _ = replay_mesh(t, floor)
     return rows
 
 
@@ -243,9 +257,43 @@ def _fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int) 
             new[k] = layers[k]          # too few rows for this network: keep it
             continue
         model = PolicyNet.from_layers(k, layers[k])
-        model = train_net(k, x, y, sl_args, init=model, progress=False)
+        # alpha = 1: the exported SL logits are prior-corrected (train_sl.prior_corrected), and
+        # unweighted fine-tuning keeps them calibrated
+        model = train_net(k, x, y, sl_args, init=model, progress=False, weighted=False)
         new[k] = [(w.numpy(), b.numpy()) for w, b in model.layers()]
     return new, counts
+
+
+def _sl_rows(spec: str) -> dict[str, np.ndarray] | None:
+    """The SL dataset's rows (``spec``: a path, "" for the newest in the cache, "none")."""
+    if spec == "none":
+        return None
+    from .replay import load_dataset
+
+    if spec:
+        path = Path(spec)
+    else:
+        found = sorted(default_cache().glob("sl-dataset-v*.npz"), key=lambda p: p.stat().st_mtime)
+        if not found:
+            print("no SL dataset in the cache (`quadfront train data`): retraining on the kept "
+                  "meshes' rows alone")
+            return None
+        path = found[-1]
+    rows, _ = load_dataset(path)
+    print(f"mixing SL rows from {path}")
+    return {k: v for k, v in rows.items() if k.startswith(("x_", "y_"))}
+
+
+def _mix(rows: dict, sl: dict, ratio: float, rng: np.random.Generator) -> dict:
+    """rows plus ``ratio`` times as many SL rows per network (a fresh sample each round)."""
+    out = dict(rows)
+    for k in policy_net.NET_NAMES:
+        n = min(len(sl[f"x_{k}"]), int(ratio * len(rows[f"x_{k}"])))
+        if n:
+            pick = rng.choice(len(sl[f"x_{k}"]), n, replace=False)
+            out[f"x_{k}"] = np.concatenate([rows[f"x_{k}"], sl[f"x_{k}"][pick]])
+            out[f"y_{k}"] = np.concatenate([rows[f"y_{k}"], sl[f"y_{k}"][pick]])
+    return out
 
 
 def _layers_of(w: policy_net.PolicyWeights) -> dict:
@@ -302,6 +350,7 @@ def run(args: Args) -> dict:
     vseed = args.seed + VAL_SALT
     val_specs = [(family_of(vseed, i), vseed, i) for i in range(args.val_domains)]
     noise = (args.eta, args.alpha, args.sigma2)
+    sl_rows = _sl_rows(args.sl_data)
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(max_workers=max(1, args.workers), mp_context=ctx)
 
@@ -326,7 +375,8 @@ def run(args: Args) -> dict:
         else:
             shutil.copyfile(sl_path, cur)
             tr, va = evaluate(cur)
-            keep = [r["valid"] and r["quads"] <= args.max_quads for r in tr]
+            keep = [r["valid"] and r["quads"] <= args.max_quads and r["sj_mean"] >= args.min_sj
+                    and not r["region_split"] for r in tr]
             store = Store(args.top_k)
             for r, k in zip(tr, keep, strict=True):
                 if k:
@@ -356,7 +406,8 @@ def run(args: Args) -> dict:
             kept = sum(store.offer(r) for r in recs)
             entries = store.all()
             todo = [e for e in entries if id(e) not in rows_cache]
-            for e, rows in zip(todo, pool.map(replay_entry, todo, chunksize=1), strict=True):
+            jobs_r = [(e, args.floor) for e in todo]
+            for e, rows in zip(todo, pool.map(replay_entry, jobs_r, chunksize=1), strict=True):
                 rows_cache[id(e)] = rows
             live = {id(e) for e in entries}
             for key in [k for k in rows_cache if k not in live]:
@@ -366,6 +417,8 @@ def run(args: Args) -> dict:
                 for key in rows_cache[id(entries[0])]:
                     merged[key] = np.concatenate([rows_cache[id(e)][key] for e in entries])
             layers = _layers_of(policy_net.load_weights(cur))
+            if merged and sl_rows is not None:
+                merged = _mix(merged, sl_rows, args.sl_mix, np.random.default_rng([args.seed, rnd, 3]))
             if merged:
                 layers, counts = _fine_tune(layers, merged, args, rnd)
                 policy_net.save_weights(cur, layers, training={"rl_round": rnd, "args": asdict(args)},

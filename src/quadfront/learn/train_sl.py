@@ -70,6 +70,9 @@ class Args:
     """evaluate --weights on the held-out split instead of training"""
     weights: str = ""
     """weights file for --eval-only (default: the shipped sl.npz)"""
+    prior_correction: bool = True
+    """export pi_a / pi_b logits minus log(alpha) (alpha: the focal loss's class weights), so
+    the engine's most-probable-first order follows the data's frequencies, not the weights'"""
 
 
 def _seed_everything(seed: int) -> None:
@@ -109,12 +112,28 @@ def evaluate(name: str, pred: np.ndarray, y: np.ndarray) -> dict:
     return {"n": int(len(y)), "mse": float(((pred - y) ** 2).sum(1).mean())}
 
 
+def class_weights(y: np.ndarray, n: int) -> np.ndarray:
+    """Focal-loss class weights alpha_c ~ 1 / sqrt(freq_c), mean weight 1 over the rows."""
+    freq = np.bincount(np.asarray(y, np.int64), minlength=n) / max(len(y), 1)
+    alpha = 1.0 / np.sqrt(np.maximum(freq, 1e-4))
+    return alpha / (alpha * freq).sum()
+
+
+def prior_corrected(layers: list, alpha: np.ndarray) -> list:
+    """The head's logits minus log(alpha): undoes the shift the class weights put into the
+    logits, so the exported probabilities (and their argmax) are calibrated to the data."""
+    w, b = layers[-1]
+    return [*layers[:-1], (w, b - np.log(alpha))]
+
+
 def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
-              init: PolicyNet | None = None, progress: bool = True) -> PolicyNet:
+              init: PolicyNet | None = None, progress: bool = True,
+              weighted: bool = True) -> PolicyNet:
     """Train one network on rows (x, y); returns the model (eval mode).
 
     ``init`` fine-tunes that model (RL) instead of a fresh one (SL); ``args`` gives
-    epochs, batch, lr, weight decay, gamma and seed either way.
+    epochs, batch, lr, weight decay, gamma and seed either way. ``weighted``: the focal
+    loss of pi_a / pi_b uses ``class_weights`` (else alpha = 1, calibrated logits).
     """
     from tqdm import tqdm
 
@@ -131,9 +150,8 @@ def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
         cfg = model.cfg
     alpha = None
     if classify:
-        freq = torch.bincount(yt, minlength=cfg.out_dim).double() / len(yt)
-        alpha = (1.0 / freq.clamp_min(1e-4)).sqrt()
-        alpha = (alpha / (alpha * freq).sum()).float()  # mean weight 1 over the rows
+        alpha = torch.from_numpy(class_weights(y, cfg.out_dim) if weighted
+                                 else np.ones(cfg.out_dim)).float()
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     steps = args.epochs * max(1, (len(xt) + args.batch - 1) // args.batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps,
@@ -246,6 +264,13 @@ def run(args: Args) -> dict:
         metrics[k]["train_rows"] = int(len(xtr))
         metrics[k]["train_time_s"] = times[k]
         layers[k] = [(w.numpy(), b.numpy()) for w, b in model.layers()]
+        if k in ("a", "b") and args.prior_correction:
+            layers[k] = prior_corrected(layers[k], class_weights(ytr, model.cfg.out_dim))
+            metrics[k] = evaluate(k, policy_net.forward_numpy(x[held].astype(np.float64),
+                                                             *policy_net.pack_layers(layers[k])),
+                                  y[held])
+            metrics[k]["train_rows"] = len(xtr)
+            metrics[k]["train_time_s"] = times[k]
     out = Path(args.out) if args.out else policy_net.default_path("sl")
     training = {"dataset": data_path.name, "dataset_summary": header.get("summary", {}),
                 "args": asdict(args), "torch": torch.__version__}
