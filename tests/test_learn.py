@@ -125,3 +125,18 @@ def test_training_smoke(tmp_path):
     w = load_weights(out)
     assert w.header["nets"]["b"]["width"] == 8
     assert (tmp_path / "ck" / "sl-pi_a.pt").exists()
+
+
+def test_prior_correction_undoes_the_class_weights_shift():
+    pytest.importorskip("torch")
+    from quadfront.learn.train_sl import class_weights, prior_corrected
+
+    y = np.array([0] * 90 + [1] * 6 + [2] * 4)
+    alpha = class_weights(y, 4)
+    freq = np.bincount(y, minlength=4) / len(y)
+    assert np.isclose((alpha * freq).sum(), 1.0)           # mean weight 1 over the rows
+    assert alpha[2] > alpha[1] > alpha[0]                  # rarer classes weigh more
+    w = np.zeros((4, 3))
+    b = np.log(alpha)                                      # logits biased exactly by log(alpha)
+    (w2, b2), = prior_corrected([(w, b)], alpha)
+    assert np.allclose(b2, 0.0) and w2 is w
