@@ -688,11 +688,13 @@ class EngineResult:
 
 def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
             *, expected_quads: int, cell: float, seed_size: np.ndarray,
-            max_size: float, weights: tuple | None = None) -> EngineResult:
+            max_size: float, weights: tuple | None = None,
+            size_cells: int = 1500) -> EngineResult:
     """Mesh one region whose front loops (ids into ``points``) have even edge counts.
 
     ``points`` are in normalised coordinates (domain about 1 across). ``weights``
     (the eight arrays of a learned policy) selects the learned policy; None the rules.
+    ``size_cells`` bounds the size-field grid (cells a side).
     """
     used = np.unique(np.concatenate(loops))
     n_in = len(points)
@@ -705,7 +707,8 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
     # exceeded before it: every step adds at most one quad and, on average, about one vertex.
     max_steps = int(2.5 * expected_quads) + 2 * nb + 1000
     S = F.new_front_state(lpts, boundary[used], lloops, nb + 2 * max_steps + 64,
-                          max_steps + nb + 64, cell, seed_size[used], max_size)
+                          max_steps + nb + 64, cell, seed_size[used], max_size,
+                          size_cells=size_cells)
     kind = 0 if weights is None else 1
     run(S, max_steps, 40 * max_steps + 100_000, kind, dummy_weights() if weights is None else weights)
     C = S[12]

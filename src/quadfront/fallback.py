@@ -7,7 +7,16 @@
    centroid, the skipped loop vertices serving as the midpoints of the coarse
    boundary edges. Every quad is checked; the split is used only when all are
    strictly convex.
-Both are counted in the report; neither is used on most meshes.
+3. *Local split* (``local_split``, counted as ``local_split``): when a loop resists both,
+   its hole, grown by rings of quads only as far as needed, is filled by the parity split
+   of its constrained Delaunay triangles (``parity_split``: interior Steiner points only,
+   the hole's edges stay whole, new vertices untangled). The region-wide split in
+   meshing.py is left for a region where even that fails.
+All are counted in the report; none is used on most meshes.
+
+After smoothing, ``improve_worst`` re-splits the worst quads with a neighbour (two, three
+or, for a flat vertex closed off by one quad, the four-quad ladder) or re-advances the
+patch of one to three vertex rings around them.
 """
 from __future__ import annotations
 
@@ -64,13 +73,16 @@ def _convex_ok(points: np.ndarray, quads: np.ndarray, tol: float = 1e-4) -> bool
     return bool(np.all(cr > tol * ln))
 
 
-def _split_triangles(points: np.ndarray, loops: list[np.ndarray], mid_of: dict, tol: float):
+def _split_triangles(points: np.ndarray, loops: list[np.ndarray], mid_of: dict, tol: float,
+                     untangle: bool = False):
     """Quads of the polygon with holes ``loops``: its constrained Delaunay triangles, each
     split into three quads around its centroid (always convex for a proper triangle).
 
     ``mid_of`` maps an edge (a, b) (both directions) to the vertex serving as its midpoint;
     edges not in it get a new midpoint, recorded in it. Returns (new_points, quads) or None
     when the polygon is not valid or a quad is not strictly convex (relative ``tol``).
+    ``untangle``: the new vertices (all inside the polygon) may move to make every quad
+    convex (``untangle_points``) when the centroid split does not.
     """
     import shapely
 
@@ -101,9 +113,70 @@ def _split_triangles(points: np.ndarray, loops: list[np.ndarray], mid_of: dict, 
         quads.append((c, mid_of[(c, a)], g, mid_of[(b, c)]))
     newp = np.array(new_pts).reshape(-1, 2)
     q = np.array(quads, np.int64)
-    if not _convex_ok(np.vstack([points, newp]), q, tol=tol):
-        return None
+    allp = np.vstack([points, newp])
+    if not _convex_ok(allp, q, tol=tol):
+        if not untangle:
+            return None
+        allp = untangle_points(allp, q, np.arange(base, len(allp)))
+        if not _convex_ok(allp, q, tol=tol):
+            return None
+        newp = allp[base:]
     return newp, q
+
+
+_UNTANGLE_SCALES = np.array([0.3, 0.1, 0.03, 0.01, 1e-3, 1e-4])
+
+
+def untangle_points(points: np.ndarray, quads: np.ndarray, movable: np.ndarray,
+                    sweeps: int = 40, samples: int = 48, seed: int = 0) -> np.ndarray:
+    """Move the ``movable`` vertices to raise the worst scaled Jacobian of their quads.
+
+    Gauss-Seidel max-min: each vertex in turn goes to the best of a few candidate places
+    (the mean of its edge neighbours, the mean of its quads' other corners, random points
+    around it at distances from 0.3 down to 1e-4 local edge lengths, and in the box of its
+    neighbours) when
+    that raises the worst scaled Jacobian of its quads; sweeps stop when nothing moves.
+    Returns the new points (a copy); other vertices keep their coordinates exactly.
+    """
+    P = np.array(points, dtype=np.float64, copy=True)
+    rng = np.random.default_rng(seed)
+    star: dict[int, list[int]] = {}
+    for qi, q in enumerate(quads):
+        for v in q:
+            star.setdefault(int(v), []).append(qi)
+    order = [int(v) for v in movable if int(v) in star]
+    for _ in range(sweeps):
+        moved = False
+        for v in order:
+            qs = quads[star[v]]
+            nb = set()
+            for q in qs:
+                k = int(np.nonzero(q == v)[0][0])
+                nb.add(int(q[(k + 1) % 4]))
+                nb.add(int(q[(k + 3) % 4]))
+            nbp = P[sorted(nb)]
+            others = P[np.unique(qs[qs != v])]
+            h = float(np.sqrt(((nbp - P[v]) ** 2).sum(axis=1)).mean())
+            lo, hi = nbp.min(axis=0), nbp.max(axis=0)
+            scale = h * np.repeat(_UNTANGLE_SCALES, samples // (2 * len(_UNTANGLE_SCALES)) + 1)
+            jig = rng.normal(0.0, 1.0, size=(len(scale), 2)) * scale[:, None]
+            cand = np.vstack([P[v], nbp.mean(axis=0), others.mean(axis=0), P[v] + jig,
+                              lo + (hi - lo) * rng.random((samples // 2, 2))])
+            cq = np.broadcast_to(P[qs], (len(cand),) + qs.shape + (2,)).copy()
+            mask = qs == v
+            cq[:, mask] = cand[:, None, :]
+            e1 = np.roll(cq, -1, axis=2) - cq
+            e0 = cq - np.roll(cq, 1, axis=2)
+            cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
+            ln = np.linalg.norm(e0, axis=3) * np.linalg.norm(e1, axis=3)
+            w = (cr / np.maximum(ln, 1e-300)).min(axis=(1, 2))
+            b = int(np.argmax(w))
+            if w[b] > w[0] + 1e-9:
+                P[v] = cand[b]
+                moved = True
+        if not moved:
+            break
+    return P
 
 
 def _coarse_midpoints(loops: list[np.ndarray]) -> tuple[list[np.ndarray], dict]:
@@ -220,11 +293,229 @@ def region_split(points: np.ndarray, loops: list[np.ndarray]):
     return _split_triangles(points, coarse, mid_of, tol=1e-8)
 
 
+LOCAL_RINGS = (0, 1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48)
+
+
+def parity_split(points: np.ndarray, loops: list[np.ndarray], tol: float = 1e-8):
+    """Quads filling the polygon with holes ``loops`` (even edge total), its edges kept whole.
+
+    The constrained Delaunay triangles of all the loop vertices are cut by midpoints on
+    some interior edges, chosen (on a spanning tree of the triangles' adjacency, leaves
+    first) so every triangle gets one or three: a triangle with three becomes three quads
+    around its centroid, one with one is a quad (its midpoint is the fourth corner). Two
+    one-midpoint triangles on the same midpoint are one quad without it. A cell of four
+    fixed vertices that is not convex gets a pillow. The new vertices are then moved by
+    ``untangle_points``. Returns (new_points, quads) or None (invalid polygon, a quad not
+    strictly convex to the relative ``tol``).
+    """
+    import shapely
+
+    n = len(points)
+    if sum(len(lp) for lp in loops) % 2:
+        return None
+    poly = shapely.Polygon(points[loops[0]], [points[lp] for lp in loops[1:]])
+    if not poly.is_valid or poly.area <= 0:
+        return None
+    key = {tuple(points[v]): int(v) for lp in loops for v in lp}
+    if len(key) != sum(len(lp) for lp in loops):
+        return None
+    tris = []
+    for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
+        xy = np.asarray(t.exterior.coords)[:3]
+        try:
+            ids = [key[tuple(p)] for p in xy]
+        except KeyError:
+            return None
+        if polygon_area(xy) < 0:
+            ids = ids[::-1]
+        tris.append(ids)
+    bnd = set()
+    for lp in loops:
+        for a, b in zip(lp, np.roll(lp, -1)):
+            bnd.add((min(int(a), int(b)), max(int(a), int(b))))
+    edge_tris: dict[tuple[int, int], list[int]] = {}
+    for ti, (a, b, c) in enumerate(tris):
+        for i, j in ((a, b), (b, c), (c, a)):
+            edge_tris.setdefault((min(i, j), max(i, j)), []).append(ti)
+    inner = [e for e, ts in edge_tris.items() if e not in bnd]
+    if any(len(edge_tris[e]) != 2 for e in inner):
+        return None
+    split = {e: True for e in inner}
+    parity = [0] * len(tris)
+    for e in inner:
+        for ti in edge_tris[e]:
+            parity[ti] ^= 1
+    # spanning tree (BFS), then fix even triangles leaves first by toggling the parent edge
+    adj: dict[int, list[tuple[int, tuple[int, int]]]] = {}
+    for e in inner:
+        t0, t1 = edge_tris[e]
+        adj.setdefault(t0, []).append((t1, e))
+        adj.setdefault(t1, []).append((t0, e))
+    seen = [False] * len(tris)
+    parent: list[tuple[int, tuple[int, int]] | None] = [None] * len(tris)
+    order = []
+    for root in range(len(tris)):
+        if seen[root]:
+            continue
+        seen[root] = True
+        queue = [root]
+        while queue:
+            t = queue.pop(0)
+            order.append(t)
+            for u, e in adj.get(t, []):
+                if not seen[u]:
+                    seen[u] = True
+                    parent[u] = (t, e)
+                    queue.append(u)
+    for t in reversed(order):
+        if parity[t] == 1:
+            continue
+        if parent[t] is None:
+            return None
+        u, e = parent[t]
+        split[e] = not split[e]
+        parity[t] ^= 1
+        parity[u] ^= 1
+    # cells: polygons of the triangles with their midpoints; merge one-midpoint pairs
+    new_pts: list[np.ndarray] = []
+    mid: dict[tuple[int, int], int] = {}
+    for e, sp in split.items():
+        if sp:
+            new_pts.append(0.5 * (points[e[0]] + points[e[1]]))
+            mid[e] = n + len(new_pts) - 1
+
+    def cell(ids):
+        out = []
+        for i, j in zip(ids, ids[1:] + ids[:1]):
+            out.append(i)
+            e = (min(i, j), max(i, j))
+            if e in mid:
+                out.append(mid[e])
+        return out
+    cells = [cell(t) for t in tris]
+    single = {}
+    for ti, c in enumerate(cells):
+        if len(c) == 4:
+            m = next(v for v in c if v >= n)
+            single.setdefault(m, []).append(ti)
+    dead_mid = set()
+    for m, ts in single.items():
+        if len(ts) == 2:
+            t0, t1 = ts
+            c0, c1 = cells[t0], cells[t1]
+            k0 = c0.index(m)
+            k1 = c1.index(m)
+            # c0 = (.., p, m, q, ..) and c1 runs q, m, p: the union without m
+            r0 = c0[k0 + 1:] + c0[:k0]
+            r1 = c1[k1 + 1:] + c1[:k1]
+            cells[t0] = r0[:-1] + r1[:-1]
+            cells[t1] = []
+            dead_mid.add(m)
+    quads = []
+    for c in cells:
+        if not c:
+            continue
+        if len(c) == 4:
+            if all(v < n for v in c) and _min_sj(points, np.array([c])) <= tol:
+                # a non-convex cell of fixed vertices: a pillow (inner quad and a ring)
+                cp = points[c]
+                pl = pillow(points, np.array(c, np.int64))
+                ip = pl[0] if pl is not None else 0.6 * cp + 0.4 * cp.mean(axis=0)
+                base = n + len(new_pts)
+                new_pts.extend(list(ip))
+                r = list(range(base, base + 4))
+                quads.extend([[c[k], c[(k + 1) % 4], r[(k + 1) % 4], r[k]] for k in range(4)])
+                quads.append(r)
+                continue
+            quads.append(c)
+        else:
+            g = np.mean([points[v] if v < n else new_pts[v - n] for v in c], axis=0)
+            new_pts.append(g)
+            gi = n + len(new_pts) - 1
+            for k in (0, 2, 4):
+                quads.append([c[k], c[k + 1], gi, c[k - 1]])
+    allp = np.vstack([points, np.array(new_pts).reshape(-1, 2)])
+    q = np.array(quads, np.int64)
+    if dead_mid:
+        # drop the merged-away midpoints (renumber the new vertices)
+        keep = np.ones(len(allp), bool)
+        keep[list(dead_mid)] = False
+        newid = np.cumsum(keep) - 1
+        q = newid[q]
+        allp = allp[keep]
+    if not _convex_ok(allp, q, tol=tol):
+        allp = untangle_points(allp, q, np.arange(n, len(allp)))
+        if not _convex_ok(allp, q, tol=tol):
+            return None
+    return allp[n:], q
+
+
+def local_split(points: np.ndarray, quads: np.ndarray, loop: np.ndarray, others=(),
+                rings=LOCAL_RINGS):
+    """Last resort local to a loop: its hole with k rings of quads, by ``parity_split``.
+
+    The hole (the loop and the quads within ``k`` vertex rings of it, k growing from 0) is
+    filled by the parity split of its constrained Delaunay triangles. The smallest hole
+    whose quads all pass the guard's validity floor (scaled Jacobian 1e-3) wins, else the
+    smallest with strictly convex quads at all. ``others`` are (id, loop) of the loops still
+    open: one that borders the hole joins it. Returns (new points, quads, mask of the old
+    quads kept, ids of the others meshed) or None.
+    """
+    last = -1
+    fallback_res = None
+    for k in rings:
+        sel = _quads_around(quads, loop, k) if k else np.zeros(0, np.int64)
+        if len(sel) == last:
+            break
+        last = len(sel)
+        qedge = set()
+        for q in quads[sel]:
+            for j in range(4):
+                qedge.add((int(q[(j + 1) % 4]), int(q[j])))
+        used = [j for j, lp in others
+                if any((int(a), int(b)) in qedge for a, b in zip(lp, np.roll(lp, -1)))]
+        extra = [lp for j, lp in others if j in set(used)]
+        edges = _hole_boundary(quads[sel], loop, extra)
+        loops = chain_loops(edges, points)
+        if loops is None or any(len(lp) % 2 or len(lp) < 4 for lp in loops):
+            continue
+        res = parity_split(points, loops)
+        if res is None:
+            continue
+        keep = np.ones(len(quads), bool)
+        keep[sel] = False
+        out = (res[0], res[1], keep, used)
+        if _min_sj(np.vstack([points, res[0]]), res[1]) >= min(1e-3, 0.25 * _sharpest(points, loops)):
+            return out
+        if fallback_res is None:
+            fallback_res = out
+    return fallback_res
+
+
+def _sharpest(points: np.ndarray, loops: list[np.ndarray]) -> float:
+    """The smallest sine of a convex interior angle of the loops (1 when none is convex)."""
+    best = 1.0
+    for lp in loops:
+        p = points[lp]
+        a = np.roll(p, 1, axis=0) - p
+        b = np.roll(p, -1, axis=0) - p
+        cr = b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0]
+        ln = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+        sn = cr / np.maximum(ln, 1e-300)
+        sn = sn[sn > 0]
+        if len(sn):
+            best = min(best, float(sn.min()))
+    return best
+
+
 def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, counts, depth=0):
     """Close every remaining loop; returns (points, quads). Raises MeshingError if impossible."""
     from .errors import MeshingError
 
-    for loop in remaining:
+    consumed: set[int] = set()
+    for li, loop in enumerate(remaining):
+        if li in consumed:
+            continue
         done = False
         small = _close_small(points, quads, boundary, loop, counts, good_only=depth == 0)
         if small is not None:
@@ -270,6 +561,18 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
             if small is not None:
                 points, quads, boundary = small
                 done = True
+        if not done and depth == 0:
+            others = [(j, remaining[j]) for j in range(li + 1, len(remaining))
+                      if j not in consumed]
+            local = local_split(points, quads, loop, others)
+            if local is not None:
+                newp, q, keep, used = local
+                consumed.update(used)
+                points = np.vstack([points, newp])
+                boundary = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
+                quads = np.vstack([quads[keep], q])
+                counts["local_split"] = counts.get("local_split", 0) + 1
+                done = True
         if not done:
             xy = points[loop].mean(axis=0)
             raise MeshingError(f"could not close a front loop of {len(loop)} edges near "
@@ -286,8 +589,9 @@ def _min_sj(points: np.ndarray, quads: np.ndarray) -> float:
     return float(np.min(cr / np.maximum(ln, 1e-300)))
 
 
-def hexagon_split(points: np.ndarray, h: np.ndarray):
-    """Best valid split of a six-edge loop: two quads by a long diagonal, or three around a centre.
+def hexagon_split(points: np.ndarray, h: np.ndarray, ladder: bool = False):
+    """Best valid split of a six-edge loop: two quads by a long diagonal, three around a
+    centre, or (when it beats those by ``LADDER_MARGIN``) the four-quad ladder.
 
     Returns (new_points, quads, worst scaled Jacobian) or None.
     """
@@ -308,8 +612,85 @@ def hexagon_split(points: np.ndarray, h: np.ndarray):
         w = _min_sj(allp, q)
         if w > 1e-3 and (best is None or w > best[2]):
             best = (c[None], q, w)
+    if ladder:
+        lad = _ladder_split(points, h)
+        if lad is not None and lad[2] > 1e-3 and (best is None or lad[2] > best[2] + LADDER_MARGIN):
+            best = lad
     return best
 
+
+LADDER_MARGIN = 0.1
+LADDER_FLAT = math.radians(150.0)
+
+
+def _max_angle(points: np.ndarray, q: np.ndarray) -> tuple[float, int]:
+    """The largest corner angle of quad q (radians) and its corner index."""
+    p = points[q]
+    a = np.roll(p, 1, axis=0) - p
+    b = np.roll(p, -1, axis=0) - p
+    cr = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    ang = np.arctan2(cr, (a * b).sum(axis=1))
+    k = int(np.argmax(ang))
+    return float(ang[k]), k
+_LADDER_ROT = np.array([np.roll(np.arange(6), -i) for i in range(6)])
+
+
+def _ladder_eval(p: np.ndarray, c1: np.ndarray, c2: np.ndarray) -> np.ndarray:
+    """Worst scaled Jacobian of the ladder quads for hexagon rotations ``p`` (r, 6, 2) and
+    candidate new vertices c1, c2 (r, k, 2); returns (r, k)."""
+    r, k = c1.shape[:2]
+    hp = np.broadcast_to(p[:, None], (r, k, 6, 2))
+    Q = np.empty((r, k, 4, 4, 2))
+    Q[:, :, 0] = np.stack([hp[:, :, 0], hp[:, :, 1], c1, hp[:, :, 5]], axis=2)
+    Q[:, :, 1] = np.stack([hp[:, :, 1], hp[:, :, 2], c2, c1], axis=2)
+    Q[:, :, 2] = np.stack([hp[:, :, 2], hp[:, :, 3], hp[:, :, 4], c2], axis=2)
+    Q[:, :, 3] = np.stack([c1, c2, hp[:, :, 4], hp[:, :, 5]], axis=2)
+    e1 = np.roll(Q, -1, axis=3) - Q
+    e0 = Q - np.roll(Q, 1, axis=3)
+    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
+    ln = np.linalg.norm(e0, axis=4) * np.linalg.norm(e1, axis=4)
+    return (cr / np.maximum(ln, 1e-300)).min(axis=(2, 3))
+
+
+def _ladder_split(points: np.ndarray, h: np.ndarray, samples: int = 48, seed: int = 0):
+    """Best split of a six-edge loop into four quads with two new vertices (a 'ladder').
+
+    Quads (h0, h1, c1, h5), (h1, h2, c2, c1), (h2, h3, h4, c2), (c1, c2, h4, h5): h0 and h3
+    get one quad, the other four two, so a flat vertex left in one quad (a boundary vertex
+    closed off by a triangle-like quad) gets two. All six rotations are tried; c1 and c2
+    are searched among random convex combinations of the hexagon's vertices weighted
+    towards (h0, h1, h5) and (h2, h3, h4), then refined around the best. Returns
+    (new_points (2, 2), quads, worst scaled Jacobian) or None.
+    """
+    p = points[h][_LADDER_ROT]                          # (6, 6, 2)
+    rng = np.random.default_rng(seed)
+    w1 = rng.dirichlet(np.ones(6), size=samples)
+    w2 = rng.dirichlet(np.ones(6), size=samples)
+    w1[:, [0, 1, 5]] += 0.5
+    w2[:, [2, 3, 4]] += 0.5
+    w1 /= w1.sum(axis=1, keepdims=True)
+    w2 /= w2.sum(axis=1, keepdims=True)
+    c1 = np.einsum("kj,rjd->rkd", w1, p)
+    c2 = np.einsum("kj,rjd->rkd", w2, p)
+    w = _ladder_eval(p, c1, c2)
+    j = np.argmax(w, axis=1)
+    r = np.arange(6)
+    b1, b2 = c1[r, j], c2[r, j]
+    size = np.linalg.norm(p - p.mean(axis=1, keepdims=True), axis=2).mean(axis=1)
+    for scale in (0.1, 0.03):
+        d = rng.normal(0.0, scale, size=(2, samples, 2))
+        n1 = np.concatenate([b1[:, None], b1[:, None] + size[:, None, None] * d[0]], axis=1)
+        n2 = np.concatenate([b2[:, None], b2[:, None] + size[:, None, None] * d[1]], axis=1)
+        w = _ladder_eval(p, n1, n2)
+        j = np.argmax(w, axis=1)
+        b1, b2 = n1[r, j], n2[r, j]
+    ww = w[r, j]
+    i = int(np.argmax(ww))
+    hr = h[_LADDER_ROT[i]]
+    base = len(points)
+    quads = np.array([[hr[0], hr[1], base, hr[5]], [hr[1], hr[2], base + 1, base],
+                      [hr[2], hr[3], hr[4], base + 1], [base, base + 1, hr[4], hr[5]]], np.int64)
+    return np.array([b1[i], b2[i]]), quads, float(ww[i])
 
 def merge_close(points, quads, loop):
     """Close a four-edge loop with a neighbouring quad as a hexagon split.
@@ -378,8 +759,8 @@ def _quads_around(quads, loop, rings):
     return np.nonzero(sel)[0]
 
 
-def _hole_boundary(qs, loop):
-    """Directed boundary (interior on the left) of the selected quads plus the loop's hole."""
+def _hole_boundary(qs, loop, extra=()):
+    """Directed boundary (interior on the left) of the selected quads plus the loops' holes."""
     cnt: dict[tuple[int, int], int] = {}
     order = []
     for q in qs:
@@ -387,11 +768,12 @@ def _hole_boundary(qs, loop):
             e = (int(q[k]), int(q[(k + 1) % 4]))
             order.append(e)
             cnt[e] = cnt.get(e, 0) + 1
-    m = len(loop)
-    for k in range(m):
-        e = (int(loop[k]), int(loop[(k + 1) % m]))
-        order.append(e)
-        cnt[e] = cnt.get(e, 0) + 1
+    for lp in (loop, *extra):
+        m = len(lp)
+        for k in range(m):
+            e = (int(lp[k]), int(lp[(k + 1) % m]))
+            order.append(e)
+            cnt[e] = cnt.get(e, 0) + 1
     return [e for e in order if (e[1], e[0]) not in cnt]
 
 
@@ -405,13 +787,19 @@ def _loop_sizes(points, loops):
 
 
 def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fixed: np.ndarray,
-                  advance_fn, *, threshold: float = 0.3, max_patches: int = 2000):
+                  advance_fn, *, threshold: float = 0.3, max_patches: int = 2000,
+                  rings: int = 3):
     """Re-mesh the patch around each quad whose scaled Jacobian is below ``threshold``.
 
-    The patch (the bad quad and the quads sharing a vertex with it, same region) is
-    removed and its hole meshed again by the advancing front, from a fresh start; the new
-    patch is kept only when its worst scaled Jacobian beats the old one. Fixed (boundary)
-    vertices stay where they are. Returns (points, quads, region, number of patches replaced).
+    Candidates: the quad and an edge neighbour re-split as a hexagon (``_swap``; the ladder
+    only below a flat corner and, short of the threshold, only when it adds no EP), and the
+    patches of the quads within one, two, three vertex rings (same region) whose hole is
+    meshed again by the advancing front from a fresh start. Rings beyond the first are
+    tried while the threshold is not reached, for at most about as many quads in all as the
+    mesh has, and not when the quad's worst corner is a fixed corner too sharp for the
+    threshold. The best candidate is kept when its worst scaled Jacobian beats the old one
+    by 0.05. Fixed (boundary) vertices stay where they are. Returns (points, quads, region,
+    number of patches replaced).
     """
     from .quality import per_quad_scaled_jacobian
 
@@ -432,56 +820,69 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     new_region: list[int] = []
     replaced = 0
     base = n
+    # quads re-meshed in patches beyond the first ring, at most about the mesh's size (the
+    # work stays linear on meshes with many bad quads: slivers of sharp inputs)
+    budget = len(quads)
+    lazy: dict = {}
+
+    def valence():
+        if not lazy:
+            lazy["val"], bmask = _valence_counts(quads, n)
+            lazy["bnd"] = bmask | fixed
+        return lazy["val"], lazy["bnd"]
+
+    def acceptable(w, old, q_old, q_new):
+        # a swap better by a margin; a ladder (two new vertices of valence 3) below the
+        # threshold only when it adds no extraordinary point
+        if w <= old + 0.05:
+            return False
+        return w >= threshold or len(q_new) < len(q_old) + 2 or \
+            _ep_delta(q_old, q_new, *valence(), n) <= 0
+
     for qi in bad:
         if touched[qi]:
             continue
-        verts = quads[qi]
-        patch = np.unique(np.concatenate([vq[starts[v]:starts[v + 1]] for v in verts]))
-        patch = patch[(region[patch] == region[qi]) & alive[patch] & ~touched[patch]]
-        if qi not in patch:
-            continue
-        swap = _swap(points, quads, region, alive, touched, vq, starts, qi)
-        if swap is not None and swap[2] > float(sj[qi]) + 0.05:
-            nb, q, _, newp = swap
-            q = q.copy()
-            isnew = q >= n
-            q[isnew] = q[isnew] - n + base
-            base += len(newp)
-            new_pts.append(newp)
-            new_quads.append(q)
-            new_region.extend([int(region[qi])] * len(q))
-            alive[[qi, nb]] = False
-            touched[[qi, nb]] = True
-            replaced += 1
-            continue
-        edges = _hole_boundary(quads[patch], np.zeros(0, np.int64))
-        loops = chain_loops(edges, points)
-        if loops is None or len(loops) != 1 or len(loops[0]) % 2:
-            continue
-        loop = loops[0]
-        if len(set(loop.tolist())) != len(loop):
-            continue
-        old = float(sj[patch].min())
         best = None
-        if len(loop) == 6:
-            hx = hexagon_split(points, loop)
-            if hx is not None:
-                best = (hx[0], hx[1], hx[2])
-        sizes = _loop_sizes(points, [loop])
-        try:
-            res = advance_fn(points, [loop], fixed.astype(np.int64), sizes,
-                             float(sizes[loop].max()))
-        except Exception:  # a patch that cannot be re-advanced keeps its quads
-            res = None
-        if res is not None and not res.remaining and len(res.quads):
-            newp = res.points[n:]
-            allp = np.vstack([points, newp])
-            w = _min_sj(allp, res.quads)
-            if best is None or w > best[2]:
-                best = (newp, res.quads, w)
-        if best is None or best[2] <= old + 0.05:
+        swap = _swap(points, quads, region, alive, touched, vq, starts, qi)
+        if swap is not None:
+            gone = np.array([qi, swap[0]])
+            if acceptable(swap[2], float(sj[qi]), quads[gone], swap[1]):
+                best = (swap[3], swap[1], swap[2], gone)
+        # patches of one, two, three vertex rings around the quad: a larger hole gives the
+        # front room to move the quad's irregularity (a flat boundary vertex closed by one
+        # quad, a sliver where two fronts met) inside, where it costs an interior EP only
+        verts = {int(v) for v in quads[qi]}
+        patch = np.zeros(0, np.int64)
+        # a quad whose worst corner sits in a fixed corner too sharp to reach the threshold
+        # cannot be fixed by a larger patch: one ring only
+        k = _worst_corner(points, quads[qi])
+        v = int(quads[qi][k])
+        reach = rings if budget > 0 else 1
+        if fixed[v] and _corner_total(points, quads, vq[starts[v]:starts[v + 1]], v) \
+                < math.asin(min(threshold, 1.0)):
+            reach = 1
+        for _ring in range(reach):
+            if best is not None and best[2] >= threshold:
+                break
+            grown = np.unique(np.concatenate([vq[starts[v]:starts[v + 1]] for v in verts]))
+            grown = grown[(region[grown] == region[qi]) & alive[grown] & ~touched[grown]]
+            if qi not in grown or len(grown) == len(patch):
+                break
+            patch = grown
+            if _ring:
+                budget -= len(patch)
+            verts = {int(v) for v in quads[patch].ravel()}
+            cand = _repatch(points, quads, patch, fixed, advance_fn, n)
+            if cand is None:
+                continue
+            old = float(sj[patch].min())
+            if (best is None or cand[2] > best[2]) and cand[2] > old + 0.05:
+                best = (cand[0], cand[1], cand[2], patch)
+        if best is None:
             continue
-        newp, q, _ = best
+        newp, q, _, gone = best
+        if lazy:
+            _ep_delta(quads[gone], q, lazy["val"], lazy["bnd"], n, apply=True)
         # renumber the patch's new vertices into the global list
         q = q.copy()
         isnew = q >= n
@@ -490,8 +891,8 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
         new_pts.append(newp)
         new_quads.append(q)
         new_region.extend([int(region[qi])] * len(q))
-        alive[patch] = False
-        touched[patch] = True
+        alive[gone] = False
+        touched[gone] = True
         replaced += 1
     if not replaced:
         return points, quads, region, 0
@@ -499,6 +900,103 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     quads = np.vstack([quads[alive]] + new_quads)
     region = np.concatenate([region[alive], np.array(new_region, region.dtype)])
     return points, quads, region, replaced
+
+
+def _edges(quads: np.ndarray) -> set:
+    out = set()
+    for q in quads:
+        for k in range(4):
+            a, b = int(q[k]), int(q[(k + 1) % 4])
+            out.add((min(a, b), max(a, b)))
+    return out
+
+
+def _valence_counts(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Edges at each vertex of the mesh, and the mask of vertices on its boundary."""
+    a = quads.ravel()
+    b = np.roll(quads, -1, axis=1).ravel()
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    u, c = np.unique(key, return_counts=True)
+    lo, hi = u // n, u % n
+    val = np.bincount(np.concatenate([lo, hi]), minlength=n).astype(np.int64)
+    mask = np.zeros(n, bool)
+    mask[lo[c == 1]] = True
+    mask[hi[c == 1]] = True
+    return val, mask
+
+
+def _ep_delta(q_old, q_new, val, on_bnd, n, apply=False) -> int:
+    """Change in the number of interior vertices of valence != 4 when the quads ``q_old``
+    are replaced by ``q_new`` (new vertices: ids >= n); ``apply`` updates ``val``."""
+    eo, en = _edges(q_old), _edges(q_new)
+    d: dict[int, int] = {}
+    for a, b in eo - en:
+        d[a] = d.get(a, 0) - 1
+        d[b] = d.get(b, 0) - 1
+    for a, b in en - eo:
+        d[a] = d.get(a, 0) + 1
+        d[b] = d.get(b, 0) + 1
+    delta = 0
+    for v, dv in d.items():
+        if v >= n:
+            delta += int(dv != 4)
+        elif not on_bnd[v]:
+            delta += int(val[v] + dv != 4) - int(val[v] != 4)
+            if apply:
+                val[v] += dv
+    return delta
+
+
+def _worst_corner(points: np.ndarray, q: np.ndarray) -> int:
+    """Index of the corner of quad q with the smallest scaled Jacobian."""
+    p = points[q]
+    e1 = np.roll(p, -1, axis=0) - p
+    e0 = p - np.roll(p, 1, axis=0)
+    cr = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
+    return int(np.argmin(cr / np.maximum(np.linalg.norm(e0, axis=1) *
+                                         np.linalg.norm(e1, axis=1), 1e-300)))
+
+
+def _corner_total(points: np.ndarray, quads: np.ndarray, around: np.ndarray, v: int) -> float:
+    """Sum of the corner angles at vertex v of the quads ``around`` it (radians)."""
+    tot = 0.0
+    for q in quads[around]:
+        k = int(np.nonzero(q == v)[0][0])
+        a = points[q[(k + 3) % 4]] - points[v]
+        b = points[q[(k + 1) % 4]] - points[v]
+        tot += math.atan2(abs(a[0] * b[1] - a[1] * b[0]), float(a @ b))
+    return tot
+
+
+def _repatch(points, quads, patch, fixed, advance_fn, n):
+    """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
+
+    Returns (new points, quads, worst scaled Jacobian) or None.
+    """
+    edges = _hole_boundary(quads[patch], np.zeros(0, np.int64))
+    loops = chain_loops(edges, points)
+    if loops is None or len(loops) != 1 or len(loops[0]) % 2:
+        return None
+    loop = loops[0]
+    if len(set(loop.tolist())) != len(loop):
+        return None
+    best = None
+    if len(loop) == 6:
+        hx = hexagon_split(points, loop)
+        if hx is not None:
+            best = (hx[0], hx[1], hx[2])
+    sizes = _loop_sizes(points, [loop])
+    try:
+        res = advance_fn(points, [loop], fixed.astype(np.int64), sizes,
+                         float(sizes[loop].max()))
+    except Exception:  # a patch that cannot be re-advanced keeps its quads
+        res = None
+    if res is not None and not res.remaining and len(res.quads):
+        newp = res.points[n:]
+        w = _min_sj(np.vstack([points, newp]), res.quads)
+        if best is None or w > best[2]:
+            best = (newp, res.quads, w)
+    return best
 
 
 def _union_hexagon(p: list[int], k: int, n: list[int]) -> np.ndarray | None:
@@ -519,10 +1017,15 @@ def _union_hexagon(p: list[int], k: int, n: list[int]) -> np.ndarray | None:
 def _swap(points, quads, region, alive, touched, vq, starts, qi):
     """Best re-split of quad qi and one edge neighbour as a hexagon (the quad 'diagonal swap').
 
-    Returns (neighbour, quads, worst scaled Jacobian of the pair's replacement, new points)
-    or None.
+    The four-quad ladder is tried only when qi has a flat corner (over ``LADDER_FLAT``) at a
+    vertex of no other quad: a boundary vertex the quad closes off although the boundary is
+    nearly straight there, which no two- or three-quad split can give a second quad. Returns (neighbour, quads, worst scaled
+    Jacobian of the pair's replacement, new points) or None.
     """
     q = [int(v) for v in quads[qi]]
+    k = _max_angle(points, quads[qi])
+    v = q[k[1]]
+    ladder = k[0] > LADDER_FLAT and starts[v + 1] - starts[v] == 1
     best = None
     for k in range(4):
         a, b = q[k], q[(k + 1) % 4]
@@ -533,7 +1036,7 @@ def _swap(points, quads, region, alive, touched, vq, starts, qi):
             hexa = _union_hexagon(q, k, [int(v) for v in quads[nb]])
             if hexa is None:
                 continue
-            hx = hexagon_split(points, hexa)
+            hx = hexagon_split(points, hexa, ladder=ladder)
             if hx is not None and (best is None or hx[2] > best[2]):
                 best = (int(nb), hx[1], hx[2], hx[0])
     return best

@@ -30,12 +30,14 @@ KEY_SIZE_WEIGHT = 0.5
 
 def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
                     cap_points: int, cap_quads: int, cell: float, seed_size: np.ndarray,
-                    max_size: float, grading: float = 0.3):
+                    max_size: float, grading: float = 0.3, size_cells: int = 1500):
     """Build the front state for the loops of one region (ids into ``points``).
 
     ``seed_size`` is the seed size s(i) at every point (boundary points), from
     which a gradation-limited size field (growth ``grading`` per unit distance,
-    capped at ``max_size``) is spread over a background grid.
+    capped at ``max_size``) is spread over a background grid of at most ``size_cells``
+    cells a side (a small re-meshed patch asks for fewer: one tiny edge must not make it
+    pay for a 1500 x 1500 grid).
     """
     n0 = len(points)
     nb = sum(len(lp) for lp in loops)
@@ -71,7 +73,7 @@ def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.nda
     bpts = np.concatenate(loops)
     smin = float(seed_size[bpts].min())
     span = float(max(hi[0] - lo[0], hi[1] - lo[1]))
-    scell = max(0.5 * smin, span / 1500.0)
+    scell = max(0.5 * smin, span / float(size_cells))
     snx = int(math.ceil((hi[0] - lo[0]) / scell)) + 1
     sny = int(math.ceil((hi[1] - lo[1]) / scell)) + 1
     SG = np.full((sny, snx), max_size)

@@ -381,6 +381,9 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     return points[len(P):], out
 
 
+PATCH_SIZE_CELLS = 200   # size-field grid of a re-meshed patch (a few dozen seeds)
+
+
 def _advance_patch(pts, lps, bnd, sizes, mx):
     """The engine on the hole of a removed patch (normalised coordinates)."""
     from .engine import advance
@@ -388,7 +391,7 @@ def _advance_patch(pts, lps, bnd, sizes, mx):
     e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
     cell = 2.0 * float(np.median(sizes[np.concatenate(lps)]))
     return advance(pts, lps, bnd, expected_quads=e, cell=cell,
-                   seed_size=np.maximum(sizes, 1e-12), max_size=mx)
+                   seed_size=np.maximum(sizes, 1e-12), max_size=mx, size_cells=PATCH_SIZE_CELLS)
 
 
 def _compact(points, quads, n_fixed):

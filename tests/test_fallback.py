@@ -1,0 +1,144 @@
+"""Last resorts and clean-ups of fallback.py on small hand-made cases."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import MultiPolygon, Polygon
+
+import quadfront
+from quadfront import fallback
+from quadfront.quality import per_quad_scaled_jacobian
+from quadfront.validate import check
+
+
+def _quads_of(points, loops, res):
+    newp, q = res
+    return np.vstack([points, newp]), q
+
+
+def _assert_fills(points, loops, allp, q):
+    """Valid, conformal, covers the polygon exactly, keeps every loop edge whole."""
+    poly = Polygon(points[loops[0]], [points[lp] for lp in loops[1:]])
+    assert check(allp, q, poly) == []
+    edges = {}
+    for quad in q:
+        for k in range(4):
+            a, b = int(quad[k]), int(quad[(k + 1) % 4])
+            edges[(a, b)] = edges.get((a, b), 0) + 1
+    for lp in loops:
+        for a, b in zip(lp, np.roll(lp, -1)):
+            assert edges.get((int(a), int(b)), 0) == 1, "a loop edge was split or lost"
+
+
+def _sliver(n_short=12):
+    """A thin strip: one long edge against ``n_short`` short ones, a sub-degree tip."""
+    x = np.linspace(0.0, 1.0, n_short + 1)
+    bottom = np.column_stack([x, 0.01 * np.sin(7 * x) * x])
+    top = np.array([[1.02, 0.03]])
+    return np.vstack([bottom, top])
+
+
+def test_parity_split_fills_a_sliver_loop_with_its_edges_whole():
+    pts = _sliver()
+    loop = np.arange(len(pts))
+    res = fallback.parity_split(pts, [loop])
+    assert res is not None
+    allp, q = _quads_of(pts, [loop], res)
+    _assert_fills(pts, [loop], allp, q)
+
+
+@pytest.mark.parametrize("n", [4, 6, 10, 16])
+def test_parity_split_of_even_polygons(n):
+    rng = np.random.default_rng(n)
+    t = np.sort(rng.uniform(0, 2 * np.pi, n))
+    r = rng.uniform(0.5, 1.0, n)
+    pts = np.column_stack([r * np.cos(t), r * np.sin(t)])
+    loop = np.arange(n)
+    res = fallback.parity_split(pts, [loop])
+    assert res is not None
+    allp, q = _quads_of(pts, [loop], res)
+    _assert_fills(pts, [loop], allp, q)
+
+
+def test_parity_split_with_a_hole():
+    outer = np.array([(0, 0), (1, 0), (2, 0), (3, 0), (3, 3), (0, 3)], float)
+    hole = np.array([(1, 1), (1, 2), (2, 2), (2, 1)], float)   # clockwise
+    pts = np.vstack([outer, hole])
+    loops = [np.arange(6), np.arange(6, 10)]
+    res = fallback.parity_split(pts, loops)
+    assert res is not None
+    allp, q = _quads_of(pts, loops, res)
+    _assert_fills(pts, loops, allp, q)
+
+
+def test_parity_split_refuses_an_odd_polygon():
+    pts = np.array([(0, 0), (1, 0), (1, 1), (0.5, 1.5), (0, 1)], float)
+    assert fallback.parity_split(pts, [np.arange(5)]) is None
+
+
+def test_local_split_closes_a_stuck_sliver_loop_without_touching_other_quads():
+    pts = _sliver()
+    loop = np.arange(len(pts))
+    # an unrelated quad elsewhere must survive
+    far = np.array([(5, 5), (6, 5), (6, 6), (5, 6)], float)
+    allpts = np.vstack([pts, far])
+    quads = np.array([[len(pts), len(pts) + 1, len(pts) + 2, len(pts) + 3]])
+    res = fallback.local_split(allpts, quads, loop)
+    assert res is not None
+    newp, q, keep, used = res
+    assert keep.tolist() == [True] and used == []
+    domain = MultiPolygon([Polygon(pts), Polygon(far)])
+    assert check(np.vstack([allpts, newp]), np.vstack([quads[keep], q]), domain) == []
+
+
+def _flat_boundary_pair():
+    """Two quads: T closes the boundary vertex 1 (turn of 3.4 degrees) alone, N beside it."""
+    pts = np.array([(0, 0), (1, -0.03), (2, 0), (3, 0), (3, 1), (1, 1)], float)
+    quads = np.array([[0, 1, 2, 5], [2, 3, 4, 5]])
+    return pts, quads
+
+
+def test_ladder_gives_the_flat_boundary_vertex_a_second_quad():
+    pts, quads = _flat_boundary_pair()
+    assert per_quad_scaled_jacobian(pts, quads).min() < 0.1
+    newp, q, w = fallback._ladder_split(pts, np.array([1, 2, 3, 4, 5, 0]))
+    allp = np.vstack([pts, newp])
+    assert w >= 0.3
+    assert check(allp, q, Polygon(pts)) == []
+    assert (q == 1).any(axis=1).sum() == 2
+
+
+def test_improve_worst_removes_a_triangle_like_boundary_quad():
+    from quadfront.meshing import _advance_patch
+
+    pts, quads = _flat_boundary_pair()
+    fixed = np.ones(len(pts), bool)
+    region = np.zeros(len(quads), np.int32)
+    p2, q2, r2, done = fallback.improve_worst(pts, quads, region, fixed, _advance_patch)
+    assert done >= 1 and len(r2) == len(q2)
+    assert check(p2, q2, Polygon(pts)) == []
+    assert per_quad_scaled_jacobian(p2, q2).min() >= 0.3
+    assert (q2 == 1).any(axis=1).sum() >= 2
+
+
+def test_untangle_points_makes_a_folded_star_convex():
+    # a centre vertex pushed outside its star of four quads
+    pts = np.array([(0, 0), (1, 0), (2, 0), (2, 1), (2, 2), (1, 2), (0, 2), (0, 1),
+                    (2.6, 1.7)], float)
+    quads = np.array([[0, 1, 8, 7], [1, 2, 3, 8], [8, 3, 4, 5], [7, 8, 5, 6]])
+    assert per_quad_scaled_jacobian(pts, quads).min() < 0
+    out = fallback.untangle_points(pts, quads, np.array([8]))
+    assert np.array_equal(out[:8], pts[:8])
+    assert per_quad_scaled_jacobian(out, quads).min() > 0.9
+
+
+def test_paper_polygon_is_closed_locally():
+    """A random polygon of the paper's kind whose engine run gets stuck in a sliver: the
+    stuck loop is closed by a local last resort, never by re-meshing the whole region."""
+    from quadfront.learn.data import make_domain
+
+    dom, size = make_domain("paper", 99, 0)
+    m = quadfront.mesh(dom, size)
+    fb = m.report()["fallbacks"]
+    assert "region_split" not in fb
+    assert m.report()["sj_mean"] > 0.6
