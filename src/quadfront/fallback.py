@@ -477,7 +477,7 @@ def local_split(points: np.ndarray, quads: np.ndarray, loop: np.ndarray, others=
         extra = [lp for j, lp in others if j in set(used)]
         edges = _hole_boundary(quads[sel], loop, extra)
         loops = chain_loops(edges, points)
-        if loops is None or any(len(lp) % 2 or len(lp) < 4 for lp in loops):
+        if not loops or any(len(lp) % 2 or len(lp) < 4 for lp in loops):
             continue
         res = parity_split(points, loops)
         if res is None:
@@ -525,7 +525,7 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
             sel = _quads_around(quads, loop, rings)
             edges = _hole_boundary(quads[sel], loop)
             loops = chain_loops(edges, points)
-            if loops is None or any(len(lp) % 2 for lp in loops):
+            if not loops or any(len(lp) % 2 for lp in loops):
                 continue
             sizes = _loop_sizes(points, loops)
             keep = np.ones(len(quads), bool)

@@ -143,6 +143,9 @@ def episode(job: tuple) -> dict:
                  validate=False)
     except QuadfrontError as exc:
         return {"dom": d, "seed": ep_seed, "valid": False, "error": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - a bug the noise found: counted, training goes on
+        return {"dom": d, "seed": ep_seed, "valid": False, "error": f"{type(exc).__name__}: {exc}",
+                "crash": True}
     rep = m.report()
     valid = not m.validate()
     steps = max(rep.get("steps", 0), 1)
@@ -231,7 +234,7 @@ class Store:
 
 def _summary(recs: Sequence[dict]) -> dict:
     ok = [r for r in recs if r.get("valid")]
-    return {"valid": len(ok), "n": len(recs),
+    return {"valid": len(ok), "n": len(recs), "crashes": sum(bool(r.get("crash")) for r in recs),
             "r_fin": float(np.mean([r["r_fin"] for r in ok])) if ok else None,
             "ep_frac": float(np.mean([r["ep_frac"] for r in ok])) if ok else None,
             "sj_mean": float(np.mean([r["sj_mean"] for r in ok])) if ok else None,
