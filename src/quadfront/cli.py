@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from quadfront import __version__, examples
+from quadfront.meshing import DEFAULT_POLICY, POLICIES
 from quadfront.errors import DomainError, OptionError, QuadfrontError
 
 __all__ = ["main"]
@@ -110,8 +111,8 @@ def _parser() -> _Parser:
     p.add_argument("--size", metavar="H", type=_number,
                    help="approximate element size in domain units "
                         "(default: 0.05 times the larger side of the bounding box)")
-    p.add_argument("--policy", default="rules",
-                   help="decision policy (default: rules; an unknown name lists the available)")
+    p.add_argument("--policy", default=DEFAULT_POLICY,
+                   help=f"decision policy: {', '.join(POLICIES)} (default: {DEFAULT_POLICY})")
     p.add_argument("--seed", metavar="N", type=int, default=0,
                    help="random seed of the policy (default: 0)")
     p.add_argument("--plot", metavar="PNG", help="also draw the mesh into this PNG file")

@@ -15,7 +15,7 @@ from .errors import MeshingError, OptionError, SizeError
 from .geometry import polygon_area
 from .seeding import Seeds, seed
 
-POLICIES = ("rules", "sl")
+POLICIES = ("rules", "sl", "rl")
 DEFAULT_POLICY = "rules"
 _WEIGHTS: dict = {}
 

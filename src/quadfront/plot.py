@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -24,6 +25,7 @@ __all__ = ["extraordinary_points", "plot", "save_png", "scaled_jacobian"]
 _COLORS = (None, "quality", "region")
 _EDGE_COLOR = "0.15"
 _EP_COLOR = "red"
+_HIGHLIGHT_COLOR = "magenta"
 
 
 def plot(
@@ -36,12 +38,17 @@ def plot(
     region: np.ndarray | None = None,
     title: str | None = None,
     zoom: tuple[float, float, float, float] | None = None,
+    boxes: Sequence[tuple[float, float, float, float]] | None = None,
+    highlight: Sequence[int] | None = None,
 ) -> Axes:
     """Draw the mesh edges and extraordinary points on ``ax`` (default: the current axes).
 
     ``ep_mask`` (n,) bool marks the vertices drawn as red dots; by default the interior vertices
     of valence != 4. ``color`` is None (edges only), "quality" (faces by scaled Jacobian, with a
     colour bar) or "region" (faces by ``region`` id). ``zoom`` = (xmin, ymin, xmax, ymax).
+    ``boxes``: windows (xmin, ymin, xmax, ymax) outlined in red and numbered 1, 2, ... (the
+    places that zoom panels show, see `save_png`). ``highlight``: ids of quads outlined thick
+    in magenta (e.g. the worst one).
     """
     points, quads = _checked(points, quads)
     if color not in _COLORS:
@@ -86,6 +93,16 @@ def plot(
         pad = 0.02 * float(max(hi - lo)) or 1.0
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    if highlight is not None and len(highlight):
+        ids = np.asarray(highlight, dtype=np.int64).reshape(-1)
+        if ids.min() < 0 or ids.max() >= len(quads):
+            raise QuadfrontError(f"highlight refers to quads {ids.min()}..{ids.max()} "
+                                 f"but there are {len(quads)}")
+        ring = points[quads[ids]][:, [0, 1, 2, 3, 0]]  # (k, 5, 2) closed outlines
+        path = np.concatenate([ring, np.full((len(ids), 1, 2), np.nan)], axis=1).reshape(-1, 2)
+        ax.plot(path[:, 0], path[:, 1], color=_HIGHLIGHT_COLOR, linewidth=2.0, zorder=4)
+    for k, window in enumerate(boxes or (), start=1):
+        _draw_box(ax, window, str(k) if len(boxes) > 1 else None)
     ax.set_axis_off()
     if title:
         ax.set_title(title)
@@ -99,11 +116,15 @@ def save_png(
     *,
     dpi: int = 150,
     width: float = 8.0,
+    zooms: Sequence[tuple[float, float, float, float]] | None = None,
+    zoom_titles: Sequence[str] | None = None,
     **kw: Any,
 ) -> Path:
     """Write a PNG of the mesh (``width`` inches wide at ``dpi``) atomically; return the path.
 
-    Keyword arguments go to :func:`plot`.
+    Keyword arguments go to :func:`plot`. ``zooms``: windows (xmin, ymin, xmax, ymax) shown
+    magnified in panels to the right of the whole mesh (stacked, one per window, titled by
+    ``zoom_titles``); each window is outlined and numbered on the main view.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -126,15 +147,91 @@ def save_png(
     if kw.get("title"):
         height += 0.4
 
-    fig = Figure(figsize=(width, height), dpi=dpi)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    plot(points, quads, ax=ax, **kw)
-    fig.tight_layout(pad=0.3)
+    if zooms:
+        fig = _zoom_figure(points, quads, zooms, zoom_titles, width, height, dpi, kw)
+    else:
+        fig = Figure(figsize=(width, height), dpi=dpi)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        plot(points, quads, ax=ax, **kw)
+        fig.tight_layout(pad=0.3)
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
     return path
+
+
+ZOOM_SHARE = 0.36
+"""Share of the figure width given to the column of zoom panels of a tall mesh (`save_png`)."""
+WIDE = 0.75
+"""A mesh whose height / width is below this gets its zoom panels in a row underneath."""
+
+
+def _zoom_figure(points: np.ndarray, quads: np.ndarray, zooms: Sequence[tuple], titles:
+                 Sequence[str] | None, width: float, height: float, dpi: int,
+                 kw: dict[str, Any]) -> Any:
+    """The whole mesh (windows outlined) and one magnified panel per window.
+
+    Panels go in a column to the right of a tall or square mesh, in a row under a wide one.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    zooms = [tuple(float(v) for v in z) for z in zooms]
+    for z in zooms:
+        if len(z) != 4 or not (z[2] > z[0] and z[3] > z[1]):
+            raise QuadfrontError(f"a zoom window must be (xmin, ymin, xmax, ymax), got {z}")
+    titles = list(titles or [])
+    if len(titles) > len(zooms):
+        raise QuadfrontError(f"{len(titles)} zoom titles for {len(zooms)} zoom windows")
+    n = len(zooms)
+    panel_aspect = max((z[3] - z[1]) / (z[2] - z[0]) for z in zooms)
+    title_h = 0.45  # inches for a panel's title
+    top = 0.5 if kw.get("title") else 0.0  # inches for the figure's title
+    if kw.get("title"):
+        height -= 0.4  # save_png's allowance for an axes title; the figure's is ``top``
+    if height / width < WIDE:  # a row of panels under the mesh
+        panel_w = width / n
+        panel_h = panel_aspect * panel_w + title_h
+        fig_h = height + panel_h + top
+        fig = Figure(figsize=(width, fig_h), dpi=dpi)
+        grid = fig.add_gridspec(2, n, height_ratios=(height, panel_h))
+        main, cells = grid[0, :], [grid[1, k] for k in range(n)]
+    else:  # a column of panels right of the mesh
+        side = ZOOM_SHARE * width
+        main_h = height * (width - side) / width
+        panel_h = panel_aspect * side + title_h
+        fig_h = max(main_h, n * panel_h) + top
+        fig = Figure(figsize=(width, fig_h), dpi=dpi)
+        grid = fig.add_gridspec(n, 2, width_ratios=(width - side, side))
+        main, cells = grid[:, 0], [grid[k, 1] for k in range(n)]
+    FigureCanvasAgg(fig)
+    panel_kw = {k: v for k, v in kw.items() if k not in ("title", "zoom")}
+    plot(points, quads, ax=fig.add_subplot(main), boxes=zooms, zoom=kw.get("zoom"), **panel_kw)
+    if kw.get("title"):
+        fig.suptitle(kw["title"], y=1.0 - 0.1 / fig_h, va="top")
+    for k, (z, cell) in enumerate(zip(zooms, cells)):
+        label = titles[k] if k < len(titles) else ""
+        if n > 1:
+            label = f"({k + 1}) {label}".strip()
+        ax = fig.add_subplot(cell)
+        plot(points, quads, ax=ax, zoom=z, title=label or None, **panel_kw)
+        _draw_box(ax, z, None)
+    fig.tight_layout(pad=0.3, rect=(0.0, 0.0, 1.0, 1.0 - top / fig_h))
+    return fig
+
+
+def _draw_box(ax: Axes, window: Sequence[float], label: str | None) -> None:
+    """Outline ``window`` (xmin, ymin, xmax, ymax) in red, with ``label`` at its top left."""
+    from matplotlib.patches import Rectangle
+
+    xmin, ymin, xmax, ymax = (float(v) for v in window)
+    ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False,
+                           edgecolor=_EP_COLOR, linewidth=1.2, zorder=4))
+    if label:
+        ax.annotate(label, (xmin, ymax), xytext=(2, -2), textcoords="offset points",
+                    ha="left", va="top", color=_EP_COLOR, fontsize=9, fontweight="bold",
+                    zorder=5)
 
 
 def scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:

@@ -4,6 +4,8 @@
                             [--gmsh | --gmsh-seeds] [--limit N] [--only NAMES]
     quadfront bench speed [--quads 100000] [--policy rules] [--repeat 1]
     quadfront bench startup
+    quadfront bench paper [--policies rules,sl,rl] [--no-gmsh] [--size-factor F] [--jobs N]
+                          [--json FILE] [--markdown FILE] [--figures DIR]
 
 ``quality`` meshes every case of a suite in worker processes (spawned; a case that raises,
 hangs past ``--timeout`` or kills its worker is reported as invalid, never fatal), validates
@@ -12,6 +14,9 @@ every mesh and prints one row per case and a summary; ``--gmsh`` adds Gmsh's all
 side (``--gmsh-seeds``: on quadfront's boundary seeds, so both share the boundary).
 ``speed`` times quadfront and Gmsh on the same ~100k-quad domain in one run. ``startup`` times the ``quadfront mesh`` command end to end. Output is plain text tables;
 results are printed in case order, so the output depends only on the measurements.
+
+``paper`` meshes the paper's five domains (`quadfront.bench.paper`) with every available
+policy and Gmsh's all-quad routes, and prints the paper's Table 2 columns with R_fin.
 """
 
 from __future__ import annotations
@@ -164,8 +169,10 @@ def _warm_up(policy: str) -> None:
         pass
 
 
-def _worker(conn: Connection) -> None:
-    """Worker process: run the tasks received on ``conn`` until it receives None."""
+def _worker(conn: Connection, run: Callable[[Any], dict[str, Any]] | None = None) -> None:
+    """Worker process: run the tasks received on ``conn`` (by ``run``, default `run_task`)
+    until it receives None."""
+    run = run or run_task
     warm: set[str] = set()
     while True:
         task = conn.recv()
@@ -175,7 +182,7 @@ def _worker(conn: Connection) -> None:
             if task.mesher == "quadfront" and task.policy not in warm:
                 _warm_up(task.policy)
                 warm.add(task.policy)
-            rec = run_task(task)
+            rec = run(task)
         except BaseException as exc:  # noqa: BLE001 - e.g. an import error outside the case
             rec = {"valid": False, "error": _error(exc)}
         conn.send(rec)
@@ -189,16 +196,21 @@ class _Slot:
     started: float = field(default=0.0)
 
 
-def run_tasks(tasks: Sequence[Task], *, jobs: int = 2, timeout: float | None = None,
-              progress: Callable[[int, dict[str, Any]], None] | None = None
-              ) -> list[dict[str, Any]]:
-    """Records of `run_task` for every task, in task order.
+def run_tasks(tasks: Sequence[Any], *, jobs: int = 2, timeout: float | None = None,
+              progress: Callable[[int, dict[str, Any]], None] | None = None,
+              run: Callable[[Any], dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+    """Records of `run_task` (or of ``run``) for every task, in task order.
 
     ``jobs`` >= 1: that many spawned worker processes; a quadfront task running longer than
-    ``timeout`` seconds (a Gmsh task: its own limit plus a margin), or whose worker dies, is
-    recorded as failed and its worker replaced. ``jobs`` 0: run in this process (no
-    isolation, no timeout).
+    ``timeout`` seconds (a Gmsh task: its own limit plus a margin; a task with a
+    ``time_limit`` attribute: that), or whose worker dies, is recorded as failed and its
+    worker replaced. ``jobs`` 0: run in this process (no isolation, no timeout).
+
+    ``run`` (a module-level function, so that workers can import it) replaces `run_task`;
+    its tasks need ``mesher`` and ``policy`` attributes (quadfront tasks warm up their
+    policy first).
     """
+    run = run or run_task
     results: list[dict[str, Any]] = [{} for _ in tasks]
 
     def done(i: int, rec: dict[str, Any]) -> None:
@@ -210,10 +222,13 @@ def run_tasks(tasks: Sequence[Task], *, jobs: int = 2, timeout: float | None = N
         for policy in sorted({t.policy for t in tasks if t.mesher == "quadfront"}):
             _warm_up(policy)
         for i, task in enumerate(tasks):
-            done(i, run_task(task))
+            done(i, run(task))
         return results
 
-    def limit(task: Task) -> float | None:
+    def limit(task: Any) -> float | None:
+        own = getattr(task, "time_limit", None)
+        if own is not None:
+            return float(own)
         if task.mesher == "gmsh":
             return GMSH_TIMEOUT_S + 30.0
         return timeout
@@ -224,7 +239,7 @@ def run_tasks(tasks: Sequence[Task], *, jobs: int = 2, timeout: float | None = N
 
     def start() -> _Slot:
         parent, child = ctx.Pipe()
-        process = ctx.Process(target=_worker, args=(child,), daemon=True)
+        process = ctx.Process(target=_worker, args=(child, run), daemon=True)
         process.start()
         child.close()
         return _Slot(process, parent)
@@ -634,6 +649,13 @@ def _cmd_layers(args: argparse.Namespace) -> int:
     return 0 if invalid == 0 else 1
 
 
+def _cmd_paper(args: argparse.Namespace) -> int:
+    """The paper's five domains (Table 2), every quadfront policy and Gmsh: see bench.paper."""
+    from quadfront.bench.paper import command
+
+    return command(args)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quadfront bench",
                                      description="Benchmarks of quadfront, side by side with Gmsh.")
@@ -673,12 +695,47 @@ def _parser() -> argparse.ArgumentParser:
     la.add_argument("--growth", type=float, default=1.2)
     la.add_argument("--seed", type=int, default=12345)
     la.set_defaults(func=_cmd_layers)
+
+    pa = sub.add_parser("paper", help="the paper's five domains (its Table 2): every quadfront "
+                        "policy and Gmsh, figures")
+    pa.add_argument("--policies", default="rules,sl,rl",
+                    help="quadfront policies, comma-separated (default rules,sl,rl; one that "
+                         "is not available is skipped with a line saying why)")
+    pa.add_argument("--domains", metavar="NAMES",
+                    help="only these domains: curve, cmu_logo, knee, airfoil, lake")
+    pa.add_argument("--size-factor", type=float, default=1.0,
+                    help="multiply every domain's element size (e.g. 3 for a quick run)")
+    pa.add_argument("--no-gmsh", action="store_true", help="quadfront only")
+    pa.add_argument("--gmsh-routes", default="subdivision,recombine",
+                    help="Gmsh routes tried (best valid all-quad one by R_fin is reported; "
+                         "default subdivision,recombine; quasi is slow)")
+    pa.add_argument("--gmsh-boundary", choices=("domain", "seeds", "both"), default="both",
+                    help="Gmsh on the domain's own boundary, on quadfront's seeds, or both "
+                         "(default)")
+    pa.add_argument("--gmsh-timeout", type=float, default=GMSH_TIMEOUT_S,
+                    help=f"seconds per Gmsh run (default {GMSH_TIMEOUT_S:g})")
+    pa.add_argument("--timeout", type=float, default=300.0,
+                    help="seconds per quadfront task before it counts as failed (default 300)")
+    pa.add_argument("--jobs", type=int, default=1,
+                    help="worker processes (default 1: meshers timed one at a time; "
+                         "0: in this process, no timeout)")
+    pa.add_argument("--json", metavar="PATH", help="write every record as JSON")
+    pa.add_argument("--markdown", metavar="PATH", help="write the table as Markdown")
+    pa.add_argument("--figures", metavar="DIR", default="docs/img/paper",
+                    help="one PNG per domain here (default docs/img/paper)")
+    pa.add_argument("--no-figures", action="store_true", help="write no figures")
+    pa.add_argument("--figure-policy", default="auto",
+                    help="policy drawn (default auto: rl if it ran, else the best R_fin)")
+    pa.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    pa.set_defaults(func=_cmd_paper)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``quadfront bench ARGS``; returns the exit code."""
-    args = _parser().parse_args(list(argv) if argv is not None else None)
+    argv = list(argv) if argv is not None else sys.argv[1:]
+    args = _parser().parse_args(argv)
+    args.argv = argv
     return int(args.func(args))
 
 

@@ -217,7 +217,8 @@ def load_weights(path: str | Path | None = None, policy: str = "sl") -> PolicyWe
     """
     path = Path(path) if path is not None else default_path(policy)
     if not path.is_file():
-        raise WeightsError(f"weights file {path} not found (train it with `quadfront train sl`)")
+        raise WeightsError(f"weights file {path} not found (train it with "
+                           f"`quadfront train {policy if policy in ('sl', 'rl') else 'sl'}`)")
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
