@@ -287,3 +287,96 @@ def test_kernel_floor_matches_numpy() -> None:
         points = points + np.random.default_rng(seed).normal(0.0, 0.05, points.shape)
         expected = _scaled_jacobian_min(points, quads).min()
         assert abs(_worst_jacobian(points, quads.ravel()) - expected) <= 1e-15
+
+
+# ---------------------------------------------------------------- optimize_worst
+
+
+def sliver_of_meeting_fronts() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 3 x 2 box whose middle row is one long edge against a sliver quad (angles about
+    3/177/177/3 degrees) with two interior valence-3 vertices, as where two fronts met.
+    Returns (points, quads, fixed): only the two sliver vertices may move."""
+    points = np.array([(0, 0), (3, 0), (2, 0.05), (1, 0.05), (1, 1), (2, 1), (3, 1), (0, 1),
+                       (0, -1), (3, -1)], float)
+    quads = np.array([[0, 1, 2, 3], [0, 3, 4, 7], [3, 2, 5, 4], [2, 1, 6, 5], [8, 9, 1, 0]])
+    fixed = np.ones(len(points), bool)
+    fixed[[2, 3]] = False
+    return points, quads, fixed
+
+
+def test_optimize_worst_raises_a_sliver_the_smoother_keeps() -> None:
+    from shapely.geometry import Polygon
+
+    from quadfront.smoothing import optimize_worst
+    from quadfront.validate import check
+
+    points, quads, fixed = sliver_of_meeting_fronts()
+    assert _scaled_jacobian_min(points, quads).min() < 0.06
+    # the quality-guarded smoother cannot leave this local optimum of its shape key
+    assert _scaled_jacobian_min(smooth(points, quads, fixed), quads).min() < 0.1
+    out, raised = optimize_worst(points, quads, fixed, threshold=0.3)
+    assert raised == 1
+    assert _scaled_jacobian_min(out, quads).min() >= 0.3
+    assert np.array_equal(out[fixed], points[fixed])
+    assert check(out, quads, Polygon([(0, -1), (3, -1), (3, 1), (0, 1)])) == []
+
+
+def test_optimize_worst_is_scale_and_offset_invariant() -> None:
+    from quadfront.smoothing import optimize_worst
+
+    points, quads, fixed = sliver_of_meeting_fronts()
+    ref, _ = optimize_worst(points, quads, fixed, threshold=0.3)
+    # a power-of-two scale changes no rounding: the same moves exactly
+    s = 2.0**-17
+    out, raised = optimize_worst(points * s, quads, fixed, threshold=0.3)
+    assert raised == 1 and np.array_equal(out / s, ref)
+    # other scales and far offsets round differently, so the search may take another path,
+    # but it gets as far
+    for scale, shift in ((1e-5, 0.0), (1e3, 1e4), (1.0, -3e5)):
+        out, raised = optimize_worst(points * scale + shift, quads, fixed, threshold=0.3)
+        assert raised == 1
+        assert np.array_equal(out[fixed], points[fixed] * scale + shift)
+        assert _scaled_jacobian_min(out, quads).min() >= 0.3
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_optimize_worst_never_lowers_the_worst_nor_moves_the_boundary(seed: int) -> None:
+    from quadfront.smoothing import optimize_worst
+
+    points, quads = random_split_mesh(5, seed)
+    points = jiggle(points, quads, 0.1, seed)
+    before = _scaled_jacobian_min(points, quads)
+    out, raised = optimize_worst(points, quads, None, threshold=0.5)
+    after = _scaled_jacobian_min(out, quads)
+    assert after.min() >= before.min()
+    assert raised > 0
+    assert raised == int(((before < 0.5) & (after >= 0.5)).sum())
+    rim = boundary_vertex_mask(quads, len(points))
+    assert np.array_equal(out[rim], points[rim])
+
+
+def test_optimize_worst_leaves_a_quad_fixed_corners_bound() -> None:
+    from quadfront.smoothing import optimize_worst
+
+    # a 10-degree wedge corner in one quad whose three corner vertices are fixed
+    t = np.radians(10.0)
+    points = np.array([(0, 0), (2, 0), (1.2, 0.6), (2 * np.cos(t), 2 * np.sin(t))], float)
+    quads = np.array([[0, 1, 2, 3]])
+    fixed = np.array([True, True, False, True])
+    from quadfront.smoothing import _fixed_corner_bound
+
+    bound = _fixed_corner_bound(points, quads, ~fixed)
+    assert bound[0] == pytest.approx(np.sin(t))
+    out, raised = optimize_worst(points, quads, fixed)
+    assert raised == 0 and np.array_equal(out, points)
+
+
+def test_mesh_raises_the_sliver_where_two_fronts_met() -> None:
+    """The held-out case whose sliver no patch re-advance fixed: worst >= 0.3 after meshing."""
+    from quadfront.bench.suites import heldout
+    from quadfront.meshing import mesh
+
+    (case,) = heldout(names=["rect_2_sines"])
+    m = mesh(case.domain, case.size)
+    assert m.quality()["sj_worst"] >= 0.3
+    assert m.info["fallbacks"].get("worst_optimized", 0) >= 1

@@ -1418,11 +1418,12 @@ def _band(pts: np.ndarray, qs: np.ndarray, reg: np.ndarray, loop: list[int], thi
     out_q = np.vstack([qs[keep], band, fill])
     r0 = reg[removed][0]
     out_r = np.concatenate([reg[keep], np.full(len(band) + len(fill), r0, dtype=reg.dtype)])
-    from .smoothing import smooth
+    from .smoothing import optimize_worst, smooth
 
     fixed = np.ones(len(out_pts), dtype=bool)
     fixed[n0 + m:] = False
     out_pts = smooth(out_pts, out_q, fixed)
+    out_pts, _ = optimize_worst(out_pts, out_q, fixed)   # the worst re-meshed quads, max-min
     new = np.vstack([band, fill])
     worst = float(_min_sj(out_pts[new]).min())
     if worst < min(_BAND_QUALITY, float(_min_sj(pts[qs[removed]]).min())):

@@ -214,6 +214,15 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             if parent_edge and new_id is not None:
                 parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
                                for (a, b), v in parent_edge.items()}
+        # last: max-min moves of the vertices around the quads still below the threshold
+        from .smoothing import optimize_worst
+
+        fixed_n = np.zeros(len(points), bool)
+        fixed_n[: len(seeds.points)] = True
+        points, raised = optimize_worst(points, quads, fixed_n)
+        points[: len(seeds.points)] = seeds.points
+        if raised:
+            fallbacks["worst_optimized"] = raised
     bedges, btags = _boundary(quads, seeds, parent_edge)
     layer_info = None
     if boundary_layers:

@@ -44,7 +44,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["boundary_vertex_mask", "smooth"]
+__all__ = ["boundary_vertex_mask", "optimize_worst", "smooth"]
 
 _EPS_KEY = 1e-9  # dimensionless margin for "the quality key improved"
 _EPS_SJ = 1e-12  # covers rounding in "shape q <= scaled Jacobian"
@@ -487,3 +487,214 @@ def _ref_relax(pts: np.ndarray, v: int, star: np.ndarray, floor: float) -> float
 def _ref_better(key: tuple[float, float], ref: tuple[float, float]) -> bool:
     """The acceptance rule of :func:`_better`, on tuples."""
     return key[0] > ref[0] + _EPS_KEY or (key[0] >= ref[0] and key[1] > ref[1] + _EPS_KEY)
+
+
+# ---------------------------------------------------------------- worst-quad optimisation
+
+_OPT_DIRS = 16          # compass directions of the pattern search
+_OPT_STEP0 = 0.25       # first step, relative to the vertex's local edge length
+_OPT_STEP_MIN = 1e-4    # smallest step, relative likewise
+_OPT_ITERS = 80         # pattern-search moves per vertex visit
+_OPT_EDGE = 0.1         # no edge of a star shrinks below min(its shortest, this * local length)
+
+
+def optimize_worst(
+    points: np.ndarray,
+    quads: np.ndarray,
+    fixed: np.ndarray | None = None,
+    *,
+    threshold: float = 0.4,
+    rings: int = 2,
+    sweeps: int = 30,
+    target: float = 0.5,
+) -> tuple[np.ndarray, int]:
+    """Raise the quads whose scaled Jacobian is below ``threshold`` by max-min vertex moves.
+
+    The free vertices within ``rings`` vertex rings of those quads (not ``fixed``, their quads
+    closing one fan around them) are visited Gauss-Seidel. Each starts from the best of its
+    Laplacian and angle-based positions (full and half steps) and goes on by a compass
+    pattern search (16 directions turned a little every sweep, steps from a quarter of its
+    local edge length down to 1e-4 of it). The key of a position is the worst scaled Jacobian
+    over all corners of the vertex's quads, ties going to the smaller penalty
+    sum((target - sj)^2) over the corners below ``target`` (when the worst corner is held by
+    another vertex too, easing its neighbours lets that vertex move next). A position is
+    taken only when its worst is no lower than the current one and no edge of the star gets
+    shorter than min(its shortest, 0.1 local lengths); a vertex moves only when the worst grows
+    or the penalty drops by 0.1 %, and is visited again only when a vertex of its quads moved.
+    So the worst scaled Jacobian of each star, hence of the mesh, never decreases, and since
+    a moved star keeps filling its fixed outer polygon with convex quads, a valid mesh stays
+    valid. Quads with a corner no move can change (its vertex and both neighbours
+    immovable) under the threshold are left out; the second ring is used only around the
+    quads still below it. Everything is relative to the local edge length, so scale and
+    offset do not matter. Returns (new points, number of quads below the threshold that
+    ended above it).
+    """
+    pts, qs, movable = _prepare(points, quads, fixed)
+    if len(qs) == 0:
+        return pts, 0
+    sj = _scaled_jacobian_min(pts, qs)
+    n = len(pts)
+    bad0 = sj < threshold
+    if not bad0.any():
+        return pts, 0
+    movable &= ~boundary_vertex_mask(qs, n)
+    # a corner whose three vertices all stay put bounds its quad: skip the hopeless quads
+    bad0 &= _fixed_corner_bound(pts, qs, movable) >= threshold
+    if not bad0.any():
+        return pts, 0
+    inc_ptr, inc = _incidence(qs, n)
+    qf = qs.ravel()
+    bad = bad0
+    for ring in range(1, rings + 1):
+        sel = np.zeros(n, dtype=bool)
+        sel[qs[bad].ravel()] = True
+        for _ in range(ring - 1):
+            sel[qs[sel[qs].any(axis=1)].ravel()] = True
+        order = np.flatnonzero(sel & movable).astype(np.int64)
+        if len(order):
+            _optimize_kernel(pts, qf, inc_ptr, inc, order, int(sweeps), float(target))
+        sj = _scaled_jacobian_min(pts, qs)
+        bad = sj < threshold
+        if not bad.any():
+            break
+    return pts, int((bad0 & ~bad).sum())
+
+
+def _fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray) -> np.ndarray:
+    """Per quad, the worst scaled Jacobian of its corners that no vertex move changes (their
+    vertex and both neighbours immovable); +inf when every corner can change."""
+    p = pts[qs]
+    e = np.roll(p, -1, axis=1) - p
+    e_in = np.roll(e, 1, axis=1)
+    det = e_in[..., 0] * e[..., 1] - e_in[..., 1] * e[..., 0]
+    prod = (e_in**2).sum(-1) * (e**2).sum(-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sj = np.where(prod > 0.0, det / np.sqrt(prod), -1.0)
+    m = movable[qs]
+    still = ~(m | np.roll(m, 1, axis=1) | np.roll(m, -1, axis=1))
+    return np.where(still, sj, np.inf).min(axis=1)
+
+
+@njit(cache=True)
+def _star_eval(
+    pts: np.ndarray, qf: np.ndarray, inc: np.ndarray, lo: int, k: int, v: int, dx: float,
+    dy: float, target: float, cx: np.ndarray, cy: np.ndarray,
+) -> tuple[float, float, float]:
+    """(worst scaled Jacobian, penalty, shortest edge) of the quads of v with v displaced by
+    (dx, dy); coordinates relative to v. The penalty is the sum over the corners of
+    (target - scaled Jacobian)^2 for those below ``target``."""
+    vx, vy = pts[v, 0], pts[v, 1]
+    worst = np.inf
+    pen = 0.0
+    emin = np.inf
+    for i in range(k):
+        f = inc[lo + i]
+        base = f - f % 4
+        for j in range(4):
+            o = qf[base + j]
+            if o == v:
+                cx[j], cy[j] = dx, dy
+            else:
+                cx[j], cy[j] = pts[o, 0] - vx, pts[o, 1] - vy
+        for j in range(4):
+            jp, jn = (j + 3) % 4, (j + 1) % 4
+            ex, ey = cx[j] - cx[jp], cy[j] - cy[jp]
+            fx, fy = cx[jn] - cx[j], cy[jn] - cy[j]
+            le, lf = ex * ex + ey * ey, fx * fx + fy * fy
+            sj = _jacobian(ex, ey, fx, fy, le, lf)
+            worst = min(worst, sj)
+            emin = min(emin, lf)
+            if sj < target:
+                pen += (target - sj) * (target - sj)
+    return worst, pen, math.sqrt(emin)
+
+
+@njit(cache=True)
+def _opt_better(w: float, pn: float, w_ref: float, pn_ref: float) -> bool:
+    """Whether (worst, penalty) beats the reference: a larger worst, or the same worst and a
+    smaller penalty (which gives the neighbours room when the worst itself is stuck)."""
+    return w > w_ref + 1e-9 or (w >= w_ref and pn < pn_ref - 1e-15)
+
+
+@njit(cache=True)
+def _optimize_kernel(
+    pts: np.ndarray, qf: np.ndarray, inc_ptr: np.ndarray, inc: np.ndarray, order: np.ndarray,
+    sweeps: int, target: float,
+) -> int:
+    """Max-min pattern search of the vertices ``order`` (in place); returns the vertices moved."""
+    n = pts.shape[0]
+    active = np.zeros(n, dtype=np.bool_)
+    inset = np.zeros(n, dtype=np.bool_)
+    for v in order:
+        active[v] = True
+        inset[v] = True
+    kmax = 0
+    for v in order:
+        kmax = max(kmax, inc_ptr[v + 1] - inc_ptr[v])
+    ids = np.empty((kmax, 3), dtype=np.int64)
+    pair = np.empty(kmax, dtype=np.int64)
+    star = np.empty((kmax, _NCOL))
+    cx = np.empty(4)
+    cy = np.empty(4)
+    cand = np.empty((2, 2))
+    cdir = np.empty(_OPT_DIRS)
+    sdir = np.empty(_OPT_DIRS)
+    moves = 0
+    for s in range(sweeps):
+        moved = False
+        # the compass turns between sweeps so a ridge between two directions is not missed
+        off = 0.3819660112501051 * s * 2.0 * math.pi / _OPT_DIRS
+        for d in range(_OPT_DIRS):
+            a = off + 2.0 * math.pi * d / _OPT_DIRS
+            cdir[d], sdir[d] = math.cos(a), math.sin(a)
+        for v in order:
+            if not active[v]:
+                continue
+            active[v] = False
+            lo, k = inc_ptr[v], inc_ptr[v + 1] - inc_ptr[v]
+            if k == 0 or not _gather(pts, qf, inc, lo, k, v, star, ids, pair):
+                continue
+            h2 = 0.0
+            for i in range(k):
+                h2 += star[i, _AX] ** 2 + star[i, _AY] ** 2
+            h = math.sqrt(h2 / k)
+            w0, p0, e0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy)
+            emin = min(e0, _OPT_EDGE * h)
+            bx, by, bw, bp = 0.0, 0.0, w0, p0
+            # jump candidates first: the Laplacian and the angle-based positions of smoothing
+            _candidates(star, pair, k, cand)
+            for i in range(2):
+                for frac in (1.0, 0.5):
+                    tx, ty = frac * cand[i, 0], frac * cand[i, 1]
+                    w, pn, e = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy)
+                    if w >= w0 and e >= emin and _opt_better(w, pn, bw, bp):
+                        bx, by, bw, bp = tx, ty, w, pn
+            step = _OPT_STEP0 * h
+            it = 0
+            while step > _OPT_STEP_MIN * h and it < _OPT_ITERS:
+                it += 1
+                gx, gy, gw, gp = bx, by, bw, bp
+                for d in range(_OPT_DIRS):
+                    tx, ty = bx + step * cdir[d], by + step * sdir[d]
+                    w, pn, e = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy)
+                    if w < w0 or e < emin:
+                        continue
+                    if _opt_better(w, pn, gw, gp):
+                        gx, gy, gw, gp = tx, ty, w, pn
+                if gx != bx or gy != by:
+                    bx, by, bw, bp = gx, gy, gw, gp
+                else:
+                    step *= 0.5
+            if (bw > w0 + 1e-6 or bp < p0 * (1.0 - 1e-3)) and bw > 0.0:
+                pts[v, 0] += bx
+                pts[v, 1] += by
+                moves += 1
+                moved = True
+                for i in range(k):
+                    for j in range(3):
+                        u = ids[i, j]
+                        if inset[u]:
+                            active[u] = True
+        if not moved:
+            break
+    return moves
