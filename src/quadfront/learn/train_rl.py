@@ -366,10 +366,13 @@ def run(args: Args) -> dict:
         return res
 
     def evaluate(path: Path) -> tuple[list[dict], list[dict]]:
-        tr = run_jobs([(str(path), d, s, 0, None) for d, s in enumerate(train_specs)], "eval")
-        va = run_jobs([(str(path), d, s, 0, None) for d, s in enumerate(val_specs)], "val")
+        td = state.get("domains", range(len(train_specs)))
+        tr = run_jobs([(str(path), d, train_specs[d], 0, None) for d in td], "eval")
+        vd = state.get("val_domains", range(len(val_specs)))
+        va = run_jobs([(str(path), d, val_specs[d], 0, None) for d in vd], "val")
         return tr, va
 
+    state: dict = {}
     try:
         if args.resume and state_file.exists() and cur.exists():
             state = json.loads(state_file.read_text())
@@ -378,8 +381,13 @@ def run(args: Args) -> dict:
         else:
             shutil.copyfile(sl_path, cur)
             tr, va = evaluate(cur)
-            keep = [r["valid"] and r["quads"] <= args.max_quads and r["sj_mean"] >= args.min_sj
-                    and not r["region_split"] for r in tr]
+            def usable(r: dict) -> bool:
+                return bool(r["valid"] and r["quads"] <= args.max_quads
+                            and r["sj_mean"] >= args.min_sj and not r["region_split"])
+
+            keep = [usable(r) for r in tr]
+            vkeep = [usable(r) for r in va]
+            va = [r for r, k in zip(va, vkeep, strict=True) if k]
             store = Store(args.top_k)
             for r, k in zip(tr, keep, strict=True):
                 if k:
@@ -389,6 +397,7 @@ def run(args: Args) -> dict:
                      "store_r_fin": float(np.mean(list(store.best.values()))), "kept": 0,
                      "episodes": 0, "time_s": time.perf_counter() - t_start}
             state = {"round": 0, "domains": [d for d, k in enumerate(keep) if k],
+                     "val_domains": [d for d, k in enumerate(vkeep) if k],
                      "history": [hist0], "best_val": hist0["val"]["r_fin"], "best_round": 0,
                      "args": asdict(args), "sl": str(sl_path)}
             shutil.copyfile(cur, best_file)
@@ -397,7 +406,8 @@ def run(args: Args) -> dict:
             _print_round(hist0)
         doms = state["domains"]
         print(f"training domains: {len(doms)} of {args.domains} "
-              f"(families {sorted({train_specs[d][0] for d in doms})}); validation: {len(val_specs)}")
+              f"(families {sorted({train_specs[d][0] for d in doms})}); validation: "
+              f"{len(state.get('val_domains', val_specs))} of {len(val_specs)}")
         rows_cache: dict[int, dict] = {}
         while state["round"] < args.rounds:
             rnd = state["round"] + 1
@@ -437,7 +447,7 @@ def run(args: Args) -> dict:
             state["history"].append(h)
             state["round"] = rnd
             if (h["val"]["r_fin"] or -1) > (state["best_val"] or -1) and \
-                    h["val"]["valid"] == len(val_specs):
+                    h["val"]["valid"] == len(state.get("val_domains", val_specs)):
                 state["best_val"], state["best_round"] = h["val"]["r_fin"], rnd
                 shutil.copyfile(cur, best_file)
             store.save(ck / "store")
