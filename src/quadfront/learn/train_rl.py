@@ -241,13 +241,19 @@ def _summary(recs: Sequence[dict]) -> dict:
             "rules_fallback": float(np.mean([r["rules_fallback"] for r in ok])) if ok else None}
 
 
-def _fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int) -> tuple[dict, dict]:
-    """Fine-tune each network on the rows (from its current layers); new layers and row counts."""
+def _fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int,
+               alphas: dict | None = None) -> tuple[dict, dict]:
+    """Fine-tune each network on the rows (from its current layers); new layers and row counts.
+
+    pi_a / pi_b train with the SL focal loss and its class weights ``alphas[k]`` (the SL
+    dataset's; else the rows'): their exported logits are prior-corrected
+    (``train_sl.prior_corrected``), so the correction is undone before and redone after.
+    """
     import torch
 
     from .nets import PolicyNet
     from .train_sl import Args as SLArgs
-    from .train_sl import train_net
+    from .train_sl import class_weights, prior_corrected, train_net
 
     sl_args = SLArgs(epochs=args.epochs, batch=args.batch, lr=args.lr,
                      weight_decay=args.weight_decay, gamma=args.gamma, seed=args.seed + 101 * rnd)
@@ -259,11 +265,18 @@ def _fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int) 
         if x is None or len(x) < 64 or (k in "ab" and len(np.unique(y)) < 2):
             new[k] = layers[k]          # too few rows for this network: keep it
             continue
-        model = PolicyNet.from_layers(k, layers[k])
-        # alpha = 1: the exported SL logits are prior-corrected (train_sl.prior_corrected), and
-        # unweighted fine-tuning keeps them calibrated
-        model = train_net(k, x, y, sl_args, init=model, progress=False, weighted=False)
+        alpha = None
+        start = layers[k]
+        if k in "ab":
+            alpha = (alphas or {}).get(k)
+            if alpha is None:
+                alpha = class_weights(y, layers[k][-1][1].shape[0])
+            start = prior_corrected(layers[k], 1.0 / alpha)      # back to the trained logits
+        model = PolicyNet.from_layers(k, start)
+        model = train_net(k, x, y, sl_args, init=model, progress=False, alpha=alpha)
         new[k] = [(w.numpy(), b.numpy()) for w, b in model.layers()]
+        if alpha is not None:
+            new[k] = prior_corrected(new[k], alpha)
     return new, counts
 
 
@@ -333,7 +346,11 @@ def _plot(history: list[dict], path: Path) -> None:
 
 
 def run(args: Args) -> dict:
-    """Algorithm 2 with a top-K store; returns the history by round."""
+    """Algorithm 2 with a top-K store; returns the history by round.
+
+    The exported weights are the fine-tuned round (>= 1) with the best validation R_fin,
+    whether or not it beats the SL networks (round 0): the printout says which.
+    """
     import concurrent.futures as cf
     import multiprocessing as mp
 
@@ -354,6 +371,11 @@ def run(args: Args) -> dict:
     val_specs = [(family_of(vseed, i), vseed, i) for i in range(args.val_domains)]
     noise = (args.eta, args.alpha, args.sigma2)
     sl_rows = _sl_rows(args.sl_data)
+    alphas = None
+    if sl_rows is not None:
+        from .train_sl import class_weights
+
+        alphas = {k: class_weights(sl_rows[f"y_{k}"], n) for k, n in (("a", 2), ("b", 4))}
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(max_workers=max(1, args.workers), mp_context=ctx)
 
@@ -398,7 +420,8 @@ def run(args: Args) -> dict:
                      "episodes": 0, "time_s": time.perf_counter() - t_start}
             state = {"round": 0, "domains": [d for d, k in enumerate(keep) if k],
                      "val_domains": [d for d, k in enumerate(vkeep) if k],
-                     "history": [hist0], "best_val": hist0["val"]["r_fin"], "best_round": 0,
+                     "history": [hist0], "best_val": None, "best_round": 0,
+                     "sl_val": hist0["val"]["r_fin"],
                      "args": asdict(args), "sl": str(sl_path)}
             shutil.copyfile(cur, best_file)
             store.save(ck / "store")
@@ -433,7 +456,7 @@ def run(args: Args) -> dict:
             if merged and sl_rows is not None:
                 merged = _mix(merged, sl_rows, args.sl_mix, np.random.default_rng([args.seed, rnd, 3]))
             if merged:
-                layers, counts = _fine_tune(layers, merged, args, rnd)
+                layers, counts = _fine_tune(layers, merged, args, rnd, alphas)
                 policy_net.save_weights(cur, layers, training={"rl_round": rnd, "args": asdict(args)},
                                         metrics={}, policy="rl")
             else:
@@ -468,8 +491,11 @@ def run(args: Args) -> dict:
     policy_net.save_weights(out, _layers_of(w), training=training,
                             metrics={"validation": state["history"][state["best_round"]]["val"]},
                             policy="rl")
-    print(f"weights: {out} (round {state['best_round']} of {state['round']}, best validation "
-          f"R_fin {state['best_val']:.4f}); plot: {plot}; checkpoint: {ck}")
+    sl_val, best = state.get("sl_val"), state["best_val"]
+    verdict = ("no fine-tuned round yet: the weights are the SL copy" if best is None else
+               f"best fine-tuned round {state['best_round']}: validation R_fin {best:.4f} vs "
+               f"SL {sl_val:.4f} ({'beats' if best > sl_val else 'does not beat'} SL)")
+    print(f"weights: {out} ({verdict}); plot: {plot}; checkpoint: {ck}")
     return state
 
 

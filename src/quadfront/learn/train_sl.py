@@ -128,12 +128,12 @@ def prior_corrected(layers: list, alpha: np.ndarray) -> list:
 
 def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
               init: PolicyNet | None = None, progress: bool = True,
-              weighted: bool = True) -> PolicyNet:
+              weighted: bool = True, alpha: np.ndarray | None = None) -> PolicyNet:
     """Train one network on rows (x, y); returns the model (eval mode).
 
     ``init`` fine-tunes that model (RL) instead of a fresh one (SL); ``args`` gives
     epochs, batch, lr, weight decay, gamma and seed either way. ``weighted``: the focal
-    loss of pi_a / pi_b uses ``class_weights`` (else alpha = 1, calibrated logits).
+    loss of pi_a / pi_b uses ``class_weights`` of ``y`` (else alpha = 1), or ``alpha`` if given.
     """
     from tqdm import tqdm
 
@@ -148,10 +148,10 @@ def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
     else:
         model = init
         cfg = model.cfg
-    alpha = None
     if classify:
-        alpha = torch.from_numpy(class_weights(y, cfg.out_dim) if weighted
-                                 else np.ones(cfg.out_dim)).float()
+        if alpha is None:
+            alpha = class_weights(y, cfg.out_dim) if weighted else np.ones(cfg.out_dim)
+        alpha = torch.from_numpy(np.asarray(alpha, np.float64)).float()
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     steps = args.epochs * max(1, (len(xt) + args.batch - 1) // args.batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps,
