@@ -469,6 +469,7 @@ def run(args: Args) -> dict:
                  "time_s": time.perf_counter() - t0}
             state["history"].append(h)
             state["round"] = rnd
+            shutil.copyfile(cur, ck / f"round-{rnd:03d}.npz")   # every round's weights (~0.3 MB)
             if (h["val"]["r_fin"] or -1) > (state["best_val"] or -1) and \
                     h["val"]["valid"] == len(state.get("val_domains", val_specs)):
                 state["best_val"], state["best_round"] = h["val"]["r_fin"], rnd
