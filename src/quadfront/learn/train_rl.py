@@ -1,6 +1,6 @@
 """Reinforcement fine-tuning of the policy networks (paper §3.3, Algorithm 2, eqs. 9-13).
 
-    quadfront train rl [--rounds 8] [--domains 24] [--episodes 8] [--top-k 4] [--workers 2] ...
+    quadfront train rl [--rounds 20] [--domains 48] [--episodes 8] [--top-k 4] [--workers 2] ...
 
 Starting from the SL networks (the shipped ``sl.npz`` or ``--sl``), every round
 
@@ -57,11 +57,11 @@ class Args:
     """continue from the checkpoint directory when it holds a run"""
     seed: int = 1
     """seed of the domains, the noise and the batch order"""
-    domains: int = 24
+    domains: int = 48
     """training domains (random, the mix of `quadfront train data`)"""
-    val_domains: int = 12
+    val_domains: int = 16
     """validation domains (another seed) that choose the exported round"""
-    rounds: int = 8
+    rounds: int = 20
     """rounds of (episodes, store, retraining)"""
     episodes: int = 8
     """noisy episodes per domain and round"""
@@ -69,9 +69,9 @@ class Args:
     """meshes kept per domain"""
     workers: int = 2
     """episode processes"""
-    epochs: int = 3
+    epochs: int = 2
     """passes over the kept meshes' rows per round and network"""
-    lr: float = 3e-4
+    lr: float = 1e-4
     """peak learning rate of the fine-tuning (AdamW, one cycle per round)"""
     batch: int = 512
     """rows per step"""
@@ -87,12 +87,12 @@ class Args:
     """variance of the Gaussian noise on pi_c / pi_d outputs"""
     threads: int = 2
     """torch CPU threads"""
-    max_quads: int = 2500
+    max_quads: int = 1500
     """skip training domains whose noise-free mesh has more quads (episode time)"""
     min_sj: float = 0.75
     """skip training domains whose SL mesh has a lower mean scaled Jacobian or needed the
     region-split last resort (their meshes are the fallbacks', nothing to learn from)"""
-    floor: float = 0.3
+    floor: float = 0.5
     """a kept mesh's quad below this scaled Jacobian gives no pi_b / pi_c / pi_d row"""
     sl_data: str = ""
     """SL dataset whose rows are mixed into every retraining (default: the newest in the cache;
