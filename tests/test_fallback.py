@@ -142,3 +142,30 @@ def test_paper_polygon_is_closed_locally():
     fb = m.report()["fallbacks"]
     assert "region_split" not in fb
     assert m.report()["sj_mean"] > 0.6
+
+
+def test_repatch_never_re_advances_a_long_hole():
+    # a 1 x 40 strip of quads: its hole has 82 edges, more than REPATCH_MAX_LOOP
+    n = 40
+    x = np.arange(n + 1, dtype=float)
+    pts = np.vstack([np.c_[x, np.zeros(n + 1)], np.c_[x, np.ones(n + 1)]])
+    quads = np.array([[i, i + 1, n + 2 + i, n + 1 + i] for i in range(n)], np.int64)
+    fixed = np.zeros(len(pts), bool)
+    calls = []
+
+    def advance_fn(*a):
+        calls.append(a)
+        raise AssertionError("re-advanced a hole longer than the cap")
+
+    assert 2 * n + 2 > fallback.REPATCH_MAX_LOOP
+    assert fallback._repatch(pts, quads, np.arange(n), fixed, advance_fn, len(pts)) is None
+    assert not calls
+
+
+def test_untangle_points_visits_only_what_changed():
+    # a valid regular grid: the first sweep moves nothing, so it stops after one sweep
+    g = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0)), -1).reshape(-1, 2)
+    quads = np.array([[r * 5 + c, r * 5 + c + 1, r * 5 + c + 6, r * 5 + c + 5]
+                      for r in range(4) for c in range(4)], np.int64)
+    out = fallback.untangle_points(g, quads, np.array([6, 7, 8, 11, 12, 13, 16, 17, 18]))
+    assert np.allclose(out, g)

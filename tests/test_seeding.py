@@ -324,3 +324,85 @@ def test_a_million_seeds_take_a_few_seconds():
     assert len(s.points) > 1_000_000
     assert len(s.loops[0][0]) % 2 == 0
     assert elapsed < 10.0
+
+
+# ---------------------------------------------------------------- micro-edges (benign mess)
+
+def _with_micro_edge(ring: np.ndarray, k: int, length: float = 1e-6) -> np.ndarray:
+    """``ring`` with a vertex ``length`` after vertex k, 60 degrees off the edge k -> k + 1
+    (both ends of the micro-edge turn the boundary by more than 30 degrees, as buffer's do)."""
+    d = ring[(k + 1) % len(ring)] - ring[k]
+    c, s = np.cos(np.pi / 3), np.sin(np.pi / 3)
+    d = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+    extra = ring[k] + length * d / np.linalg.norm(d)
+    return np.insert(ring, k + 1, extra, axis=0)
+
+
+def _femur_like() -> np.ndarray:
+    """The reproducer: a smooth shapely-buffered outline with one ~1e-6 edge (217 vertices)."""
+    q = 16
+    parts = [shapely.Point(-0.46, 0.40).buffer(0.38, quad_segs=q),
+             shapely.Point(0.46, 0.38).buffer(0.36, quad_segs=q),
+             shapely.Polygon([(-0.84, 0.40), (0.82, 0.38), (0.36, 1.05), (-0.36, 1.05)]),
+             shapely.box(-0.36, 0.6, 0.36, 1.8)]
+    g = shapely.union_all(parts)
+    g = g.buffer(0.12, quad_segs=q).buffer(-0.24, quad_segs=q).buffer(0.12, quad_segs=q)
+    g = g.intersection(shapely.box(-2, -2, 2, 1.5))
+    return np.asarray(g.exterior.coords)[:-1]
+
+
+def test_micro_edge_on_a_smooth_curve_is_merged():
+    ring = _with_micro_edge(circle(1.0, 120), 7)
+    s = seed(one(ring), 0.1)
+    e = np.linalg.norm(np.roll(s.points[s.loops[0][0]], -1, 0) - s.points[s.loops[0][0]], axis=1)
+    assert e.min() > 0.1 / MIN_SIZE_DIVISOR / 2
+    assert s.size.min() >= 0.1 / MIN_SIZE_DIVISOR * 0.5
+    assert not s.corner.any()
+
+
+def test_micro_edge_chamfering_a_corner_keeps_the_corner():
+    # a square whose corner (1, 1) is cut by a 1e-6 chamfer: one corner near (1, 1) stays
+    ring = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0 - 1e-6], [1.0 - 1e-6, 1.0], [0.0, 1.0]])
+    s = seed(one(ring), 0.1)
+    c = s.points[s.corner]
+    assert len(c) == 4
+    assert np.linalg.norm(c - [1.0, 1.0], axis=1).min() < 2e-6
+
+
+@pytest.mark.parametrize("scale,offset", [(1.0, 0.0), (1e-6, 1e7)])
+def test_micro_edge_meshes_fast_and_valid(scale, offset):
+    import quadfront
+
+    ring = _femur_like()
+    e = np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1)
+    assert e.min() < 1e-5            # the geometry still carries its micro-edge
+    t0 = time.perf_counter()
+    m = quadfront.mesh(ring * scale + offset, 0.03 * scale)   # validates
+    assert time.perf_counter() - t0 < 5.0
+    assert m.validate() == []
+    assert m.quality()["sj_worst"] > 0
+
+
+@pytest.mark.parametrize("k", [0, 13])
+def test_micro_edge_on_a_shared_curve_stays_conformal(k):
+    # k = 0: the micro-edge starts at the junction (0, 0.5), which must stay exactly
+    import quadfront
+    from quadfront.quality import boundary_edges
+
+    x = np.linspace(0.0, 1.0, 41)
+    curve = np.c_[x, 0.5 + 0.1 * np.sin(2 * np.pi * x)]
+    curve = _with_micro_edge(curve, k)
+    lower = np.vstack(([[0.0, 0.0], [1.0, 0.0]], curve[::-1]))
+    upper = np.vstack((curve, [[1.0, 1.0], [0.0, 1.0]]))
+    dom = Domain(regions=(Region(exterior=lower), Region(exterior=upper)))
+    t0 = time.perf_counter()
+    m = quadfront.mesh(dom, 0.05)
+    assert time.perf_counter() - t0 < 5.0
+    assert m.validate() == []
+    shared = {k for k, v in m.seeds.boundary_tag.items() if v == "shared"}
+    assert shared
+    open_edges = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in boundary_edges(m.quads)}
+    assert not open_edges & shared                # every shared edge has a quad on both sides
+    assert m.seeds.size.min() >= 0.05 / MIN_SIZE_DIVISOR * 0.5
+    for junction in ([0.0, 0.5], [1.0, 0.5]):
+        assert (m.seeds.points[m.seeds.corner] == junction).all(axis=1).any()

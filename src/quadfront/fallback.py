@@ -135,7 +135,8 @@ def untangle_points(points: np.ndarray, quads: np.ndarray, movable: np.ndarray,
     (the mean of its edge neighbours, the mean of its quads' other corners, random points
     around it at distances from 0.3 down to 1e-4 local edge lengths, and in the box of its
     neighbours) when
-    that raises the worst scaled Jacobian of its quads; sweeps stop when nothing moves.
+    that raises the worst scaled Jacobian of its quads; sweeps stop when nothing moves. After
+    the first sweep a vertex is visited again only when a vertex of one of its quads moved.
     Returns the new points (a copy); other vertices keep their coordinates exactly.
     """
     P = np.array(points, dtype=np.float64, copy=True)
@@ -145,9 +146,15 @@ def untangle_points(points: np.ndarray, quads: np.ndarray, movable: np.ndarray,
         for v in q:
             star.setdefault(int(v), []).append(qi)
     order = [int(v) for v in movable if int(v) in star]
+    # worklist: after the first sweep only vertices sharing a quad with one that moved are
+    # visited again (the others' quads did not change), so converged parts cost nothing
+    active = set(order)
     for _ in range(sweeps):
         moved = False
+        touched: set[int] = set()
         for v in order:
+            if v not in active:
+                continue
             qs = quads[star[v]]
             nb = set()
             for q in qs:
@@ -174,8 +181,10 @@ def untangle_points(points: np.ndarray, quads: np.ndarray, movable: np.ndarray,
             if w[b] > w[0] + 1e-9:
                 P[v] = cand[b]
                 moved = True
+                touched.update(int(u) for u in qs.ravel())
         if not moved:
             break
+        active = touched
     return P
 
 
@@ -968,14 +977,26 @@ def _corner_total(points: np.ndarray, quads: np.ndarray, around: np.ndarray, v: 
     return tot
 
 
+REPATCH_MAX_LOOP = 64
+"""A quality patch whose hole has more boundary edges than this is not re-meshed.
+
+Three vertex rings around a quad of a regular mesh leave a hole of 28 edges; far longer
+holes only come from strongly graded or irregular meshes, where the rings grow quickly and
+a re-advance (whose work grows with the square of the hole's boundary) would dominate the
+whole run. The cap makes every re-mesh O(1), so ``improve_worst`` stays linear in the
+number of bad quads."""
+
+
 def _repatch(points, quads, patch, fixed, advance_fn, n):
     """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
 
     Returns (new points, quads, worst scaled Jacobian) or None.
     """
+    if len(patch) > REPATCH_MAX_LOOP ** 2 // 16:
+        return None   # as many quads as a compact hole of REPATCH_MAX_LOOP edges holds
     edges = _hole_boundary(quads[patch], np.zeros(0, np.int64))
     loops = chain_loops(edges, points)
-    if loops is None or len(loops) != 1 or len(loops[0]) % 2:
+    if loops is None or len(loops) != 1 or len(loops[0]) % 2 or len(loops[0]) > REPATCH_MAX_LOOP:
         return None
     loop = loops[0]
     if len(set(loop.tolist())) != len(loop):

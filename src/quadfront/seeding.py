@@ -57,6 +57,18 @@ COARSEN = 1.1
 REFINE_TOLERANCE = 0.9
 """A chain that rounding refines below this factor passes its spacing on to its neighbours."""
 
+MERGE_FRACTION = 1e-2
+"""Input vertices closer than this times the smallest target size (s_a / MIN_SIZE_DIVISOR)
+along the boundary are merged into one (see ``_merge_close``).
+
+Why 1 %: the merged vertex moves the boundary by less than 1 % of the finest element the
+size function ever asks for, far below what any element can resolve; keeping such an edge
+forces seeds of that length, and grading from it up to the floor needs about
+ln(100) / GRADATION ~ 13 extra elements each way along the boundary and as many rings into
+the domain (a ~1e-6 edge next to s_a = 0.03 needs five orders of magnitude: minutes of
+fallbacks). A real feature of 1 % of the finest element is not meshable as a feature anyway."""
+_MERGE_ROUNDS = 64
+
 _GRADATION_SWEEPS = 50
 _ROUNDING_PASSES = 8
 
@@ -85,7 +97,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
     that cannot be seeded (too few points, zero area, an edge used by more than two rings).
     """
     s_a = _check_size(size)
-    rings = _rings(domain)
+    rings = _merge_close(_rings(domain), MERGE_FRACTION * s_a / MIN_SIZE_DIVISOR)
     area = sum(abs(_signed_area(ring)) * (1 if j == 0 else -1) for _, j, ring in rings)
     perimeter = sum(float(np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1).sum())
                     for _, _, ring in rings)
@@ -169,6 +181,54 @@ def _rings(domain: Domain) -> list[tuple[int, int, np.ndarray]]:
     return out
 
 
+def _merge_close(rings: list[tuple[int, int, np.ndarray]],
+                 tol: float) -> list[tuple[int, int, np.ndarray]]:
+    """Drop input vertices joined to a ring neighbour by an edge shorter than ``tol``.
+
+    Micro-edges (the ~1e-6 edges shapely's ``buffer`` leaves on a smooth curve) are benign mess,
+    but seeding would keep both ends and grade over orders of magnitude. Of the two ends of a
+    short edge the one that matters less goes: a junction of rings (shared curves, touching
+    rings) never goes, otherwise the vertex with the smaller turn goes (so a real corner
+    chamfered by a micro-edge stays one corner, with the turn of both ends), ties by
+    coordinates. Each round drops, in every run of adjacent candidates, the lowest only
+    where a neighbour is a candidate too, so the boundary moves by at most about ``tol``
+    per vertex. Every decision depends only on the global vertex (coordinates, its two
+    neighbours, junction status): both sides of a shared curve drop the same vertices and
+    stay identical. A ring that would keep fewer than three vertices is left as it is.
+    """
+    if not tol > 0:
+        return rings
+    for _ in range(_MERGE_ROUNDS):
+        b = _Boundary(rings)
+        short = b.seglen < tol * (1 + 1e-12)
+        if not short.any():
+            break
+        junction = b.junction_v[b.gv]
+        # priority: turn, then global id (coordinate order); junctions highest
+        turn = np.where(junction, np.inf, b.turn)
+        rank = np.lexsort((b.gv, turn))
+        key = np.empty(len(rank), np.int64)
+        key[rank] = np.arange(len(rank))
+        # one key per global vertex (the turn is bitwise the same from both sides)
+        gkey = np.full(len(b.xy), -1, np.int64)
+        np.maximum.at(gkey, b.gv, key)
+        k, kn, kp = gkey[b.gv], gkey[b.gv[b.nxt]], gkey[b.gv[b.prv]]
+        cand = ~junction & ((short & (k < kn)) | (short[b.prv] & (k < kp)))
+        cand_v = np.zeros(len(b.xy), bool)
+        cand_v[b.gv[cand]] = True
+        blocked = (cand_v[b.gv[b.nxt]] & (kn < k)) | (cand_v[b.gv[b.prv]] & (kp < k))
+        drop_v = np.zeros(len(b.xy), bool)
+        drop_v[b.gv[cand & ~blocked]] = True
+        if not drop_v.any():
+            break
+        out = []
+        for i, (r, j, ring) in enumerate(rings):
+            keep = ~drop_v[b.gv[b.start[i]: b.start[i] + b.count[i]]]
+            out.append((r, j, ring[keep] if keep.sum() >= 3 else ring))
+        rings = out
+    return rings
+
+
 class _Boundary:
     """All rings concatenated, with global vertex ids, chains and sizes; one seeding pass."""
 
@@ -235,6 +295,8 @@ class _Boundary:
         occurrences = np.bincount(self.gv, minlength=nv)
         lab_in, lab_out = self.other[self.prv], self.other
         junction = (lab_in != lab_out) | (occurrences[self.gv] > 1 + (lab_out >= 0))
+        self.junction_v = np.zeros(nv, dtype=bool)
+        self.junction_v[self.gv[junction]] = True
         self.corner_v = np.zeros(nv, dtype=bool)
         self.corner_v[self.gv[(self.turn > corner_turn) | junction]] = True
 
