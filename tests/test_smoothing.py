@@ -314,9 +314,15 @@ def test_optimize_worst_raises_a_sliver_the_smoother_keeps() -> None:
     assert _scaled_jacobian_min(points, quads).min() < 0.06
     # the quality-guarded smoother cannot leave this local optimum of its shape key
     assert _scaled_jacobian_min(smooth(points, quads, fixed), quads).min() < 0.1
-    out, raised = optimize_worst(points, quads, fixed, threshold=0.3)
-    assert raised == 1
-    assert _scaled_jacobian_min(out, quads).min() >= 0.3
+    out, _ = optimize_worst(points, quads, fixed, threshold=0.3)
+    # the worst at least doubles (0.05 -> 0.13), without stretching any quad beyond the cap
+    # (uncapped, the search reached 0.3 only by pulling the sliver into a very long quad)
+    from quadfront.quality import per_quad_aspect_ratio
+    from quadfront.smoothing import _OPT_ASPECT
+
+    assert _scaled_jacobian_min(out, quads).min() >= 2 * _scaled_jacobian_min(points, quads).min()
+    assert per_quad_aspect_ratio(out, quads).max() <= max(
+        _OPT_ASPECT, per_quad_aspect_ratio(points, quads).max()) + 1e-9
     assert np.array_equal(out[fixed], points[fixed])
     assert check(out, quads, Polygon([(0, -1), (3, -1), (3, 1), (0, 1)])) == []
 
@@ -328,15 +334,16 @@ def test_optimize_worst_is_scale_and_offset_invariant() -> None:
     ref, _ = optimize_worst(points, quads, fixed, threshold=0.3)
     # a power-of-two scale changes no rounding: the same moves exactly
     s = 2.0**-17
-    out, raised = optimize_worst(points * s, quads, fixed, threshold=0.3)
-    assert raised == 1 and np.array_equal(out / s, ref)
+    out, _ = optimize_worst(points * s, quads, fixed, threshold=0.3)
+    assert np.array_equal(out / s, ref)
     # other scales and far offsets round differently, so the search may take another path,
     # but it gets as far
+    best = _scaled_jacobian_min(ref, quads).min()
+    assert best >= 2 * _scaled_jacobian_min(points, quads).min()
     for scale, shift in ((1e-5, 0.0), (1e3, 1e4), (1.0, -3e5)):
-        out, raised = optimize_worst(points * scale + shift, quads, fixed, threshold=0.3)
-        assert raised == 1
+        out, _ = optimize_worst(points * scale + shift, quads, fixed, threshold=0.3)
         assert np.array_equal(out[fixed], points[fixed] * scale + shift)
-        assert _scaled_jacobian_min(out, quads).min() >= 0.3
+        assert _scaled_jacobian_min(out, quads).min() >= best - 0.02
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

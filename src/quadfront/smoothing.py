@@ -496,6 +496,7 @@ _OPT_STEP0 = 0.25       # first step, relative to the vertex's local edge length
 _OPT_STEP_MIN = 1e-4    # smallest step, relative likewise
 _OPT_ITERS = 80         # pattern-search moves per vertex visit
 _OPT_EDGE = 0.1         # no edge of a star shrinks below min(its shortest, this * local length)
+_OPT_ASPECT = 8.0       # no quad of a star stretches beyond max(the star's first worst aspect, this)
 
 
 def optimize_worst(
@@ -580,13 +581,14 @@ def _star_eval(
     pts: np.ndarray, qf: np.ndarray, inc: np.ndarray, lo: int, k: int, v: int, dx: float,
     dy: float, target: float, cx: np.ndarray, cy: np.ndarray,
 ) -> tuple[float, float, float]:
-    """(worst scaled Jacobian, penalty, shortest edge) of the quads of v with v displaced by
-    (dx, dy); coordinates relative to v. The penalty is the sum over the corners of
-    (target - scaled Jacobian)^2 for those below ``target``."""
+    """(worst scaled Jacobian, penalty, shortest edge, worst aspect ratio) of the quads of v
+    with v displaced by (dx, dy); coordinates relative to v. The penalty is the sum over the
+    corners of (target - scaled Jacobian)^2 for those below ``target``."""
     vx, vy = pts[v, 0], pts[v, 1]
     worst = np.inf
     pen = 0.0
     emin = np.inf
+    amax = 1.0
     for i in range(k):
         f = inc[lo + i]
         base = f - f % 4
@@ -596,6 +598,7 @@ def _star_eval(
                 cx[j], cy[j] = dx, dy
             else:
                 cx[j], cy[j] = pts[o, 0] - vx, pts[o, 1] - vy
+        qlo, qhi = np.inf, 0.0
         for j in range(4):
             jp, jn = (j + 3) % 4, (j + 1) % 4
             ex, ey = cx[j] - cx[jp], cy[j] - cy[jp]
@@ -604,9 +607,14 @@ def _star_eval(
             sj = _jacobian(ex, ey, fx, fy, le, lf)
             worst = min(worst, sj)
             emin = min(emin, lf)
+            qlo, qhi = min(qlo, lf), max(qhi, lf)
             if sj < target:
                 pen += (target - sj) * (target - sj)
-    return worst, pen, math.sqrt(emin)
+        if qlo > 0.0:
+            amax = max(amax, math.sqrt(qhi / qlo))
+        else:
+            amax = np.inf
+    return worst, pen, math.sqrt(emin), amax
 
 
 @njit(cache=True)
@@ -639,6 +647,7 @@ def _optimize_kernel(
     cand = np.empty((2, 2))
     cdir = np.empty(_OPT_DIRS)
     sdir = np.empty(_OPT_DIRS)
+    acap0 = np.zeros(n)
     moves = 0
     for s in range(sweeps):
         moved = False
@@ -658,16 +667,19 @@ def _optimize_kernel(
             for i in range(k):
                 h2 += star[i, _AX] ** 2 + star[i, _AY] ** 2
             h = math.sqrt(h2 / k)
-            w0, p0, e0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy)
+            w0, p0, e0, a0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy)
             emin = min(e0, _OPT_EDGE * h)
+            if acap0[v] == 0.0:          # the cap is set by the star as it was first seen
+                acap0[v] = max(a0, _OPT_ASPECT)
+            acap = acap0[v]
             bx, by, bw, bp = 0.0, 0.0, w0, p0
             # jump candidates first: the Laplacian and the angle-based positions of smoothing
             _candidates(star, pair, k, cand)
             for i in range(2):
                 for frac in (1.0, 0.5):
                     tx, ty = frac * cand[i, 0], frac * cand[i, 1]
-                    w, pn, e = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy)
-                    if w >= w0 and e >= emin and _opt_better(w, pn, bw, bp):
+                    w, pn, e, a = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy)
+                    if w >= w0 and e >= emin and a <= acap and _opt_better(w, pn, bw, bp):
                         bx, by, bw, bp = tx, ty, w, pn
             step = _OPT_STEP0 * h
             it = 0
@@ -676,8 +688,8 @@ def _optimize_kernel(
                 gx, gy, gw, gp = bx, by, bw, bp
                 for d in range(_OPT_DIRS):
                     tx, ty = bx + step * cdir[d], by + step * sdir[d]
-                    w, pn, e = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy)
-                    if w < w0 or e < emin:
+                    w, pn, e, a = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy)
+                    if w < w0 or e < emin or a > acap:
                         continue
                     if _opt_better(w, pn, gw, gp):
                         gx, gy, gw, gp = tx, ty, w, pn
