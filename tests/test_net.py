@@ -124,3 +124,14 @@ def test_numpy_and_numba_equal_torch():
         for i in range(len(xs)):
             net.mlp_forward(xs[i], params, table, out, h, u)
             np.testing.assert_allclose(out, ref[i], rtol=1e-9, atol=1e-10)
+
+
+def test_layers_round_trip_through_save(tmp_path):
+    from quadfront.policy.net import load_weights, save_weights
+
+    w = load_weights(policy="sl")
+    out = save_weights(tmp_path / "copy.npz", w.layers(), policy="sl")
+    w2 = load_weights(out)
+    for k in w.params:
+        assert np.array_equal(w.params[k], w2.params[k])
+        assert np.array_equal(w.table[k], w2.table[k])

@@ -73,6 +73,29 @@ def _convex_ok(points: np.ndarray, quads: np.ndarray, tol: float = 1e-4) -> bool
     return bool(np.all(cr > tol * ln))
 
 
+def _cdt(points: np.ndarray, loops: list[np.ndarray], distinct: bool = False):
+    """CCW triangles (vertex id triples) of the constrained Delaunay triangulation of the
+    polygon with holes ``loops`` on its own vertices, or None when the polygon is not valid,
+    a triangle corner is not a loop vertex, or (``distinct``) two loop vertices coincide."""
+    import shapely
+
+    poly = shapely.Polygon(points[loops[0]], [points[lp] for lp in loops[1:]])
+    if not poly.is_valid or poly.area <= 0:
+        return None
+    key = {tuple(points[v]): int(v) for lp in loops for v in lp}
+    if distinct and len(key) != sum(len(lp) for lp in loops):
+        return None
+    tris = []
+    for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
+        xy = np.asarray(t.exterior.coords)[:3]
+        try:
+            ids = [key[tuple(p)] for p in xy]
+        except KeyError:
+            return None
+        tris.append(ids[::-1] if polygon_area(xy) < 0 else ids)
+    return tris
+
+
 def _split_triangles(points: np.ndarray, loops: list[np.ndarray], mid_of: dict, tol: float,
                      untangle: bool = False):
     """Quads of the polygon with holes ``loops``: its constrained Delaunay triangles, each
@@ -84,24 +107,13 @@ def _split_triangles(points: np.ndarray, loops: list[np.ndarray], mid_of: dict, 
     ``untangle``: the new vertices (all inside the polygon) may move to make every quad
     convex (``untangle_points``) when the centroid split does not.
     """
-    import shapely
-
-    poly = shapely.Polygon(points[loops[0]], [points[lp] for lp in loops[1:]])
-    if not poly.is_valid or poly.area <= 0:
+    tris = _cdt(points, loops)
+    if tris is None:
         return None
-    key = {tuple(points[v]): int(v) for lp in loops for v in lp}
     new_pts: list[np.ndarray] = []
     base = len(points)
     quads = []
-    for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
-        xy = np.asarray(t.exterior.coords)[:3]
-        try:
-            ids = [key[tuple(p)] for p in xy]
-        except KeyError:
-            return None
-        if polygon_area(xy) < 0:
-            ids = ids[::-1]
-        a, b, c = ids
+    for a, b, c in tris:
         new_pts.append(points[[a, b, c]].mean(axis=0))
         g = base + len(new_pts) - 1
         for i, j in ((a, b), (b, c), (c, a)):
@@ -317,27 +329,12 @@ def parity_split(points: np.ndarray, loops: list[np.ndarray], tol: float = 1e-8)
     ``untangle_points``. Returns (new_points, quads) or None (invalid polygon, a quad not
     strictly convex to the relative ``tol``).
     """
-    import shapely
-
     n = len(points)
     if sum(len(lp) for lp in loops) % 2:
         return None
-    poly = shapely.Polygon(points[loops[0]], [points[lp] for lp in loops[1:]])
-    if not poly.is_valid or poly.area <= 0:
+    tris = _cdt(points, loops, distinct=True)
+    if tris is None:
         return None
-    key = {tuple(points[v]): int(v) for lp in loops for v in lp}
-    if len(key) != sum(len(lp) for lp in loops):
-        return None
-    tris = []
-    for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
-        xy = np.asarray(t.exterior.coords)[:3]
-        try:
-            ids = [key[tuple(p)] for p in xy]
-        except KeyError:
-            return None
-        if polygon_area(xy) < 0:
-            ids = ids[::-1]
-        tris.append(ids)
     bnd = set()
     for lp in loops:
         for a, b in zip(lp, np.roll(lp, -1)):

@@ -110,16 +110,20 @@ def _prepare(
     return pts, qs, ~fixed
 
 
-def _scaled_jacobian_min(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Per quad, the minimum over corners of cross(e1, e2) / (|e1| |e2|) (degenerate: -1)."""
+def _corner_scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """(m, 4): cross(e1, e2) / (|e1| |e2|) at each corner of each quad (degenerate: -1)."""
     p = points[quads]
     e = np.roll(p, -1, axis=1) - p
     e_in = np.roll(e, 1, axis=1)
     det = e_in[..., 0] * e[..., 1] - e_in[..., 1] * e[..., 0]
     prod = (e_in**2).sum(-1) * (e**2).sum(-1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        sj = np.where(prod > 0.0, det / np.sqrt(prod), -1.0)
-    return sj.min(axis=1)
+        return np.where(prod > 0.0, det / np.sqrt(prod), -1.0)
+
+
+def _scaled_jacobian_min(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Per quad, the minimum over corners of the scaled Jacobian (degenerate: -1)."""
+    return _corner_scaled_jacobian(points, quads).min(axis=1)
 
 
 def _incidence(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -564,13 +568,7 @@ def optimize_worst(
 def _fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray) -> np.ndarray:
     """Per quad, the worst scaled Jacobian of its corners that no vertex move changes (their
     vertex and both neighbours immovable); +inf when every corner can change."""
-    p = pts[qs]
-    e = np.roll(p, -1, axis=1) - p
-    e_in = np.roll(e, 1, axis=1)
-    det = e_in[..., 0] * e[..., 1] - e_in[..., 1] * e[..., 0]
-    prod = (e_in**2).sum(-1) * (e**2).sum(-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sj = np.where(prod > 0.0, det / np.sqrt(prod), -1.0)
+    sj = _corner_scaled_jacobian(pts, qs)
     m = movable[qs]
     still = ~(m | np.roll(m, 1, axis=1) | np.roll(m, -1, axis=1))
     return np.where(still, sj, np.inf).min(axis=1)

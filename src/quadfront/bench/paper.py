@@ -390,10 +390,9 @@ def _layers_record(task: PaperTask) -> dict[str, Any]:
 
 def _run_gmsh(task: PaperTask) -> dict[str, Any]:
     from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
-    from quadfront.meshing import seeded_domain
+    from quadfront.bench.runner import gmsh_reasons
     from quadfront.quality import report
     from quadfront.seeding import seed
-    from quadfront.validate import check
 
     case = task.case
     rec: dict[str, Any] = {"mesher": "gmsh", "route": task.route, "boundary": task.boundary,
@@ -410,13 +409,7 @@ def _run_gmsh(task: PaperTask) -> dict[str, Any]:
         rec.update(report(points, quads, time_s=info["time_s"]))
         rec["triangles"] = int(info.get("triangles", 0))
         rec["gmsh_version"] = info.get("gmsh_version")
-        if fixed is None:
-            reasons = check(points, quads, case.domain)
-        else:
-            reasons = check(points, quads, seeded_domain(fixed),
-                            corners=fixed.points[fixed.corner])
-        if rec["triangles"]:
-            reasons.insert(0, f"{rec['triangles']} triangles left (not all-quad)")
+        reasons = gmsh_reasons(case.domain, points, quads, fixed, rec["triangles"])
         rec["valid"] = not reasons
         rec["reasons"] = reasons[:3]
     except Exception as exc:  # noqa: BLE001 - includes TimeoutError and Gmsh's own failures

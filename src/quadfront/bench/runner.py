@@ -119,9 +119,7 @@ def run_gmsh(case: Case, timeout: float = GMSH_TIMEOUT_S, seeds: bool = False
     t0 = time.perf_counter()
     try:
         from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
-        from quadfront.meshing import seeded_domain
         from quadfront.seeding import seed
-        from quadfront.validate import check
 
         if not gmsh_available():
             rec["error"] = "gmsh is not installed"
@@ -133,19 +131,28 @@ def run_gmsh(case: Case, timeout: float = GMSH_TIMEOUT_S, seeds: bool = False
         rec.update(_mesh_numbers(points, quads, info["time_s"]))
         rec["time_s"] = float(info["time_s"])
         rec["triangles"] = int(info.get("triangles", 0))
-        if fixed is None:
-            reasons = check(points, quads, case.domain)
-        else:
-            reasons = check(points, quads, seeded_domain(fixed),
-                            corners=fixed.points[fixed.corner])
-        if rec["triangles"]:
-            reasons.insert(0, f"{rec['triangles']} triangles left")
+        reasons = gmsh_reasons(case.domain, points, quads, fixed, rec["triangles"])
         rec["valid"] = not reasons
         rec["reasons"] = reasons[:3]
     except Exception as exc:  # noqa: BLE001 - includes TimeoutError and Gmsh's own failures
         rec["error"] = _error(exc)
         rec["wall_s"] = time.perf_counter() - t0
     return rec
+
+
+def gmsh_reasons(domain: Any, points: Any, quads: Any, fixed: Any, triangles: int) -> list[str]:
+    """Why a Gmsh mesh is not a valid all-quad mesh of ``domain`` (or of quadfront's seeded
+    polygon, corners included, when Gmsh got the seeds ``fixed``); empty when it is."""
+    from quadfront.meshing import seeded_domain
+    from quadfront.validate import check
+
+    if fixed is None:
+        reasons = check(points, quads, domain)
+    else:
+        reasons = check(points, quads, seeded_domain(fixed), corners=fixed.points[fixed.corner])
+    if triangles:
+        reasons.insert(0, f"{triangles} triangles left (not all-quad)")
+    return reasons
 
 
 def run_task(task: Task) -> dict[str, Any]:

@@ -312,15 +312,6 @@ def _mix(rows: dict, sl: dict, ratio: float, rng: np.random.Generator) -> dict:
     return out
 
 
-def _layers_of(w: policy_net.PolicyWeights) -> dict:
-    out = {}
-    for k in policy_net.NET_NAMES:
-        t, p = w.table[k], w.params[k]
-        out[k] = [(p[o:o + m * n].reshape(m, n).copy(), p[o + m * n:o + m * n + m].copy())
-                  for o, m, n in t]
-    return out
-
-
 def _plot(history: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -452,7 +443,7 @@ def run(args: Args) -> dict:
             if entries:
                 for key in rows_cache[id(entries[0])]:
                     merged[key] = np.concatenate([rows_cache[id(e)][key] for e in entries])
-            layers = _layers_of(policy_net.load_weights(cur))
+            layers = policy_net.load_weights(cur).layers()
             if merged and sl_rows is not None:
                 merged = _mix(merged, sl_rows, args.sl_mix, np.random.default_rng([args.seed, rnd, 3]))
             if merged:
@@ -489,7 +480,7 @@ def run(args: Args) -> dict:
                 "rounds": state["round"], "args": asdict(args),
                 "history": [{k: v for k, v in h.items() if k != "episode_summary"}
                             for h in state["history"]]}
-    policy_net.save_weights(out, _layers_of(w), training=training,
+    policy_net.save_weights(out, w.layers(), training=training,
                             metrics={"validation": state["history"][state["best_round"]]["val"]},
                             policy="rl")
     sl_val, best = state.get("sl_val"), state["best_val"]

@@ -179,6 +179,13 @@ class PolicyWeights:
         out.append(np.array(noise if noise is not None else (1.0, 0.0, 0.0), np.float64))
         return tuple(out)
 
+    def layers(self) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
+        """Per network, [(W (out, in), b (out,)), ...] in forward order (inverse of
+        ``pack_layers``; what ``save_weights`` takes)."""
+        return {k: [(self.params[k][o:o + m * n].reshape(m, n).copy(),
+                     self.params[k][o + m * n:o + m * n + m].copy()) for o, m, n in self.table[k]]
+                for k in NET_NAMES}
+
     def predict(self, name: str, x: np.ndarray) -> np.ndarray:
         """Raw outputs of network ``name`` (a/b: logits; c/d: polar coordinates) for states x."""
         return forward_numpy(x, self.params[name], self.table[name])
