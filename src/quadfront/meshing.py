@@ -127,7 +127,7 @@ LAYER_TARGETS = {"holes": ("hole",), "outer": ("outer",), "all": ("hole", "outer
 def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY, seed_value: int = 0,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
-         bl_on: str = "holes", weights: Any = None) -> Mesh:
+         bl_on: str = "holes", weights: Any = None, cleanup: bool = True) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -210,6 +210,19 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             points[: len(seeds.points)] = seeds.points
         if patched:
             fallbacks["quality_repatch"] = patched
+            points, quads, new_id = _compact(points, quads, len(seeds.points))
+            if parent_edge and new_id is not None:
+                parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
+                               for (a, b), v in parent_edge.items()}
+        if cleanup:
+            from .cleanup import reduce_eps
+
+            fixed_n = np.zeros(len(points), bool)
+            fixed_n[: len(seeds.points)] = True
+            points, quads, region, edits = reduce_eps(points, quads, region, fixed_n)
+            for k, v in edits.items():
+                if v:
+                    fallbacks[k] = v
             points, quads, new_id = _compact(points, quads, len(seeds.points))
             if parent_edge and new_id is not None:
                 parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v

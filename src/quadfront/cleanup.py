@@ -1,0 +1,417 @@
+"""Topological clean-up: fewer extraordinary points (EPs) and close EP pairs (cEPs).
+
+An advancing front leaves its EPs where fronts meet and loops close, often side by side
+(a valence-3 vertex next to a valence-5 one, two 3s on one quad). The paper's score
+``R^ep = (1 - N_ep / N) (1 - N_cep / N)`` (eq. 12) punishes both. This pass edits the
+connectivity locally, the way classical quad clean-up does (Canann et al. 1998; Verma and
+Tautges 2016), and keeps an edit only when it lowers ``N_ep + N_cep`` over the vertices it
+touches (ties broken by the sum of (valence - 4)^2) *and* the quads it makes are good:
+
+* **diagonal collapse** of a quad (a, b, c, d): a and c become one vertex; b and d lose an
+  edge each. It removes a 3-3 pair on a diagonal, and a 3-x-3-y quad of two 5s entirely;
+* **edge flip**: the edge shared by two quads is turned to one of the two other diagonals of
+  their hexagon; its ends lose an edge each and the new diagonal's ends gain one;
+* **doublet removal**: an interior vertex with only two quads is dropped and they merge.
+
+Only interior vertices that are not ``fixed`` are merged or moved; edges between two
+regions or two fixed vertices are never flipped, so the boundary and shared curves keep
+their seeds exactly. After each edit the vertices it touched and their neighbours are
+smoothed locally (``smoothing.smooth`` on the patch), and the edit is undone unless every
+quad of the patch is strictly convex with a scaled Jacobian of at least
+``min(floor, the patch's worst before)``, the patch's mean scaled Jacobian drops by at most
+``mean_drop``, and every moved vertex is surrounded once (its corner angles sum to 2 pi).
+So validity is kept: each edit replaces a disc of convex quads by a disc of convex quads
+with the same outline. All tests are on dimensionless quantities (scaled Jacobians, angles),
+so scale and offset do not matter.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from .smoothing import boundary_vertex_mask, smooth
+
+__all__ = ["reduce_eps"]
+
+
+class _Mesh:
+    """Quads as a list (None once removed) with a vertex -> quad ids map, edited in place."""
+
+    def __init__(self, points: np.ndarray, quads: np.ndarray, region: np.ndarray,
+                 frozen: np.ndarray):
+        self.p = points
+        self.q: list[list[int] | None] = [list(map(int, t)) for t in quads]
+        self.r: list[int] = [int(x) for x in region]
+        self.vq: list[set[int]] = [set() for _ in range(len(points))]
+        for i, t in enumerate(self.q):
+            for v in t:
+                self.vq[v].add(i)
+        self.frozen = frozen  # boundary, shared or fixed: never merged, moved or made an EP test
+
+    # ------------------------------------------------------------------ topology
+    def deg(self, v: int) -> int:
+        return len(self.vq[v])
+
+    def is_ep(self, v: int) -> bool:
+        return (not self.frozen[v]) and len(self.vq[v]) not in (0, 4)
+
+    def n_ep_after(self, deg: dict[int, int]) -> int:
+        """Change of N_ep if the degrees became ``deg`` (vertex -> new degree, 0: removed)."""
+        d = 0
+        for v, k in deg.items():
+            if self.frozen[v]:
+                continue
+            d += (k not in (0, 4)) - (len(self.vq[v]) != 4)
+        return d
+
+    def nbrs(self, v: int) -> set[int]:
+        out: set[int] = set()
+        for i in self.vq[v]:
+            t = self.q[i]
+            k = t.index(v)
+            out.add(t[(k + 1) % 4])
+            out.add(t[(k + 3) % 4])
+        return out
+
+    def edge_quads(self, a: int, b: int) -> list[int]:
+        out = []
+        for i in self.vq[a] & self.vq[b]:
+            t = self.q[i]
+            k = t.index(a)
+            if t[(k + 1) % 4] == b or t[(k + 3) % 4] == b:
+                out.append(i)
+        return out
+
+    def energy(self, verts) -> tuple[int, int]:
+        """(N_ep + N_cep, sum of (deg - 4)^2) over ``verts`` and the edges that touch them."""
+        ep = 0
+        dev = 0
+        edges = set()
+        for v in verts:
+            if not self.vq[v]:
+                continue
+            if self.is_ep(v):
+                ep += 1
+                d = len(self.vq[v]) - 4
+                dev += d * d
+                for u in self.nbrs(v):
+                    if self.is_ep(u):
+                        edges.add((min(u, v), max(u, v)))
+        return ep + len(edges), dev
+
+    def remove(self, i: int) -> tuple[list[int], int]:
+        t = self.q[i]
+        for v in t:
+            self.vq[v].discard(i)
+        self.q[i] = None
+        return t, self.r[i]
+
+    def add(self, t: list[int], reg: int) -> int:
+        i = len(self.q)
+        self.q.append(list(t))
+        self.r.append(reg)
+        for v in t:
+            self.vq[v].add(i)
+        return i
+
+
+def _patch_quality(p: np.ndarray, quads: list[list[int]]) -> tuple[float, float]:
+    """(worst, mean) scaled Jacobian of the quads (a non-convex corner counts as <= 0)."""
+    if not quads:
+        return 1.0, 1.0
+    c = p[np.asarray(quads, np.int64)]
+    e = np.roll(c, -1, axis=1) - c
+    e_in = np.roll(e, 1, axis=1)
+    det = e_in[..., 0] * e[..., 1] - e_in[..., 1] * e[..., 0]
+    prod = np.sqrt((e_in**2).sum(-1) * (e**2).sum(-1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sj = np.where(prod > 0.0, det / prod, -1.0).min(axis=1)
+    return float(sj.min()), float(sj.mean())
+
+
+def _wraps_once(p: np.ndarray, m: _Mesh, v: int) -> bool:
+    """Corner angles of v's quads sum to 2 pi (its star covers a neighbourhood once)."""
+    tot = 0.0
+    for i in m.vq[v]:
+        t = m.q[i]
+        k = t.index(v)
+        a = p[t[(k + 1) % 4]] - p[v]
+        b = p[t[(k + 3) % 4]] - p[v]
+        tot += math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+    return abs(tot - 2.0 * math.pi) < 1e-6
+
+
+class _Cleaner:
+    def __init__(self, m: _Mesh, floor: float, mean_drop: float, smooth_iters: int):
+        self.m = m
+        self.floor = floor
+        self.mean_drop = mean_drop
+        self.smooth_iters = smooth_iters
+        self.counts = {"ep_collapse": 0, "ep_flip": 0, "ep_doublet": 0}
+
+    # --------------------------------------------------------------- one edit
+    def _try(self, removed: list[int], added: list[list[int]], merge: tuple[int, int] | None,
+             kind: str) -> bool:
+        """Replace quads ``removed`` by ``added`` (merging vertex merge[1] into merge[0]);
+        keep the edit if the EP energy drops and the patch is good, else undo it."""
+        m = self.m
+        p = m.p
+        verts = set()
+        for i in removed:
+            verts.update(m.q[i])
+        for t in added:
+            verts.update(t)
+        before_e = m.energy(verts)
+        old_quads = [m.q[i] for i in removed]
+        # the patch whose quality is judged: removed quads plus quads around movable vertices
+        old = [m.remove(i) for i in removed]
+        reg = old[0][1]
+        new_ids = [m.add(t, reg) for t in added]
+        after_e = m.energy(verts - ({merge[1]} if merge else set()))
+        if after_e >= before_e:
+            self._undo(new_ids, removed, old)
+            return False
+        # movable vertices: those of the new quads and their neighbours, not frozen
+        core = set()
+        for t in added:
+            core.update(t)
+        movable = set()
+        for v in core:
+            if not m.frozen[v] and m.vq[v]:
+                movable.add(v)
+                for u in m.nbrs(v):
+                    if not m.frozen[u]:
+                        movable.add(u)
+        patch_ids = set(new_ids)
+        for v in movable:
+            patch_ids.update(m.vq[v])
+        patch_ids = sorted(patch_ids)
+        # quality before: the old quads plus the untouched patch quads at their old positions
+        keep_old = [m.q[i] for i in patch_ids if i not in new_ids]
+        w0, mu0 = _patch_quality(p, old_quads + keep_old)
+        saved = {v: p[v].copy() for v in movable}
+        if merge is not None:
+            a, c = merge
+            p[a] = 0.5 * (p[a] + p[c])
+        quads = [m.q[i] for i in patch_ids]
+        ok = self._relax(quads, movable)
+        if ok:
+            w1, mu1 = _patch_quality(p, quads)
+            ok = (w1 >= min(self.floor, w0) and w1 > 0.0
+                  and mu1 >= mu0 - self.mean_drop
+                  and all(_wraps_once(p, m, v) for v in movable if m.vq[v]))
+        if not ok:
+            for v, xy in saved.items():
+                p[v] = xy
+            self._undo(new_ids, removed, old)
+            return False
+        self.counts[kind] += 1
+        return True
+
+    def _undo(self, new_ids, removed, old):
+        m = self.m
+        for i in new_ids:
+            m.remove(i)
+        for i, (t, reg) in zip(removed, old):
+            m.q[i] = t
+            m.r[i] = reg
+            for v in t:
+                m.vq[v].add(i)
+        # drop the slots the edit appended (they are the last ones)
+        if new_ids:
+            del m.q[min(new_ids):]
+            del m.r[min(new_ids):]
+
+    def _relax(self, quads: list[list[int]], movable: set[int]) -> bool:
+        """Smooth the movable vertices of the patch in place (local copy, local ids)."""
+        m = self.m
+        if not movable:
+            return True
+        ids = sorted({v for t in quads for v in t})
+        loc = {v: k for k, v in enumerate(ids)}
+        lq = np.array([[loc[v] for v in t] for t in quads], np.int64)
+        lp = m.p[ids]
+        fixed = np.array([v not in movable for v in ids])
+        if _patch_quality(lp, lq.tolist())[0] <= 0.0:
+            # untangle first: a few sweeps to the mean of the edge neighbours
+            e = np.stack([lq.ravel(), np.roll(lq, -1, axis=1).ravel()], 1)
+            e = np.unique(np.sort(e, axis=1), axis=0)
+            src = np.concatenate([e[:, 0], e[:, 1]])
+            dst = np.concatenate([e[:, 1], e[:, 0]])
+            cnt = np.bincount(src, minlength=len(ids))
+            free = ~fixed
+            for _ in range(8):
+                sx = np.bincount(src, weights=lp[dst, 0], minlength=len(ids))
+                sy = np.bincount(src, weights=lp[dst, 1], minlength=len(ids))
+                lp[free, 0] = sx[free] / cnt[free]
+                lp[free, 1] = sy[free] / cnt[free]
+        # free vertices have closed fans in the patch: all their quads are in it
+        try:
+            lp = smooth(lp, lq, fixed, iterations=self.smooth_iters)
+        except ValueError:
+            return False
+        m.p[ids] = lp
+        return True
+
+    # --------------------------------------------------------------- the edits
+    def collapse(self, i: int, k: int) -> bool:
+        """Merge corner k + 2 of quad i into corner k."""
+        m = self.m
+        t = m.q[i]
+        a, b, c, d = t[k], t[(k + 1) % 4], t[(k + 2) % 4], t[(k + 3) % 4]
+        if m.frozen[a] or m.frozen[c]:
+            return False
+        if m.deg(b) <= 2 or m.deg(d) <= 2:
+            return False
+        if m.n_ep_after({a: m.deg(a) + m.deg(c) - 2, c: 0, b: m.deg(b) - 1,
+                         d: m.deg(d) - 1}) > 0:
+            return False
+        if (m.nbrs(a) & m.nbrs(c)) - {b, d}:
+            return False
+        removed = [i]
+        added = []
+        for j in m.vq[c]:
+            if j == i:
+                continue
+            tj = m.q[j]
+            if a in tj:
+                return False
+            removed.append(j)
+            added.append([a if v == c else v for v in tj])
+        for j in removed:
+            if m.r[j] != m.r[i]:
+                return False
+        return self._try(removed, added, (a, c), "ep_collapse")
+
+    def flip(self, a: int, b: int) -> bool:
+        """Turn edge a-b (shared by two quads of one region) to whichever other diagonal of
+        their hexagon lowers the energy more (the first that passes)."""
+        m = self.m
+        if m.frozen[a] and m.frozen[b]:
+            return False
+        eq = m.edge_quads(a, b)
+        if len(eq) != 2 or m.r[eq[0]] != m.r[eq[1]]:
+            return False
+        i1, i2 = eq
+        t1 = m.q[i1]
+        k = t1.index(a)
+        if t1[(k + 1) % 4] != b:
+            i1, i2 = i2, i1
+            t1 = m.q[i1]
+            k = t1.index(a)
+        t2 = m.q[i2]
+        # t1 = (a, b, c, d) ccw, t2 = (b, a, e, f) ccw
+        c, d = t1[(k + 2) % 4], t1[(k + 3) % 4]
+        k2 = t2.index(b)
+        if t2[(k2 + 1) % 4] != a:
+            return False
+        e, f = t2[(k2 + 2) % 4], t2[(k2 + 3) % 4]
+        if len({a, b, c, d, e, f}) != 6:
+            return False
+        if m.deg(a) <= 2 or m.deg(b) <= 2:
+            return False
+        base = {a: m.deg(a) - 1, b: m.deg(b) - 1}
+        for (x, y, qa, qb) in ((c, e, [c, d, a, e], [e, f, b, c]),
+                               (d, f, [d, a, e, f], [f, b, c, d])):
+            if m.n_ep_after({**base, x: m.deg(x) + 1, y: m.deg(y) + 1}) > 0:
+                continue
+            if y in m.nbrs(x):
+                continue
+            if self._try([i1, i2], [qa, qb], None, "ep_flip"):
+                return True
+        return False
+
+    def doublet(self, v: int) -> bool:
+        m = self.m
+        if m.frozen[v] or m.deg(v) != 2:
+            return False
+        i1, i2 = sorted(m.vq[v])
+        t1 = m.q[i1]
+        k = t1.index(v)
+        a, b, c = t1[(k + 1) % 4], t1[(k + 2) % 4], t1[(k + 3) % 4]
+        t2 = m.q[i2]
+        k2 = t2.index(v)
+        if t2[(k2 + 1) % 4] != c or t2[(k2 + 3) % 4] != a or m.r[i1] != m.r[i2]:
+            return False
+        d = t2[(k2 + 2) % 4]
+        return self._try([i1, i2], [[a, b, c, d]], None, "ep_doublet")
+
+    def visit(self, v: int) -> set[int]:
+        """Try the edits around EP v; return the vertices to revisit (empty: nothing done)."""
+        m = self.m
+        if not m.is_ep(v):
+            return set()
+        if m.deg(v) == 2 and self.doublet(v):
+            return set(m.nbrs(v)) if m.vq[v] else set()
+        # collapses of the quads of v, both diagonals
+        for i in sorted(m.vq[v]):
+            t = m.q[i]
+            if t is None:
+                continue
+            kv = t.index(v)
+            for k in (kv, (kv + 1) % 4):
+                x = t[k]
+                if self.collapse(i, k):
+                    return self._ring(x)
+        # flips of every edge of v's quads
+        for i in sorted(m.vq[v]):
+            t = m.q[i]
+            if t is None:
+                continue
+            for k in range(4):
+                a, b = t[k], t[(k + 1) % 4]
+                if self.flip(a, b):
+                    return self._ring(a) | self._ring(b)
+                t = m.q[i]
+                if t is None or v not in t:
+                    break
+        return set()
+
+    def _ring(self, v: int) -> set[int]:
+        out = {v} | self.m.nbrs(v)
+        for u in list(out):
+            out |= self.m.nbrs(u)
+        return out
+
+
+def reduce_eps(points: np.ndarray, quads: np.ndarray, region: np.ndarray | None = None,
+               fixed: np.ndarray | None = None, *, floor: float = 0.5, mean_drop: float = 0.02,
+               max_edits: int | None = None, smooth_iters: int = 6
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
+    """Lower ``N_ep + N_cep`` by collapses, flips and doublet removals (module docstring).
+
+    ``points`` (n, 2), ``quads`` (m, 4) counter-clockwise, ``region`` (m,) region ids,
+    ``fixed`` (n,) vertices that must not move. Returns (points, quads, region, counts);
+    merged vertices are left unused in ``points`` (the caller compacts).
+    """
+    pts = np.array(points, dtype=np.float64, copy=True)
+    qs = np.asarray(quads, dtype=np.int64)
+    n = len(pts)
+    reg = np.zeros(len(qs), np.int64) if region is None else np.asarray(region)
+    frozen = boundary_vertex_mask(qs, n)
+    if fixed is not None:
+        frozen |= np.asarray(fixed, bool)
+    m = _Mesh(pts, qs, reg, frozen)
+    cl = _Cleaner(m, floor, mean_drop, smooth_iters)
+    queue = deque(v for v in range(n) if m.is_ep(v))
+    queued = np.zeros(n, bool)
+    queued[list(queue)] = True
+    budget = max_edits if max_edits is not None else 4 * n
+    edits = 0
+    while queue and edits < budget:
+        v = queue.popleft()
+        queued[v] = False
+        again = cl.visit(v)
+        if again:
+            edits += 1
+            for u in again:
+                if m.is_ep(u) and not queued[u]:
+                    queued[u] = True
+                    queue.append(u)
+    keep = [i for i, t in enumerate(m.q) if t is not None]
+    out_q = np.array([m.q[i] for i in keep], np.int64).reshape(-1, 4)
+    out_r = np.array([m.r[i] for i in keep], dtype=reg.dtype)
+    return m.p, out_q, out_r, cl.counts
