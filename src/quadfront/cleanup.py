@@ -10,8 +10,11 @@ touches (ties broken by the sum of (valence - 4)^2) *and* the quads it makes are
 * **diagonal collapse** of a quad (a, b, c, d): a and c become one vertex; b and d lose an
   edge each. It removes a 3-3 pair on a diagonal, and a 3-x-3-y quad of two 5s entirely;
 * **edge flip**: the edge shared by two quads is turned to one of the two other diagonals of
-  their hexagon; its ends lose an edge each and the new diagonal's ends gain one;
-* **doublet removal**: an interior vertex with only two quads is dropped and they merge.
+  their hexagon; its ends lose an edge each and the new diagonal's ends gain one.
+
+(A doublet, an interior vertex of two quads, cannot occur: one of its two angles is at least
+180 degrees, and every quad here is strictly convex.) Only the quads within a few vertex
+rings of an EP are edited; the vertices on the cut around them keep their valence.
 
 Only interior vertices that are not ``fixed`` are merged or moved; edges between two
 regions or two fixed vertices are never flipped, so the boundary and shared curves keep
@@ -28,28 +31,32 @@ so scale and offset do not matter.
 from __future__ import annotations
 
 import math
-from collections import deque
+from collections import defaultdict, deque
 
 import numpy as np
+from numba import njit
 
 from .smoothing import boundary_vertex_mask, smooth
 
 __all__ = ["reduce_eps"]
+
+_RINGS = 5  # vertex rings around the EPs that the pass may edit
 
 
 class _Mesh:
     """Quads as a list (None once removed) with a vertex -> quad ids map, edited in place."""
 
     def __init__(self, points: np.ndarray, quads: np.ndarray, region: np.ndarray,
-                 frozen: np.ndarray):
+                 frozen: np.ndarray, outer: np.ndarray):
         self.p = points
-        self.q: list[list[int] | None] = [list(map(int, t)) for t in quads]
-        self.r: list[int] = [int(x) for x in region]
-        self.vq: list[set[int]] = [set() for _ in range(len(points))]
+        self.q: list[list[int] | None] = quads.tolist()
+        self.r: list[int] = region.tolist()
+        self.vq: defaultdict[int, set[int]] = defaultdict(set)
         for i, t in enumerate(self.q):
             for v in t:
                 self.vq[v].add(i)
         self.frozen = frozen  # boundary, shared or fixed: never merged, moved or made an EP test
+        self.outer = outer    # on the cut around the edited part: its degree must not change
 
     # ------------------------------------------------------------------ topology
     def deg(self, v: int) -> int:
@@ -62,6 +69,8 @@ class _Mesh:
         """Change of N_ep if the degrees became ``deg`` (vertex -> new degree, 0: removed)."""
         d = 0
         for v, k in deg.items():
+            if self.outer[v]:
+                return 1 << 20
             if self.frozen[v]:
                 continue
             d += (k not in (0, 4)) - (len(self.vq[v]) != 4)
@@ -122,14 +131,27 @@ def _patch_quality(p: np.ndarray, quads: list[list[int]]) -> tuple[float, float]
     """(worst, mean) scaled Jacobian of the quads (a non-convex corner counts as <= 0)."""
     if not quads:
         return 1.0, 1.0
-    c = p[np.asarray(quads, np.int64)]
-    e = np.roll(c, -1, axis=1) - c
-    e_in = np.roll(e, 1, axis=1)
-    det = e_in[..., 0] * e[..., 1] - e_in[..., 1] * e[..., 0]
-    prod = np.sqrt((e_in**2).sum(-1) * (e**2).sum(-1))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sj = np.where(prod > 0.0, det / prod, -1.0).min(axis=1)
-    return float(sj.min()), float(sj.mean())
+    return _quality_kernel(p, np.asarray(quads, np.int64))
+
+
+@njit(cache=True)
+def _quality_kernel(p: np.ndarray, qs: np.ndarray) -> tuple[float, float]:
+    worst = 1.0
+    tot = 0.0
+    for i in range(qs.shape[0]):
+        w = 1.0
+        for k in range(4):
+            a, b, c = qs[i, (k + 3) % 4], qs[i, k], qs[i, (k + 1) % 4]
+            ex, ey = p[b, 0] - p[a, 0], p[b, 1] - p[a, 1]
+            fx, fy = p[c, 0] - p[b, 0], p[c, 1] - p[b, 1]
+            prod = math.sqrt((ex * ex + ey * ey) * (fx * fx + fy * fy))
+            s = (ex * fy - ey * fx) / prod if prod > 0.0 else -1.0
+            if s < w:
+                w = s
+        tot += w
+        if w < worst:
+            worst = w
+    return worst, tot / qs.shape[0]
 
 
 def _wraps_once(p: np.ndarray, m: _Mesh, v: int) -> bool:
@@ -150,7 +172,10 @@ class _Cleaner:
         self.floor = floor
         self.mean_drop = mean_drop
         self.smooth_iters = smooth_iters
-        self.counts = {"ep_collapse": 0, "ep_flip": 0, "ep_doublet": 0}
+        self.counts = {"ep_collapse": 0, "ep_flip": 0}
+        # edits refused for their geometry, by (removed quad ids, added quads): quad ids are
+        # never reused, so the same edit is not tried again while its quads are unchanged
+        self.refused: set = set()
 
     # --------------------------------------------------------------- one edit
     def _try(self, removed: list[int], added: list[list[int]], merge: tuple[int, int] | None,
@@ -159,6 +184,9 @@ class _Cleaner:
         keep the edit if the EP energy drops and the patch is good, else undo it."""
         m = self.m
         p = m.p
+        key = (tuple(sorted(removed)), tuple(map(tuple, added)))
+        if key in self.refused:
+            return False
         verts = set()
         for i in removed:
             verts.update(m.q[i])
@@ -196,6 +224,9 @@ class _Cleaner:
         if merge is not None:
             a, c = merge
             p[a] = 0.5 * (p[a] + p[c])
+            if _patch_quality(p, [m.q[i] for i in m.vq[a]])[0] <= 0.0:
+                nb = list(m.nbrs(a))
+                p[a] = p[nb].mean(axis=0)  # the midpoint folds a quad: try the neighbours' mean
         quads = [m.q[i] for i in patch_ids]
         ok = self._relax(quads, movable)
         if ok:
@@ -207,6 +238,7 @@ class _Cleaner:
             for v, xy in saved.items():
                 p[v] = xy
             self._undo(new_ids, removed, old)
+            self.refused.add(key)
             return False
         self.counts[kind] += 1
         return True
@@ -235,19 +267,6 @@ class _Cleaner:
         lq = np.array([[loc[v] for v in t] for t in quads], np.int64)
         lp = m.p[ids]
         fixed = np.array([v not in movable for v in ids])
-        if _patch_quality(lp, lq.tolist())[0] <= 0.0:
-            # untangle first: a few sweeps to the mean of the edge neighbours
-            e = np.stack([lq.ravel(), np.roll(lq, -1, axis=1).ravel()], 1)
-            e = np.unique(np.sort(e, axis=1), axis=0)
-            src = np.concatenate([e[:, 0], e[:, 1]])
-            dst = np.concatenate([e[:, 1], e[:, 0]])
-            cnt = np.bincount(src, minlength=len(ids))
-            free = ~fixed
-            for _ in range(8):
-                sx = np.bincount(src, weights=lp[dst, 0], minlength=len(ids))
-                sy = np.bincount(src, weights=lp[dst, 1], minlength=len(ids))
-                lp[free, 0] = sx[free] / cnt[free]
-                lp[free, 1] = sy[free] / cnt[free]
         # free vertices have closed fans in the patch: all their quads are in it
         try:
             lp = smooth(lp, lq, fixed, iterations=self.smooth_iters)
@@ -257,44 +276,44 @@ class _Cleaner:
         return True
 
     # --------------------------------------------------------------- the edits
-    def collapse(self, i: int, k: int) -> bool:
-        """Merge corner k + 2 of quad i into corner k."""
+    # An edit is (change of N_ep from the valences alone, removed quad ids, added quads,
+    # merge or None, kind); ``visit`` tries them best first.
+    def collapse(self, i: int, k: int) -> tuple | None:
+        """Merging corner k + 2 of quad i into corner k, if that is topologically allowed."""
         m = self.m
         t = m.q[i]
         a, b, c, d = t[k], t[(k + 1) % 4], t[(k + 2) % 4], t[(k + 3) % 4]
         if m.frozen[a] or m.frozen[c]:
-            return False
+            return None
         if m.deg(b) <= 2 or m.deg(d) <= 2:
-            return False
-        if m.n_ep_after({a: m.deg(a) + m.deg(c) - 2, c: 0, b: m.deg(b) - 1,
-                         d: m.deg(d) - 1}) > 0:
-            return False
+            return None
+        gain = m.n_ep_after({a: m.deg(a) + m.deg(c) - 2, c: 0, b: m.deg(b) - 1,
+                             d: m.deg(d) - 1})
+        if gain > 0:
+            return None
         if (m.nbrs(a) & m.nbrs(c)) - {b, d}:
-            return False
+            return None
         removed = [i]
         added = []
         for j in m.vq[c]:
             if j == i:
                 continue
             tj = m.q[j]
-            if a in tj:
-                return False
+            if a in tj or m.r[j] != m.r[i]:
+                return None
             removed.append(j)
             added.append([a if v == c else v for v in tj])
-        for j in removed:
-            if m.r[j] != m.r[i]:
-                return False
-        return self._try(removed, added, (a, c), "ep_collapse")
+        return gain, removed, added, (a, c), "ep_collapse"
 
-    def flip(self, a: int, b: int) -> bool:
-        """Turn edge a-b (shared by two quads of one region) to whichever other diagonal of
-        their hexagon lowers the energy more (the first that passes)."""
+    def flips(self, a: int, b: int) -> list[tuple]:
+        """Turning edge a-b (shared by two quads of one region) to either other diagonal of
+        their hexagon, where topologically allowed."""
         m = self.m
         if m.frozen[a] and m.frozen[b]:
-            return False
+            return []
         eq = m.edge_quads(a, b)
         if len(eq) != 2 or m.r[eq[0]] != m.r[eq[1]]:
-            return False
+            return []
         i1, i2 = eq
         t1 = m.q[i1]
         k = t1.index(a)
@@ -307,67 +326,47 @@ class _Cleaner:
         c, d = t1[(k + 2) % 4], t1[(k + 3) % 4]
         k2 = t2.index(b)
         if t2[(k2 + 1) % 4] != a:
-            return False
+            return []
         e, f = t2[(k2 + 2) % 4], t2[(k2 + 3) % 4]
-        if len({a, b, c, d, e, f}) != 6:
-            return False
-        if m.deg(a) <= 2 or m.deg(b) <= 2:
-            return False
+        if len({a, b, c, d, e, f}) != 6 or m.deg(a) <= 2 or m.deg(b) <= 2:
+            return []
         base = {a: m.deg(a) - 1, b: m.deg(b) - 1}
+        out = []
         for (x, y, qa, qb) in ((c, e, [c, d, a, e], [e, f, b, c]),
                                (d, f, [d, a, e, f], [f, b, c, d])):
-            if m.n_ep_after({**base, x: m.deg(x) + 1, y: m.deg(y) + 1}) > 0:
-                continue
-            if y in m.nbrs(x):
-                continue
-            if self._try([i1, i2], [qa, qb], None, "ep_flip"):
-                return True
-        return False
-
-    def doublet(self, v: int) -> bool:
-        m = self.m
-        if m.frozen[v] or m.deg(v) != 2:
-            return False
-        i1, i2 = sorted(m.vq[v])
-        t1 = m.q[i1]
-        k = t1.index(v)
-        a, b, c = t1[(k + 1) % 4], t1[(k + 2) % 4], t1[(k + 3) % 4]
-        t2 = m.q[i2]
-        k2 = t2.index(v)
-        if t2[(k2 + 1) % 4] != c or t2[(k2 + 3) % 4] != a or m.r[i1] != m.r[i2]:
-            return False
-        d = t2[(k2 + 2) % 4]
-        return self._try([i1, i2], [[a, b, c, d]], None, "ep_doublet")
+            gain = m.n_ep_after({**base, x: m.deg(x) + 1, y: m.deg(y) + 1})
+            if gain <= 0 and y not in m.nbrs(x):
+                out.append((gain, [i1, i2], [qa, qb], None, "ep_flip"))
+        return out
 
     def visit(self, v: int) -> set[int]:
-        """Try the edits around EP v; return the vertices to revisit (empty: nothing done)."""
+        """Try the edits around EP v, fewest EPs left first; return the vertices to revisit
+        (empty: nothing done)."""
         m = self.m
         if not m.is_ep(v):
             return set()
-        if m.deg(v) == 2 and self.doublet(v):
-            return set(m.nbrs(v)) if m.vq[v] else set()
-        # collapses of the quads of v, both diagonals
+        cands = []
+        edges = set()
         for i in sorted(m.vq[v]):
             t = m.q[i]
-            if t is None:
-                continue
             kv = t.index(v)
-            for k in (kv, (kv + 1) % 4):
-                x = t[k]
-                if self.collapse(i, k):
-                    return self._ring(x)
-        # flips of every edge of v's quads
-        for i in sorted(m.vq[v]):
-            t = m.q[i]
-            if t is None:
-                continue
-            for k in range(4):
+            for k in (kv, (kv + 1) % 4):  # both diagonals of each quad of v
+                e = self.collapse(i, k)
+                if e is not None:
+                    cands.append(e)
+            for k in range(4):  # every edge of each quad of v
                 a, b = t[k], t[(k + 1) % 4]
-                if self.flip(a, b):
-                    return self._ring(a) | self._ring(b)
-                t = m.q[i]
-                if t is None or v not in t:
-                    break
+                edges.add((min(a, b), max(a, b)))
+        for a, b in sorted(edges):
+            cands.extend(self.flips(a, b))
+        cands.sort(key=lambda e: e[0])  # stable: collapses before flips on ties
+        for _gain, removed, added, merge, kind in cands:
+            if self._try(removed, added, merge, kind):
+                changed = {u for t in added for u in t}
+                out = set()
+                for u in changed:
+                    out |= self._ring(u) if m.vq[u] else set()
+                return out
         return set()
 
     def _ring(self, v: int) -> set[int]:
@@ -381,25 +380,39 @@ def reduce_eps(points: np.ndarray, quads: np.ndarray, region: np.ndarray | None 
                fixed: np.ndarray | None = None, *, floor: float = 0.5, mean_drop: float = 0.02,
                max_edits: int | None = None, smooth_iters: int = 6
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
-    """Lower ``N_ep + N_cep`` by collapses, flips and doublet removals (module docstring).
+    """Lower ``N_ep + N_cep`` by diagonal collapses and edge flips (module docstring).
 
     ``points`` (n, 2), ``quads`` (m, 4) counter-clockwise, ``region`` (m,) region ids,
     ``fixed`` (n,) vertices that must not move. Returns (points, quads, region, counts);
     merged vertices are left unused in ``points`` (the caller compacts).
     """
     pts = np.array(points, dtype=np.float64, copy=True)
-    qs = np.asarray(quads, dtype=np.int64)
+    qs = np.asarray(quads, dtype=np.int64).reshape(-1, 4)
     n = len(pts)
     reg = np.zeros(len(qs), np.int64) if region is None else np.asarray(region)
-    frozen = boundary_vertex_mask(qs, n)
+    counts = {"ep_collapse": 0, "ep_flip": 0}
+    if len(qs) == 0:
+        return pts, qs, reg, counts
+    on_boundary = boundary_vertex_mask(qs, n)
+    frozen = on_boundary.copy()
     if fixed is not None:
         frozen |= np.asarray(fixed, bool)
-    m = _Mesh(pts, qs, reg, frozen)
+    deg = np.bincount(qs.ravel(), minlength=n)
+    eps = ~frozen & (deg != 4) & (deg > 0)
+    if not eps.any():
+        return pts, qs, reg, counts
+    # edit only the quads within _RINGS vertex rings of an EP; the cut around them stays put
+    sel = eps.copy()
+    for _ in range(_RINGS):
+        sel[qs[sel[qs].any(axis=1)].ravel()] = True
+    inside = sel[qs].any(axis=1)
+    outer = boundary_vertex_mask(qs[inside], n) & ~on_boundary
+    m = _Mesh(pts, qs[inside], reg[inside], frozen | outer, outer)
     cl = _Cleaner(m, floor, mean_drop, smooth_iters)
-    queue = deque(v for v in range(n) if m.is_ep(v))
+    queue = deque(int(v) for v in np.flatnonzero(eps))
     queued = np.zeros(n, bool)
-    queued[list(queue)] = True
-    budget = max_edits if max_edits is not None else 4 * n
+    queued[eps] = True
+    budget = max_edits if max_edits is not None else 4 * int(eps.sum())
     edits = 0
     while queue and edits < budget:
         v = queue.popleft()
@@ -411,7 +424,8 @@ def reduce_eps(points: np.ndarray, quads: np.ndarray, region: np.ndarray | None 
                 if m.is_ep(u) and not queued[u]:
                     queued[u] = True
                     queue.append(u)
-    keep = [i for i, t in enumerate(m.q) if t is not None]
-    out_q = np.array([m.q[i] for i in keep], np.int64).reshape(-1, 4)
-    out_r = np.array([m.r[i] for i in keep], dtype=reg.dtype)
+    keep = [t for t in m.q if t is not None]
+    keep_r = [r for t, r in zip(m.q, m.r) if t is not None]
+    out_q = np.vstack([qs[~inside], np.array(keep, np.int64).reshape(-1, 4)])
+    out_r = np.concatenate([reg[~inside], np.array(keep_r, dtype=reg.dtype)])
     return m.p, out_q, out_r, cl.counts

@@ -119,6 +119,8 @@ def _parser() -> _Parser:
     p.add_argument("--color", choices=_COLORS, help="colour the faces of the plot")
     p.add_argument("--json", action="store_true", help="print one JSON object instead")
     p.add_argument("--no-smooth", action="store_true", help="skip the final smoothing")
+    p.add_argument("--no-cleanup", action="store_true",
+                   help="skip the topological clean-up of extraordinary points")
     p.add_argument("--max-elements", metavar="N", type=int, default=5_000_000,
                    help="refuse sizes that would give more quads than this (default: 5000000)")
     p.add_argument("--boundary-layers", metavar="N", type=int, default=0,
@@ -179,7 +181,8 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     src = _domain_source(args.domain)
 
     m = mesh(src, args.size, policy=args.policy, seed_value=args.seed,
-             smooth=not args.no_smooth, max_elements=args.max_elements,
+             smooth=not args.no_smooth, cleanup=not args.no_cleanup,
+             max_elements=args.max_elements,
              boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
              bl_growth=args.bl_growth, bl_on=args.bl_on)
 

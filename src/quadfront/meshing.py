@@ -136,7 +136,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     layers (first height ``bl_thickness``, default size / 10, growing by ``bl_growth``) along
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
     ``weights`` (a learned policy only) replaces the shipped weights: a ``.npz`` path or a
-    ``PolicyWeights``.
+    ``PolicyWeights``. ``cleanup`` runs the topological clean-up of extraordinary points
+    (``quadfront.cleanup``) after smoothing; ``smooth=False`` skips it too.
     """
     size = _check_options(size, policy, max_elements)
     weights = policy_weights(policy, weights)
