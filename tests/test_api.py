@@ -47,7 +47,7 @@ def test_mesh_a_geojson_dict() -> None:
     dom = {"type": "Polygon", "coordinates": [[*SQUARE, SQUARE[0]], [*HOLE, HOLE[0]]]}
     m = quadfront.mesh(dom, size=0.1)
     assert_good_mesh(m, dom)
-    assert m.info["policy"] == "rules"
+    assert m.info["policy"] == "rl"  # the default
     assert set(m.info) >= {"policy", "size", "time_s", "fallbacks", "type_counts"}
 
 
@@ -93,7 +93,7 @@ def test_quality_and_report() -> None:
     assert q["quads"] == len(m.quads) and q["vertices"] == len(m.points)
     assert 0 < q["sj_worst"] <= q["sj_mean"] <= q["sj_best"] <= 1
     rep = m.report()
-    assert rep["policy"] == "rules" and rep["sj_worst"] == q["sj_worst"]
+    assert rep["policy"] == "rl" and rep["sj_worst"] == q["sj_worst"]
     json.dumps(rep)  # plain values
 
 
@@ -162,3 +162,22 @@ def test_bad_domains(tmp_path: Path) -> None:
         quadfront.examples.path("nosuch")
     with pytest.raises(QuadfrontError):
         quadfront.mesh(42)
+
+
+def test_a_refused_learned_mesh_is_remeshed_by_rules_and_counted() -> None:
+    """At the float limit (1e-6 across, offset 1e7) rl's mesh rounds to coincident vertices:
+    the guard refuses it, rules meshes the domain, and the report says so."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_seeding import _femur_like
+
+    ring = _femur_like() * 1e-6 + 1e7
+    m = quadfront.mesh(ring, 0.03e-6, policy="rl")
+    assert m.validate() == []
+    assert m.info["policy"] == "rl"
+    assert m.info["fallbacks"].get("whole_mesh_by_rules") == 1
+    assert m.info["refused_mesh"]
+    raw = quadfront.mesh(ring, 0.03e-6, policy="rl", validate=False)
+    assert raw.validate() != []      # the learned mesh itself really was invalid

@@ -16,7 +16,7 @@ from .geometry import polygon_area
 from .seeding import Seeds, seed
 
 POLICIES = ("rules", "sl", "rl")
-DEFAULT_POLICY = "rules"
+DEFAULT_POLICY = "rl"
 _WEIGHTS: dict = {}
 
 
@@ -266,6 +266,19 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
              boundary_tag=btags, info=info, domain=dom, seeds=seeds)
     if validate:
         reasons = m.validate()
+        if reasons and policy != "rules":
+            # the guard's last word on a learned policy: its whole mesh is refused and the
+            # rules policy meshes the domain instead (counted; seen only at the float limit,
+            # e.g. a domain 1e-6 across at an offset of 1e7)
+            m = mesh(domain, size, policy="rules", seed_value=seed_value, smooth=smooth,
+                     max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
+                     bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
+                     cleanup=cleanup)
+            m.info["policy"] = policy
+            m.info["fallbacks"]["whole_mesh_by_rules"] = 1
+            m.info["fallbacks_total"] += 1
+            m.info["refused_mesh"] = reasons[:3]
+            return m
         if reasons:
             raise MeshingError("engine produced an invalid mesh (please report): "
                                + "; ".join(reasons[:3]))
