@@ -82,8 +82,9 @@ def test_mesh_cleanup_lowers_eps_and_stays_valid(name: str) -> None:
     r0, r1 = raw.quality(), clean.quality()
     assert r1["ep"] + r1["cep"] < r0["ep"] + r0["cep"]
     assert r1["sj_worst"] >= min(r0["sj_worst"], 0.3) - 1e-9
-    fb = clean.info["fallbacks"]
-    assert fb.get("ep_collapse", 0) + fb.get("ep_flip", 0) > 0
+    edits = clean.info["cleanup_edits"]
+    assert edits["ep_collapse"] + edits["ep_flip"] > 0
+    assert "ep_flip" not in clean.info["fallbacks"]   # post-processing, not a guard fallback
     # seeds (boundary and shared curves) are kept exactly
     n = len(clean.seeds.points)
     assert np.array_equal(clean.points[:n], clean.seeds.points)

@@ -161,6 +161,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     all_quads = []
     regions = []
     fallbacks: dict[str, int] = {}
+    cleanup_edits: dict[str, int] = {}
     types: dict[str, int] = {}
     parent_edge: dict[tuple[int, int], tuple[int, int]] = {}
     for r, loops in enumerate(seeds.loops):
@@ -220,10 +221,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
 
             fixed_n = np.zeros(len(points), bool)
             fixed_n[: len(seeds.points)] = True
-            points, quads, region, edits = reduce_eps(points, quads, region, fixed_n)
-            for k, v in edits.items():
-                if v:
-                    fallbacks[k] = v
+            points, quads, region, cleanup_edits = reduce_eps(points, quads, region, fixed_n)
             points, quads, new_id = _compact(points, quads, len(seeds.points))
             if parent_edge and new_id is not None:
                 parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
@@ -259,6 +257,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         "candidates_rejected": rejected,
         "loops_closed_by_last_resort": loops_closed,
         "type_counts": types,
+        "cleanup_edits": cleanup_edits,
     }
     if layer_info is not None:
         info.update(layer_info)
