@@ -5,7 +5,10 @@ An advancing front leaves its EPs where fronts meet and loops close, often side 
 ``R^ep = (1 - N_ep / N) (1 - N_cep / N)`` (eq. 12) punishes both. This pass edits the
 connectivity locally, the way classical quad clean-up does (Canann et al. 1998; Verma and
 Tautges 2016), and keeps an edit only when it lowers ``N_ep + N_cep`` over the vertices it
-touches (ties broken by the sum of (valence - 4)^2) *and* the quads it makes are good:
+touches (or keeps it and lowers the sum of (valence - 4)^2) *and* the quads it makes are
+good. Around each EP, the candidate edits are tried in order of the EPs they leave (counted
+from the valences alone), so a collapse that removes four EPs goes before one that moves
+them:
 
 * **diagonal collapse** of a quad (a, b, c, d): a and c become one vertex; b and d lose an
   edge each. It removes a 3-3 pair on a diagonal, and a 3-x-3-y quad of two 5s entirely;
