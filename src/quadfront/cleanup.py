@@ -8,7 +8,9 @@ Tautges 2016), and keeps an edit only when it lowers ``N_ep + N_cep`` over the v
 touches (or keeps it and lowers the sum of (valence - 4)^2) *and* the quads it makes are
 good. Around each EP, the candidate edits are tried in order of the EPs they leave (counted
 from the valences alone), so a collapse that removes four EPs goes before one that moves
-them:
+them; when none helps, an edit that keeps the EP count (moving an EP, say) is tried with
+each edit around the vertices it changed that then lowers the count, and both are kept only
+together (two-step moves bring EPs two edges apart together):
 
 * **diagonal collapse** of a quad (a, b, c, d): a and c become one vertex; b and d lose an
   edge each. It removes a 3-3 pair on a diagonal, and a 3-x-3-y quad of two 5s entirely;
@@ -170,8 +172,10 @@ def _wraps_once(p: np.ndarray, m: _Mesh, v: int) -> bool:
 
 
 class _Cleaner:
-    def __init__(self, m: _Mesh, floor: float, mean_drop: float, smooth_iters: int):
+    def __init__(self, m: _Mesh, floor: float, mean_drop: float, smooth_iters: int,
+                 two_step: bool = True):
         self.m = m
+        self.two_step = two_step
         self.floor = floor
         self.mean_drop = mean_drop
         self.smooth_iters = smooth_iters
@@ -182,9 +186,10 @@ class _Cleaner:
 
     # --------------------------------------------------------------- one edit
     def _try(self, removed: list[int], added: list[list[int]], merge: tuple[int, int] | None,
-             kind: str) -> bool:
+             kind: str, neutral: bool = False):
         """Replace quads ``removed`` by ``added`` (merging vertex merge[1] into merge[0]);
-        keep the edit if the EP energy drops and the patch is good, else undo it."""
+        keep the edit if the EP energy drops (``neutral``: does not grow) and the patch is
+        good, else undo it. Returns False, or what ``_take_back`` needs to undo the edit."""
         m = self.m
         p = m.p
         key = (tuple(sorted(removed)), tuple(map(tuple, added)))
@@ -202,7 +207,7 @@ class _Cleaner:
         reg = old[0][1]
         new_ids = [m.add(t, reg) for t in added]
         after_e = m.energy(verts - ({merge[1]} if merge else set()))
-        if after_e >= before_e:
+        if (after_e[0] > before_e[0]) if neutral else (after_e >= before_e):
             self._undo(new_ids, removed, old)
             return False
         # movable vertices: those of the new quads and their neighbours, not frozen
@@ -244,7 +249,15 @@ class _Cleaner:
             self.refused.add(key)
             return False
         self.counts[kind] += 1
-        return True
+        return new_ids, removed, old, saved, kind
+
+    def _take_back(self, token) -> None:
+        """Undo an edit that ``_try`` kept (it must be the last one)."""
+        new_ids, removed, old, saved, kind = token
+        for v, xy in saved.items():
+            self.m.p[v] = xy
+        self._undo(new_ids, removed, old)
+        self.counts[kind] -= 1
 
     def _undo(self, new_ids, removed, old):
         m = self.m
@@ -342,12 +355,9 @@ class _Cleaner:
                 out.append((gain, [i1, i2], [qa, qb], None, "ep_flip"))
         return out
 
-    def visit(self, v: int) -> set[int]:
-        """Try the edits around EP v, fewest EPs left first; return the vertices to revisit
-        (empty: nothing done)."""
+    def _candidates(self, v: int, limit: int) -> list[tuple]:
+        """The edits around v that leave at most ``limit`` more EPs (by valence), best first."""
         m = self.m
-        if not m.is_ep(v):
-            return set()
         cands = []
         edges = set()
         for i in sorted(m.vq[v]):
@@ -355,21 +365,48 @@ class _Cleaner:
             kv = t.index(v)
             for k in (kv, (kv + 1) % 4):  # both diagonals of each quad of v
                 e = self.collapse(i, k)
-                if e is not None:
+                if e is not None and e[0] <= limit:
                     cands.append(e)
             for k in range(4):  # every edge of each quad of v
                 a, b = t[k], t[(k + 1) % 4]
                 edges.add((min(a, b), max(a, b)))
         for a, b in sorted(edges):
-            cands.extend(self.flips(a, b))
+            cands.extend(e for e in self.flips(a, b) if e[0] <= limit)
         cands.sort(key=lambda e: e[0])  # stable: collapses before flips on ties
+        return cands
+
+    def _revisit(self, added: list[list[int]]) -> set[int]:
+        out = set()
+        for u in {u for t in added for u in t}:
+            if self.m.vq[u]:
+                out |= self._ring(u)
+        return out
+
+    def visit(self, v: int) -> set[int]:
+        """Try the edits around EP v, fewest EPs left first; failing those, an edit that keeps
+        the EP count followed by one, around the vertices it changed, that lowers it. Returns
+        the vertices to revisit (empty: nothing done)."""
+        m = self.m
+        if not m.is_ep(v):
+            return set()
+        cands = self._candidates(v, 0)
         for _gain, removed, added, merge, kind in cands:
             if self._try(removed, added, merge, kind):
-                changed = {u for t in added for u in t}
-                out = set()
-                for u in changed:
-                    out |= self._ring(u) if m.vq[u] else set()
-                return out
+                return self._revisit(added)
+        if not self.two_step:
+            return set()
+        for gain, removed, added, merge, kind in cands:
+            if gain != 0:
+                continue
+            token = self._try(removed, added, merge, kind, neutral=True)
+            if not token:
+                continue
+            changed = {u for t in added for u in t if m.vq[u] and m.is_ep(u)}
+            for u in sorted(changed):
+                for _g2, r2, a2, m2, k2 in self._candidates(u, -1):
+                    if self._try(r2, a2, m2, k2):
+                        return self._revisit(added) | self._revisit(a2)
+            self._take_back(token)
         return set()
 
     def _ring(self, v: int) -> set[int]:
@@ -381,7 +418,7 @@ class _Cleaner:
 
 def reduce_eps(points: np.ndarray, quads: np.ndarray, region: np.ndarray | None = None,
                fixed: np.ndarray | None = None, *, floor: float = 0.5, mean_drop: float = 0.02,
-               max_edits: int | None = None, smooth_iters: int = 6
+               max_edits: int | None = None, smooth_iters: int = 6, two_step: bool = True
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
     """Lower ``N_ep + N_cep`` by diagonal collapses and edge flips (module docstring).
 
@@ -411,7 +448,7 @@ def reduce_eps(points: np.ndarray, quads: np.ndarray, region: np.ndarray | None 
     inside = sel[qs].any(axis=1)
     outer = boundary_vertex_mask(qs[inside], n) & ~on_boundary
     m = _Mesh(pts, qs[inside], reg[inside], frozen | outer, outer)
-    cl = _Cleaner(m, floor, mean_drop, smooth_iters)
+    cl = _Cleaner(m, floor, mean_drop, smooth_iters, two_step)
     queue = deque(int(v) for v in np.flatnonzero(eps))
     queued = np.zeros(n, bool)
     queued[eps] = True
