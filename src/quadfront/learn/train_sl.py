@@ -73,6 +73,10 @@ class Args:
     prior_correction: bool = True
     """export pi_a / pi_b logits minus log(alpha) (alpha: the focal loss's class weights), so
     the engine's most-probable-first order follows the data's frequencies, not the weights'"""
+    input_noise: float = 0.3
+    """training-time Gaussian noise on the state inputs, in units of each input's std (the
+    labels stay the teacher's): the policy also learns the teacher's action for states a
+    little off the teacher's path, where its own mistakes take it"""
 
 
 def _seed_everything(seed: int) -> None:
@@ -164,7 +168,11 @@ def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
         tot, cnt = 0.0, 0
         for i in range(0, len(xt), args.batch):
             idx = perm[i:i + args.batch]
-            out = model(xt[idx])
+            xb = xt[idx]
+            noise = getattr(args, "input_noise", 0.0)  # RL fine-tuning has no such option
+            if noise > 0.0:
+                xb = xb + noise * model.in_std * torch.randn(xb.shape, generator=gen)
+            out = model(xb)
             if classify:
                 loss = focal_loss(out, yt[idx], alpha, args.gamma)
             else:
