@@ -99,6 +99,9 @@ class Args:
     "none" for none) so the networks do not forget what the teacher taught them"""
     sl_mix: float = 1.0
     """SL rows per kept-mesh row in each retraining"""
+    input_noise: float = 0.3
+    """Gaussian noise on the state inputs in each retraining, as ``train sl --input-noise``
+    (without it, fine-tuning undoes what the noise taught the SL networks)"""
     time_budget: float = 0.0
     """stop after the round that passes this many minutes (0: no limit)"""
     plot: str = ""
