@@ -16,7 +16,7 @@ from .geometry import polygon_area
 from .seeding import Seeds, seed
 
 POLICIES = ("rules", "sl", "rl")
-DEFAULT_POLICY = "rl"
+DEFAULT_POLICY = "sl"
 _WEIGHTS: dict = {}
 
 

@@ -99,9 +99,9 @@ class Args:
     "none" for none) so the networks do not forget what the teacher taught them"""
     sl_mix: float = 1.0
     """SL rows per kept-mesh row in each retraining"""
-    input_noise: float = 0.3
+    input_noise: float = 0.0
     """Gaussian noise on the state inputs in each retraining, as ``train sl --input-noise``
-    (without it, fine-tuning undoes what the noise taught the SL networks)"""
+    (measured: 0.3 made every round worse than SL on validation; none beats SL by round 1)"""
     time_budget: float = 0.0
     """stop after the round that passes this many minutes (0: no limit)"""
     plot: str = ""
@@ -259,7 +259,8 @@ def _fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int,
     from .train_sl import class_weights, prior_corrected, train_net
 
     sl_args = SLArgs(epochs=args.epochs, batch=args.batch, lr=args.lr,
-                     weight_decay=args.weight_decay, gamma=args.gamma, seed=args.seed + 101 * rnd)
+                     weight_decay=args.weight_decay, gamma=args.gamma, seed=args.seed + 101 * rnd,
+                     input_noise=args.input_noise)
     torch.manual_seed(args.seed + 101 * rnd)
     new, counts = {}, {}
     for k in policy_net.NET_NAMES:
