@@ -47,7 +47,7 @@ def test_mesh_a_geojson_dict() -> None:
     dom = {"type": "Polygon", "coordinates": [[*SQUARE, SQUARE[0]], [*HOLE, HOLE[0]]]}
     m = quadfront.mesh(dom, size=0.1)
     assert_good_mesh(m, dom)
-    assert m.info["policy"] == "sl"  # the default
+    assert m.info["policy"] == "rules"  # the default
     assert set(m.info) >= {"policy", "size", "time_s", "fallbacks", "type_counts"}
 
 
@@ -93,7 +93,7 @@ def test_quality_and_report() -> None:
     assert q["quads"] == len(m.quads) and q["vertices"] == len(m.points)
     assert 0 < q["sj_worst"] <= q["sj_mean"] <= q["sj_best"] <= 1
     rep = m.report()
-    assert rep["policy"] == "sl" and rep["sj_worst"] == q["sj_worst"]
+    assert rep["policy"] == "rules" and rep["sj_worst"] == q["sj_worst"]
     json.dumps(rep)  # plain values
 
 

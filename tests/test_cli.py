@@ -84,7 +84,7 @@ def test_mesh_json_has_the_contract_keys(capsys) -> None:
     assert isinstance(rep, dict)
     missing = (REQUIRED_JSON_KEYS | report_keys()) - set(rep)
     assert not missing
-    assert rep["policy"] == "sl"  # the default
+    assert rep["policy"] == "rules"  # the default
     assert rep["quads"] > 0 and rep["time_s"] > 0
     assert all(isinstance(v, int) for v in rep["fallbacks"].values())
     assert rep["fallbacks_total"] == sum(rep["fallbacks"].values())

@@ -16,7 +16,7 @@ from .geometry import polygon_area
 from .seeding import Seeds, seed
 
 POLICIES = ("rules", "sl", "rl")
-DEFAULT_POLICY = "sl"
+DEFAULT_POLICY = "rules"
 _WEIGHTS: dict = {}
 
 
