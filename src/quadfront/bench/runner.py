@@ -75,6 +75,7 @@ class Task:
     mesher: str
     policy: str = "rules"
     gmsh_seeds: bool = False
+    cleanup: bool = True
 
 
 def case_record(case: Case) -> dict[str, Any]:
@@ -83,7 +84,7 @@ def case_record(case: Case) -> dict[str, Any]:
             "min_angle": min_corner_angle(case.domain)}
 
 
-def run_quadfront(case: Case, policy: str = "rules") -> dict[str, Any]:
+def run_quadfront(case: Case, policy: str = "rules", cleanup: bool = True) -> dict[str, Any]:
     """Mesh (unvalidated) then validate one case; a JSON-able record of the numbers.
 
     Exceptions become ``error`` strings: the engine is allowed to fail, the benchmark is not.
@@ -93,7 +94,7 @@ def run_quadfront(case: Case, policy: str = "rules") -> dict[str, Any]:
     try:
         from quadfront.meshing import mesh
 
-        m = mesh(case.domain, case.size, policy=policy, validate=False)
+        m = mesh(case.domain, case.size, policy=policy, validate=False, cleanup=cleanup)
         rec["wall_s"] = time.perf_counter() - t0
         rec.update(_mesh_numbers(m.points, m.quads, m.info.get("time_s")))
         rec["time_s"] = float(m.info.get("time_s", rec["wall_s"]))
@@ -159,7 +160,7 @@ def run_task(task: Task) -> dict[str, Any]:
     """The record of one task (see `run_quadfront`, `run_gmsh`)."""
     if task.mesher == "gmsh":
         return run_gmsh(task.case, seeds=task.gmsh_seeds)
-    return run_quadfront(task.case, task.policy)
+    return run_quadfront(task.case, task.policy, task.cleanup)
 
 
 # --------------------------------------------------------------------------- worker pool
@@ -300,6 +301,7 @@ def run_tasks(tasks: Sequence[Any], *, jobs: int = 2, timeout: float | None = No
 
 def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = False,
               gmsh_seeds: bool = False, jobs: int = 2, timeout: float | None = None,
+              cleanup: bool = True,
               progress: Callable[[str, str, dict[str, Any]], None] | None = None
               ) -> list[dict[str, Any]]:
     """One record per case, in case order: the case, quadfront's numbers, ``gmsh`` (if asked).
@@ -308,7 +310,7 @@ def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = Fals
     """
     tasks = []
     for case in cases:
-        tasks.append(Task(case, "quadfront", policy))
+        tasks.append(Task(case, "quadfront", policy, cleanup=cleanup))
         if gmsh:
             tasks.append(Task(case, "gmsh", policy, gmsh_seeds))
 
@@ -510,7 +512,8 @@ def _cmd_quality(args: argparse.Namespace) -> int:
                   flush=True)
 
     records = run_cases(cases, policy=args.policy, gmsh=gmsh, gmsh_seeds=args.gmsh_seeds,
-                        jobs=args.jobs, timeout=args.timeout, progress=progress)
+                        jobs=args.jobs, timeout=args.timeout, progress=progress,
+                        cleanup=not args.no_cleanup)
     summary = summarize(records)
     _print_quality(records, summary, sys.stdout, seeds=args.gmsh_seeds)
     if args.json:
@@ -672,6 +675,8 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--suite", default="heldout", choices=sorted(SUITES))
     q.add_argument("--seed", type=int, default=12345, help="seed of the suite's generators")
     q.add_argument("--policy", default="rules")
+    q.add_argument("--no-cleanup", action="store_true",
+                   help="mesh without the topological clean-up of extraordinary points")
     q.add_argument("--jobs", type=int, default=2,
                    help="worker processes (0: run in this process, no timeout)")
     q.add_argument("--json", metavar="FILE", help="also write every record and the summary")
