@@ -140,3 +140,22 @@ def test_prior_correction_undoes_the_class_weights_shift():
     b = np.log(alpha)                                      # logits biased exactly by log(alpha)
     (w2, b2), = prior_corrected([(w, b)], alpha)
     assert np.allclose(b2, 0.0) and w2 is w
+
+
+def test_input_noise_changes_training_and_is_seeded():
+    """--input-noise perturbs the states each batch (same seed: same weights; none: others)."""
+    torch = pytest.importorskip("torch")
+    from quadfront.learn.train_sl import Args, train_net
+
+    rows = replay_grid(4)[0]
+    x, y = rows["x_b"], rows["y_b"]
+
+    def weights(noise: float):
+        args = Args(epochs=2, width=8, blocks=1, input_noise=noise, seed=3)
+        torch.manual_seed(3)                      # the initial weights
+        model = train_net("b", x, y, args, progress=False)
+        return np.concatenate([p.detach().numpy().ravel() for p in model.parameters()])
+
+    a, b, c = weights(0.3), weights(0.3), weights(0.0)
+    assert np.array_equal(a, b)
+    assert not np.allclose(a, c)
