@@ -41,6 +41,7 @@ from collections import defaultdict, deque
 import numpy as np
 from numba import njit
 
+from .geometry import quad_min_sj
 from .smoothing import boundary_vertex_mask, smooth
 
 __all__ = ["reduce_eps"]
@@ -144,18 +145,9 @@ def _quality_kernel(p: np.ndarray, qs: np.ndarray) -> tuple[float, float]:
     worst = 1.0
     tot = 0.0
     for i in range(qs.shape[0]):
-        w = 1.0
-        for k in range(4):
-            a, b, c = qs[i, (k + 3) % 4], qs[i, k], qs[i, (k + 1) % 4]
-            ex, ey = p[b, 0] - p[a, 0], p[b, 1] - p[a, 1]
-            fx, fy = p[c, 0] - p[b, 0], p[c, 1] - p[b, 1]
-            prod = math.sqrt((ex * ex + ey * ey) * (fx * fx + fy * fy))
-            s = (ex * fy - ey * fx) / prod if prod > 0.0 else -1.0
-            if s < w:
-                w = s
+        w = quad_min_sj(p[qs[i]])
         tot += w
-        if w < worst:
-            worst = w
+        worst = min(worst, w)
     return worst, tot / qs.shape[0]
 
 
@@ -236,12 +228,11 @@ class _Cleaner:
                 nb = list(m.nbrs(a))
                 p[a] = p[nb].mean(axis=0)  # the midpoint folds a quad: try the neighbours' mean
         quads = [m.q[i] for i in patch_ids]
-        ok = self._relax(quads, movable)
-        if ok:
-            w1, mu1 = _patch_quality(p, quads)
-            ok = (w1 >= min(self.floor, w0) and w1 > 0.0
-                  and mu1 >= mu0 - self.mean_drop
-                  and all(_wraps_once(p, m, v) for v in movable if m.vq[v]))
+        self._relax(quads, movable)
+        w1, mu1 = _patch_quality(p, quads)
+        ok = (w1 >= min(self.floor, w0) and w1 > 0.0
+              and mu1 >= mu0 - self.mean_drop
+              and all(_wraps_once(p, m, v) for v in movable if m.vq[v]))
         if not ok:
             for v, xy in saved.items():
                 p[v] = xy
@@ -273,23 +264,18 @@ class _Cleaner:
             del m.q[min(new_ids):]
             del m.r[min(new_ids):]
 
-    def _relax(self, quads: list[list[int]], movable: set[int]) -> bool:
+    def _relax(self, quads: list[list[int]], movable: set[int]) -> None:
         """Smooth the movable vertices of the patch in place (local copy, local ids)."""
         m = self.m
         if not movable:
-            return True
+            return
         ids = sorted({v for t in quads for v in t})
         loc = {v: k for k, v in enumerate(ids)}
         lq = np.array([[loc[v] for v in t] for t in quads], np.int64)
         lp = m.p[ids]
         fixed = np.array([v not in movable for v in ids])
         # free vertices have closed fans in the patch: all their quads are in it
-        try:
-            lp = smooth(lp, lq, fixed, iterations=self.smooth_iters)
-        except ValueError:
-            return False
-        m.p[ids] = lp
-        return True
+        m.p[ids] = smooth(lp, lq, fixed, iterations=self.smooth_iters)
 
     # --------------------------------------------------------------- the edits
     # An edit is (change of N_ep from the valences alone, removed quad ids, added quads,

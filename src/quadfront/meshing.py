@@ -184,54 +184,40 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     points = np.vstack(all_points)
     quads = np.vstack(all_quads) if all_quads else np.zeros((0, 4), np.int64)
     region = np.concatenate(regions) if regions else np.zeros(0, np.int32)
-    points, quads, new_id = _compact(points, quads, len(seeds.points))
-    if parent_edge and new_id is not None:
-        parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
-                       for (a, b), v in parent_edge.items()}
-    fixed = np.zeros(len(points), bool)
-    fixed[: len(seeds.points)] = True
+    points, quads, parent_edge = _compact(points, quads, len(seeds.points), parent_edge)
+    n_seeds = len(seeds.points)
     if smooth and len(quads):
         from .fallback import improve_worst
         from .smoothing import smooth as _smooth
 
-        points = _smooth(points, quads, fixed)
-        points[: len(seeds.points)] = seeds.points
-        fixed_n = np.zeros(len(points), bool)
-        fixed_n[: len(seeds.points)] = True
+        points = _smooth(points, quads, _first(len(points), n_seeds))
+        points[:n_seeds] = seeds.points
         patched = 0
         for _pass in range(3):
             pn = (points - center) / scale
-            pn, quads, region, done = improve_worst(pn, quads, region, fixed_n, _advance_patch)
+            pn, quads, region, done = improve_worst(pn, quads, region, _first(len(points), n_seeds),
+                                                    _advance_patch)
             if not done:
                 break
             patched += done
             points = np.vstack([points, pn[len(points):] * scale + center])
-            fixed_n = np.zeros(len(points), bool)
-            fixed_n[: len(seeds.points)] = True
-            points = _smooth(points, quads, fixed_n)
+            points = _smooth(points, quads, _first(len(points), n_seeds))
             points[: len(seeds.points)] = seeds.points
         if patched:
             fallbacks["quality_repatch"] = patched
-            points, quads, new_id = _compact(points, quads, len(seeds.points))
-            if parent_edge and new_id is not None:
-                parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
-                               for (a, b), v in parent_edge.items()}
+            points, quads, parent_edge = _compact(points, quads, len(seeds.points),
+                                                   parent_edge)
         if cleanup:
             from .cleanup import reduce_eps
 
-            fixed_n = np.zeros(len(points), bool)
-            fixed_n[: len(seeds.points)] = True
-            points, quads, region, cleanup_edits = reduce_eps(points, quads, region, fixed_n)
-            points, quads, new_id = _compact(points, quads, len(seeds.points))
-            if parent_edge and new_id is not None:
-                parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
-                               for (a, b), v in parent_edge.items()}
+            points, quads, region, cleanup_edits = reduce_eps(points, quads, region,
+                                                              _first(len(points), n_seeds))
+            points, quads, parent_edge = _compact(points, quads, len(seeds.points),
+                                                   parent_edge)
         # last: max-min moves of the vertices around the quads still below the threshold
         from .smoothing import optimize_worst
 
-        fixed_n = np.zeros(len(points), bool)
-        fixed_n[: len(seeds.points)] = True
-        points, raised = optimize_worst(points, quads, fixed_n)
+        points, raised = optimize_worst(points, quads, _first(len(points), n_seeds))
         points[: len(seeds.points)] = seeds.points
         if raised:
             fallbacks["worst_optimized"] = raised
@@ -429,15 +415,25 @@ def _advance_patch(pts, lps, bnd, sizes, mx):
                    seed_size=np.maximum(sizes, 1e-12), max_size=mx, size_cells=PATCH_SIZE_CELLS)
 
 
-def _compact(points, quads, n_fixed):
-    """Drop interior points no quad uses (the boundary seeds keep their ids)."""
+def _first(n, k):
+    """(n,) mask of the first k vertices (the seeds, which never move)."""
+    mask = np.zeros(n, bool)
+    mask[:k] = True
+    return mask
+
+
+def _compact(points, quads, n_fixed, parent_edge):
+    """Drop interior points no quad uses (the boundary seeds keep their ids); returns the
+    points, the quads and ``parent_edge`` (split boundary edge -> its seed edge) renumbered."""
     used = np.zeros(len(points), bool)
     used[quads.ravel()] = True
     used[:n_fixed] = True
     if used.all():
-        return points, quads, None
+        return points, quads, parent_edge
     new_id = np.cumsum(used) - 1
-    return points[used], new_id[quads], new_id
+    parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
+                   for (a, b), v in parent_edge.items()}
+    return points[used], new_id[quads], parent_edge
 
 
 def _boundary(quads, seeds, parent_edge):

@@ -169,9 +169,8 @@ def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
         for i in range(0, len(xt), args.batch):
             idx = perm[i:i + args.batch]
             xb = xt[idx]
-            noise = getattr(args, "input_noise", 0.0)  # RL fine-tuning has no such option
-            if noise > 0.0:
-                xb = xb + noise * model.in_std * torch.randn(xb.shape, generator=gen)
+            if args.input_noise > 0.0:
+                xb = xb + args.input_noise * model.in_std * torch.randn(xb.shape, generator=gen)
             out = model(xb)
             if classify:
                 loss = focal_loss(out, yt[idx], alpha, args.gamma)
