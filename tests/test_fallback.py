@@ -169,3 +169,20 @@ def test_untangle_points_visits_only_what_changed():
                       for r in range(4) for c in range(4)], np.int64)
     out = fallback.untangle_points(g, quads, np.array([6, 7, 8, 11, 12, 13, 16, 17, 18]))
     assert np.allclose(out, g)
+
+
+def test_hard_repatch_saves_a_sliver_whose_re_advance_leaves_loops(monkeypatch):
+    """rl on the paper's three-element airfoil leaves a 5-degree sliver along the main
+    element's lower surface: every plain re-advance of its patches leaves small loops, so
+    only the hard re-mesh (leftovers closed, candidate smoothed) lifts it."""
+    from quadfront.bench.paper import paper_domain
+    from quadfront.meshing import mesh
+
+    case = paper_domain("airfoil").case()
+    m = mesh(case.domain, case.size, policy="rl")
+    assert not m.validate()
+    assert m.quality()["sj_worst"] >= 0.3
+    monkeypatch.setattr(fallback, "HARD_SJ", -1.0)       # without it: the sliver stays
+    m0 = mesh(case.domain, case.size, policy="rl")
+    assert not m0.validate()
+    assert m0.quality()["sj_worst"] < 0.15

@@ -385,9 +385,10 @@ def test_mesh_raises_the_sliver_where_two_fronts_met() -> None:
 
     (case,) = heldout(names=["rect_2_sines"])
     # the rules policy leaves the sliver; without the EP clean-up (which happens to remove it),
-    # optimize_worst raises it
+    # the hard re-mesh of improve_worst or optimize_worst raises it
     m = mesh(case.domain, case.size, policy="rules", cleanup=False)
     assert m.quality()["sj_worst"] >= 0.3
-    assert m.info["fallbacks"].get("worst_optimized", 0) >= 1
+    fb = m.info["fallbacks"]
+    assert fb.get("worst_optimized", 0) + fb.get("quality_repatch", 0) >= 1
     assert mesh(case.domain, case.size, policy="rules").quality()["sj_worst"] >= 0.3
     assert mesh(case.domain, case.size).quality()["sj_worst"] >= 0.3

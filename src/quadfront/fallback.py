@@ -857,8 +857,6 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
         # patches of one, two, three vertex rings around the quad: a larger hole gives the
         # front room to move the quad's irregularity (a flat boundary vertex closed by one
         # quad, a sliver where two fronts met) inside, where it costs an interior EP only
-        verts = {int(v) for v in quads[qi]}
-        patch = np.zeros(0, np.int64)
         # a quad whose worst corner sits in a fixed corner too sharp to reach the threshold
         # cannot be fixed by a larger patch: one ring only
         k = _worst_corner(points, quads[qi])
@@ -867,23 +865,31 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
         if fixed[v] and _corner_total(points, quads, vq[starts[v]:starts[v + 1]], v) \
                 < math.asin(min(threshold, 1.0)):
             reach = 1
-        for _ring in range(reach):
-            if best is not None and best[2] >= threshold:
+        # a near-degenerate quad (below HARD_SJ) the plain re-meshes leave below the
+        # threshold: once more with the hard re-mesh (leftover loops closed, candidates
+        # smoothed before they are judged), which costs more and may add an EP
+        for hard in (False, True):
+            if hard and (sj[qi] >= HARD_SJ or (best is not None and best[2] >= threshold)):
                 break
-            grown = np.unique(np.concatenate([vq[starts[v]:starts[v + 1]] for v in verts]))
-            grown = grown[(region[grown] == region[qi]) & alive[grown] & ~touched[grown]]
-            if qi not in grown or len(grown) == len(patch):
-                break
-            patch = grown
-            if _ring:
-                budget -= len(patch)
-            verts = {int(v) for v in quads[patch].ravel()}
-            cand = _repatch(points, quads, patch, fixed, advance_fn, n)
-            if cand is None:
-                continue
-            old = float(sj[patch].min())
-            if (best is None or cand[2] > best[2]) and cand[2] > old + 0.05:
-                best = (cand[0], cand[1], cand[2], patch)
+            verts = {int(v) for v in quads[qi]}
+            patch = np.zeros(0, np.int64)
+            for _ring in range(reach):
+                if best is not None and best[2] >= threshold:
+                    break
+                grown = np.unique(np.concatenate([vq[starts[v]:starts[v + 1]] for v in verts]))
+                grown = grown[(region[grown] == region[qi]) & alive[grown] & ~touched[grown]]
+                if qi not in grown or len(grown) == len(patch):
+                    break
+                patch = grown
+                if _ring:
+                    budget -= len(patch)
+                verts = {int(v) for v in quads[patch].ravel()}
+                cand = _repatch(points, quads, patch, fixed, advance_fn, n, hard)
+                if cand is None:
+                    continue
+                old = float(sj[patch].min())
+                if (best is None or cand[2] > best[2]) and cand[2] > old + 0.05:
+                    best = (cand[0], cand[1], cand[2], patch)
         if best is None:
             continue
         newp, q, _, gone = best
@@ -974,6 +980,9 @@ def _corner_total(points: np.ndarray, quads: np.ndarray, around: np.ndarray, v: 
     return tot
 
 
+HARD_SJ = 0.1
+"""Scaled Jacobian below which ``improve_worst`` tries the hard re-mesh of a quad's patch."""
+
 REPATCH_MAX_LOOP = 64
 """A quality patch whose hole has more boundary edges than this is not re-meshed.
 
@@ -984,10 +993,13 @@ whole run. The cap makes every re-mesh O(1), so ``improve_worst`` stays linear i
 number of bad quads."""
 
 
-def _repatch(points, quads, patch, fixed, advance_fn, n):
+def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
     """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
 
-    Returns (new points, quads, worst scaled Jacobian) or None.
+    ``hard`` (a quad the plain re-mesh could not save): the loops the fresh advance leaves
+    are closed as the engine's own leftovers are, and the candidate is smoothed and max-min
+    optimised inside the hole before it is judged. Returns (new points, quads, worst scaled
+    Jacobian) or None.
     """
     if len(patch) > REPATCH_MAX_LOOP ** 2 // 16:
         return None   # as many quads as a compact hole of REPATCH_MAX_LOOP edges holds
@@ -1009,12 +1021,50 @@ def _repatch(points, quads, patch, fixed, advance_fn, n):
                          float(sizes[loop].max()))
     except Exception:  # a patch that cannot be re-advanced keeps its quads
         res = None
+    if hard and res is not None and res.remaining:
+        # loops the fresh advance left (small ones, mostly): closed the way the engine's own
+        # leftovers are (hexagon / merge / pillow / re-advance), the patch's own quads only
+        from .errors import MeshingError
+
+        bnd = np.zeros(len(res.points), np.int64)
+        bnd[:n] = 1
+        try:
+            p2, q2, _ = close_remaining(res.points, res.quads, res.remaining, bnd,
+                                        float(sizes[loop].max()), advance_fn, {})
+            res = _Closed(p2, q2)
+        except MeshingError:
+            res = None
     if res is not None and not res.remaining and len(res.quads):
-        newp = res.points[n:]
+        newp = _relaxed(res.points, res.quads, n) if hard else res.points[n:]
         w = _min_sj(np.vstack([points, newp]), res.quads)
         if best is None or w > best[2]:
             best = (newp, res.quads, w)
     return best
+
+
+def _relaxed(points, quads, n):
+    """The new vertices (ids >= n) of a re-meshed hole, smoothed and max-min optimised
+    inside it (the hole's own vertices stay): a candidate is judged as it will end up."""
+    from .smoothing import optimize_worst, smooth
+
+    ids = np.unique(quads)
+    local = np.searchsorted(ids, quads)
+    fixed = ids < n
+    if fixed.all():
+        return points[n:]
+    p = smooth(points[ids], local, fixed)
+    p, _ = optimize_worst(p, local, fixed)
+    out = points[n:].copy()
+    new = ids[~fixed]
+    out[new - n] = p[~fixed]
+    return out
+
+
+class _Closed:
+    """An advance result whose leftover loops were closed."""
+
+    def __init__(self, points, quads):
+        self.points, self.quads, self.remaining = points, quads, []
 
 
 def _union_hexagon(p: list[int], k: int, n: list[int]) -> np.ndarray | None:
