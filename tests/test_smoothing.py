@@ -392,3 +392,66 @@ def test_mesh_raises_the_sliver_where_two_fronts_met() -> None:
     assert fb.get("worst_optimized", 0) + fb.get("quality_repatch", 0) >= 1
     assert mesh(case.domain, case.size, policy="rules").quality()["sj_worst"] >= 0.3
     assert mesh(case.domain, case.size).quality()["sj_worst"] >= 0.3
+
+
+# ---------------------------------------------------------------- optimize_worst on R^s
+
+
+def vertex_near_a_corner() -> tuple[np.ndarray, np.ndarray]:
+    """A 4 x 4 grid whose interior vertex (1, 1) is pulled to (0.65, 0.7): every corner
+    stays convex with a fair scaled Jacobian (0.63), but quad 0 gets short edges (R^s 0.60)."""
+    points, quads = grid(4, 4, 4.0, 4.0)
+    points[6] = (0.65, 0.7)
+    return points, quads
+
+
+@pytest.mark.parametrize("scale,shift", [(1.0, 0.0), (1e-6, 3.0), (1e7, -2e7)])
+def test_optimize_worst_rs_raises_the_least_square_quad(scale: float, shift: float) -> None:
+    from shapely.geometry import Polygon
+
+    from quadfront.quality import per_quad_rs
+    from quadfront.smoothing import optimize_worst
+    from quadfront.validate import check
+
+    points, quads = vertex_near_a_corner()
+    points = points * scale + shift
+    rs0 = per_quad_rs(points, quads)
+    sj0 = _scaled_jacobian_min(points, quads).min()
+    assert rs0.min() < 0.75 and sj0 > 0.5
+    out, raised = optimize_worst(points, quads, None, key="rs", threshold=0.9, sj_keep=0.4)
+    rs1 = per_quad_rs(out, quads)
+    assert rs1.min() >= rs0.min() + 0.15          # the pulled vertex goes back near (1, 1)
+    assert raised >= 1
+    assert _scaled_jacobian_min(out, quads).min() >= min(sj0, 0.4) - 1e-12
+    rim = boundary_vertex_mask(quads, len(points))
+    assert np.array_equal(out[rim], points[rim])
+    box = Polygon(np.array([(0, 0), (4, 0), (4, 4), (0, 4)], float) * scale + shift)
+    assert check(out, quads, box) == []
+
+
+def test_optimize_worst_rs_keeps_the_scaled_jacobian_bound() -> None:
+    from quadfront.smoothing import optimize_worst
+
+    points, quads = random_split_mesh(5, 1)
+    points = jiggle(points, quads, 0.1, 1)
+    before = _scaled_jacobian_min(points, quads)
+    for keep in (0.2, 0.6):
+        out, _ = optimize_worst(points, quads, None, key="rs", threshold=0.6, sj_keep=keep)
+        assert _scaled_jacobian_min(out, quads).min() >= min(before.min(), keep) - 1e-12
+    with pytest.raises(ValueError):
+        optimize_worst(points, quads, None, key="angle")
+
+
+def test_mesh_raises_the_least_square_quads_of_the_paper_lake() -> None:
+    """The lake's small islands leave transition quads with short edges (R^s 0.23 for rl
+    before the R^s pass); mesh() lifts the worst above 0.3 and keeps the mesh valid."""
+    from quadfront.bench.paper import paper_domain
+    from quadfront.meshing import RS_RAISE, mesh
+
+    case = paper_domain("lake").case()
+    m = mesh(case.domain, case.size, policy="rl")
+    assert not m.validate()
+    rep = m.report()
+    assert rep["rs_min"] >= 0.3
+    assert m.info["rs_raised"] >= 1 and RS_RAISE > 0.3
+    assert rep["sj_worst"] >= 0.4

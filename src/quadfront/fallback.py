@@ -794,7 +794,7 @@ def _loop_sizes(points, loops):
 
 def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fixed: np.ndarray,
                   advance_fn, *, threshold: float = 0.3, max_patches: int = 2000,
-                  rings: int = 3):
+                  rings: int = 3, hard: bool = True):
     """Re-mesh the patch around each quad whose scaled Jacobian is below ``threshold``.
 
     Candidates: the quad and an edge neighbour re-split as a hexagon (``_swap``; the ladder
@@ -804,7 +804,9 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     tried while the threshold is not reached, for at most about as many quads in all as the
     mesh has, and not when the quad's worst corner is a fixed corner too sharp for the
     threshold. The best candidate is kept when its worst scaled Jacobian beats the old one
-    by 0.05. Fixed (boundary) vertices stay where they are. Returns (points, quads, region,
+    by 0.05. A quad below ``HARD_SJ`` that this leaves below the threshold gets the hard
+    re-mesh (``_repatch(hard=True)``; at most 4 + 1 per 2000 quads of them, none unless
+    ``hard``). Fixed (boundary) vertices stay where they are. Returns (points, quads, region,
     number of patches replaced).
     """
     from .quality import per_quad_scaled_jacobian
@@ -829,6 +831,9 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     # quads re-meshed in patches beyond the first ring, at most about the mesh's size (the
     # work stays linear on meshes with many bad quads: slivers of sharp inputs)
     budget = len(quads)
+    # near-degenerate quads given the hard re-mesh (a sliver of a paper-style polygon with
+    # sub-degree corners has thousands; a usable mesh a handful)
+    hard_left = 4 + len(quads) // 2000 if hard else 0
     lazy: dict = {}
 
     def valence():
@@ -869,8 +874,11 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
         # threshold: once more with the hard re-mesh (leftover loops closed, candidates
         # smoothed before they are judged), which costs more and may add an EP
         for hard in (False, True):
-            if hard and (sj[qi] >= HARD_SJ or (best is not None and best[2] >= threshold)):
+            if hard and (sj[qi] >= HARD_SJ or reach < rings or hard_left <= 0
+                         or (best is not None and best[2] >= threshold)):
                 break
+            if hard:
+                hard_left -= 1
             verts = {int(v) for v in quads[qi]}
             patch = np.zeros(0, np.int64)
             for _ring in range(reach):
@@ -997,7 +1005,7 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
     """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
 
     ``hard`` (a quad the plain re-mesh could not save): the loops the fresh advance leaves
-    are closed as the engine's own leftovers are, and the candidate is smoothed and max-min
+    are closed by the small closes of ``close_remaining``, and the candidate is smoothed and max-min
     optimised inside the hole before it is judged. Returns (new points, quads, worst scaled
     Jacobian) or None.
     """
@@ -1022,8 +1030,8 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
     except Exception:  # a patch that cannot be re-advanced keeps its quads
         res = None
     if hard and res is not None and res.remaining:
-        # loops the fresh advance left (small ones, mostly): closed the way the engine's own
-        # leftovers are (hexagon / merge / pillow / re-advance), the patch's own quads only
+        # loops the fresh advance left (small ones, mostly): closed by the small closes of
+        # the engine's own leftovers (hexagon, merge, triangle split, pillow; no re-advance)
         from .errors import MeshingError
 
         bnd = np.zeros(len(res.points), np.int64)

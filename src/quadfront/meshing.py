@@ -162,6 +162,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     regions = []
     fallbacks: dict[str, int] = {}
     cleanup_edits: dict[str, int] = {}
+    rs_raised = 0
     types: dict[str, int] = {}
     parent_edge: dict[tuple[int, int], tuple[int, int]] = {}
     for r, loops in enumerate(seeds.loops):
@@ -196,7 +197,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         for _pass in range(3):
             pn = (points - center) / scale
             pn, quads, region, done = improve_worst(pn, quads, region, _first(len(points), n_seeds),
-                                                    _advance_patch)
+                                                    _advance_patch, hard=_pass == 0)
             if not done:
                 break
             patched += done
@@ -221,6 +222,11 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         points[: len(seeds.points)] = seeds.points
         if raised:
             fallbacks["worst_optimized"] = raised
+        # and of the least square quads (short edges, sharp or flat corners) by their R^s
+        points, squared = optimize_worst(points, quads, _first(len(points), n_seeds),
+                                         key="rs", threshold=RS_RAISE, rings=2, sweeps=10)
+        points[: len(seeds.points)] = seeds.points
+        rs_raised = squared
     bedges, btags = _boundary(quads, seeds, parent_edge)
     layer_info = None
     if boundary_layers:
@@ -244,6 +250,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         "loops_closed_by_last_resort": loops_closed,
         "type_counts": types,
         "cleanup_edits": cleanup_edits,
+        "rs_raised": rs_raised,
     }
     if layer_info is not None:
         info.update(layer_info)
@@ -413,6 +420,10 @@ def _advance_patch(pts, lps, bnd, sizes, mx):
     cell = 2.0 * float(np.median(sizes[np.concatenate(lps)]))
     return advance(pts, lps, bnd, expected_quads=e, cell=cell,
                    seed_size=np.maximum(sizes, 1e-12), max_size=mx, size_cells=PATCH_SIZE_CELLS)
+
+
+RS_RAISE = 0.4
+"""Quads of squareness R^s below this get a last max-min pass on R^s (``optimize_worst``)."""
 
 
 def _first(n, k):

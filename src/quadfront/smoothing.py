@@ -512,8 +512,14 @@ def optimize_worst(
     rings: int = 2,
     sweeps: int = 30,
     target: float = 0.5,
+    key: str = "sj",
+    sj_keep: float = 0.4,
 ) -> tuple[np.ndarray, int]:
     """Raise the quads whose scaled Jacobian is below ``threshold`` by max-min vertex moves.
+
+    ``key="rs"`` raises the quads' squareness R^s (paper eq. 11: angles and edge-length
+    ratio) the same way instead, no move taking a star's worst scaled Jacobian below
+    min(its own, ``sj_keep``).
 
     The free vertices within ``rings`` vertex rings of those quads (not ``fixed``, their quads
     closing one fan around them) are visited Gauss-Seidel. Each starts from the best of its
@@ -534,17 +540,27 @@ def optimize_worst(
     offset do not matter. Returns (new points, number of quads below the threshold that
     ended above it).
     """
+    if key not in ("sj", "rs"):
+        raise ValueError(f"key must be 'sj' or 'rs', got {key!r}")
     pts, qs, movable = _prepare(points, quads, fixed)
     if len(qs) == 0:
         return pts, 0
-    sj = _scaled_jacobian_min(pts, qs)
+    rs = key == "rs"
+
+    def measure(p):
+        if rs:
+            from .quality import per_quad_rs
+
+            return per_quad_rs(p, qs)
+        return _scaled_jacobian_min(p, qs)
+
     n = len(pts)
-    bad0 = sj < threshold
+    bad0 = measure(pts) < threshold
     if not bad0.any():
         return pts, 0
     movable &= ~boundary_vertex_mask(qs, n)
     # a corner whose three vertices all stay put bounds its quad: skip the hopeless quads
-    bad0 &= _fixed_corner_bound(pts, qs, movable) >= threshold
+    bad0 &= _fixed_corner_bound(pts, qs, movable, rs) >= threshold
     if not bad0.any():
         return pts, 0
     inc_ptr, inc = _incidence(qs, n)
@@ -557,36 +573,58 @@ def optimize_worst(
             sel[qs[sel[qs].any(axis=1)].ravel()] = True
         order = np.flatnonzero(sel & movable).astype(np.int64)
         if len(order):
-            _optimize_kernel(pts, qf, inc_ptr, inc, order, int(sweeps), float(target))
-        sj = _scaled_jacobian_min(pts, qs)
-        bad = sj < threshold
+            _optimize_kernel(pts, qf, inc_ptr, inc, order, int(sweeps), float(target), rs,
+                             float(sj_keep))
+        bad = measure(pts) < threshold
         if not bad.any():
             break
     return pts, int((bad0 & ~bad).sum())
 
 
-def _fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray) -> np.ndarray:
+def _fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray,
+                        rs: bool = False) -> np.ndarray:
     """Per quad, the worst scaled Jacobian of its corners that no vertex move changes (their
-    vertex and both neighbours immovable); +inf when every corner can change."""
+    vertex and both neighbours immovable); +inf when every corner can change. ``rs``: the
+    bound such a corner of angle t puts on R^s instead, cbrt(min(t, 90) / 90 (2 - max(t,
+    90) / 90))."""
     sj = _corner_scaled_jacobian(pts, qs)
+    if rs:
+        t = np.arcsin(np.clip(sj, -1.0, 1.0))        # the corner's angle, folded to <= 90
+        cos_sign = _corner_cos_sign(pts, qs)
+        t = np.where(cos_sign < 0, np.pi - t, t)     # obtuse corners
+        half = 0.5 * np.pi
+        sj = np.cbrt(np.clip(np.minimum(t, half) / half * (2.0 - np.maximum(t, half) / half),
+                             0.0, None))
     m = movable[qs]
     still = ~(m | np.roll(m, 1, axis=1) | np.roll(m, -1, axis=1))
     return np.where(still, sj, np.inf).min(axis=1)
 
 
+def _corner_cos_sign(pts: np.ndarray, qs: np.ndarray) -> np.ndarray:
+    """Sign of each corner's cosine ``(m, 4)``: negative at an obtuse corner."""
+    p = pts[qs]
+    a = np.roll(p, 1, axis=1) - p
+    b = np.roll(p, -1, axis=1) - p
+    return np.sign((a * b).sum(axis=2))
+
+
 @njit(cache=True)
 def _star_eval(
     pts: np.ndarray, qf: np.ndarray, inc: np.ndarray, lo: int, k: int, v: int, dx: float,
-    dy: float, target: float, cx: np.ndarray, cy: np.ndarray,
-) -> tuple[float, float, float]:
-    """(worst scaled Jacobian, penalty, shortest edge, worst aspect ratio) of the quads of v
-    with v displaced by (dx, dy); coordinates relative to v. The penalty is the sum over the
-    corners of (target - scaled Jacobian)^2 for those below ``target``."""
+    dy: float, target: float, cx: np.ndarray, cy: np.ndarray, rs: bool = False,
+) -> tuple[float, float, float, float, float]:
+    """(key, penalty, shortest edge, worst aspect ratio, worst scaled Jacobian) of the quads
+    of v with v displaced by (dx, dy); coordinates relative to v. The key is the worst scaled
+    Jacobian over the corners and the penalty the sum of (target - scaled Jacobian)^2 over
+    those below ``target``; with ``rs`` both are taken over the quads' squareness R^s
+    (paper eq. 11) instead."""
     vx, vy = pts[v, 0], pts[v, 1]
     worst = np.inf
     pen = 0.0
     emin = np.inf
     amax = 1.0
+    rworst = np.inf
+    rpen = 0.0
     for i in range(k):
         f = inc[lo + i]
         base = f - f % 4
@@ -597,6 +635,7 @@ def _star_eval(
             else:
                 cx[j], cy[j] = pts[o, 0] - vx, pts[o, 1] - vy
         qlo, qhi = np.inf, 0.0
+        tlo, thi = np.inf, -np.inf
         for j in range(4):
             jp, jn = (j + 3) % 4, (j + 1) % 4
             ex, ey = cx[j] - cx[jp], cy[j] - cy[jp]
@@ -608,11 +647,24 @@ def _star_eval(
             qlo, qhi = min(qlo, lf), max(qhi, lf)
             if sj < target:
                 pen += (target - sj) * (target - sj)
+            if rs:
+                t = math.atan2(ex * fy - ey * fx, -(ex * fx + ey * fy))
+                tlo, thi = min(tlo, t), max(thi, t)
         if qlo > 0.0:
             amax = max(amax, math.sqrt(qhi / qlo))
         else:
             amax = np.inf
-    return worst, pen, math.sqrt(emin), amax
+        if rs:
+            r = 0.0
+            if qlo > 0.0 and tlo > 0.0:
+                half = 0.5 * math.pi
+                r = (tlo / half * max(2.0 - thi / half, 0.0) * math.sqrt(qlo / qhi)) ** (1 / 3)
+            rworst = min(rworst, r)
+            if r < target:
+                rpen += (target - r) * (target - r)
+    if rs:
+        return rworst, rpen, math.sqrt(emin), amax, worst
+    return worst, pen, math.sqrt(emin), amax, worst
 
 
 @njit(cache=True)
@@ -625,9 +677,12 @@ def _opt_better(w: float, pn: float, w_ref: float, pn_ref: float) -> bool:
 @njit(cache=True)
 def _optimize_kernel(
     pts: np.ndarray, qf: np.ndarray, inc_ptr: np.ndarray, inc: np.ndarray, order: np.ndarray,
-    sweeps: int, target: float,
+    sweeps: int, target: float, rs: bool = False, sj_keep: float = 0.0,
 ) -> int:
-    """Max-min pattern search of the vertices ``order`` (in place); returns the vertices moved."""
+    """Max-min pattern search of the vertices ``order`` (in place); returns the vertices moved.
+
+    ``rs``: the key is the squareness R^s, and no move takes a star's worst scaled Jacobian
+    below min(its own, ``sj_keep``)."""
     n = pts.shape[0]
     active = np.zeros(n, dtype=np.bool_)
     inset = np.zeros(n, dtype=np.bool_)
@@ -665,7 +720,8 @@ def _optimize_kernel(
             for i in range(k):
                 h2 += star[i, _AX] ** 2 + star[i, _AY] ** 2
             h = math.sqrt(h2 / k)
-            w0, p0, e0, a0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy)
+            w0, p0, e0, a0, s0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy, rs)
+            smin = min(s0, sj_keep) if rs else -np.inf
             emin = min(e0, _OPT_EDGE * h)
             if acap0[v] == 0.0:          # the cap is set by the star as it was first seen
                 acap0[v] = max(a0, _OPT_ASPECT)
@@ -676,8 +732,10 @@ def _optimize_kernel(
             for i in range(2):
                 for frac in (1.0, 0.5):
                     tx, ty = frac * cand[i, 0], frac * cand[i, 1]
-                    w, pn, e, a = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy)
-                    if w >= w0 and e >= emin and a <= acap and _opt_better(w, pn, bw, bp):
+                    w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
+                                                 rs)
+                    if w >= w0 and e >= emin and a <= acap and sw >= smin and \
+                            _opt_better(w, pn, bw, bp):
                         bx, by, bw, bp = tx, ty, w, pn
             step = _OPT_STEP0 * h
             it = 0
@@ -686,8 +744,9 @@ def _optimize_kernel(
                 gx, gy, gw, gp = bx, by, bw, bp
                 for d in range(_OPT_DIRS):
                     tx, ty = bx + step * cdir[d], by + step * sdir[d]
-                    w, pn, e, a = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy)
-                    if w < w0 or e < emin or a > acap:
+                    w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
+                                                 rs)
+                    if w < w0 or e < emin or a > acap or sw < smin:
                         continue
                     if _opt_better(w, pn, gw, gp):
                         gx, gy, gw, gp = tx, ty, w, pn
