@@ -1005,9 +1005,9 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
     """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
 
     ``hard`` (a quad the plain re-mesh could not save): the loops the fresh advance leaves
-    are closed by the small closes of ``close_remaining``, and the candidate is smoothed and max-min
-    optimised inside the hole before it is judged. Returns (new points, quads, worst scaled
-    Jacobian) or None.
+    are closed by ``close_remaining``, and the candidate is smoothed and max-min optimised
+    inside the hole before it is judged. Returns (new points, quads, worst scaled Jacobian)
+    or None.
     """
     if len(patch) > REPATCH_MAX_LOOP ** 2 // 16:
         return None   # as many quads as a compact hole of REPATCH_MAX_LOOP edges holds
@@ -1030,8 +1030,9 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
     except Exception:  # a patch that cannot be re-advanced keeps its quads
         res = None
     if hard and res is not None and res.remaining:
-        # loops the fresh advance left (small ones, mostly): closed by the small closes of
-        # the engine's own leftovers (hexagon, merge, triangle split, pillow; no re-advance)
+        # loops the fresh advance left (small ones, mostly): closed as the engine's own
+        # leftovers are (close_remaining: hexagon, merge, re-advance of the quads around,
+        # triangle split, pillow), inside the hole only
         from .errors import MeshingError
 
         bnd = np.zeros(len(res.points), np.int64)
