@@ -171,18 +171,19 @@ def test_untangle_points_visits_only_what_changed():
     assert np.allclose(out, g)
 
 
-def test_hard_repatch_saves_a_sliver_whose_re_advance_leaves_loops(monkeypatch):
-    """rl on the paper's three-element airfoil leaves a 5-degree sliver along the main
-    element's lower surface: every plain re-advance of its patches leaves small loops, so
-    only the hard re-mesh (leftovers closed, candidate smoothed) lifts it."""
+def test_hard_repatch_saves_a_quad_whose_re_advance_leaves_loops(monkeypatch):
+    """The rules policy on the paper's knee leaves a near-degenerate quad that no plain
+    re-mesh lifts (scaled Jacobian 0.22 after the final max-min search); the hard re-mesh
+    (leftover loops closed, candidates smoothed before they are judged) takes the worst
+    quad above 0.3."""
     from quadfront.bench.paper import paper_domain
     from quadfront.meshing import mesh
 
-    case = paper_domain("airfoil").case()
-    m = mesh(case.domain, case.size, policy="rl")
+    case = paper_domain("knee").case()
+    m = mesh(case.domain, case.size, policy="rules")
     assert not m.validate()
     assert m.quality()["sj_worst"] >= 0.3
-    monkeypatch.setattr(fallback, "HARD_SJ", -1.0)       # without it: the sliver stays
-    m0 = mesh(case.domain, case.size, policy="rl")
+    monkeypatch.setattr(fallback, "HARD_SJ", -1.0)       # without it: the quad stays
+    m0 = mesh(case.domain, case.size, policy="rules")
     assert not m0.validate()
-    assert m0.quality()["sj_worst"] < 0.15
+    assert m0.quality()["sj_worst"] < 0.25
