@@ -834,7 +834,6 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     # near-degenerate quads given the hard re-mesh (a sliver of a paper-style polygon with
     # sub-degree corners has thousands; a usable mesh a handful)
     hard_left = 4 + len(quads) // 2000 if hard else 0
-    moved_points = False
     lazy: dict = {}
 
     def valence():
@@ -874,7 +873,6 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
         # a near-degenerate quad (below HARD_SJ) the plain re-meshes leave below the
         # threshold: once more with the hard re-mesh (leftover loops closed, candidates
         # smoothed before they are judged), which costs more and may add an EP
-        relaxed = None
         for hard in (False, True):
             if hard and (sj[qi] >= HARD_SJ or reach < rings or hard_left <= 0
                          or (best is not None and best[2] >= threshold)):
@@ -897,27 +895,10 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
                 cand = _repatch(points, quads, patch, fixed, advance_fn, n, hard)
                 if cand is None:
                     continue
-                old = float(sj[patch].min()) + 0.05
-                if hard:
-                    # the candidate was judged smoothed and optimised: it must beat the old
-                    # patch smoothed and optimised as well, which is kept when it is better
-                    w_old, ids, p_old = _relaxed_patch(points, quads[patch], fixed)
-                    old = max(old, w_old)
-                    if relaxed is None or w_old > relaxed[0]:
-                        relaxed = (w_old, ids, p_old)
-                if (best is None or cand[2] > best[2]) and cand[2] > old:
+                old = float(sj[patch].min())
+                if (best is None or cand[2] > best[2]) and cand[2] > old + 0.05:
                     best = (cand[0], cand[1], cand[2], patch)
         if best is None:
-            if relaxed is not None and relaxed[0] > float(sj[qi]) + 0.05:
-                # no re-mesh beats the old patch smoothed and optimised: move its vertices
-                if not moved_points:
-                    points = points.copy()
-                    moved_points = True
-                points[relaxed[1]] = relaxed[2]
-                replaced += 1
-                for_patch = np.unique(np.concatenate([vq[starts[v]:starts[v + 1]]
-                                                      for v in relaxed[1]]))
-                touched[for_patch] = True
             continue
         newp, q, _, gone = best
         if lazy:
@@ -1086,22 +1067,6 @@ def _relaxed(points, quads, n):
     new = ids[~fixed]
     out[new - n] = p[~fixed]
     return out
-
-
-def _relaxed_patch(points, quads, fixed):
-    """The patch ``quads`` with its inner vertices (not on its rim, not ``fixed``) smoothed
-    and max-min optimised, as ``_relaxed`` does a candidate: (its worst scaled Jacobian, the
-    inner vertices' ids, their new positions)."""
-    from .smoothing import boundary_vertex_mask, optimize_worst, smooth
-
-    ids = np.unique(quads)
-    local = np.searchsorted(ids, quads)
-    hold = boundary_vertex_mask(local, len(ids)) | fixed[ids]
-    if hold.all():
-        return _min_sj(points, quads), ids[:0], points[:0]
-    p = smooth(points[ids], local, hold)
-    p, _ = optimize_worst(p, local, hold)
-    return _min_sj(p, local), ids[~hold], p[~hold]
 
 
 class _Closed:

@@ -195,14 +195,12 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         points[:n_seeds] = seeds.points
         patched = 0
         for _pass in range(3):
-            pn0 = (points - center) / scale
-            pn, quads, region, done = improve_worst(pn0, quads, region, _first(len(points), n_seeds),
+            pn = (points - center) / scale
+            pn, quads, region, done = improve_worst(pn, quads, region, _first(len(points), n_seeds),
                                                     _advance_patch, hard=_pass == 0)
             if not done:
                 break
             patched += done
-            moved = np.any(pn[: len(points)] != pn0, axis=1)    # patches kept but relaxed
-            points[moved] = pn[: len(points)][moved] * scale + center
             points = np.vstack([points, pn[len(points):] * scale + center])
             points = _smooth(points, quads, _first(len(points), n_seeds))
             points[: len(seeds.points)] = seeds.points
