@@ -708,10 +708,15 @@ def merge_close(points, quads, loop):
         return None
     best = None
     loopl = [int(v) for v in loop]
-    # quads containing a reversed loop edge
+    # quads containing a reversed loop edge, among the quads at a loop vertex (one pass over
+    # the mesh: this runs for every small leftover loop of a large mesh)
+    at = (quads == loopl[0]) | (quads == loopl[1]) | (quads == loopl[2]) | (quads == loopl[3])
+    near = np.flatnonzero(at.any(axis=1))
+    sub = quads[near]
+    nxt = np.roll(sub, -1, axis=1)
     for k in range(4):
         a, b = loopl[k], loopl[(k + 1) % 4]
-        hit = np.nonzero(((quads == b) & (np.roll(quads, -1, axis=1) == a)).any(axis=1))[0]
+        hit = near[((sub == b) & (nxt == a)).any(axis=1)]
         for qi in hit:
             hexa = _union_hexagon(loopl, k, [int(v) for v in quads[qi]])
             if hexa is None:
