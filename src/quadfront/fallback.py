@@ -1034,7 +1034,10 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
                          float(sizes[loop].max()))
     except Exception:  # a patch that cannot be re-advanced keeps its quads
         res = None
-    if hard and res is not None and res.remaining:
+    done = None                        # (points, quads) of the hole, closed
+    if res is not None and not res.remaining:
+        done = res.points, res.quads
+    elif hard and res is not None:
         # loops the fresh advance left (small ones, mostly): closed as the engine's own
         # leftovers are (close_remaining: hexagon, merge, re-advance of the quads around,
         # triangle split, pillow), inside the hole only
@@ -1043,16 +1046,15 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
         bnd = np.zeros(len(res.points), np.int64)
         bnd[:n] = 1
         try:
-            p2, q2, _ = close_remaining(res.points, res.quads, res.remaining, bnd,
-                                        float(sizes[loop].max()), advance_fn, {})
-            res = _Closed(p2, q2)
+            done = close_remaining(res.points, res.quads, res.remaining, bnd,
+                                   float(sizes[loop].max()), advance_fn, {})[:2]
         except MeshingError:
-            res = None
-    if res is not None and not res.remaining and len(res.quads):
-        newp = _relaxed(res.points, res.quads, n) if hard else res.points[n:]
-        w = _min_sj(np.vstack([points, newp]), res.quads)
+            pass
+    if done is not None and len(done[1]):
+        newp = _relaxed(*done, n) if hard else done[0][n:]
+        w = _min_sj(np.vstack([points, newp]), done[1])
         if best is None or w > best[2]:
-            best = (newp, res.quads, w)
+            best = (newp, done[1], w)
     return best
 
 
@@ -1072,13 +1074,6 @@ def _relaxed(points, quads, n):
     new = ids[~fixed]
     out[new - n] = p[~fixed]
     return out
-
-
-class _Closed:
-    """An advance result whose leftover loops were closed."""
-
-    def __init__(self, points, quads):
-        self.points, self.quads, self.remaining = points, quads, []
 
 
 def _union_hexagon(p: list[int], k: int, n: list[int]) -> np.ndarray | None:

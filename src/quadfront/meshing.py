@@ -219,14 +219,12 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         from .smoothing import optimize_worst
 
         points, raised = optimize_worst(points, quads, _first(len(points), n_seeds))
-        points[: len(seeds.points)] = seeds.points
         if raised:
             fallbacks["worst_optimized"] = raised
         # and of the least square quads (short edges, sharp or flat corners) by their R^s
-        points, squared = optimize_worst(points, quads, _first(len(points), n_seeds),
-                                         key="rs", threshold=RS_RAISE, rings=2, sweeps=10)
+        points, rs_raised = optimize_worst(points, quads, _first(len(points), n_seeds),
+                                           key="rs", threshold=RS_RAISE, rings=2, sweeps=10)
         points[: len(seeds.points)] = seeds.points
-        rs_raised = squared
     bedges, btags = _boundary(quads, seeds, parent_edge)
     layer_info = None
     if boundary_layers:

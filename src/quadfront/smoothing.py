@@ -44,6 +44,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .geometry import quad_rs
+
 __all__ = ["boundary_vertex_mask", "optimize_worst", "smooth"]
 
 _EPS_KEY = 1e-9  # dimensionless margin for "the quality key improved"
@@ -587,37 +589,29 @@ def _fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray,
     vertex and both neighbours immovable); +inf when every corner can change. ``rs``: the
     bound such a corner of angle t puts on R^s instead, cbrt(min(t, 90) / 90 (2 - max(t,
     90) / 90))."""
-    sj = _corner_scaled_jacobian(pts, qs)
     if rs:
-        t = np.arcsin(np.clip(sj, -1.0, 1.0))        # the corner's angle, folded to <= 90
-        cos_sign = _corner_cos_sign(pts, qs)
-        t = np.where(cos_sign < 0, np.pi - t, t)     # obtuse corners
-        half = 0.5 * np.pi
-        sj = np.cbrt(np.clip(np.minimum(t, half) / half * (2.0 - np.maximum(t, half) / half),
-                             0.0, None))
+        from .quality import _corner_angles, _corners
+
+        t = _corner_angles(*_corners(pts, qs)[:2]).T / 90.0     # (m, 4), in right angles
+        bound = np.cbrt(np.clip(np.minimum(t, 1.0) * (2.0 - np.maximum(t, 1.0)), 0.0, None))
+    else:
+        bound = _corner_scaled_jacobian(pts, qs)
     m = movable[qs]
     still = ~(m | np.roll(m, 1, axis=1) | np.roll(m, -1, axis=1))
-    return np.where(still, sj, np.inf).min(axis=1)
-
-
-def _corner_cos_sign(pts: np.ndarray, qs: np.ndarray) -> np.ndarray:
-    """Sign of each corner's cosine ``(m, 4)``: negative at an obtuse corner."""
-    p = pts[qs]
-    a = np.roll(p, 1, axis=1) - p
-    b = np.roll(p, -1, axis=1) - p
-    return np.sign((a * b).sum(axis=2))
+    return np.where(still, bound, np.inf).min(axis=1)
 
 
 @njit(cache=True)
 def _star_eval(
     pts: np.ndarray, qf: np.ndarray, inc: np.ndarray, lo: int, k: int, v: int, dx: float,
-    dy: float, target: float, cx: np.ndarray, cy: np.ndarray, rs: bool = False,
+    dy: float, target: float, cx: np.ndarray, cy: np.ndarray, cq: np.ndarray,
+    rs: bool = False,
 ) -> tuple[float, float, float, float, float]:
     """(key, penalty, shortest edge, worst aspect ratio, worst scaled Jacobian) of the quads
     of v with v displaced by (dx, dy); coordinates relative to v. The key is the worst scaled
     Jacobian over the corners and the penalty the sum of (target - scaled Jacobian)^2 over
     those below ``target``; with ``rs`` both are taken over the quads' squareness R^s
-    (paper eq. 11) instead."""
+    (paper eq. 11, ``geometry.quad_rs``; ``cq`` a (4, 2) scratch) instead."""
     vx, vy = pts[v, 0], pts[v, 1]
     worst = np.inf
     pen = 0.0
@@ -635,7 +629,6 @@ def _star_eval(
             else:
                 cx[j], cy[j] = pts[o, 0] - vx, pts[o, 1] - vy
         qlo, qhi = np.inf, 0.0
-        tlo, thi = np.inf, -np.inf
         for j in range(4):
             jp, jn = (j + 3) % 4, (j + 1) % 4
             ex, ey = cx[j] - cx[jp], cy[j] - cy[jp]
@@ -647,18 +640,14 @@ def _star_eval(
             qlo, qhi = min(qlo, lf), max(qhi, lf)
             if sj < target:
                 pen += (target - sj) * (target - sj)
-            if rs:
-                t = math.atan2(ex * fy - ey * fx, -(ex * fx + ey * fy))
-                tlo, thi = min(tlo, t), max(thi, t)
         if qlo > 0.0:
             amax = max(amax, math.sqrt(qhi / qlo))
         else:
             amax = np.inf
         if rs:
-            r = 0.0
-            if qlo > 0.0 and tlo > 0.0:
-                half = 0.5 * math.pi
-                r = (tlo / half * max(2.0 - thi / half, 0.0) * math.sqrt(qlo / qhi)) ** (1 / 3)
+            for j in range(4):
+                cq[j, 0], cq[j, 1] = cx[j], cy[j]
+            r = quad_rs(cq)
             rworst = min(rworst, r)
             if r < target:
                 rpen += (target - r) * (target - r)
@@ -697,6 +686,7 @@ def _optimize_kernel(
     star = np.empty((kmax, _NCOL))
     cx = np.empty(4)
     cy = np.empty(4)
+    cq = np.empty((4, 2))
     cand = np.empty((2, 2))
     cdir = np.empty(_OPT_DIRS)
     sdir = np.empty(_OPT_DIRS)
@@ -720,7 +710,8 @@ def _optimize_kernel(
             for i in range(k):
                 h2 += star[i, _AX] ** 2 + star[i, _AY] ** 2
             h = math.sqrt(h2 / k)
-            w0, p0, e0, a0, s0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy, rs)
+            w0, p0, e0, a0, s0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy,
+                                            cq, rs)
             smin = min(s0, sj_keep) if rs else -np.inf
             emin = min(e0, _OPT_EDGE * h)
             if acap0[v] == 0.0:          # the cap is set by the star as it was first seen
@@ -733,7 +724,7 @@ def _optimize_kernel(
                 for frac in (1.0, 0.5):
                     tx, ty = frac * cand[i, 0], frac * cand[i, 1]
                     w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
-                                                 rs)
+                                                 cq, rs)
                     if w >= w0 and e >= emin and a <= acap and sw >= smin and \
                             _opt_better(w, pn, bw, bp):
                         bx, by, bw, bp = tx, ty, w, pn
@@ -745,7 +736,7 @@ def _optimize_kernel(
                 for d in range(_OPT_DIRS):
                     tx, ty = bx + step * cdir[d], by + step * sdir[d]
                     w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
-                                                 rs)
+                                                 cq, rs)
                     if w < w0 or e < emin or a > acap or sw < smin:
                         continue
                     if _opt_better(w, pn, gw, gp):
