@@ -435,9 +435,16 @@ def test_optimize_worst_rs_keeps_the_scaled_jacobian_bound() -> None:
     points, quads = random_split_mesh(5, 1)
     points = jiggle(points, quads, 0.1, 1)
     before = _scaled_jacobian_min(points, quads)
+    from shapely.geometry import box
+
+    from quadfront.quality import per_quad_rs
+    from quadfront.validate import check
+
     for keep in (0.2, 0.6):
         out, _ = optimize_worst(points, quads, None, key="rs", threshold=0.6, sj_keep=keep)
         assert _scaled_jacobian_min(out, quads).min() >= min(before.min(), keep) - 1e-12
+        assert per_quad_rs(out, quads).min() >= per_quad_rs(points, quads).min()
+        assert check(out, quads, box(0, 0, 1, 1)) == []
     with pytest.raises(ValueError):
         optimize_worst(points, quads, None, key="angle")
 
