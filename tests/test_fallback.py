@@ -171,11 +171,11 @@ def test_untangle_points_visits_only_what_changed():
     assert np.allclose(out, g)
 
 
-def test_hard_repatch_saves_a_quad_whose_re_advance_leaves_loops(monkeypatch):
-    """The rules policy on the paper's knee leaves a near-degenerate quad that no plain
-    re-mesh lifts (scaled Jacobian 0.22 after the final max-min search); the hard re-mesh
-    (leftover loops closed, candidates smoothed before they are judged) takes the worst
-    quad above 0.3."""
+def test_the_paper_knee_under_rules_has_no_quad_below_0_3():
+    """The rules policy on the paper's knee left a near-degenerate quad (0.22) before the seeds
+    were graded across rings and the hard re-mesh of improve_worst saved it; the hard re-mesh
+    is gone (graded seeds leave no such quad on the paper, held-out or training-style
+    domains), and the knee's worst quad is above 0.3 without it."""
     from quadfront.bench.paper import paper_domain
     from quadfront.meshing import mesh
 
@@ -183,7 +183,33 @@ def test_hard_repatch_saves_a_quad_whose_re_advance_leaves_loops(monkeypatch):
     m = mesh(case.domain, case.size, policy="rules")
     assert not m.validate()
     assert m.quality()["sj_worst"] >= 0.3
-    monkeypatch.setattr(fallback, "HARD_SJ", -1.0)       # without it: the quad stays
-    m0 = mesh(case.domain, case.size, policy="rules")
-    assert not m0.validate()
-    assert m0.quality()["sj_worst"] < 0.25
+
+
+def test_improve_worst_by_squareness_re_advances_a_flat_strip():
+    """A flat strip along the boundary (two interior vertices pulled to 0.02 above it): every
+    corner is near 90 degrees, so the scaled-Jacobian key leaves it (0.71); the R^s key
+    (0.15) re-advances its patch."""
+    from shapely.geometry import box
+
+    from quadfront.meshing import _advance_patch
+    from quadfront.quality import per_quad_rs
+
+    n = 5
+    g = np.stack(np.meshgrid(np.arange(n, dtype=float), np.arange(n, dtype=float)), -1)
+    pts = g.reshape(-1, 2)
+    quads = np.array([[r * n + c, r * n + c + 1, (r + 1) * n + c + 1, (r + 1) * n + c]
+                      for r in range(n - 1) for c in range(n - 1)], np.int64)
+    pts[[n + 1, n + 2], 1] = 0.02
+    x, y = pts[:, 0], pts[:, 1]
+    fixed = (x == 0) | (x == n - 1) | (y == 0) | (y == n - 1)
+    region = np.zeros(len(quads), np.int32)
+    assert per_quad_scaled_jacobian(pts, quads).min() > 0.7
+    assert per_quad_rs(pts, quads).min() < 0.2
+    assert fallback.improve_worst(pts, quads, region, fixed, _advance_patch)[3] == 0
+    p2, q2, r2, done = fallback.improve_worst(pts, quads, region, fixed, _advance_patch,
+                                              key="rs")
+    assert done == 1 and len(r2) == len(q2)
+    used = np.unique(q2)
+    assert check(p2[used], np.searchsorted(used, q2), box(0, 0, n - 1, n - 1)) == []
+    assert per_quad_rs(p2, q2).min() >= 0.3
+    assert per_quad_scaled_jacobian(p2, q2).min() >= 0.3

@@ -406,3 +406,45 @@ def test_micro_edge_on_a_shared_curve_stays_conformal(k):
     assert m.seeds.size.min() >= 0.05 / MIN_SIZE_DIVISOR * 0.5
     for junction in ([0.0, 0.5], [1.0, 0.5]):
         assert (m.seeds.points[m.seeds.corner] == junction).all(axis=1).any()
+
+
+# ---------------------------------------------------------------- grading across rings
+
+def _l_with_tiny_hole(scale: float = 1.0, offset: float = 0.0) -> Domain:
+    """An L (re-entrant corner at (1, 1)) with a hole of radius 0.03 one element (0.06) from
+    the corner: the hole's seeds are 5x finer than the L's sides."""
+    from shapely.affinity import affine_transform
+
+    from quadfront.domain import load
+
+    g = shapely.box(0, 0, 2, 2).difference(shapely.box(1, 1, 2.1, 2.1))
+    g = g.difference(shapely.Point(0.93, 0.93).buffer(0.03, quad_segs=24))
+    return load(affine_transform(g, [scale, 0, 0, scale, offset, offset]))
+
+
+@pytest.mark.parametrize("scale, offset", [(1.0, 0.0), (1e-6, 0.0), (1e3, 1e7)])
+def test_a_coarse_side_is_graded_toward_a_small_hole_across_a_gap(scale, offset):
+    from quadfront.seeding import COARSEN, SPATIAL_GRADATION
+
+    s = seed(_l_with_tiny_hole(scale, offset), 0.06 * scale)
+    outer, hole = s.loops[0]
+    ph = s.points[hole]
+    h_hole = spacings(s, hole).max()
+    assert h_hole < 0.25 * 0.06 * scale                   # the hole is much finer than s_a
+    p = s.points[outer]
+    mid = 0.5 * (p + np.roll(p, -1, axis=0))
+    dist = np.linalg.norm(mid[:, None, :] - ph[None, :, :], axis=2).min(axis=1)
+    bound = COARSEN * (h_hole + SPATIAL_GRADATION * dist)
+    # before the cross-ring bound the corner's edges were 0.0625, 1.57x this bound
+    assert (spacings(s, outer) <= bound).all()
+    assert (spacings(s, outer).max() > 0.9 * 0.06 * scale)  # far away the side stays coarse
+
+
+@pytest.mark.parametrize("policy", ["rules", "sl", "rl"])
+def test_a_tiny_hole_by_a_reentrant_corner_meshes_without_slivers(policy):
+    # rl left a 15-degree sliver (scaled Jacobian 0.26) under the corner's 5x coarser edge
+    import quadfront
+
+    m = quadfront.mesh(_l_with_tiny_hole(), 0.06, policy=policy)
+    assert m.validate() == []
+    assert m.quality()["sj_worst"] >= 0.3

@@ -385,7 +385,7 @@ def test_mesh_raises_the_sliver_where_two_fronts_met() -> None:
 
     (case,) = heldout(names=["rect_2_sines"])
     # the rules policy leaves the sliver; without the EP clean-up (which happens to remove it),
-    # the hard re-mesh of improve_worst or optimize_worst raises it
+    # improve_worst's re-mesh or optimize_worst raises it
     m = mesh(case.domain, case.size, policy="rules", cleanup=False)
     assert m.quality()["sj_worst"] >= 0.3
     fb = m.info["fallbacks"]

@@ -799,7 +799,7 @@ def _loop_sizes(points, loops):
 
 def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fixed: np.ndarray,
                   advance_fn, *, threshold: float = 0.3, max_patches: int = 2000,
-                  rings: int = 3, hard: bool = True):
+                  rings: int = 3, key: str = "sj"):
     """Re-mesh the patch around each quad whose scaled Jacobian is below ``threshold``.
 
     Candidates: the quad and an edge neighbour re-split as a hexagon (``_swap``; the ladder
@@ -809,16 +809,30 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     tried while the threshold is not reached, for at most about as many quads in all as the
     mesh has, and not when the quad's worst corner is a fixed corner too sharp for the
     threshold. The best candidate is kept when its worst scaled Jacobian beats the old one
-    by 0.05. A quad below ``HARD_SJ`` that this leaves below the threshold gets the hard
-    re-mesh (``_repatch(hard=True)``; at most 4 + 1 per 2000 quads of them, none unless
-    ``hard``). Fixed (boundary) vertices stay where they are. Returns (points, quads, region,
+    by 0.05. Fixed (boundary) vertices stay where they are. Returns (points, quads, region,
     number of patches replaced).
+
+    ``key="rs"`` does the same for the quads whose squareness R^s (paper eq. 11) is below
+    ``threshold``: ring patches only, each candidate's leftover loops closed and the candidate
+    smoothed and optimised inside its hole before it is judged (``_repatch(hard=True)``), kept
+    when its worst R^s beats the old patch's by 0.05 and its worst scaled Jacobian is at least
+    min(the old patch's, 0.3); not for quads a fixed corner keeps
+    below the threshold, and for at most ``RS_PATCHES`` + 1 per 1000 quads.
     """
-    from .quality import per_quad_scaled_jacobian
+    from .quality import per_quad_rs, per_quad_scaled_jacobian
 
     sj = per_quad_scaled_jacobian(points, quads)
-    bad = np.argsort(sj)
-    bad = bad[sj[bad] < threshold][:max_patches]
+    rs_key = key == "rs"
+    score = per_quad_rs(points, quads) if rs_key else sj
+    bad = np.argsort(score)
+    bad = bad[score[bad] < threshold][:max_patches]
+    if rs_key and len(bad):
+        # not the quads a fixed corner keeps below the threshold (sharp input corners), and
+        # a few per mesh: a paper-style polygon with sub-degree corners has thousands
+        from .smoothing import _fixed_corner_bound
+
+        bound = _fixed_corner_bound(points, quads[bad], ~fixed, rs=True)
+        bad = bad[bound >= threshold][:RS_PATCHES + len(quads) // 1000]
     if not len(bad):
         return points, quads, region, 0
     n = len(points)
@@ -836,9 +850,6 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     # quads re-meshed in patches beyond the first ring, at most about the mesh's size (the
     # work stays linear on meshes with many bad quads: slivers of sharp inputs)
     budget = len(quads)
-    # near-degenerate quads given the hard re-mesh (a sliver of a paper-style polygon with
-    # sub-degree corners has thousands; a usable mesh a handful)
-    hard_left = 4 + len(quads) // 2000 if hard else 0
     lazy: dict = {}
 
     def valence():
@@ -859,7 +870,7 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
         if touched[qi]:
             continue
         best = None
-        swap = _swap(points, quads, region, alive, touched, vq, starts, qi)
+        swap = None if rs_key else _swap(points, quads, region, alive, touched, vq, starts, qi)
         if swap is not None:
             gone = np.array([qi, swap[0]])
             if acceptable(swap[2], float(sj[qi]), quads[gone], swap[1]):
@@ -872,37 +883,36 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
         k = _worst_corner(points, quads[qi])
         v = int(quads[qi][k])
         reach = rings if budget > 0 else 1
-        if fixed[v] and _corner_total(points, quads, vq[starts[v]:starts[v + 1]], v) \
+        if not rs_key and fixed[v] and \
+                _corner_total(points, quads, vq[starts[v]:starts[v + 1]], v) \
                 < math.asin(min(threshold, 1.0)):
             reach = 1
-        # a near-degenerate quad (below HARD_SJ) the plain re-meshes leave below the
-        # threshold: once more with the hard re-mesh (leftover loops closed, candidates
-        # smoothed before they are judged), which costs more and may add an EP
-        for hard in (False, True):
-            if hard and (sj[qi] >= HARD_SJ or reach < rings or hard_left <= 0
-                         or (best is not None and best[2] >= threshold)):
+        # the squareness key judges candidates as they will end up: leftover loops closed,
+        # smoothed and optimised inside the hole (``_repatch(hard=True)``)
+        verts = {int(v) for v in quads[qi]}
+        patch = np.zeros(0, np.int64)
+        for _ring in range(reach):
+            if best is not None and best[2] >= threshold:
                 break
-            if hard:
-                hard_left -= 1
-            verts = {int(v) for v in quads[qi]}
-            patch = np.zeros(0, np.int64)
-            for _ring in range(reach):
-                if best is not None and best[2] >= threshold:
-                    break
-                grown = np.unique(np.concatenate([vq[starts[v]:starts[v + 1]] for v in verts]))
-                grown = grown[(region[grown] == region[qi]) & alive[grown] & ~touched[grown]]
-                if qi not in grown or len(grown) == len(patch):
-                    break
-                patch = grown
-                if _ring:
-                    budget -= len(patch)
-                verts = {int(v) for v in quads[patch].ravel()}
-                cand = _repatch(points, quads, patch, fixed, advance_fn, n, hard)
-                if cand is None:
+            grown = np.unique(np.concatenate([vq[starts[v]:starts[v + 1]] for v in verts]))
+            grown = grown[(region[grown] == region[qi]) & alive[grown] & ~touched[grown]]
+            if qi not in grown or len(grown) == len(patch):
+                break
+            patch = grown
+            if _ring:
+                budget -= len(patch)
+            verts = {int(v) for v in quads[patch].ravel()}
+            cand = _repatch(points, quads, patch, fixed, advance_fn, n, rs_key)
+            if cand is None:
+                continue
+            if rs_key:
+                if cand[2] < min(float(sj[patch].min()), 0.3):
                     continue
-                old = float(sj[patch].min())
-                if (best is None or cand[2] > best[2]) and cand[2] > old + 0.05:
-                    best = (cand[0], cand[1], cand[2], patch)
+                w = float(per_quad_rs(np.vstack([points, cand[0]]), cand[1]).min())
+                cand = (cand[0], cand[1], w)
+            old = float(score[patch].min())
+            if (best is None or cand[2] > best[2]) and cand[2] > old + 0.05:
+                best = (cand[0], cand[1], cand[2], patch)
         if best is None:
             continue
         newp, q, _, gone = best
@@ -993,8 +1003,8 @@ def _corner_total(points: np.ndarray, quads: np.ndarray, around: np.ndarray, v: 
     return tot
 
 
-HARD_SJ = 0.1
-"""Scaled Jacobian below which ``improve_worst`` tries the hard re-mesh of a quad's patch."""
+RS_PATCHES = 4
+"""``improve_worst(key="rs")`` re-meshes at most this many patches plus one per 1000 quads."""
 
 REPATCH_MAX_LOOP = 64
 """A quality patch whose hole has more boundary edges than this is not re-meshed.
@@ -1009,8 +1019,7 @@ number of bad quads."""
 def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
     """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
 
-    ``hard`` (a quad the plain re-mesh could not save): the loops the fresh advance leaves
-    are closed by ``close_remaining``, and the candidate is smoothed and max-min optimised
+    ``hard`` (the squareness re-mesh): the loops the fresh advance leaves are closed by ``close_remaining``, and the candidate is smoothed and max-min optimised
     inside the hole before it is judged. Returns (new points, quads, worst scaled Jacobian)
     or None.
     """

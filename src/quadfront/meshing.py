@@ -197,7 +197,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         for _pass in range(3):
             pn = (points - center) / scale
             pn, quads, region, done = improve_worst(pn, quads, region, _first(len(points), n_seeds),
-                                                    _advance_patch, hard=_pass == 0)
+                                                    _advance_patch)
             if not done:
                 break
             patched += done
@@ -223,8 +223,23 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             fallbacks["worst_optimized"] = raised
         # and of the least square quads (short edges, sharp or flat corners) by their R^s
         points, rs_raised = optimize_worst(points, quads, _first(len(points), n_seeds),
-                                           key="rs", threshold=RS_RAISE, rings=2, sweeps=10)
+                                           key="rs", threshold=RS_RAISE,
+                                           rings=2, sweeps=10)
         points[: len(seeds.points)] = seeds.points
+        # the quads that are still far from square (a flat strip where a coarse edge meets
+        # fine quads): their patch re-advanced, kept when its worst R^s is better
+        pn = (points - center) / scale
+        pn, quads, region, squared = improve_worst(pn, quads, region,
+                                                   _first(len(points), n_seeds), _advance_patch,
+                                                   threshold=RS_REPATCH, key="rs")
+        if squared:
+            fallbacks["squareness_repatch"] = squared
+            points = np.vstack([points, pn[len(points):] * scale + center])
+            points, quads, parent_edge = _compact(points, quads, len(seeds.points),
+                                                   parent_edge)
+            points, _ = optimize_worst(points, quads, _first(len(points), n_seeds),
+                                       key="rs", threshold=RS_RAISE, rings=2, sweeps=10)
+            points[: len(seeds.points)] = seeds.points
     bedges, btags = _boundary(quads, seeds, parent_edge)
     layer_info = None
     if boundary_layers:
@@ -422,6 +437,10 @@ def _advance_patch(pts, lps, bnd, sizes, mx):
 
 RS_RAISE = 0.4
 """Quads of squareness R^s below this get a last max-min pass on R^s (``optimize_worst``)."""
+
+RS_REPATCH = 0.3
+"""Quads still below this squareness after that pass get their patch re-advanced
+(``improve_worst(key="rs")``)."""
 
 
 def _first(n, k):

@@ -24,6 +24,12 @@ of at most ``exp(GRADATION)``, across corners too). Seeds are placed by arc leng
 ``integral 1 / s`` is equal between consecutive seeds, the edge count of each chain being that
 integral made even (coarsening by at most 10 %, otherwise refining; a chain refined a lot
 hands its real spacing to its neighbours through the gradation).
+
+Across the domain, rings bound each other too: a seed is at most ``SPATIAL_GRADATION`` times
+its distance coarser than any seed of another ring, the grading of the interior size field.
+Without it a small hole next to a coarse side (a tiny hole by a re-entrant corner, an islet
+near the shore) put 5x longer boundary edges right across a one-element gap from its seeds,
+and the fronts met there in slivers.
 """
 from __future__ import annotations
 
@@ -51,6 +57,11 @@ LFS_FACTOR = 0.0
 made more fronts meet and lowered quality more than it helped)."""
 ACROSS_ARC = 2.5
 """A boundary point is across the domain when the way to it along the ring exceeds this x distance."""
+
+SPATIAL_GRADATION = 0.3
+"""Across the domain, a seed is at most this times the distance coarser than a seed of another
+ring (a hole, an island, another region): the interior size field's grading (``front.py``),
+so a coarse boundary edge never faces much finer seeds across a narrow gap."""
 
 COARSEN = 1.1
 """Rounding a chain's edge count to even may coarsen its spacing by at most this factor."""
@@ -110,6 +121,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
         b.chains()
         b.cap_short_chains()
         b.grade()
+        b.bound_across_rings()
         b.count_edges()
         b.match_rounding()
         _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
@@ -447,6 +459,45 @@ class _Boundary:
             if done:
                 break
 
+    def bound_across_rings(self) -> None:
+        """s(i) <= s(j) + SPATIAL_GRADATION |x_i - x_j| for vertices j of the other rings.
+
+        Both sides are thinned to about two points per local size along each ring (the ring
+        gradation carries a bound on a kept point to its thinned neighbours), so dense input
+        costs no more than the seeds would; then the rings are graded again.
+        """
+        import shapely
+
+        if len(self.count) < 2:
+            return
+        g = SPATIAL_GRADATION
+        for _ in range(2):
+            s = self.s_v[self.gv]
+            keep = _thin(self.seglen, s, self.start, self.count)
+            idx = np.flatnonzero(keep)
+            if len(idx) > 2_000_000:
+                return
+            xy = self.xy[self.gv[idx]]
+            pts = shapely.points(xy)
+            reach = (float(s.max()) - s[idx]) / g
+            src = np.flatnonzero(reach > 0)
+            if not len(src):
+                return
+            tree = shapely.STRtree(pts)
+            si, ti = tree.query(pts[src], predicate="dwithin", distance=reach[src])
+            si = src[si]
+            other = self.ring_of[idx[si]] != self.ring_of[idx[ti]]
+            si, ti = si[other], ti[other]
+            if not len(si):
+                return
+            bound = s[idx[si]] + g * np.linalg.norm(xy[si] - xy[ti], axis=1)
+            new = self.s_v.copy()
+            np.minimum.at(new, self.gv[idx[ti]], bound)
+            if np.all(new >= self.s_v):
+                return
+            self.s_v = new
+            self.grade()
+
     def count_edges(self) -> None:
         """Edges per chain: the integral N of 1/s made the nearest even count >= 2 (>= 4 closed),
         but never coarsening by more than COARSEN."""
@@ -539,6 +590,21 @@ class _Boundary:
             boundary_tag.update(dict.fromkeys(zip(lo[m].tolist(), hi[m].tolist()), name))
         return Seeds(points=points, loops=loops, corner=corner, size=size,
                      boundary_tag=boundary_tag)
+
+
+def _thin(seglen: np.ndarray, s: np.ndarray, start: np.ndarray, count: np.ndarray
+          ) -> np.ndarray:
+    """Ring vertices about half their size apart along each ring (every ring's first vertex
+    and every vertex after a gap of at least s / 2 since the last kept one)."""
+    keep = np.zeros(len(s), dtype=bool)
+    for a, n in zip(start.tolist(), count.tolist()):
+        acc = np.inf
+        for i in range(a, a + n):
+            if acc >= 0.5 * s[i]:
+                keep[i] = True
+                acc = 0.0
+            acc += seglen[i]
+    return keep
 
 
 def _integral_inverse_size(length: np.ndarray, s0: np.ndarray, s1: np.ndarray) -> np.ndarray:
