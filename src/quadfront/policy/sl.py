@@ -20,8 +20,8 @@ from ..state import decode_vertex, state_vector
 from .net import mlp_forward, softmax_inplace
 from .rules import T_LEFT, T_ONE, T_RIGHT, T_TWO, rules_propose, score_quad
 
-NET_FLOOR = 0.15
-SIZE_BAND = (0.7, 1.4)  # new edges relative to the target size (see _sized)   # a network quad below this squareness is not proposed (the rules take over)
+NET_FLOOR = 0.15  # a network quad below this squareness is not proposed (the rules take over)
+SIZE_BAND = (0.7, 1.4)  # new edges relative to the target size (see _sized)
 SRC_COL = 8
 
 
