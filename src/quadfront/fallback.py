@@ -814,7 +814,7 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
 
     ``key="rs"`` does the same for the quads whose squareness R^s (paper eq. 11) is below
     ``threshold``: ring patches only, each candidate's leftover loops closed and the candidate
-    smoothed and optimised inside its hole before it is judged (``_repatch(hard=True)``), kept
+    smoothed and optimised inside its hole before it is judged (``_repatch(relaxed=True)``), kept
     when its worst R^s beats the old patch's by 0.05 and its worst scaled Jacobian is at least
     min(the old patch's, 0.3); not for quads a fixed corner keeps
     below the threshold, and for at most ``RS_PATCHES`` + 1 per 1000 quads.
@@ -888,7 +888,7 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
                 < math.asin(min(threshold, 1.0)):
             reach = 1
         # the squareness key judges candidates as they will end up: leftover loops closed,
-        # smoothed and optimised inside the hole (``_repatch(hard=True)``)
+        # smoothed and optimised inside the hole (``_repatch(relaxed=True)``)
         verts = {int(v) for v in quads[qi]}
         patch = np.zeros(0, np.int64)
         for _ring in range(reach):
@@ -1016,10 +1016,10 @@ whole run. The cap makes every re-mesh O(1), so ``improve_worst`` stays linear i
 number of bad quads."""
 
 
-def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
+def _repatch(points, quads, patch, fixed, advance_fn, n, relaxed=False):
     """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
 
-    ``hard`` (the squareness re-mesh): the loops the fresh advance leaves are closed by ``close_remaining``, and the candidate is smoothed and max-min optimised
+    ``relaxed`` (the squareness re-mesh): the loops the fresh advance leaves are closed by ``close_remaining``, and the candidate is smoothed and max-min optimised
     inside the hole before it is judged. Returns (new points, quads, worst scaled Jacobian)
     or None.
     """
@@ -1046,7 +1046,7 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
     done = None                        # (points, quads) of the hole, closed
     if res is not None and not res.remaining:
         done = res.points, res.quads
-    elif hard and res is not None:
+    elif relaxed and res is not None:
         # loops the fresh advance left (small ones, mostly): closed as the engine's own
         # leftovers are (close_remaining: hexagon, merge, re-advance of the quads around,
         # triangle split, pillow), inside the hole only
@@ -1060,7 +1060,7 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, hard=False):
         except MeshingError:
             pass
     if done is not None and len(done[1]):
-        newp = _relaxed(*done, n) if hard else done[0][n:]
+        newp = _relaxed(*done, n) if relaxed else done[0][n:]
         w = _min_sj(np.vstack([points, newp]), done[1])
         if best is None or w > best[2]:
             best = (newp, done[1], w)

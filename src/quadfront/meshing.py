@@ -185,8 +185,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     points = np.vstack(all_points)
     quads = np.vstack(all_quads) if all_quads else np.zeros((0, 4), np.int64)
     region = np.concatenate(regions) if regions else np.zeros(0, np.int32)
-    points, quads, parent_edge = _compact(points, quads, len(seeds.points), parent_edge)
     n_seeds = len(seeds.points)
+    points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
     if smooth and len(quads):
         from .fallback import improve_worst
         from .smoothing import smooth as _smooth
@@ -203,18 +203,16 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             patched += done
             points = np.vstack([points, pn[len(points):] * scale + center])
             points = _smooth(points, quads, _first(len(points), n_seeds))
-            points[: len(seeds.points)] = seeds.points
+            points[:n_seeds] = seeds.points
         if patched:
             fallbacks["quality_repatch"] = patched
-            points, quads, parent_edge = _compact(points, quads, len(seeds.points),
-                                                   parent_edge)
+            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
         if cleanup:
             from .cleanup import reduce_eps
 
             points, quads, region, cleanup_edits = reduce_eps(points, quads, region,
                                                               _first(len(points), n_seeds))
-            points, quads, parent_edge = _compact(points, quads, len(seeds.points),
-                                                   parent_edge)
+            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
         # last: max-min moves of the vertices around the quads still below the threshold
         from .smoothing import optimize_worst
 
@@ -222,10 +220,12 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         if raised:
             fallbacks["worst_optimized"] = raised
         # and of the least square quads (short edges, sharp or flat corners) by their R^s
-        points, rs_raised = optimize_worst(points, quads, _first(len(points), n_seeds),
-                                           key="rs", threshold=RS_RAISE,
-                                           rings=2, sweeps=10)
-        points[: len(seeds.points)] = seeds.points
+        def raise_rs(points, quads):
+            return optimize_worst(points, quads, _first(len(points), n_seeds), key="rs",
+                                  threshold=RS_RAISE, rings=2, sweeps=10)
+
+        points, rs_raised = raise_rs(points, quads)
+        points[:n_seeds] = seeds.points
         # the quads that are still far from square (a flat strip where a coarse edge meets
         # fine quads): their patch re-advanced, kept when its worst R^s is better
         pn = (points - center) / scale
@@ -235,11 +235,9 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         if squared:
             fallbacks["squareness_repatch"] = squared
             points = np.vstack([points, pn[len(points):] * scale + center])
-            points, quads, parent_edge = _compact(points, quads, len(seeds.points),
-                                                   parent_edge)
-            points, _ = optimize_worst(points, quads, _first(len(points), n_seeds),
-                                       key="rs", threshold=RS_RAISE, rings=2, sweeps=10)
-            points[: len(seeds.points)] = seeds.points
+            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
+            points, _ = raise_rs(points, quads)
+            points[:n_seeds] = seeds.points
     bedges, btags = _boundary(quads, seeds, parent_edge)
     layer_info = None
     if boundary_layers:
