@@ -213,3 +213,53 @@ def test_improve_worst_by_squareness_re_advances_a_flat_strip():
     assert check(p2[used], np.searchsorted(used, q2), box(0, 0, n - 1, n - 1)) == []
     assert per_quad_rs(p2, q2).min() >= 0.3
     assert per_quad_scaled_jacobian(p2, q2).min() >= 0.3
+
+
+def _grid_ring():
+    """A 4 x 4 lattice (ids 4 j + i) and its eight quads around the centre cell."""
+    pts = np.array([(i, j) for j in range(4) for i in range(4)], float)
+    quads = np.array([[4 * j + i, 4 * j + i + 1, 4 * j + i + 5, 4 * j + i + 4]
+                      for j in range(3) for i in range(3) if (i, j) != (1, 1)])
+    boundary = np.ones(16, np.int64)
+    boundary[[5, 6, 9, 10]] = 0
+    return pts, quads, boundary
+
+
+def test_untangle_close_closes_a_dart_by_its_own_quad():
+    # the centre cell's corner 10 pulled in past the diagonal: the loop (5, 6, 10, 9) is a
+    # dart (a corner beyond 180 degrees); its ring of quads is still convex
+    pts, quads, boundary = _grid_ring()
+    pts[10] = (1.35, 1.35)
+    loop = np.array([5, 6, 10, 9])
+    assert per_quad_scaled_jacobian(pts, quads).min() > 0
+    assert per_quad_scaled_jacobian(pts, loop[None]).min() < 0
+    out = fallback.untangle_close(pts, quads, boundary, loop)
+    assert out is not None
+    p2, q2, w = out
+    assert len(q2) == 9 and w > 0.5
+    assert np.array_equal(p2[boundary == 1], pts[boundary == 1])
+    assert check(p2, q2, Polygon([(0, 0), (3, 0), (3, 3), (0, 3)])) == []
+
+
+def test_untangle_close_drops_the_vertex_a_single_quad_would_leave_a_doublet():
+    # vertex 16 inside the centre cell with one quad (16, 9, 5, 6): closing the loop
+    # (16, 6, 10, 9) by its quad would give 16 two quads; the pair becomes the centre cell
+    pts, quads, boundary = _grid_ring()
+    pts = np.vstack([pts, [(1.6, 1.6)]])
+    boundary = np.append(boundary, 0)
+    quads = np.vstack([quads, [16, 9, 5, 6]])
+    loop = np.array([16, 6, 10, 9])
+    assert per_quad_scaled_jacobian(pts, quads).min() > 0
+    out = fallback.untangle_close(pts, quads, boundary, loop)
+    assert out is not None
+    p2, q2, w = out
+    assert len(q2) == 9 and not (q2 == 16).any() and w > 0.9
+    assert check(p2[:16], q2, Polygon([(0, 0), (3, 0), (3, 3), (0, 3)])) == []
+
+
+def test_untangle_close_leaves_a_dart_it_cannot_fix():
+    # every vertex of the dart on the boundary (fixed): nothing may move, so no quad
+    pts, quads, boundary = _grid_ring()
+    pts[10] = (1.35, 1.35)
+    boundary[:] = 1
+    assert fallback.untangle_close(pts, quads, boundary, np.array([5, 6, 10, 9])) is None

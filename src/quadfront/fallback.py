@@ -1,5 +1,9 @@
 """Last resorts for a front loop the engine could not close.
 
+0. *Small loops first* (``_close_small``): a four-edge loop is closed by its own quad with
+   its free vertices and their neighbours untangled (``untangle_close``; a loop vertex that
+   would be left a doublet is dropped first), else merged with a neighbouring quad into a
+   hexagon and split (``merge_hexagon``); a six-edge loop is split (``hexagon``).
 1. *Re-advance*: remove the quads around the loop (one, two, three rings),
    and run the advancing front again on the larger hole, from a fresh start.
 2. *Triangle split*: every other loop vertex makes a coarse polygon; its
@@ -12,7 +16,8 @@
    of its constrained Delaunay triangles (``parity_split``: interior Steiner points only,
    the hole's edges stay whole, new vertices untangled). The region-wide split in
    meshing.py is left for a region where even that fails.
-All are counted in the report; none is used on most meshes.
+All are counted in the report. Step 0 is common where many fronts meet (the paper's lake
+under ``rules``: 94 of its 110 closures); the others are rare.
 
 After smoothing, ``improve_worst`` re-splits the worst quads with a neighbour (two, three
 or, for a flat vertex closed off by one quad, the four-quad ladder) or re-advances the
@@ -727,6 +732,112 @@ def merge_close(points, quads, loop):
     return best
 
 
+def _closed_star(quads: np.ndarray, v: int) -> bool:
+    """True when the quads at v close one fan around it (each edge at v in two of them)."""
+    out, inc = [], []
+    for q in quads:
+        k = np.flatnonzero(q == v)
+        if len(k) != 1:
+            return False
+        k = int(k[0])
+        out.append(int(q[(k + 1) % 4]))
+        inc.append(int(q[(k + 3) % 4]))
+    return len(out) >= 3 and sorted(out) == sorted(inc) and len(set(out)) == len(out)
+
+
+def _wraps_once(points: np.ndarray, quads: np.ndarray, v: int) -> bool:
+    """The corner angles at v of its quads sum to one full turn."""
+    tot = 0.0
+    for q in quads:
+        k = int(np.flatnonzero(q == v)[0])
+        a = points[q[(k + 1) % 4]] - points[v]
+        b = points[q[(k + 3) % 4]] - points[v]
+        tot += math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+    return abs(tot - 2.0 * math.pi) < 1e-6
+
+
+def _drop_doublets(loop: list[int], quads: np.ndarray, boundary: np.ndarray):
+    """Merge the loop with each quad that would leave a loop vertex with two quads only.
+
+    A loop (v, b, c, d) whose free vertex v has one quad, (v, d, y, b), around it would make
+    v a doublet (two quads, one corner beyond 180 degrees): v is dropped and the loop becomes
+    (b, c, d, y) in place of that quad. Returns (loop, quads), or (None, None) if degenerate.
+    """
+    for _ in range(8):
+        for i, v in enumerate(loop):
+            if boundary[v]:
+                continue
+            at = np.flatnonzero((quads == v).any(axis=1))
+            if len(at) != 1:
+                continue
+            qv = quads[at[0]]
+            k = int(np.flatnonzero(qv == v)[0])
+            b, c, d = loop[(i + 1) % 4], loop[(i + 2) % 4], loop[(i + 3) % 4]
+            if int(qv[(k + 1) % 4]) != d or int(qv[(k + 3) % 4]) != b:
+                continue
+            y = int(qv[(k + 2) % 4])
+            if y in loop:
+                return None, None
+            quads = np.delete(quads, at[0], axis=0)
+            loop = [b, c, d, y]
+            break
+        else:
+            return loop, quads
+    return loop, quads
+
+
+def untangle_close(points, quads, boundary, loop):
+    """Close a four-edge loop by its own quad, its free vertices and their neighbours moved.
+
+    A loop the engine left is a dart or a bow tie (a corner beyond 180 degrees). A loop
+    vertex that would be left with two quads is dropped first (``_drop_doublets``); then the
+    quad of its four vertices is added and the interior vertices of the loop and of its quads'
+    neighbours whose quads then close a fan around them are moved by ``untangle_points``
+    (max-min scaled Jacobian). Vertices on the boundary or on another open loop stay put.
+    Returns (points, quads, worst scaled Jacobian of the quads at the moved vertices) or
+    None; no vertex is added, so the loop costs at most one quad instead of a re-meshed patch.
+    """
+    if len(loop) != 4 or len(set(int(v) for v in loop)) != 4:
+        return None
+    loop, quads = _drop_doublets([int(v) for v in loop], quads, boundary)
+    if loop is None:
+        return None
+    q = np.vstack([quads, np.asarray(loop, np.int64)[None]])
+    at_loop = np.flatnonzero(np.isin(q, loop).any(axis=1))
+    ring = np.unique(q[at_loop])
+    near = q[np.isin(q, ring).any(axis=1)]
+    movable = []
+    for v in ring:
+        v = int(v)
+        if not boundary[v] and _closed_star(near[(near == v).any(axis=1)], v):
+            movable.append(v)
+    sel = np.isin(q, movable).any(axis=1)
+    sel[-1] = True      # the loop's quad is judged even when none of its vertices moves
+    sub = q[sel]
+    moved = points
+    if movable:
+        from .smoothing import optimize_worst
+
+        # on the patch alone (local ids): the kernel's work is the patch's, not the mesh's
+        ids, local = np.unique(sub, return_inverse=True)
+        fixed = ~np.isin(ids, movable)
+        p_local, _ = optimize_worst(points[ids], local.reshape(sub.shape), fixed,
+                                    threshold=0.5, rings=1, sweeps=UNTANGLE_SWEEPS)
+        moved = points.copy()
+        moved[ids] = p_local
+    w = _min_sj(moved, sub)
+    if w <= 0.0 or not all(_wraps_once(moved, sub[(sub == v).any(axis=1)], v) for v in movable):
+        return None
+    return moved, q, w
+
+
+#: the worst scaled Jacobian an untangled loop must leave around it (the merge's floor; the
+#: smoothing and the re-meshes of the worst quads that follow raise what is left)
+UNTANGLE_FLOOR = 0.15
+#: sweeps of the max-min moves that untangle a leftover loop
+UNTANGLE_SWEEPS = 6
+
+
 def _close_small(points, quads, boundary, loop, counts, good_only=False):
     """Pillow (four edges) or triangle split (more) of the loop itself, or None."""
     floor = 0.15 if good_only else 1e-3
@@ -737,6 +848,10 @@ def _close_small(points, quads, boundary, loop, counts, good_only=False):
             return (np.vstack([points, hx[0]]), np.vstack([quads, hx[1]]),
                     np.concatenate([boundary, np.zeros(len(hx[0]), boundary.dtype)]))
     if len(loop) == 4:
+        uc = untangle_close(points, quads, boundary, loop)
+        if uc is not None and uc[2] > max(floor, UNTANGLE_FLOOR):
+            counts["untangle_close"] = counts.get("untangle_close", 0) + 1
+            return uc[0], uc[1], boundary
         mc = merge_close(points, quads, loop)
         if mc is not None and mc[3] > floor:
             qi, newp, q, _ = mc
@@ -808,8 +923,10 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     meshed again by the advancing front from a fresh start. Rings beyond the first are
     tried while the threshold is not reached, for at most about as many quads in all as the
     mesh has, and not when the quad's worst corner is a fixed corner too sharp for the
-    threshold. The best candidate is kept when its worst scaled Jacobian beats the old one
-    by 0.05. Fixed (boundary) vertices stay where they are. Returns (points, quads, region,
+    threshold. The worst quads below ``SJ_RELAXED`` (at most ``RS_PATCHES`` + 1 per 1000
+    quads, not those a sharp fixed corner holds) have their patch candidates judged as they
+    will end up (``_repatch(relaxed=True)``). The best candidate is kept when its worst scaled
+    Jacobian beats the old one by 0.05. Fixed (boundary) vertices stay where they are. Returns (points, quads, region,
     number of patches replaced).
 
     ``key="rs"`` does the same for the quads whose squareness R^s (paper eq. 11) is below
@@ -850,6 +967,7 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     # quads re-meshed in patches beyond the first ring, at most about the mesh's size (the
     # work stays linear on meshes with many bad quads: slivers of sharp inputs)
     budget = len(quads)
+    relaxed_left = RS_PATCHES + len(quads) // 1000
     lazy: dict = {}
 
     def valence():
@@ -889,6 +1007,11 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
             reach = 1
         # the squareness key judges candidates as they will end up: leftover loops closed,
         # smoothed and optimised inside the hole (``_repatch(relaxed=True)``)
+        # judged as they will end up: the worst few quads below SJ_RELAXED (a budget as the
+        # squareness key's: a paper-style polygon has thousands of slivers at its corners)
+        relax_sj = not rs_key and float(sj[qi]) < SJ_RELAXED and reach > 1 and \
+            relaxed_left > 0
+        relaxed_left -= relax_sj
         verts = {int(v) for v in quads[qi]}
         patch = np.zeros(0, np.int64)
         for _ring in range(reach):
@@ -902,7 +1025,7 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
             if _ring:
                 budget -= len(patch)
             verts = {int(v) for v in quads[patch].ravel()}
-            cand = _repatch(points, quads, patch, fixed, advance_fn, n, rs_key)
+            cand = _repatch(points, quads, patch, fixed, advance_fn, n, rs_key or relax_sj)
             if cand is None:
                 continue
             if rs_key:
@@ -1004,6 +1127,10 @@ def _corner_total(points: np.ndarray, quads: np.ndarray, around: np.ndarray, v: 
 
 
 RS_PATCHES = 4
+#: a quad below this scaled Jacobian has its patch candidates judged as they will end up
+#: (``_repatch(relaxed=True)``): a flat boundary vertex closed off by one quad (sin 170
+#: degrees = 0.17) is re-advanced into raw quads no better than it, which smoothing fixes
+SJ_RELAXED = 0.2
 """``improve_worst(key="rs")`` re-meshes at most this many patches plus one per 1000 quads."""
 
 REPATCH_MAX_LOOP = 64
