@@ -17,7 +17,7 @@
    the hole's edges stay whole, new vertices untangled). The region-wide split in
    meshing.py is left for a region where even that fails.
 All are counted in the report. Step 0 is common where many fronts meet (the paper's lake
-under ``rules``: 94 of its 110 closures); the others are rare.
+under ``rules``: 74 of its 103 closures by its own quad); the others are rare.
 
 After smoothing, ``improve_worst`` re-splits the worst quads with a neighbour (two, three
 or, for a flat vertex closed off by one quad, the four-quad ladder) or re-advances the
