@@ -792,8 +792,8 @@ def untangle_close(points, quads, boundary, loop):
     A loop the engine left is a dart or a bow tie (a corner beyond 180 degrees). A loop
     vertex that would be left with two quads is dropped first (``_drop_doublets``); then the
     quad of its four vertices is added and the interior vertices of the loop and of its quads'
-    neighbours whose quads then close a fan around them are moved by ``untangle_points``
-    (max-min scaled Jacobian). Vertices on the boundary or on another open loop stay put.
+    neighbours whose quads then close a fan around them are moved by the max-min search of
+    ``smoothing.optimize_worst`` (on the patch alone). Vertices on the boundary or on another open loop stay put.
     Returns (points, quads, worst scaled Jacobian of the quads at the moved vertices) or
     None; no vertex is added, so the loop costs at most one quad instead of a re-meshed patch.
     """
@@ -831,8 +831,9 @@ def untangle_close(points, quads, boundary, loop):
     return moved, q, w
 
 
-#: the worst scaled Jacobian an untangled loop must leave around it (the merge's floor; the
-#: smoothing and the re-meshes of the worst quads that follow raise what is left)
+#: the worst scaled Jacobian an untangled loop must leave around it, at every depth (the
+#: merge's floor at depth 0; the smoothing and the worst quads' re-meshes that follow raise
+#: what is left)
 UNTANGLE_FLOOR = 0.15
 #: sweeps of the max-min moves that untangle a leftover loop
 UNTANGLE_SWEEPS = 6
@@ -849,7 +850,7 @@ def _close_small(points, quads, boundary, loop, counts, good_only=False):
                     np.concatenate([boundary, np.zeros(len(hx[0]), boundary.dtype)]))
     if len(loop) == 4:
         uc = untangle_close(points, quads, boundary, loop)
-        if uc is not None and uc[2] > max(floor, UNTANGLE_FLOOR):
+        if uc is not None and uc[2] > UNTANGLE_FLOOR:
             counts["untangle_close"] = counts.get("untangle_close", 0) + 1
             return uc[0], uc[1], boundary
         mc = merge_close(points, quads, loop)
@@ -1005,13 +1006,14 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
                 _corner_total(points, quads, vq[starts[v]:starts[v + 1]], v) \
                 < math.asin(min(threshold, 1.0)):
             reach = 1
-        # the squareness key judges candidates as they will end up: leftover loops closed,
-        # smoothed and optimised inside the hole (``_repatch(relaxed=True)``)
-        # judged as they will end up: the worst few quads below SJ_RELAXED (a budget as the
-        # squareness key's: a paper-style polygon has thousands of slivers at its corners)
+        # candidates judged as they will end up (leftover loops closed, smoothed and optimised
+        # inside the hole: ``_repatch(relaxed=True)``) for the squareness key, and for the
+        # worst few quads below SJ_RELAXED (a budget: a paper-style polygon has thousands of
+        # slivers at its corners)
         relax_sj = not rs_key and float(sj[qi]) < SJ_RELAXED and reach > 1 and \
             relaxed_left > 0
-        relaxed_left -= relax_sj
+        if relax_sj:
+            relaxed_left -= 1
         verts = {int(v) for v in quads[qi]}
         patch = np.zeros(0, np.int64)
         for _ring in range(reach):
@@ -1127,11 +1129,13 @@ def _corner_total(points: np.ndarray, quads: np.ndarray, around: np.ndarray, v: 
 
 
 RS_PATCHES = 4
-#: a quad below this scaled Jacobian has its patch candidates judged as they will end up
-#: (``_repatch(relaxed=True)``): a flat boundary vertex closed off by one quad (sin 170
-#: degrees = 0.17) is re-advanced into raw quads no better than it, which smoothing fixes
+"""``improve_worst(key="rs")`` re-meshes at most this many patches plus one per 1000 quads
+(and judges at most as many quads below ``SJ_RELAXED`` relaxed)."""
+
 SJ_RELAXED = 0.2
-"""``improve_worst(key="rs")`` re-meshes at most this many patches plus one per 1000 quads."""
+"""A quad below this scaled Jacobian has its patch candidates judged as they will end up
+(``_repatch(relaxed=True)``): a flat boundary vertex closed off by one quad (sin 170 degrees
+= 0.17) is re-advanced into raw quads no better than it, which smoothing then fixes."""
 
 REPATCH_MAX_LOOP = 64
 """A quality patch whose hole has more boundary edges than this is not re-meshed.
