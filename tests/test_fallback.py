@@ -263,3 +263,26 @@ def test_untangle_close_leaves_a_dart_it_cannot_fix():
     pts[10] = (1.35, 1.35)
     boundary[:] = 1
     assert fallback.untangle_close(pts, quads, boundary, np.array([5, 6, 10, 9])) is None
+
+
+def test_cheap_close_remaining_closes_a_dart_and_refuses_what_needs_a_last_resort():
+    from quadfront.errors import MeshingError
+
+    # the dart of the grid ring: closed by its own quad, as the engine's leftovers are
+    pts, quads, boundary = _grid_ring()
+    pts[10] = (1.35, 1.35)
+    counts: dict = {}
+    p2, q2, _ = fallback.close_remaining(pts, quads, [np.array([5, 6, 10, 9])], boundary,
+                                         1.0, None, counts, cheap=True)
+    assert counts == {"untangle_close": 1}
+    assert check(p2, q2, Polygon([(0, 0), (3, 0), (3, 3), (0, 3)])) == []
+    # a 3 x 1 hole (eight edges) in a 5 x 3 block of cells: no hexagon, no own quad, so
+    # only a re-advance or a split could close it, which the cheap mode never tries
+    # (advance_fn None would fail if it were called)
+    pts = np.array([(i, j) for j in range(4) for i in range(6)], float)
+    quads = np.array([[6 * j + i, 6 * j + i + 1, 6 * j + i + 7, 6 * j + i + 6]
+                      for j in range(3) for i in range(5) if not (j == 1 and 1 <= i <= 3)])
+    hole = np.array([7, 8, 9, 10, 16, 15, 14, 13])
+    with pytest.raises(MeshingError):
+        fallback.close_remaining(pts, quads, [hole], np.ones(24, np.int64), 1.0, None, {},
+                                 cheap=True)

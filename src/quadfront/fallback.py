@@ -519,8 +519,15 @@ def _sharpest(points: np.ndarray, loops: list[np.ndarray]) -> float:
     return best
 
 
-def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, counts, depth=0):
-    """Close every remaining loop; returns (points, quads). Raises MeshingError if impossible."""
+def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, counts, depth=0,
+                    cheap=False):
+    """Close every remaining loop; returns (points, quads). Raises MeshingError if impossible.
+
+    ``cheap``: only the closures of a loop by itself that leave good quads (``_close_small``
+    with ``good_only``: hexagon split, own quad, hexagon merge); a loop they cannot close
+    raises. A re-meshed candidate patch is closed so: its quality is judged anyway, and the
+    re-advances and splits below cost orders of magnitude more on sliver-rich meshes.
+    """
     from .errors import MeshingError
 
     consumed: set[int] = set()
@@ -528,10 +535,12 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
         if li in consumed:
             continue
         done = False
-        small = _close_small(points, quads, boundary, loop, counts, good_only=depth == 0)
+        small = _close_small(points, quads, boundary, loop, counts, good_only=depth == 0 or cheap)
         if small is not None:
             points, quads, boundary = small
             continue
+        if cheap:
+            raise MeshingError(f"no cheap closure of a front loop of {len(loop)} edges")
         for rings in ((1, 2, 3) if depth < 2 else ()):
             sel = _quads_around(quads, loop, rings)
             edges = _hole_boundary(quads[sel], loop)
@@ -1150,9 +1159,11 @@ number of bad quads."""
 def _repatch(points, quads, patch, fixed, advance_fn, n, relaxed=False):
     """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
 
-    ``relaxed`` (the squareness re-mesh): the loops the fresh advance leaves are closed by ``close_remaining``, and the candidate is smoothed and max-min optimised
-    inside the hole before it is judged. Returns (new points, quads, worst scaled Jacobian)
-    or None.
+    ``relaxed``: the loops the fresh advance leaves are closed by their cheap closures
+    (``close_remaining(cheap=True)``: hexagon split, own quad, hexagon merge; a candidate
+    with a loop they cannot close is dropped), and the candidate is smoothed and max-min
+    optimised inside the hole before it is judged. Returns (new points, quads, worst scaled
+    Jacobian) or None.
     """
     if len(patch) > REPATCH_MAX_LOOP ** 2 // 16:
         return None   # as many quads as a compact hole of REPATCH_MAX_LOOP edges holds
@@ -1178,16 +1189,17 @@ def _repatch(points, quads, patch, fixed, advance_fn, n, relaxed=False):
     if res is not None and not res.remaining:
         done = res.points, res.quads
     elif relaxed and res is not None:
-        # loops the fresh advance left (small ones, mostly): closed as the engine's own
-        # leftovers are (close_remaining: hexagon, merge, re-advance of the quads around,
-        # triangle split, pillow), inside the hole only
+        # loops the fresh advance left (small ones, mostly), closed inside the hole by the
+        # cheap closures only: the re-advances and splits of the engine's own leftovers cost
+        # up to a second per candidate on sliver-rich meshes (random_n32: 24 of its 29 s)
+        # and their quads rarely win
         from .errors import MeshingError
 
         bnd = np.zeros(len(res.points), np.int64)
         bnd[:n] = 1
         try:
             done = close_remaining(res.points, res.quads, res.remaining, bnd,
-                                   float(sizes[loop].max()), advance_fn, {})[:2]
+                                   float(sizes[loop].max()), advance_fn, {}, cheap=True)[:2]
         except MeshingError:
             pass
     if done is not None and len(done[1]):
