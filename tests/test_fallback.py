@@ -286,3 +286,17 @@ def test_cheap_close_remaining_closes_a_dart_and_refuses_what_needs_a_last_resor
     with pytest.raises(MeshingError):
         fallback.close_remaining(pts, quads, [hole], np.ones(24, np.int64), 1.0, None, {},
                                  cheap=True)
+
+
+def test_window_holds_the_quads_within_the_rings():
+    # a 6 x 6 grid of cells; vertex (3, 3) (id 24) has 4 quads, 16 within two rings, and
+    # every one of the 36 within three (the rings stop at the grid's edge)
+    n = 7
+    quads = np.array([[j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i]
+                      for j in range(n - 1) for i in range(n - 1)], np.int64)
+    for rings, cells in ((1, 4), (2, 16), (3, 36)):
+        win = fallback._window(quads, [24], rings)
+        assert len(win) == cells and np.all(np.diff(win) > 0)
+        lo, hi = 3 - rings, 3 + rings   # cell (i, j) is row j * 6 + i
+        assert {int(r) for r in win} == {j * 6 + i for j in range(max(lo, 0), min(hi, 6))
+                                         for i in range(max(lo, 0), min(hi, 6))}

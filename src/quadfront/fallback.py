@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from .geometry import polygon_area
 
@@ -770,8 +771,10 @@ def _drop_doublets(loop: list[int], quads: np.ndarray, boundary: np.ndarray):
 
     A loop (v, b, c, d) whose free vertex v has one quad, (v, d, y, b), around it would make
     v a doublet (two quads, one corner beyond 180 degrees): v is dropped and the loop becomes
-    (b, c, d, y) in place of that quad. Returns (loop, quads), or (None, None) if degenerate.
+    (b, c, d, y) in place of that quad. Returns (loop, quads, rows of ``quads`` dropped), or
+    (None, None, None) if degenerate.
     """
+    rows = np.arange(len(quads))
     for _ in range(8):
         for i, v in enumerate(loop):
             if boundary[v]:
@@ -786,13 +789,41 @@ def _drop_doublets(loop: list[int], quads: np.ndarray, boundary: np.ndarray):
                 continue
             y = int(qv[(k + 2) % 4])
             if y in loop:
-                return None, None
+                return None, None, None
             quads = np.delete(quads, at[0], axis=0)
+            rows = np.delete(rows, at[0])
             loop = [b, c, d, y]
             break
         else:
-            return loop, quads
-    return loop, quads
+            break
+    return loop, quads, rows
+
+
+def _window(quads: np.ndarray, verts, rings: int) -> np.ndarray:
+    """Rows of the quads within ``rings`` vertex rings of ``verts`` (rings 1: the quads at
+    them), ascending: every quad at a vertex within rings - 1 of them is among them."""
+    verts = np.asarray(verts, np.int64)
+    if not len(quads):
+        return np.zeros(0, np.int64)
+    mark = np.zeros(max(int(quads.max()), int(verts.max())) + 1, np.bool_)
+    mark[verts] = True
+    return _window_kernel(np.ascontiguousarray(quads, np.int64), mark, rings)
+
+
+@njit(cache=True)
+def _window_kernel(quads, mark, rings):
+    at = np.zeros(len(quads), np.bool_)
+    for r in range(rings):
+        for i in range(len(quads)):
+            if not at[i] and (mark[quads[i, 0]] or mark[quads[i, 1]] or mark[quads[i, 2]]
+                              or mark[quads[i, 3]]):
+                at[i] = True
+        if r + 1 < rings:
+            for i in range(len(quads)):
+                if at[i]:
+                    for k in range(4):
+                        mark[quads[i, k]] = True
+    return np.flatnonzero(at)
 
 
 def untangle_close(points, quads, boundary, loop):
@@ -808,10 +839,20 @@ def untangle_close(points, quads, boundary, loop):
     """
     if len(loop) != 4 or len(set(int(v) for v in loop)) != 4:
         return None
-    loop, quads = _drop_doublets([int(v) for v in loop], quads, boundary)
+    loop0 = [int(v) for v in loop]
+    # the work is local: on the quads within k + 2 vertex rings of the loop, which hold every
+    # quad the steps below look at when at most k doublets are dropped (the window grows
+    # until it does); the result is the same as on the whole mesh, at O(patch) per step
+    rings = 3
+    while True:
+        win = _window(quads, loop0, rings)
+        loop, sub_q, kept = _drop_doublets(loop0, quads[win], boundary)
+        if loop is None or len(win) - len(kept) <= rings - 2 or len(win) == len(quads):
+            break
+        rings = len(win) - len(kept) + 3
     if loop is None:
         return None
-    q = np.vstack([quads, np.asarray(loop, np.int64)[None]])
+    q = np.vstack([sub_q, np.asarray(loop, np.int64)[None]])
     at_loop = np.flatnonzero(np.isin(q, loop).any(axis=1))
     ring = np.unique(q[at_loop])
     near = q[np.isin(q, ring).any(axis=1)]
@@ -837,7 +878,11 @@ def untangle_close(points, quads, boundary, loop):
     w = _min_sj(moved, sub)
     if w <= 0.0 or not all(_wraps_once(moved, sub[(sub == v).any(axis=1)], v) for v in movable):
         return None
-    return moved, q, w
+    keep = np.ones(len(quads), bool)
+    keep[win] = False
+    keep[win[kept]] = True
+    out_q = np.vstack([quads[keep], q[-1:]])
+    return moved, out_q, w
 
 
 #: the worst scaled Jacobian an untangled loop must leave around it, at every depth (the
