@@ -1,0 +1,119 @@
+"""What the RL exploration finds before any fine-tuning (the README's "Where RL stalls").
+
+    python docs/rl_explore.py [--episodes 24] [--domains 48] [--workers 2] [--weights sl.npz]
+
+Takes the training domains of ``quadfront train rl`` (seed 1, the usable ones: valid, at most
+1500 quads, mean scaled Jacobian >= 0.75, no region split, as the trainer filters them),
+meshes each once without noise and ``--episodes`` times with the trainer's exploration noise
+(eta 0.99, alpha 0.05, sigma2 1e-4; ``train_rl.episode``), and prints per domain and on
+average: the EP fraction of the noise-free mesh, of the episode with the best R_fin (the one
+Algorithm 2 keeps), the lowest over the episodes and their mean; the correlation of EP
+fraction and R_fin over the episodes; and the share of episodes whose R_fin beats the
+noise-free mesh's.
+
+``--fit 20,40,19`` then fine-tunes the networks (``train_rl._fine_tune``) on the rows of those
+domains' best-R_fin episodes alone (``--lr``, ``--epochs``, ``--batch``, ``--sl-mix`` SL rows
+per row) and prints each domain's noise-free R_fin before, kept and after: can the
+fine-tuning copy a kept mesh at all? Nothing is written but a temporary weights file.
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import multiprocessing as mp
+
+import numpy as np
+
+from quadfront.learn import train_rl
+from quadfront.learn.data import family_of
+from quadfront.policy import net
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=24)
+    ap.add_argument("--domains", type=int, default=48)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--weights", default=str(net.default_path("sl")))
+    ap.add_argument("--seed", type=int, default=5, help="seed of the episodes' noise")
+    ap.add_argument("--fit", default="", help="domains whose best episodes are fitted")
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--batch", type=int, default=64)
+    ap.add_argument("--sl-mix", type=float, default=0.0)
+    a = ap.parse_args()
+    specs = [(family_of(1, i), 1, i) for i in range(a.domains)]
+    noise = (train_rl.Args.eta, train_rl.Args.alpha, train_rl.Args.sigma2)
+    rng = np.random.default_rng(a.seed)
+    with cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
+        base = list(ex.map(train_rl.episode, [(a.weights, d, s, 0, None)
+                                              for d, s in enumerate(specs)], chunksize=1))
+        usable = [r["dom"] for r in base if r.get("valid") and r["quads"] <= 1500
+                  and r["sj_mean"] >= 0.75 and not r["region_split"]]
+        jobs = [(a.weights, d, specs[d], int(rng.integers(1, 2**62)), noise)
+                for d in usable for _ in range(a.episodes)]
+        noisy = list(ex.map(train_rl.episode, jobs, chunksize=1))
+    rows = []
+    best_of = {}
+    for d in usable:
+        b = base[d]
+        eps = [r for r in noisy if r["dom"] == d and r.get("valid")]
+        if not eps:
+            continue
+        ep = np.array([r["ep_frac"] for r in eps])
+        rf = np.array([r["r_fin"] for r in eps])
+        kept = eps[int(np.argmax(rf))]
+        best_of[d] = kept
+        corr = float(np.corrcoef(ep, rf)[0, 1]) if ep.std() > 0 and rf.std() > 0 else np.nan
+        beat = float((rf > b["r_fin"]).mean())
+        rows.append((b["ep_frac"], kept["ep_frac"], ep.min(), ep.mean(), corr, beat))
+        print(f"domain {d:3d}: EP noise-free {100 * b['ep_frac']:5.2f} %, best-R_fin episode "
+              f"{100 * kept['ep_frac']:5.2f} %, lowest {100 * ep.min():5.2f} %, mean "
+              f"{100 * ep.mean():5.2f} %; R_fin {b['r_fin']:.3f} -> best {rf.max():.3f}; "
+              f"corr(EP, R_fin) {corr:+.2f}; episodes beating it {100 * beat:.0f} %")
+    r = np.array(rows)
+    print(f"{len(r)} domains x {a.episodes} episodes: mean EP noise-free {100 * r[:, 0].mean():.2f} %,"
+          f" best-R_fin episode {100 * r[:, 1].mean():.2f} %, lowest {100 * r[:, 2].mean():.2f} %,"
+          f" mean of the episodes {100 * r[:, 3].mean():.2f} %; mean corr(EP, R_fin) "
+          f"{np.nanmean(r[:, 4]):+.2f}; episodes beating the noise-free mesh "
+          f"{100 * r[:, 5].mean():.0f} %")
+    if a.fit:
+        fit([int(d) for d in a.fit.split(",")], best_of, base, specs, a)
+
+
+def fit(doms: list[int], best_of: dict, base: list[dict], specs: list, a) -> None:
+    import tempfile
+    from pathlib import Path
+
+    from quadfront.learn.train_sl import class_weights
+
+    parts: dict[str, list] = {}
+    for d in doms:
+        if d not in best_of:
+            raise SystemExit(f"domain {d} is not a usable training domain")
+        for k, v in train_rl.replay_entry((best_of[d], train_rl.Args.floor)).items():
+            parts.setdefault(k, []).append(v)
+    rows = {k: np.concatenate(v) for k, v in parts.items()}
+    alphas = None
+    if a.sl_mix > 0:
+        sl = train_rl._sl_rows("")
+        if sl is not None:
+            rows = train_rl._mix(rows, sl, a.sl_mix, np.random.default_rng(0))
+            alphas = {k: class_weights(sl[f"y_{k}"], n) for k, n in (("a", 2), ("b", 4))}
+    args = train_rl.Args(lr=a.lr, epochs=a.epochs, batch=a.batch)
+    layers, counts = train_rl._fine_tune(net.load_weights(a.weights).layers(), rows, args, 1,
+                                         alphas)
+    print(f"fitted rows per network: {counts}")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "fit.npz"
+        net.save_weights(out, layers, training={}, metrics={}, policy="rl")
+        for d in doms:
+            r = train_rl.episode((str(out), d, specs[d], 0, None))
+            print(f"domain {d:3d}: noise-free R_fin {base[d]['r_fin']:.3f} -> kept "
+                  f"{best_of[d]['r_fin']:.3f} -> after fitting {r['r_fin']:.3f} "
+                  f"(EP {100 * base[d]['ep_frac']:.2f} -> {100 * best_of[d]['ep_frac']:.2f} -> "
+                  f"{100 * r['ep_frac']:.2f} %)")
+
+
+if __name__ == "__main__":
+    main()
