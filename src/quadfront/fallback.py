@@ -771,8 +771,8 @@ def _drop_doublets(loop: list[int], quads: np.ndarray, boundary: np.ndarray):
 
     A loop (v, b, c, d) whose free vertex v has one quad, (v, d, y, b), around it would make
     v a doublet (two quads, one corner beyond 180 degrees): v is dropped and the loop becomes
-    (b, c, d, y) in place of that quad. Returns (loop, quads, rows of ``quads`` dropped), or
-    (None, None, None) if degenerate.
+    (b, c, d, y) in place of that quad. Returns (loop, the quads left, the rows of the input
+    ``quads`` they are), or (None, None, None) if degenerate.
     """
     rows = np.arange(len(quads))
     for _ in range(8):
