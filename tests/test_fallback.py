@@ -300,3 +300,19 @@ def test_window_holds_the_quads_within_the_rings():
         lo, hi = 3 - rings, 3 + rings   # cell (i, j) is row j * 6 + i
         assert {int(r) for r in win} == {j * 6 + i for j in range(max(lo, 0), min(hi, 6))
                                          for i in range(max(lo, 0), min(hi, 6))}
+
+
+def test_wraps_once_tells_a_star_from_a_folded_one():
+    from quadfront.geometry import wraps_once
+
+    # the centre vertex 4 of a 3 x 3 lattice: its four quads turn once around it
+    pts = np.array([(i, j) for j in range(3) for i in range(3)], float)
+    star = [[4, 5, 8, 7], [4, 7, 6, 3], [4, 3, 0, 1], [4, 1, 2, 5]]
+    assert wraps_once(pts, star, 4)
+    assert wraps_once(pts, np.array(star), 4)
+    # three of them cover three quarters of a turn only (vertex 4 on the hole's edge)
+    assert not wraps_once(pts, star[:3], 4)
+    # a folded star: vertex 4 pushed past its neighbours, the corners sum to no full turn
+    folded = pts.copy()
+    folded[4] = (2.5, 2.5)
+    assert not wraps_once(folded, star, 4)

@@ -35,13 +35,12 @@ so scale and offset do not matter.
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict, deque
 
 import numpy as np
 from numba import njit
 
-from .geometry import quad_min_sj
+from .geometry import quad_min_sj, wraps_once
 from .smoothing import boundary_vertex_mask, smooth
 
 __all__ = ["reduce_eps"]
@@ -151,18 +150,6 @@ def _quality_kernel(p: np.ndarray, qs: np.ndarray) -> tuple[float, float]:
     return worst, tot / qs.shape[0]
 
 
-def _wraps_once(p: np.ndarray, m: _Mesh, v: int) -> bool:
-    """Corner angles of v's quads sum to 2 pi (its star covers a neighbourhood once)."""
-    tot = 0.0
-    for i in m.vq[v]:
-        t = m.q[i]
-        k = t.index(v)
-        a = p[t[(k + 1) % 4]] - p[v]
-        b = p[t[(k + 3) % 4]] - p[v]
-        tot += math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
-    return abs(tot - 2.0 * math.pi) < 1e-6
-
-
 class _Cleaner:
     def __init__(self, m: _Mesh, floor: float, mean_drop: float, smooth_iters: int,
                  two_step: bool = True):
@@ -232,7 +219,7 @@ class _Cleaner:
         w1, mu1 = _patch_quality(p, quads)
         ok = (w1 >= min(self.floor, w0) and w1 > 0.0
               and mu1 >= mu0 - self.mean_drop
-              and all(_wraps_once(p, m, v) for v in movable if m.vq[v]))
+              and all(wraps_once(p, [m.q[i] for i in m.vq[v]], v) for v in movable if m.vq[v]))
         if not ok:
             for v, xy in saved.items():
                 p[v] = xy

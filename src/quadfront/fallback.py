@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .geometry import polygon_area
+from .geometry import polygon_area, wraps_once
 
 
 def chain_loops(edges: list[tuple[int, int]], points: np.ndarray) -> list[np.ndarray] | None:
@@ -755,17 +755,6 @@ def _closed_star(quads: np.ndarray, v: int) -> bool:
     return len(out) >= 3 and sorted(out) == sorted(inc) and len(set(out)) == len(out)
 
 
-def _wraps_once(points: np.ndarray, quads: np.ndarray, v: int) -> bool:
-    """The corner angles at v of its quads sum to one full turn."""
-    tot = 0.0
-    for q in quads:
-        k = int(np.flatnonzero(q == v)[0])
-        a = points[q[(k + 1) % 4]] - points[v]
-        b = points[q[(k + 3) % 4]] - points[v]
-        tot += math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
-    return abs(tot - 2.0 * math.pi) < 1e-6
-
-
 def _drop_doublets(loop: list[int], quads: np.ndarray, boundary: np.ndarray):
     """Merge the loop with each quad that would leave a loop vertex with two quads only.
 
@@ -833,9 +822,10 @@ def untangle_close(points, quads, boundary, loop):
     vertex that would be left with two quads is dropped first (``_drop_doublets``); then the
     quad of its four vertices is added and the interior vertices of the loop and of its quads'
     neighbours whose quads then close a fan around them are moved by the max-min search of
-    ``smoothing.optimize_worst`` (on the patch alone). Vertices on the boundary or on another open loop stay put.
-    Returns (points, quads, worst scaled Jacobian of the quads at the moved vertices) or
-    None; no vertex is added, so the loop costs at most one quad instead of a re-meshed patch.
+    ``smoothing.optimize_worst`` (on the patch alone). Vertices on the boundary or on another
+    open loop stay put. Returns (points, quads, worst scaled Jacobian of the quads at the
+    moved vertices) or None; no vertex is added, so the loop costs at most one quad instead
+    of a re-meshed patch.
     """
     if len(loop) != 4 or len(set(int(v) for v in loop)) != 4:
         return None
@@ -876,7 +866,7 @@ def untangle_close(points, quads, boundary, loop):
         moved = points.copy()
         moved[ids] = p_local
     w = _min_sj(moved, sub)
-    if w <= 0.0 or not all(_wraps_once(moved, sub[(sub == v).any(axis=1)], v) for v in movable):
+    if w <= 0.0 or not all(wraps_once(moved, sub[(sub == v).any(axis=1)], v) for v in movable):
         return None
     keep = np.ones(len(quads), bool)
     keep[win] = False
@@ -894,7 +884,9 @@ UNTANGLE_SWEEPS = 6
 
 
 def _close_small(points, quads, boundary, loop, counts, good_only=False):
-    """Pillow (four edges) or triangle split (more) of the loop itself, or None."""
+    """Close the loop by itself, or None: a six-edge loop by a hexagon split, a four-edge one
+    by its own quad (``untangle_close``) or a hexagon merge with a neighbour; unless
+    ``good_only``, then a triangle split (more than four edges) or a pillow."""
     floor = 0.15 if good_only else 1e-3
     if len(loop) == 6:
         hx = hexagon_split(points, loop)
@@ -981,8 +973,8 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     threshold. The worst quads below ``SJ_RELAXED`` (at most ``RS_PATCHES`` + 1 per 1000
     quads, not those a sharp fixed corner holds) have their patch candidates judged as they
     will end up (``_repatch(relaxed=True)``). The best candidate is kept when its worst scaled
-    Jacobian beats the old one by 0.05. Fixed (boundary) vertices stay where they are. Returns (points, quads, region,
-    number of patches replaced).
+    Jacobian beats the old one by 0.05. Fixed (boundary) vertices stay where they are.
+    Returns (points, quads, region, number of patches replaced).
 
     ``key="rs"`` does the same for the quads whose squareness R^s (paper eq. 11) is below
     ``threshold``: ring patches only, each candidate's leftover loops closed and the candidate

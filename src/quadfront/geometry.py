@@ -162,3 +162,15 @@ def polygon_area(xy: np.ndarray) -> float:
     x = xy[:, 0]
     y = xy[:, 1]
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def wraps_once(points: np.ndarray, quads, v: int) -> bool:
+    """The corner angles at v of ``quads`` (each a counter-clockwise 4-sequence holding v
+    once) sum to one full turn: v's star covers a neighbourhood of v exactly once."""
+    tot = 0.0
+    for q in quads:
+        k = list(q).index(v)
+        a = points[q[(k + 1) % 4]] - points[v]
+        b = points[q[(k + 3) % 4]] - points[v]
+        tot += math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+    return abs(tot - TWO_PI) < 1e-6
