@@ -15,6 +15,17 @@ noise-free mesh's.
 domains' best-R_fin episodes alone (``--lr``, ``--epochs``, ``--batch``, ``--sl-mix`` SL rows
 per row) and prints each domain's noise-free R_fin before, kept and after: can the
 fine-tuning copy a kept mesh at all? Nothing is written but a temporary weights file.
+
+``--null 8`` is the control: it fine-tunes the networks ``--rounds`` times on fresh samples of
+``--rows`` rows of the SL dataset alone (no episode, no reward: the teacher's rows the
+networks were trained on; ``--lr``, ``--epochs``, ``--batch``), eight times with different
+seeds, and meshes the held-out domains and the trainer's validation domains with each: what
+does a fine-tuning that carries no RL signal do to the meshes?
+
+``--heldout`` runs the same measurement on the 37 held-out domains of ``quadfront bench
+quality`` instead (the domains the policies are judged on; their sizes, clean-up on), and
+``--explore greedy`` takes the most probable action of the noisy pi_a / pi_b probabilities
+instead of sampling it (``train rl --explore greedy``).
 """
 from __future__ import annotations
 
@@ -41,10 +52,20 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=10)
     ap.add_argument("--batch", type=int, default=64)
     ap.add_argument("--sl-mix", type=float, default=0.0)
+    ap.add_argument("--heldout", action="store_true", help="the held-out domains instead")
+    ap.add_argument("--null", type=int, default=0, help="fine-tunings on SL rows alone")
+    ap.add_argument("--rounds", type=int, default=4, help="--null: fine-tunings per run")
+    ap.add_argument("--rows", type=int, default=15000, help="--null: SL rows per network")
+    ap.add_argument("--explore", choices=("sample", "greedy"), default="sample")
     a = ap.parse_args()
     specs = [(family_of(1, i), 1, i) for i in range(a.domains)]
-    noise = (train_rl.Args.eta, train_rl.Args.alpha, train_rl.Args.sigma2)
+    noise = (train_rl.Args.eta, train_rl.Args.alpha, train_rl.Args.sigma2) \
+        + ((1.0,) if a.explore == "greedy" else ())
     rng = np.random.default_rng(a.seed)
+    if a.null:
+        return null(a)
+    if a.heldout:
+        return heldout(a, noise, rng)
     with cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
         base = list(ex.map(train_rl.episode, [(a.weights, d, s, 0, None)
                                               for d, s in enumerate(specs)], chunksize=1))
@@ -79,6 +100,124 @@ def main() -> None:
           f"{100 * r[:, 5].mean():.0f} %")
     if a.fit:
         fit([int(d) for d in a.fit.split(",")], best_of, base, specs, a)
+
+
+def _heldout_episode(job: tuple) -> dict:
+    """One held-out case meshed with the weights at ``path`` and noise (None: noise-free)."""
+    from quadfront.bench.suites import heldout as cases
+    from quadfront.meshing import mesh
+    from quadfront.policy.sl import seed_noise
+
+    name, path, seed, noise = job
+    c = cases(names=[name])[0]
+    seed_noise(int(seed))
+    try:
+        m = mesh(c.domain, c.size, policy="sl", weights=net.load_weights(path).arrays(noise),
+                 seed_value=int(seed) % 2**31, validate=False)
+    except Exception as exc:  # noqa: BLE001 - counted as an invalid episode
+        return {"name": name, "seed": seed, "valid": False, "error": str(exc)}
+    r = m.report()
+    return {"name": name, "seed": seed, "valid": not m.validate(), "ep_frac": r["ep_frac"],
+            "sj_mean": r["sj_mean"], "r_fin": r["r_fin"]}
+
+
+def heldout(a, noise: tuple, rng: np.random.Generator) -> None:
+    from quadfront.bench.suites import heldout_names
+
+    names = heldout_names()
+    jobs = [(n, a.weights, 0, None) for n in names]
+    jobs += [(n, a.weights, int(rng.integers(1, 2**62)), noise) for n in names
+             for _ in range(a.episodes)]
+    with cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
+        recs = list(ex.map(_heldout_episode, jobs, chunksize=1))
+    rows = []
+    for n in names:
+        b = next(r for r in recs if r["name"] == n and r["seed"] == 0)
+        eps = [r for r in recs if r["name"] == n and r["seed"] != 0 and r.get("valid")]
+        if not b.get("valid") or not eps:
+            print(f"{n}: no valid noise-free mesh or episode")
+            continue
+        ep = np.array([r["ep_frac"] for r in eps])
+        kept = max(eps, key=lambda r: r["r_fin"])
+        beat = float(np.mean([r["r_fin"] > b["r_fin"] for r in eps]))
+        rows.append((b["ep_frac"], kept["ep_frac"], ep.min(), ep.mean(), beat, b["sj_mean"],
+                     kept["sj_mean"]))
+        print(f"{n:22s} EP noise-free {100 * b['ep_frac']:5.2f} %, best-R_fin episode "
+              f"{100 * kept['ep_frac']:5.2f} %, lowest {100 * ep.min():5.2f} %, mean "
+              f"{100 * ep.mean():5.2f} %; episodes beating its R_fin {100 * beat:.0f} %")
+    r = np.array(rows)
+    print(f"{len(r)} held-out domains x {a.episodes} episodes ({a.explore}): mean EP noise-free "
+          f"{100 * r[:, 0].mean():.2f} % (SJ {r[:, 5].mean():.3f}), best-R_fin episode "
+          f"{100 * r[:, 1].mean():.2f} % (SJ {r[:, 6].mean():.3f}), lowest "
+          f"{100 * r[:, 2].mean():.2f} %, mean of the episodes {100 * r[:, 3].mean():.2f} %; "
+          f"domains where an episode has fewer EPs than the noise-free mesh "
+          f"{int((r[:, 2] < r[:, 0]).sum())}; episodes beating the noise-free R_fin "
+          f"{100 * r[:, 4].mean():.0f} %")
+
+
+def _summary(recs: list[dict]) -> tuple[float, float, float]:
+    ok = [r for r in recs if r.get("valid")]
+    return (float(np.mean([r["ep_frac"] for r in ok])), float(np.mean([r["sj_mean"] for r in ok])),
+            float(np.mean([r["r_fin"] for r in ok])))
+
+
+def null(a) -> None:
+    import tempfile
+    from pathlib import Path
+
+    from quadfront.bench.suites import heldout_names
+    from quadfront.learn.train_sl import class_weights
+
+    sl = train_rl._sl_rows("")
+    if sl is None:
+        raise SystemExit("--null needs the SL dataset in the cache (`quadfront train data`)")
+    alphas = {k: class_weights(sl[f"y_{k}"], n) for k, n in (("a", 2), ("b", 4))}
+    names = heldout_names()
+    vseed = 1 + train_rl.VAL_SALT
+    vspecs = [(family_of(vseed, i), vseed, i) for i in range(train_rl.Args.val_domains)]
+
+    def measure(ex, path: str) -> tuple[tuple, tuple]:
+        h = list(ex.map(_heldout_episode, [(n, path, 0, None) for n in names], chunksize=1))
+        v = list(ex.map(train_rl.episode, [(path, d, vspecs[d], 0, None) for d in vdoms],
+                        chunksize=1))
+        return _summary(h), _summary(v)
+
+    res = []
+    with tempfile.TemporaryDirectory() as tmp, \
+            cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
+        # the validation domains the trainer uses (its filter on the SL meshes)
+        vdoms = [r["dom"] for r in ex.map(train_rl.episode, [(a.weights, d, s, 0, None)
+                                                             for d, s in enumerate(vspecs)])
+                 if r.get("valid") and r["quads"] <= train_rl.Args.max_quads
+                 and r["sj_mean"] >= train_rl.Args.min_sj and not r["region_split"]]
+        h0, v0 = measure(ex, a.weights)
+        print(f"SL: held-out EP {100 * h0[0]:.2f} % SJ {h0[1]:.3f} R_fin {h0[2]:.3f}; validation "
+              f"R_fin {v0[2]:.3f}")
+        for i in range(a.null):
+            layers = net.load_weights(a.weights).layers()
+            for rnd in range(1, a.rounds + 1):
+                rng = np.random.default_rng([a.seed, i, rnd])
+                rows = {}
+                for k in net.NET_NAMES:
+                    pick = rng.choice(len(sl[f"x_{k}"]), min(a.rows, len(sl[f"x_{k}"])),
+                                      replace=False)
+                    rows[f"x_{k}"], rows[f"y_{k}"] = sl[f"x_{k}"][pick], sl[f"y_{k}"][pick]
+                args = train_rl.Args(lr=a.lr, epochs=a.epochs, batch=a.batch, seed=a.seed + i)
+                layers, _ = train_rl._fine_tune(layers, rows, args, rnd, alphas)
+            out = Path(tmp) / f"null{i}.npz"
+            net.save_weights(out, layers, training={}, metrics={}, policy="rl")
+            h, v = measure(ex, str(out))
+            res.append((h, v))
+            print(f"null {i}: held-out EP {100 * h[0]:.2f} % SJ {h[1]:.3f} R_fin {h[2]:.3f}; "
+                  f"validation R_fin {v[2]:.3f}", flush=True)
+    hep = np.array([r[0][0] for r in res])
+    vr = np.array([r[1][2] for r in res])
+    pick = int(np.argmax(vr))
+    print(f"{a.null} fine-tunings on SL rows alone ({a.rounds} x {a.rows} rows, lr {a.lr:g}, "
+          f"{a.epochs} epochs, batch {a.batch}): held-out EP {100 * hep.mean():.2f} % (range "
+          f"{100 * hep.min():.2f}-{100 * hep.max():.2f}) against SL's {100 * h0[0]:.2f} %; the one "
+          f"with the best validation R_fin ({vr[pick]:.3f} against SL's {v0[2]:.3f}) has held-out "
+          f"EP {100 * hep[pick]:.2f} %")
 
 
 def fit(doms: list[int], best_of: dict, base: list[dict], specs: list, a) -> None:

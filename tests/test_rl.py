@@ -81,3 +81,77 @@ def test_tiny_rl_run_writes_weights_plot_and_resumes(tmp_path):
     args.rounds = 2
     state = run(args)                               # resumes after round 1
     assert state["round"] == 2 and len(state["history"]) == 3
+
+
+def test_recorded_decisions_are_the_networks_own_and_do_not_change_the_mesh():
+    from quadfront.engine import record_decisions
+    from quadfront.learn.train_rl import decision_rows
+    from quadfront.policy.net import mlp_forward, softmax_inplace
+
+    dom, size = _domain()
+    w = load_weights(policy="sl")
+    plain = qf.mesh(dom, size, policy="sl")
+    with record_decisions() as recs:
+        m = qf.mesh(dom, size, policy="sl", weights=w.arrays(None))
+    assert np.array_equal(m.quads, plain.quads) and np.allclose(m.points, plain.points)
+    rows = decision_rows(recs)
+    assert len(rows["y_a"]) >= len(rows["y_b"]) > 0.5 * m.report()["steps"]
+    W = w.arrays(None)
+    h, u, o = np.zeros(256), np.zeros(256), np.zeros(8)
+
+    def probs(k, x):
+        p, t = W[2 * "abcd".index(k)], W[2 * "abcd".index(k) + 1]
+        out = o[:2] if k in "ac" else o[:4]
+        mlp_forward(x.astype(np.float64), p, t, out, h, u)
+        if k in "ab":
+            softmax_inplace(out)
+        return out.copy()
+
+    # without noise pi_a's verdict is its argmax; the type is the network's best unless the
+    # guard refused it (then a lower-ranked network type), and new vertices are its outputs
+    # bounded to the size band
+    assert all((probs("a", x)[1] >= 0.5) == bool(y) for x, y in zip(rows["x_a"], rows["y_a"]))
+    best = [int(np.argmax(probs("b", x))) == y for x, y in zip(rows["x_b"], rows["y_b"])]
+    assert np.mean(best) > 0.8
+    close = [np.allclose(probs("c", x), y, atol=0.05) for x, y in zip(rows["x_c"], rows["y_c"])]
+    assert np.mean(close) > 0.8
+    assert set(np.unique(rows["y_b"])) <= {0, 1, 2, 3}
+    with record_decisions() as recs:
+        qf.mesh(dom, size)                          # the rules make no decision rows
+    assert recs == []
+
+
+def test_store_keeps_decision_rows_across_a_checkpoint(tmp_path):
+    spec = (family_of(1, 0), 1, 0)
+    rec = episode((str(default_path("sl")), 0, spec, 5, NOISE, True))
+    assert rec["valid"] and len(rec["rows"]["x_b"]) > 0
+    s = Store(1)
+    s.best[0] = 0.0
+    assert s.offer(rec)
+    s.save(tmp_path / "store")
+    t = Store.load(tmp_path / "store")
+    got = t.all()[0]["rows"]
+    assert set(got) == set(rec["rows"])
+    assert all(np.array_equal(got[k], rec["rows"][k]) for k in got)
+
+
+def test_greedy_exploration_changes_only_close_calls():
+    from quadfront.engine import record_decisions
+    from quadfront.learn.train_rl import decision_rows
+
+    dom, size = _domain()
+    w = load_weights(policy="sl")
+
+    def disagreement(noise, seed):
+        seed_noise(seed)
+        with record_decisions() as recs:
+            m = qf.mesh(dom, size, policy="sl", weights=w.arrays(noise))
+        assert m.validate() == []
+        rows = decision_rows(recs)
+        p = w.predict("a", rows["x_a"])
+        return float(np.mean((p[:, 1] > p[:, 0]) != rows["y_a"].astype(bool)))
+
+    greedy = [disagreement(NOISE + (1.0,), s) for s in (3, 4)]
+    sampled = [disagreement(NOISE, s) for s in (3, 4)]
+    # greedy: pi_a's verdict flips only where the noise (1 - eta = 0.01) crosses 1/2
+    assert max(greedy) < 0.03 and min(sampled) > 2 * max(greedy) + 0.02

@@ -11,6 +11,7 @@ cannot advance is closed by the guaranteed construction in ``fallback.py``.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,6 +59,7 @@ from .policy.rules import (
     rules_propose,
 )
 from .policy.sl import dummy_weights, net_propose
+from .state import STATE_DIM, encode_vertex
 
 # counters in C (front.C_SIZE = 64 slots; 0-8 are the front's own)
 C_STEPS = 9
@@ -69,6 +71,7 @@ C_FB_SPLIT = 14     # front split / merge by a chain (Theorem 1)
 C_FB_RULES = 15     # learned policy: the step came from the rules, not the networks
 C_TYPES = 20        # C[C_TYPES + t] counts update type t (1..7); C_TYPES + 8 closures
 C_RESULT = 40
+C_REC = 41          # rows written to the decision recorder (``run``'s R)
 RESULT_DONE, RESULT_STUCK, RESULT_STEPS, RESULT_OVERFLOW = 0, 1, 2, 3
 
 SJ_VALID = 1e-3      # validity floor of the guard (scaled Jacobian of every corner)
@@ -583,13 +586,36 @@ def _clearance_factor(c):
 
 
 @njit(cache=True)
-def run(S, max_steps, max_pops, policy_kind, W):
+def _record(S, R, C, n, kind, label, PR, i, x):
+    """One decision row into R (see ``run``); a full recorder drops the row."""
+    k = C[C_REC]
+    if k >= R.shape[0]:
+        return
+    R[k, 0] = kind
+    R[k, 1] = label
+    R[k, 2:6] = 0.0
+    if kind == 1:
+        t = int(PR[i, 0])
+        if t == T_ONE or t == T_TWO:
+            R[k, 2], R[k, 3] = encode_vertex(S, n, PR[i, 2], PR[i, 3])
+        if t == T_TWO:
+            R[k, 4], R[k, 5] = encode_vertex(S, n, PR[i, 4], PR[i, 5])
+    R[k, 6:] = x[:R.shape[1] - 6]
+    C[C_REC] = k + 1
+
+
+@njit(cache=True)
+def run(S, max_steps, max_pops, policy_kind, W, R):
     """Advance the front until every loop is closed, it is stuck, or a bound is hit.
 
     ``max_steps`` bounds the front updates, ``max_pops`` the candidates examined; either
     ends the run with the loops left for the fallbacks (meshing always terminates).
     ``policy_kind`` 0 is the rule policy, 1 the learned one with weights ``W``
     (policy/sl.py; eight flat arrays, see policy/net.py).
+
+    ``R`` (rows, 6 + STATE_DIM) records the learned policy's decisions when it has rows
+    (``record_decisions``): per row kind (0 pi_a, 1 pi_b), label (accept, or type - 1),
+    the new vertices in ``encode_vertex`` coordinates (types 1 and 4), then the state.
     """
     FN, LP, C = S[2], S[4], S[12]
     PR = np.zeros((PR_ROWS, PR_COLS))
@@ -633,6 +659,8 @@ def run(S, max_steps, max_pops, policy_kind, W):
                 continue
         if policy_kind == 1:
             cnt = net_propose(S, n, PR, buf, relax, W, xs, hs, us, outs)
+            if relax == 0:
+                _record(S, R, C, n, 0, outs[7], PR, -1, xs)
         else:
             cnt = rules_propose(S, n, PR, buf, relax)
         L = 0.5 * (F.edge_len(S, n) + F.edge_len(S, FN[n, PREV]))
@@ -660,8 +688,11 @@ def run(S, max_steps, max_pops, policy_kind, W):
                 C[C_FB_RELAX1] += 1
             elif relax == 2:
                 C[C_FB_RELAX2] += 1
-            if policy_kind == 1 and PR[best, 8] == 0.0:
-                C[C_FB_RULES] += 1
+            if policy_kind == 1:
+                if PR[best, 8] == 0.0:
+                    C[C_FB_RULES] += 1
+                else:
+                    _record(S, R, C, n, 1, PR[best, 0] - 1.0, PR, best, xs)
             apply(S, n, PR, best)
             done = True
         if done:
@@ -684,6 +715,21 @@ class EngineResult:
     fallbacks: dict = field(default_factory=dict)
     type_counts: dict = field(default_factory=dict)
     remaining: list = field(default_factory=list)   # loops (vertex id arrays) left for the fallback
+
+
+_RECORDS: list | None = None
+
+
+@contextmanager
+def record_decisions():
+    """Within the block, every run of a learned policy appends its decisions to the list
+    yielded: one array (rows, 6 + STATE_DIM) per region, in ``run``'s recorder layout."""
+    global _RECORDS
+    prev, _RECORDS = _RECORDS, []
+    try:
+        yield _RECORDS
+    finally:
+        _RECORDS = prev
 
 
 def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
@@ -710,7 +756,12 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
                           max_steps + nb + 64, cell, seed_size[used], max_size,
                           size_cells=size_cells)
     kind = 0 if weights is None else 1
-    run(S, max_steps, 40 * max_steps + 100_000, kind, dummy_weights() if weights is None else weights)
+    rec = _RECORDS is not None and weights is not None
+    R = np.zeros((6 * max_steps + 1000 if rec else 0, 6 + STATE_DIM))
+    W = dummy_weights() if weights is None else weights
+    run(S, max_steps, 40 * max_steps + 100_000, kind, W, R)
+    if rec:
+        _RECORDS.append(R[:int(S[12][C_REC])].copy())
     C = S[12]
     P, FN, LP, Q = S[0], S[2], S[4], S[5]
     nq = int(C[C_NQ])

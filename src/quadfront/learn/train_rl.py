@@ -6,15 +6,17 @@ Starting from the SL networks (the shipped ``sl.npz`` or ``--sl``), every round
 
 1. meshes each training domain ``--episodes`` times with exploration noise:
    pi_a / pi_b probabilities eta p + (1 - eta) Dir(alpha) with the action sampled
-   from them, N(0, sigma2 I) on pi_c / pi_d's outputs (paper eqs. 9-10;
-   eta 0.99, alpha 0.05, sigma2 1e-4);
+   from them (``--explore greedy``: the most probable one), N(0, sigma2 I) on
+   pi_c / pi_d's outputs (paper eqs. 9-10; eta 0.99, alpha 0.05, sigma2 1e-4);
 2. scores each mesh by R_fin = mean(R^s R^ep) + min(R^s R^ep) (eqs. 11-13,
    ``quality.r_fin``) and keeps, per domain, the ``--top-k`` best meshes among
    those that beat the domain's best so far when they were made (the first
    entry to beat is the noise-free mesh of the starting networks);
 3. replays the kept meshes (``replay.replay_mesh``, the dataset extraction of
-   issue #3) into rows for pi_a .. pi_d and fine-tunes the current networks on
-   them (focal loss / MSE as SL, small learning rate);
+   issue #3) into rows for pi_a .. pi_d (or, with ``--rows decisions``, takes the
+   decisions the networks made in those episodes, recorded by the engine) and
+   fine-tunes the current networks on them (focal loss / MSE as SL, small
+   learning rate);
 4. evaluates the noise-free policy on the training domains and on separate
    validation domains (R_fin, EP fraction, mean scaled Jacobian).
 
@@ -85,6 +87,9 @@ class Args:
     """Dirichlet concentration"""
     sigma2: float = 1e-4
     """variance of the Gaussian noise on pi_c / pi_d outputs"""
+    explore: str = "sample"
+    """pi_a / pi_b actions of an episode: "sample" them from the noisy probabilities (paper
+    eq. 9) or take the most probable ("greedy": only close calls change)"""
     threads: int = 2
     """torch CPU threads"""
     max_quads: int = 1500
@@ -93,7 +98,11 @@ class Args:
     """skip training domains whose SL mesh has a lower mean scaled Jacobian or needed the
     region-split last resort (their meshes are the fallbacks', nothing to learn from)"""
     floor: float = 0.5
-    """a kept mesh's quad below this scaled Jacobian gives no pi_b / pi_c / pi_d row"""
+    """a kept mesh's quad below this scaled Jacobian gives no pi_b / pi_c / pi_d row (replay)"""
+    rows: str = "replay"
+    """rows of a kept mesh: "replay" (the dataset extraction of issue #3 over the final mesh)
+    or "decisions" (the episode's own network decisions as the engine made them: pi_a's
+    verdicts, the types and new vertices the guard accepted)"""
     sl_data: str = ""
     """SL dataset whose rows are mixed into every retraining (default: the newest in the cache;
     "none" for none) so the networks do not forget what the teacher taught them"""
@@ -132,18 +141,20 @@ def episode(job: tuple) -> dict:
 
     Returns the scores and, for a valid mesh, its arrays in ``data.TeacherMesh`` form.
     """
+    from ..engine import record_decisions
     from ..errors import QuadfrontError
     from ..meshing import mesh
     from ..policy.sl import seed_noise
 
-    path, d, spec, ep_seed, noise = job
+    path, d, spec, ep_seed, noise, *record = job
     dom, size = _domain(spec)
     w = _weights(path)
     seed_noise(int(ep_seed))
     t0 = time.perf_counter()
     try:
-        m = mesh(dom, size, policy="sl", weights=w.arrays(noise), seed_value=int(ep_seed) % 2**31,
-                 validate=False)
+        with record_decisions() as decisions:
+            m = mesh(dom, size, policy="sl", weights=w.arrays(noise),
+                     seed_value=int(ep_seed) % 2**31, validate=False)
     except QuadfrontError as exc:
         return {"dom": d, "seed": ep_seed, "valid": False, "error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - a bug the noise found: counted, training goes on
@@ -162,7 +173,23 @@ def episode(job: tuple) -> dict:
         out["mesh"] = {"points": m.points, "quads": m.quads, "region": np.asarray(m.region),
                        "n_seeds": len(m.seeds.points), "loops": m.seeds.loops,
                        "seed_size": np.asarray(m.seeds.size, float), "size": float(size)}
+        if record and record[0]:
+            out["rows"] = decision_rows(decisions)
     return out
+
+
+def decision_rows(decisions: Sequence[np.ndarray]) -> dict[str, np.ndarray]:
+    """Rows for pi_a .. pi_d from the engine's decision records (``engine.record_decisions``)."""
+    from ..state import STATE_DIM
+
+    r = np.concatenate(decisions) if decisions else np.zeros((0, 6 + STATE_DIM))
+    x = r[:, 6:].astype(np.float32)
+    label = r[:, 1].astype(np.int8)
+    a, b = r[:, 0] == 0, r[:, 0] == 1
+    c, d = b & (label == 0), b & (label == 3)
+    return {"x_a": x[a], "y_a": label[a], "x_b": x[b], "y_b": label[b],
+            "x_c": x[c], "y_c": r[c, 2:4].astype(np.float32),
+            "x_d": x[d], "y_d": r[d, 2:6].astype(np.float32)}
 
 
 def replay_entry(job: tuple) -> dict[str, np.ndarray]:
@@ -210,6 +237,8 @@ class Store:
         index = {"k": self.k, "best": {str(d): v for d, v in self.best.items()}, "entries": []}
         for i, e in enumerate(self.all()):
             TeacherMesh(info={}, **e["mesh"]).save(tmp / f"{i:05d}.npz")
+            if "rows" in e:
+                np.savez(tmp / f"{i:05d}-rows.npz", **e["rows"])
             index["entries"].append({key: v for key, v in e.items() if key not in ("mesh", "rows")}
                                     | {"file": f"{i:05d}.npz"})
         (tmp / "index.json").write_text(json.dumps(index))
@@ -224,6 +253,10 @@ class Store:
         s = cls(index["k"])
         s.best = {int(d): v for d, v in index["best"].items()}
         for e in index["entries"]:
+            rows = folder / e["file"].replace(".npz", "-rows.npz")
+            if rows.exists():
+                with np.load(rows) as z:
+                    e["rows"] = {k: z[k] for k in z.files}
             t = TeacherMesh.load(folder / e.pop("file"))
             e["mesh"] = {"points": t.points, "quads": t.quads, "region": t.region,
                          "n_seeds": t.n_seeds, "loops": t.loops, "seed_size": t.seed_size,
@@ -364,7 +397,7 @@ def run(args: Args) -> dict:
     train_specs = [(family_of(args.seed, i), args.seed, i) for i in range(args.domains)]
     vseed = args.seed + VAL_SALT
     val_specs = [(family_of(vseed, i), vseed, i) for i in range(args.val_domains)]
-    noise = (args.eta, args.alpha, args.sigma2)
+    noise = (args.eta, args.alpha, args.sigma2) + ((1.0,) if args.explore == "greedy" else ())
     sl_rows = _sl_rows(args.sl_data)
     alphas = None
     if sl_rows is not None:
@@ -431,11 +464,15 @@ def run(args: Args) -> dict:
             rnd = state["round"] + 1
             t0 = time.perf_counter()
             rng = np.random.default_rng([args.seed, rnd])
-            jobs = [(str(cur), d, train_specs[d], int(rng.integers(1, 2**62)), noise)
+            record = args.rows == "decisions"
+            jobs = [(str(cur), d, train_specs[d], int(rng.integers(1, 2**62)), noise, record)
                     for d in doms for _ in range(args.episodes)]
             recs = run_jobs(jobs, f"round {rnd} episodes")
             kept = sum(store.offer(r) for r in recs)
             entries = store.all()
+            for e in entries:
+                if "rows" in e:             # --rows decisions: the episode's own
+                    rows_cache[id(e)] = e["rows"]
             todo = [e for e in entries if id(e) not in rows_cache]
             jobs_r = [(e, args.floor) for e in todo]
             for e, rows in zip(todo, pool.map(replay_entry, jobs_r, chunksize=1), strict=True):

@@ -165,13 +165,14 @@ class PolicyWeights:
         """Largest layer width (size of the scratch vectors of ``mlp_forward``)."""
         return int(max(t[:, 1].max() for t in self.table.values()))
 
-    def arrays(self, noise: tuple[float, float, float] | None = None) -> tuple[np.ndarray, ...]:
+    def arrays(self, noise: tuple[float, ...] | None = None) -> tuple[np.ndarray, ...]:
         """The engine's weight tuple: (params_a, table_a, .., params_d, table_d, noise).
 
         ``noise`` is (eta, alpha, sigma2) of the RL exploration (paper eqs. 9-10):
         pi_a / pi_b probabilities become eta p + (1 - eta) Dir(alpha) and the action is
-        sampled from them; pi_c / pi_d outputs get N(0, sigma2 I). None: deterministic
-        (most probable first, no noise), as ``quadfront mesh`` runs.
+        sampled from them; pi_c / pi_d outputs get N(0, sigma2 I). A fourth entry > 0 takes
+        the most probable action of the noisy probabilities instead of sampling it. None:
+        deterministic (most probable first, no noise), as ``quadfront mesh`` runs.
         """
         out: list[np.ndarray] = []
         for k in NET_NAMES:

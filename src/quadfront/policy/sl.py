@@ -101,22 +101,28 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
     At relax level 0 a candidate pi_a rejects gets no proposal (it goes to the back of
     the heap, as the paper's Algorithm 1); at higher levels the networks still rank
     first but pi_a no longer vetoes. With exploration noise (``W[8]``, eta < 1) pi_a's
-    accept and pi_b's first type are sampled from the noisy probabilities.
+    accept and pi_b's first type are sampled from the noisy probabilities (with a fourth
+    noise entry > 0, the most probable of them is taken instead).
+    ``out[7]`` is set to pi_a's verdict (1 accept, 0 reject) for the engine's recorder.
     """
     FN, LP = S[2], S[4]
     pa, ta, pb, tb, pc, tc, pd, td, noise = W
     eta, sigma = noise[0], math.sqrt(noise[2])
     explore = eta < 1.0
+    greedy = explore and noise.shape[0] > 3 and noise[3] > 0.0  # argmax of the noisy p
     state_vector(S, n, x, buf)
     o2 = out[:2]
     mlp_forward(x, pa, ta, o2, h, u)
     softmax_inplace(o2)
     if explore:
         _mix_dirichlet(o2, eta, noise[1])
-        if relax == 0 and np.random.random() >= o2[1]:
+        if relax == 0 and (o2[1] < 0.5 if greedy else np.random.random() >= o2[1]):
+            out[7] = 0.0
             return 0
     elif relax == 0 and o2[1] < 0.5:
+        out[7] = 0.0
         return 0
+    out[7] = 1.0
     o4 = out[:4]
     mlp_forward(x, pb, tb, o4, h, u)
     softmax_inplace(o4)
@@ -124,7 +130,7 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
         _mix_dirichlet(o4, eta, noise[1])
     probs = o4.copy()
     first = -1
-    if explore:  # sample the first type tried; the others follow most probable first
+    if explore and not greedy:  # sample the first type; the others follow most probable first
         r = np.random.random()
         acc = 0.0
         for i in range(4):
