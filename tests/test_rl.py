@@ -155,3 +155,42 @@ def test_greedy_exploration_changes_only_close_calls():
     sampled = [disagreement(NOISE, s) for s in (3, 4)]
     # greedy: pi_a's verdict flips only where the noise (1 - eta = 0.01) crosses 1/2
     assert max(greedy) < 0.03 and min(sampled) > 2 * max(greedy) + 0.02
+
+
+def test_local_reward_sees_an_ep_and_a_bad_quad_only_nearby():
+    from quadfront.learn.train_rl import local_reward
+
+    # a 6 x 6 grid of unit squares: every interior vertex regular, every quad square
+    n = 7
+    xy = np.array([(i, j) for j in range(n) for i in range(n)], float)
+    quads = np.array([(j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i)
+                      for j in range(n - 1) for i in range(n - 1)])
+    probe = np.array([(1.5, 1.5), (4.5, 4.5), (40.0, 40.0)])
+    r = local_reward(xy, quads, probe, 1.2)
+    assert r[:2] == pytest.approx([1.0, 1.0]) and np.isnan(r[2])
+    # shear the quads near (1.5, 1.5) by moving vertex (1, 1): squareness drops there only
+    moved = xy.copy()
+    moved[1 * n + 1] += (0.3, 0.2)
+    r2 = local_reward(moved, quads, probe, 1.2)
+    assert r2[0] < 0.95 and r2[1] == pytest.approx(1.0)
+
+
+def test_local_credit_keeps_decisions_where_the_episode_beat_the_base_mesh():
+    from quadfront.learn.train_rl import credited_rows, local_reward
+
+    spec = (family_of(1, 0), 1, 0)
+    w = str(default_path("sl"))
+    base = episode((w, 0, spec, 0, None, True))
+    rec = episode((w, 0, spec, 5, NOISE, True))
+    radius = 2.0 * base["mesh"]["size"]
+    assert all(len(v) == 0 for v in credited_rows(base, base, radius, 0.0).values())
+    got = credited_rows(rec, base, radius, 0.0)
+    p = rec["rows"]["p_b"]
+    adv = (local_reward(rec["mesh"]["points"], rec["mesh"]["quads"], p, radius)
+           - local_reward(base["mesh"]["points"], base["mesh"]["quads"], p, radius))
+    assert len(got["x_b"]) == int((np.nan_to_num(adv, nan=-1) > 0).sum()) > 0
+    assert len(got["x_b"]) < len(p)
+    # the reference vertices are in the domain's coordinates: on or inside the mesh
+    pts = rec["mesh"]["points"]
+    lo, hi = pts.min(0), pts.max(0)
+    assert np.all((p >= lo - 1e-9) & (p <= hi + 1e-9))

@@ -600,7 +600,10 @@ def _record(S, R, C, n, kind, label, PR, i, x):
             R[k, 2], R[k, 3] = encode_vertex(S, n, PR[i, 2], PR[i, 3])
         if t == T_TWO:
             R[k, 4], R[k, 5] = encode_vertex(S, n, PR[i, 4], PR[i, 5])
-    R[k, 6:] = x[:R.shape[1] - 6]
+    v = S[2][n, V]
+    R[k, 6] = S[0][v, 0]
+    R[k, 7] = S[0][v, 1]
+    R[k, 8:] = x[:R.shape[1] - 8]
     C[C_REC] = k + 1
 
 
@@ -613,9 +616,10 @@ def run(S, max_steps, max_pops, policy_kind, W, R):
     ``policy_kind`` 0 is the rule policy, 1 the learned one with weights ``W``
     (policy/sl.py; eight flat arrays, see policy/net.py).
 
-    ``R`` (rows, 6 + STATE_DIM) records the learned policy's decisions when it has rows
+    ``R`` (rows, 8 + STATE_DIM) records the learned policy's decisions when it has rows
     (``record_decisions``): per row kind (0 pi_a, 1 pi_b), label (accept, or type - 1),
-    the new vertices in ``encode_vertex`` coordinates (types 1 and 4), then the state.
+    the new vertices in ``encode_vertex`` coordinates (types 1 and 4), the reference
+    vertex P0 (the engine's coordinates), then the state.
     """
     FN, LP, C = S[2], S[4], S[12]
     PR = np.zeros((PR_ROWS, PR_COLS))
@@ -723,7 +727,7 @@ _RECORDS: list | None = None
 @contextmanager
 def record_decisions():
     """Within the block, every run of a learned policy appends its decisions to the list
-    yielded: one array (rows, 6 + STATE_DIM) per region, in ``run``'s recorder layout."""
+    yielded: one array (rows, 8 + STATE_DIM) per region, in ``run``'s recorder layout."""
     global _RECORDS
     prev, _RECORDS = _RECORDS, []
     try:
@@ -757,7 +761,7 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
                           size_cells=size_cells)
     kind = 0 if weights is None else 1
     rec = _RECORDS is not None and weights is not None
-    R = np.zeros((6 * max_steps + 1000 if rec else 0, 6 + STATE_DIM))
+    R = np.zeros((6 * max_steps + 1000 if rec else 0, 8 + STATE_DIM))
     W = dummy_weights() if weights is None else weights
     run(S, max_steps, 40 * max_steps + 100_000, kind, W, R)
     if rec:

@@ -16,7 +16,9 @@ Starting from the SL networks (the shipped ``sl.npz`` or ``--sl``), every round
    issue #3) into rows for pi_a .. pi_d (or, with ``--rows decisions``, takes the
    decisions the networks made in those episodes, recorded by the engine) and
    fine-tunes the current networks on them (focal loss / MSE as SL, small
-   learning rate);
+   learning rate); with ``--credit local`` it instead fine-tunes on every
+   episode's decisions whose neighbourhood came out better than in the
+   noise-free mesh (``local_reward``: eqs. 11-12 restricted to a disc);
 4. evaluates the noise-free policy on the training domains and on separate
    validation domains (R_fin, EP fraction, mean scaled Jacobian).
 
@@ -99,6 +101,14 @@ class Args:
     region-split last resort (their meshes are the fallbacks', nothing to learn from)"""
     floor: float = 0.5
     """a kept mesh's quad below this scaled Jacobian gives no pi_b / pi_c / pi_d row (replay)"""
+    credit: str = "mesh"
+    """what a round learns from: "mesh" (Algorithm 2: the kept meshes, as ``--rows`` says) or
+    "local" (every episode's decisions whose neighbourhood, ``--radius`` element sizes, came
+    out better than in the noise-free mesh: a reward per decision; implies decision rows)"""
+    radius: float = 2.0
+    """--credit local: radius of a decision's neighbourhood, in element sizes"""
+    margin: float = 0.0
+    """--credit local: how much better a neighbourhood must be for its decisions to count"""
     rows: str = "replay"
     """rows of a kept mesh: "replay" (the dataset extraction of issue #3 over the final mesh)
     or "decisions" (the episode's own network decisions as the engine made them: pi_a's
@@ -174,22 +184,73 @@ def episode(job: tuple) -> dict:
                        "n_seeds": len(m.seeds.points), "loops": m.seeds.loops,
                        "seed_size": np.asarray(m.seeds.size, float), "size": float(size)}
         if record and record[0]:
-            out["rows"] = decision_rows(decisions)
+            x0, y0, x1, y1 = dom.bounds       # the engine's frame (meshing.mesh)
+            frame = (np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)]), max(x1 - x0, y1 - y0))
+            out["rows"] = decision_rows(decisions, frame)
     return out
 
 
-def decision_rows(decisions: Sequence[np.ndarray]) -> dict[str, np.ndarray]:
-    """Rows for pi_a .. pi_d from the engine's decision records (``engine.record_decisions``)."""
+def decision_rows(decisions: Sequence[np.ndarray],
+                  frame: tuple[np.ndarray, float] = (np.zeros(2), 1.0)) -> dict[str, np.ndarray]:
+    """Rows for pi_a .. pi_d from the engine's decision records (``engine.record_decisions``).
+
+    ``p_a`` .. ``p_d`` are the reference vertices, mapped out of the engine's coordinates by
+    ``frame`` (center, scale: ``meshing.mesh``'s normalisation) into the domain's.
+    """
     from ..state import STATE_DIM
 
-    r = np.concatenate(decisions) if decisions else np.zeros((0, 6 + STATE_DIM))
-    x = r[:, 6:].astype(np.float32)
+    r = np.concatenate(decisions) if decisions else np.zeros((0, 8 + STATE_DIM))
+    x = r[:, 8:].astype(np.float32)
+    p = r[:, 6:8] * frame[1] + frame[0]
     label = r[:, 1].astype(np.int8)
     a, b = r[:, 0] == 0, r[:, 0] == 1
     c, d = b & (label == 0), b & (label == 3)
-    return {"x_a": x[a], "y_a": label[a], "x_b": x[b], "y_b": label[b],
-            "x_c": x[c], "y_c": r[c, 2:4].astype(np.float32),
-            "x_d": x[d], "y_d": r[d, 2:6].astype(np.float32)}
+    return {"x_a": x[a], "y_a": label[a], "p_a": p[a], "x_b": x[b], "y_b": label[b], "p_b": p[b],
+            "x_c": x[c], "y_c": r[c, 2:4].astype(np.float32), "p_c": p[c],
+            "x_d": x[d], "y_d": r[d, 2:6].astype(np.float32), "p_d": p[d]}
+
+
+def local_reward(points: np.ndarray, quads: np.ndarray, xy: np.ndarray,
+                 radius: float) -> np.ndarray:
+    """The rewards of eqs. 11-12 restricted to a disc about each point of ``xy``.
+
+    Mean squareness R^s of the quads whose centroid is within ``radius``, times one minus
+    the EP fraction of the interior vertices within it; NaN where no quad is that close.
+    """
+    from ..quality import boundary_vertex_mask, per_quad_rs, valence
+
+    rs = per_quad_rs(points, quads)
+    cen = points[quads].mean(axis=1)
+    val = valence(points, quads)
+    inner = (val > 0) & ~boundary_vertex_mask(points, quads)
+    vp, vep = points[inner], (val[inner] != 4).astype(float)
+    out = np.full(len(xy), np.nan)
+    r2 = radius * radius
+    for i in range(0, len(xy), 256):
+        q = xy[i:i + 256]
+        near_q = ((q[:, None, :] - cen[None]) ** 2).sum(-1) < r2
+        near_v = ((q[:, None, :] - vp[None]) ** 2).sum(-1) < r2
+        nq, nv = near_q.sum(1), near_v.sum(1)
+        mean_rs = (near_q * rs).sum(1) / np.maximum(nq, 1)
+        ep = (near_v * vep).sum(1) / np.maximum(nv, 1)
+        out[i:i + 256] = np.where(nq > 0, mean_rs * (1.0 - ep), np.nan)
+    return out
+
+
+def credited_rows(rec: dict, base: dict, radius: float, margin: float) -> dict[str, np.ndarray]:
+    """The decisions of episode ``rec`` whose neighbourhood in its final mesh scores better
+    (``local_reward`` above ``margin`` more) than the same place in ``base``'s mesh (the
+    noise-free mesh of the same networks): ``--credit local``."""
+    m, b, rows = rec["mesh"], base["mesh"], rec["rows"]
+    out = {}
+    for k in ("a", "b", "c", "d"):
+        p = rows[f"p_{k}"]
+        adv = local_reward(m["points"], m["quads"], p, radius) \
+            - local_reward(b["points"], b["quads"], p, radius)
+        keep = np.nan_to_num(adv, nan=-1.0) > margin
+        for f in ("x", "y", "p"):
+            out[f"{f}_{k}"] = rows[f"{f}_{k}"][keep]
+    return out
 
 
 def replay_entry(job: tuple) -> dict[str, np.ndarray]:
@@ -460,11 +521,12 @@ def run(args: Args) -> dict:
               f"(families {sorted({train_specs[d][0] for d in doms})}); validation: "
               f"{len(state.get('val_domains', val_specs))} of {len(val_specs)}")
         rows_cache: dict[int, dict] = {}
+        base: dict[int, dict] = {}      # --credit local: the noise-free meshes of the networks
         while state["round"] < args.rounds:
             rnd = state["round"] + 1
             t0 = time.perf_counter()
             rng = np.random.default_rng([args.seed, rnd])
-            record = args.rows == "decisions"
+            record = args.rows == "decisions" or args.credit == "local"
             jobs = [(str(cur), d, train_specs[d], int(rng.integers(1, 2**62)), noise, record)
                     for d in doms for _ in range(args.episodes)]
             recs = run_jobs(jobs, f"round {rnd} episodes")
@@ -484,6 +546,14 @@ def run(args: Args) -> dict:
             if entries:
                 for key in rows_cache[id(entries[0])]:
                     merged[key] = np.concatenate([rows_cache[id(e)][key] for e in entries])
+            if args.credit == "local":
+                if not base:
+                    base.update({r["dom"]: r for r in evaluate(cur)[0] if r.get("valid")})
+                parts = [credited_rows(r, base[r["dom"]], args.radius * r["mesh"]["size"],
+                                       args.margin)
+                         for r in recs if r.get("valid") and r["dom"] in base]
+                merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} \
+                    if parts else {}
             layers = policy_net.load_weights(cur).layers()
             if merged and sl_rows is not None:
                 merged = _mix(merged, sl_rows, args.sl_mix, np.random.default_rng([args.seed, rnd, 3]))
@@ -494,6 +564,7 @@ def run(args: Args) -> dict:
             else:
                 counts = {}
             tr, va = evaluate(cur)
+            base = {r["dom"]: r for r in tr if r.get("valid")}
             h = {"round": rnd, "train": _summary([r for r in tr if r["dom"] in doms]),
                  "val": _summary(va), "store_r_fin": float(np.mean(list(store.best.values()))),
                  "kept": kept, "episodes": len(recs),
