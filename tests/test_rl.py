@@ -194,3 +194,19 @@ def test_local_credit_keeps_decisions_where_the_episode_beat_the_base_mesh():
     pts = rec["mesh"]["points"]
     lo, hi = pts.min(0), pts.max(0)
     assert np.all((p >= lo - 1e-9) & (p <= hi + 1e-9))
+
+
+@pytest.mark.parametrize("opts", [{"rows": "decisions", "explore": "greedy"}, {"credit": "local"}])
+def test_tiny_rl_run_with_decision_rows(tmp_path, opts):
+    pytest.importorskip("torch")
+    pytest.importorskip("tqdm")
+    from quadfront.learn.train_rl import Args, run
+
+    args = Args(domains=2, val_domains=1, rounds=1, episodes=2, workers=1, epochs=1,
+                checkpoint=str(tmp_path / "ck"), out=str(tmp_path / "rl.npz"), **opts)
+    state = run(args)
+    assert state["round"] == 1
+    rows = state["history"][1]["rows"]
+    assert rows and rows["a"] > 0 and rows["b"] > 0   # the decisions reached the fine-tuning
+    m = qf.mesh(*make_domain("holes", 3, 1), policy="sl", weights=tmp_path / "rl.npz")
+    assert m.validate() == []
