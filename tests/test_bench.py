@@ -14,6 +14,7 @@ import pytest
 import shapely
 from shapely.geometry import Polygon
 
+import quadfront as qf
 from quadfront.bench.runner import main, run_cases, summarize
 from quadfront.bench.suites import (
     Case,
@@ -182,6 +183,22 @@ def test_quality_side_by_side_with_gmsh(flag: str, capsys) -> None:
     assert re.search(r"quadfront: valid \d+/2", text)
     assert re.search(r"gmsh \(subdivision.*\): valid \d+/2", text)
     assert "g_sj_worst" in text
+
+
+def test_quality_with_a_weights_file(tmp_path, capsys) -> None:
+    from quadfront.policy.net import default_path
+
+    rl, out = default_path("rl"), tmp_path / "q.json"
+    assert main(["quality", "--only", "l_shape", "--policy", "sl", "--weights", str(rl),
+                 "--jobs", "1", "--quiet", "--json", str(out)]) == 0
+    assert str(rl) in capsys.readouterr().out
+    [case] = json.loads(out.read_text())["cases"]
+    ref = qf.mesh(heldout(names=["l_shape"])[0].domain, case["size"], policy="rl")
+    sl = qf.mesh(heldout(names=["l_shape"])[0].domain, case["size"], policy="sl")
+    assert len(ref.quads) != len(sl.quads)                      # so the counts tell them apart
+    assert case["valid"] and case["quads"] == len(ref.quads)    # the file's networks meshed it
+    assert main(["quality", "--only", "l_shape", "--weights", str(rl), "--jobs", "0"]) == 2
+    assert "needs --policy sl or rl" in capsys.readouterr().err
 
 
 def test_quality_unknown_case(capsys) -> None:

@@ -76,6 +76,7 @@ class Task:
     policy: str = "rules"
     gmsh_seeds: bool = False
     cleanup: bool = True
+    weights: str | None = None
 
 
 def case_record(case: Case) -> dict[str, Any]:
@@ -84,8 +85,11 @@ def case_record(case: Case) -> dict[str, Any]:
             "min_angle": min_corner_angle(case.domain)}
 
 
-def run_quadfront(case: Case, policy: str = "rules", cleanup: bool = True) -> dict[str, Any]:
+def run_quadfront(case: Case, policy: str = "rules", cleanup: bool = True,
+                  weights: str | None = None) -> dict[str, Any]:
     """Mesh (unvalidated) then validate one case; a JSON-able record of the numbers.
+
+    ``weights``: a weights ``.npz`` for a learned policy instead of the shipped one.
 
     Exceptions become ``error`` strings: the engine is allowed to fail, the benchmark is not.
     """
@@ -94,7 +98,8 @@ def run_quadfront(case: Case, policy: str = "rules", cleanup: bool = True) -> di
     try:
         from quadfront.meshing import mesh
 
-        m = mesh(case.domain, case.size, policy=policy, validate=False, cleanup=cleanup)
+        m = mesh(case.domain, case.size, policy=policy, validate=False, cleanup=cleanup,
+                 weights=weights)
         rec["wall_s"] = time.perf_counter() - t0
         rec.update(_mesh_numbers(m.points, m.quads, m.info.get("time_s")))
         rec["time_s"] = float(m.info.get("time_s", rec["wall_s"]))
@@ -160,7 +165,7 @@ def run_task(task: Task) -> dict[str, Any]:
     """The record of one task (see `run_quadfront`, `run_gmsh`)."""
     if task.mesher == "gmsh":
         return run_gmsh(task.case, seeds=task.gmsh_seeds)
-    return run_quadfront(task.case, task.policy, task.cleanup)
+    return run_quadfront(task.case, task.policy, task.cleanup, task.weights)
 
 
 # --------------------------------------------------------------------------- worker pool
@@ -301,7 +306,7 @@ def run_tasks(tasks: Sequence[Any], *, jobs: int = 2, timeout: float | None = No
 
 def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = False,
               gmsh_seeds: bool = False, jobs: int = 2, timeout: float | None = None,
-              cleanup: bool = True,
+              cleanup: bool = True, weights: str | None = None,
               progress: Callable[[str, str, dict[str, Any]], None] | None = None
               ) -> list[dict[str, Any]]:
     """One record per case, in case order: the case, quadfront's numbers, ``gmsh`` (if asked).
@@ -310,7 +315,7 @@ def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = Fals
     """
     tasks = []
     for case in cases:
-        tasks.append(Task(case, "quadfront", policy, cleanup=cleanup))
+        tasks.append(Task(case, "quadfront", policy, cleanup=cleanup, weights=weights))
         if gmsh:
             tasks.append(Task(case, "gmsh", policy, gmsh_seeds))
 
@@ -496,11 +501,16 @@ def _cmd_quality(args: argparse.Namespace) -> int:
         names = [n for n in names if n in wanted]
     if args.limit is not None:
         names = names[: max(0, args.limit)]
+    if args.weights and (args.policy == "rules" or not Path(args.weights).is_file()):
+        print(f"error: --weights {args.weights} needs --policy sl or rl and an existing file",
+              file=sys.stderr)
+        return 2
     cases = suite.cases(seed=args.seed, names=names)
     gmsh = args.gmsh or args.gmsh_seeds
     peer = ", with gmsh" + (" on quadfront's seeds" if args.gmsh_seeds else "") if gmsh else ""
-    print(f"suite {args.suite} (seed {args.seed}): {len(cases)} cases, policy {args.policy}, "
-          f"{args.jobs} jobs{peer}", flush=True)
+    weights = f" ({args.weights})" if args.weights else ""
+    print(f"suite {args.suite} (seed {args.seed}): {len(cases)} cases, policy {args.policy}"
+          f"{weights}, {args.jobs} jobs{peer}", flush=True)
     finished = 0
     n_tasks = len(cases) * (2 if gmsh else 1)
 
@@ -513,12 +523,12 @@ def _cmd_quality(args: argparse.Namespace) -> int:
 
     records = run_cases(cases, policy=args.policy, gmsh=gmsh, gmsh_seeds=args.gmsh_seeds,
                         jobs=args.jobs, timeout=args.timeout, progress=progress,
-                        cleanup=not args.no_cleanup)
+                        cleanup=not args.no_cleanup, weights=args.weights)
     summary = summarize(records)
     _print_quality(records, summary, sys.stdout, seeds=args.gmsh_seeds)
     if args.json:
         payload = {"suite": args.suite, "seed": args.seed, "policy": args.policy,
-                   "gmsh": "seeds" if args.gmsh_seeds else ("domain" if gmsh else None),
+                   "weights": args.weights, "gmsh": "seeds" if args.gmsh_seeds else ("domain" if gmsh else None),
                    "cases": records, "summary": summary}
         Path(args.json).write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")
@@ -675,6 +685,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--suite", default="heldout", choices=sorted(SUITES))
     q.add_argument("--seed", type=int, default=12345, help="seed of the suite's generators")
     q.add_argument("--policy", default="rules")
+    q.add_argument("--weights", metavar="NPZ",
+                   help="weights file of a learned policy (e.g. a `train rl --out`) instead of "
+                        "the shipped one; with --policy sl or rl")
     q.add_argument("--no-cleanup", action="store_true",
                    help="mesh without the topological clean-up of extraordinary points")
     q.add_argument("--jobs", type=int, default=2,
