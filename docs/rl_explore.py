@@ -69,8 +69,7 @@ def main() -> None:
     with cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
         base = list(ex.map(train_rl.episode, [(a.weights, d, s, 0, None)
                                               for d, s in enumerate(specs)], chunksize=1))
-        usable = [r["dom"] for r in base if r.get("valid") and r["quads"] <= 1500
-                  and r["sj_mean"] >= 0.75 and not r["region_split"]]
+        usable = [r["dom"] for r in base if train_rl.usable(r, train_rl.Args())]
         jobs = [(a.weights, d, specs[d], int(rng.integers(1, 2**62)), noise)
                 for d in usable for _ in range(a.episodes)]
         noisy = list(ex.map(train_rl.episode, jobs, chunksize=1))
@@ -156,6 +155,8 @@ def heldout(a, noise: tuple, rng: np.random.Generator) -> None:
 
 
 def _summary(recs: list[dict]) -> tuple[float, float, float]:
+    """Mean EP fraction, scaled Jacobian and R_fin of the valid records (held-out records
+    carry no fallback counts, so not ``train_rl._summary``)."""
     ok = [r for r in recs if r.get("valid")]
     return (float(np.mean([r["ep_frac"] for r in ok])), float(np.mean([r["sj_mean"] for r in ok])),
             float(np.mean([r["r_fin"] for r in ok])))
@@ -166,12 +167,10 @@ def null(a) -> None:
     from pathlib import Path
 
     from quadfront.bench.suites import heldout_names
-    from quadfront.learn.train_sl import class_weights
-
     sl = train_rl._sl_rows("")
     if sl is None:
         raise SystemExit("--null needs the SL dataset in the cache (`quadfront train data`)")
-    alphas = {k: class_weights(sl[f"y_{k}"], n) for k, n in (("a", 2), ("b", 4))}
+    alphas = train_rl.sl_alphas(sl)
     names = heldout_names()
     vseed = 1 + train_rl.VAL_SALT
     vspecs = [(family_of(vseed, i), vseed, i) for i in range(train_rl.Args.val_domains)]
@@ -188,8 +187,7 @@ def null(a) -> None:
         # the validation domains the trainer uses (its filter on the SL meshes)
         vdoms = [r["dom"] for r in ex.map(train_rl.episode, [(a.weights, d, s, 0, None)
                                                              for d, s in enumerate(vspecs)])
-                 if r.get("valid") and r["quads"] <= train_rl.Args.max_quads
-                 and r["sj_mean"] >= train_rl.Args.min_sj and not r["region_split"]]
+                 if train_rl.usable(r, train_rl.Args())]
         h0, v0 = measure(ex, a.weights)
         print(f"SL: held-out EP {100 * h0[0]:.2f} % SJ {h0[1]:.3f} R_fin {h0[2]:.3f}; validation "
               f"R_fin {v0[2]:.3f}")
@@ -224,8 +222,6 @@ def fit(doms: list[int], best_of: dict, base: list[dict], specs: list, a) -> Non
     import tempfile
     from pathlib import Path
 
-    from quadfront.learn.train_sl import class_weights
-
     parts: dict[str, list] = {}
     for d in doms:
         if d not in best_of:
@@ -238,7 +234,7 @@ def fit(doms: list[int], best_of: dict, base: list[dict], specs: list, a) -> Non
         sl = train_rl._sl_rows("")
         if sl is not None:
             rows = train_rl._mix(rows, sl, a.sl_mix, np.random.default_rng(0))
-            alphas = {k: class_weights(sl[f"y_{k}"], n) for k, n in (("a", 2), ("b", 4))}
+            alphas = train_rl.sl_alphas(sl)
     args = train_rl.Args(lr=a.lr, epochs=a.epochs, batch=a.batch)
     layers, counts = train_rl._fine_tune(net.load_weights(a.weights).layers(), rows, args, 1,
                                          alphas)

@@ -182,6 +182,7 @@ def test_local_credit_keeps_decisions_where_the_episode_beat_the_base_mesh():
     w = str(default_path("sl"))
     base = episode((w, 0, spec, 0, None, True))
     rec = episode((w, 0, spec, 5, NOISE, True))
+    assert base["valid"] and rec["valid"]
     radius = 2.0 * base["mesh"]["size"]
     assert all(len(v) == 0 for v in credited_rows(base, base, radius, 0.0).values())
     got = credited_rows(rec, base, radius, 0.0)

@@ -124,6 +124,13 @@ def _check_options(size, policy, max_elements):
 LAYER_TARGETS = {"holes": ("hole",), "outer": ("outer",), "all": ("hole", "outer")}
 
 
+def engine_frame(bounds) -> tuple[np.ndarray, float]:
+    """(center, scale) of the engine's coordinates: ``(x - center) / scale``, the domain's
+    bounding box centred at 0 with its larger side 1."""
+    xmin, ymin, xmax, ymax = bounds
+    return np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax)]), max(xmax - xmin, ymax - ymin)
+
+
 def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY, seed_value: int = 0,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
@@ -151,8 +158,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     if size < 1e-9 * span:
         raise SizeError(f"size {size:g} is absurdly small for a domain {span:g} across")
     seeds = seed(dom, size, max_elements=max_elements)
-    center = np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax)])
-    scale = span
+    center, scale = engine_frame(dom.bounds)
     pts_n = (seeds.points - center) / scale
     size_n = size / scale
     sizes_n = np.asarray(seeds.size, float) / scale

@@ -153,7 +153,7 @@ def episode(job: tuple) -> dict:
     """
     from ..engine import record_decisions
     from ..errors import QuadfrontError
-    from ..meshing import mesh
+    from ..meshing import engine_frame, mesh
     from ..policy.sl import seed_noise
 
     path, d, spec, ep_seed, noise, *record = job
@@ -184,9 +184,7 @@ def episode(job: tuple) -> dict:
                        "n_seeds": len(m.seeds.points), "loops": m.seeds.loops,
                        "seed_size": np.asarray(m.seeds.size, float), "size": float(size)}
         if record and record[0]:
-            x0, y0, x1, y1 = dom.bounds       # the engine's frame (meshing.mesh)
-            frame = (np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)]), max(x1 - x0, y1 - y0))
-            out["rows"] = decision_rows(decisions, frame)
+            out["rows"] = decision_rows(decisions, engine_frame(dom.bounds))
     return out
 
 
@@ -195,7 +193,7 @@ def decision_rows(decisions: Sequence[np.ndarray],
     """Rows for pi_a .. pi_d from the engine's decision records (``engine.record_decisions``).
 
     ``p_a`` .. ``p_d`` are the reference vertices, mapped out of the engine's coordinates by
-    ``frame`` (center, scale: ``meshing.mesh``'s normalisation) into the domain's.
+    ``frame`` (``meshing.engine_frame``) into the domain's.
     """
     from ..state import STATE_DIM
 
@@ -329,6 +327,20 @@ class Store:
 # ---------------------------------------------------------------- the loop
 
 
+def usable(rec: dict, args: Args) -> bool:
+    """A domain to train or validate on: its noise-free mesh is valid, at most ``max_quads``,
+    of mean scaled Jacobian >= ``min_sj`` and without the region-split last resort."""
+    return bool(rec.get("valid") and rec["quads"] <= args.max_quads
+                and rec["sj_mean"] >= args.min_sj and not rec["region_split"])
+
+
+def sl_alphas(sl_rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The SL dataset's class weights of pi_a and pi_b (``train_sl.class_weights``)."""
+    from .train_sl import class_weights
+
+    return {k: class_weights(sl_rows[f"y_{k}"], n) for k, n in (("a", 2), ("b", 4))}
+
+
 def _summary(recs: Sequence[dict]) -> dict:
     ok = [r for r in recs if r.get("valid")]
     return {"valid": len(ok), "n": len(recs), "crashes": sum(bool(r.get("crash")) for r in recs),
@@ -460,11 +472,7 @@ def run(args: Args) -> dict:
     val_specs = [(family_of(vseed, i), vseed, i) for i in range(args.val_domains)]
     noise = (args.eta, args.alpha, args.sigma2) + ((1.0,) if args.explore == "greedy" else ())
     sl_rows = _sl_rows(args.sl_data)
-    alphas = None
-    if sl_rows is not None:
-        from .train_sl import class_weights
-
-        alphas = {k: class_weights(sl_rows[f"y_{k}"], n) for k, n in (("a", 2), ("b", 4))}
+    alphas = None if sl_rows is None else sl_alphas(sl_rows)
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(max_workers=max(1, args.workers), mp_context=ctx)
 
@@ -484,6 +492,7 @@ def run(args: Args) -> dict:
         return tr, va
 
     state: dict = {}
+    base: dict[int, dict] = {}          # --credit local: the current networks' noise-free meshes
     try:
         if args.resume and state_file.exists() and cur.exists():
             state = json.loads(state_file.read_text())
@@ -492,12 +501,9 @@ def run(args: Args) -> dict:
         else:
             shutil.copyfile(sl_path, cur)
             tr, va = evaluate(cur)
-            def usable(r: dict) -> bool:
-                return bool(r["valid"] and r["quads"] <= args.max_quads
-                            and r["sj_mean"] >= args.min_sj and not r["region_split"])
-
-            keep = [usable(r) for r in tr]
-            vkeep = [usable(r) for r in va]
+            keep = [usable(r, args) for r in tr]
+            vkeep = [usable(r, args) for r in va]
+            base.update({r["dom"]: r for r, k in zip(tr, keep, strict=True) if k})
             va = [r for r, k in zip(va, vkeep, strict=True) if k]
             store = Store(args.top_k)
             for r, k in zip(tr, keep, strict=True):
@@ -521,7 +527,6 @@ def run(args: Args) -> dict:
               f"(families {sorted({train_specs[d][0] for d in doms})}); validation: "
               f"{len(state.get('val_domains', val_specs))} of {len(val_specs)}")
         rows_cache: dict[int, dict] = {}
-        base: dict[int, dict] = {}      # --credit local: the noise-free meshes of the networks
         while state["round"] < args.rounds:
             rnd = state["round"] + 1
             t0 = time.perf_counter()
@@ -531,7 +536,7 @@ def run(args: Args) -> dict:
                     for d in doms for _ in range(args.episodes)]
             recs = run_jobs(jobs, f"round {rnd} episodes")
             kept = sum(store.offer(r) for r in recs)
-            entries = store.all()
+            entries = store.all() if args.credit == "mesh" else []
             for e in entries:
                 if "rows" in e:             # --rows decisions: the episode's own
                     rows_cache[id(e)] = e["rows"]
@@ -542,18 +547,18 @@ def run(args: Args) -> dict:
             live = {id(e) for e in entries}
             for key in [k for k in rows_cache if k not in live]:
                 del rows_cache[key]
-            merged: dict[str, np.ndarray] = {}
-            if entries:
-                for key in rows_cache[id(entries[0])]:
-                    merged[key] = np.concatenate([rows_cache[id(e)][key] for e in entries])
             if args.credit == "local":
-                if not base:
-                    base.update({r["dom"]: r for r in evaluate(cur)[0] if r.get("valid")})
+                if not base:                # resumed: the current networks' noise-free meshes
+                    base.update({r["dom"]: r for r in run_jobs(
+                        [(str(cur), d, train_specs[d], 0, None) for d in doms], "eval")
+                        if r.get("valid")})
                 parts = [credited_rows(r, base[r["dom"]], args.radius * r["mesh"]["size"],
                                        args.margin)
                          for r in recs if r.get("valid") and r["dom"] in base]
-                merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} \
-                    if parts else {}
+            else:
+                parts = [rows_cache[id(e)] for e in entries]
+            merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} \
+                if parts else {}
             layers = policy_net.load_weights(cur).layers()
             if merged and sl_rows is not None:
                 merged = _mix(merged, sl_rows, args.sl_mix, np.random.default_rng([args.seed, rnd, 3]))
