@@ -26,6 +26,17 @@ does a fine-tuning that carries no RL signal do to the meshes?
 quality`` instead (the domains the policies are judged on; their sizes, clean-up on), and
 ``--explore greedy`` takes the most probable action of the noisy pi_a / pi_b probabilities
 instead of sampling it (``train rl --explore greedy``).
+
+``--counterfactual 200`` measures what one decision is worth. Per usable training domain it
+meshes the noise-free mesh and 200 counterfactual episodes, each the same front with one
+decision changed (``policy.sl.force_noise``: a candidate pi_a accepted is rejected, or the
+reverse, or pi_b's second most probable type goes first) and the rest decided by the
+networks as usual. It prints, per kind of change, how often the mesh changed and how often
+it came out better (R_fin, EP fraction, and ``train_rl.local_reward`` within 2 element sizes
+of the changed vertex); then whether "better" can be predicted from the state the networks
+see: the ROC AUC of a small classifier trained on the other domains' decisions (five folds by
+domain; 0.5 is chance). A policy can only learn the part of a decision's worth its state
+predicts.
 """
 from __future__ import annotations
 
@@ -57,6 +68,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=4, help="--null: fine-tunings per run")
     ap.add_argument("--rows", type=int, default=15000, help="--null: SL rows per network")
     ap.add_argument("--explore", choices=("sample", "greedy"), default="sample")
+    ap.add_argument("--counterfactual", type=int, default=0,
+                    help="episodes per domain with one decision changed")
     a = ap.parse_args()
     specs = [(family_of(1, i), 1, i) for i in range(a.domains)]
     noise = (train_rl.Args.eta, train_rl.Args.alpha, train_rl.Args.sigma2) \
@@ -66,6 +79,8 @@ def main() -> None:
         return null(a)
     if a.heldout:
         return heldout(a, noise, rng)
+    if a.counterfactual:
+        return counterfactual(a, specs, rng)
     with cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
         base = list(ex.map(train_rl.episode, [(a.weights, d, s, 0, None)
                                               for d, s in enumerate(specs)], chunksize=1))
@@ -216,6 +231,90 @@ def null(a) -> None:
           f"{100 * hep.min():.2f}-{100 * hep.max():.2f}) against SL's {100 * h0[0]:.2f} %; the one "
           f"with the best validation R_fin ({vr[pick]:.3f} against SL's {v0[2]:.3f}) has held-out "
           f"EP {100 * hep[pick]:.2f} %")
+
+
+CHANGES = ("accepted -> rejected", "rejected -> accepted", "second type first")
+
+
+def counterfactual(a, specs: list, rng: np.random.Generator) -> None:
+    from quadfront.policy.sl import force_noise
+
+    targs = train_rl.Args()
+    with cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
+        base = list(ex.map(train_rl.episode, [(a.weights, d, s, 0, None, True)
+                                              for d, s in enumerate(specs)], chunksize=1))
+        base = {r["dom"]: r for r in base if train_rl.usable(r, targs)}
+        jobs, meta = [], []
+        for d, b in base.items():
+            acc = b["rows"]["y_a"]
+            for k in rng.choice(len(acc), min(a.counterfactual, len(acc)), replace=False):
+                change = int(rng.integers(0, 2)) if acc[k] else 0
+                jobs.append((a.weights, d, specs[d], 0, force_noise(int(k), change)))
+                meta.append((d, int(k), 2 if change else int(not acc[k])))
+        res = list(ex.map(train_rl.episode, jobs, chunksize=8))
+    xs, kinds, doms, dv = [], [], [], []
+    for (d, k, kind), r in zip(meta, res, strict=True):
+        b = base[d]
+        if not r.get("valid"):
+            continue
+        p, h = b["rows"]["p_a"][k:k + 1], 2.0 * b["mesh"]["size"]
+        loc = (train_rl.local_reward(r["mesh"]["points"], r["mesh"]["quads"], p, h)
+               - train_rl.local_reward(b["mesh"]["points"], b["mesh"]["quads"], p, h))[0]
+        changed = len(r["mesh"]["quads"]) != len(b["mesh"]["quads"]) or \
+            not np.allclose(r["mesh"]["points"], b["mesh"]["points"])
+        xs.append(b["rows"]["x_a"][k])
+        kinds.append(kind)
+        doms.append(d)
+        dv.append((changed, r["r_fin"] - b["r_fin"], b["ep_frac"] - r["ep_frac"],
+                   np.nan_to_num(loc)))
+    x, kinds, doms, dv = np.array(xs), np.array(kinds), np.array(doms), np.array(dv)
+    print(f"{len(base)} domains, {len(res)} counterfactual episodes "
+          f"({len(res) - len(x)} invalid)")
+    for kind, name in enumerate(CHANGES):
+        m = kinds == kind
+        ch = m & (dv[:, 0] > 0)
+        if not ch.any():
+            continue
+        better = [f"{100 * np.mean(dv[ch, c] > 0):.0f} %" for c in (1, 2, 3)]
+        aucs = [_fold_auc(x[ch], dv[ch, c] > 0, doms[ch]) for c in (1, 2, 3)]
+        print(f"{name:22s} n {m.sum():5d}, mesh changed {100 * ch.sum() / m.sum():3.0f} %; of the "
+              f"changed: better by R_fin {better[0]}, by EP {better[1]}, locally {better[2]} "
+              f"(mean R_fin change {dv[ch, 1].mean():+.4f}); predicted from the state: AUC "
+              f"{aucs[0]:.3f} / {aucs[1]:.3f} / {aucs[2]:.3f}")
+
+
+def _auc(score: np.ndarray, y: np.ndarray) -> float:
+    r = np.empty(len(score))
+    r[np.argsort(score)] = np.arange(len(score))
+    pos = y.astype(bool)
+    return float((r[pos].mean() - (pos.sum() - 1) / 2) / max((~pos).sum(), 1))
+
+
+def _fold_auc(x: np.ndarray, y: np.ndarray, groups: np.ndarray, folds: int = 5) -> float:
+    """ROC AUC of a small classifier (one hidden layer of 32) over folds by domain."""
+    import torch
+
+    if len(x) < 50 or y.all() or not y.any():
+        return float("nan")
+    torch.manual_seed(0)
+    g = np.unique(groups)
+    np.random.default_rng(0).shuffle(g)
+    score = np.zeros(len(x))
+    for part in np.array_split(g, folds):
+        te = np.isin(groups, part)
+        mu, sd = x[~te].mean(0), x[~te].std(0) + 1e-6
+        model = torch.nn.Sequential(torch.nn.Linear(x.shape[1], 32), torch.nn.ReLU(),
+                                    torch.nn.Linear(32, 1))
+        opt = torch.optim.Adam(model.parameters(), 1e-3, weight_decay=1e-3)
+        xt = torch.tensor((x[~te] - mu) / sd, dtype=torch.float32)
+        yt = torch.tensor(y[~te], dtype=torch.float32)
+        for _ in range(200):
+            opt.zero_grad()
+            torch.nn.functional.binary_cross_entropy_with_logits(model(xt)[:, 0], yt).backward()
+            opt.step()
+        with torch.no_grad():
+            score[te] = model(torch.tensor((x[te] - mu) / sd, dtype=torch.float32))[:, 0].numpy()
+    return _auc(score, y)
 
 
 def fit(doms: list[int], best_of: dict, base: list[dict], specs: list, a) -> None:

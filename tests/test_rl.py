@@ -211,3 +211,47 @@ def test_tiny_rl_run_with_decision_rows(tmp_path, opts):
     assert rows and rows["a"] > 0 and rows["b"] > 0   # the decisions reached the fine-tuning
     m = qf.mesh(*make_domain("holes", 3, 1), policy="sl", weights=tmp_path / "rl.npz")
     assert m.validate() == []
+
+
+def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before():
+    from quadfront.engine import record_decisions
+    from quadfront.policy.sl import force_noise
+
+    dom, size = _domain()
+    w = load_weights(policy="sl")
+
+    def run(noise):
+        with record_decisions() as recs:
+            m = qf.mesh(dom, size, policy="sl", weights=w.arrays(noise))
+        assert m.validate() == []
+        return m, np.concatenate(recs)
+
+    def candidate(r, k):
+        """Row index of relax-0 candidate k in a recording, and the type it got (-1: none
+        recorded: rejected, or the step came from the rules)."""
+        i = int(np.flatnonzero(r[:, 0] == 0)[k])
+        t = int(r[i + 1, 1]) if i + 1 < len(r) and r[i + 1, 0] == 1 else -1
+        return i, t
+
+    base, rb = run(None)
+    same, rs = run(force_noise(10**9, 0))           # an index never reached: no change
+    assert np.array_equal(same.quads, base.quads) and np.allclose(same.points, base.points)
+    assert np.array_equal(rs, rb)
+    acc = np.flatnonzero(rb[rb[:, 0] == 0, 1] == 1)
+    changed, other_type = [], []
+    for change in (0, 1):
+        for k in acc[len(acc) // 3::max(1, len(acc) // 6)][:4]:
+            m, r = run(force_noise(int(k), change))
+            i, t = candidate(rb, int(k))
+            assert np.array_equal(r[:i], rb[:i])            # the decisions before it are kept
+            if change == 0:
+                assert r[i, 1] == 0 and rb[i, 1] == 1       # the verdict reversed
+            else:
+                assert r[i, 1] == 1                          # still accepted
+                # another type is proposed first (the guard or the squareness floor may
+                # still refuse it, and the network's best follows)
+                other_type.append(candidate(r, int(k))[1] not in (t, -1))
+            changed.append(len(m.quads) != len(base.quads)
+                           or not np.allclose(m.points, base.points))
+    # a vertex rejected can come back to the same quads later, but not every time
+    assert any(changed) and any(other_type)

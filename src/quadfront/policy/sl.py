@@ -104,17 +104,31 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
     accept and pi_b's first type are sampled from the noisy probabilities (with a fourth
     noise entry > 0, the most probable of them is taken instead).
     ``out[7]`` is set to pi_a's verdict (1 accept, 0 reject) for the engine's recorder.
+
+    A counterfactual episode (``force_noise``) changes one decision: noise entries 4-6 are
+    the index of the relax-0 candidate to change (counted over the whole ``mesh`` call in
+    entry 6), and what changes (0: pi_a's verdict is reversed; 1: pi_b's second most
+    probable type goes first).
     """
     FN, LP = S[2], S[4]
     pa, ta, pb, tb, pc, tc, pd, td, noise = W
     eta, sigma = noise[0], math.sqrt(noise[2])
     explore = eta < 1.0
     greedy = explore and noise.shape[0] > 3 and noise[3] > 0.0  # argmax of the noisy p
+    forced = -1
+    if relax == 0 and noise.shape[0] > 6:
+        if noise[6] == noise[4]:
+            forced = int(noise[5])
+        noise[6] += 1.0
     state_vector(S, n, x, buf)
     o2 = out[:2]
     mlp_forward(x, pa, ta, o2, h, u)
     softmax_inplace(o2)
-    if explore:
+    if forced == 0:  # the reversed verdict
+        if o2[1] >= 0.5:
+            out[7] = 0.0
+            return 0
+    elif explore:
         _mix_dirichlet(o2, eta, noise[1])
         if relax == 0 and (o2[1] < 0.5 if greedy else np.random.random() >= o2[1]):
             out[7] = 0.0
@@ -130,6 +144,12 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
         _mix_dirichlet(o4, eta, noise[1])
     probs = o4.copy()
     first = -1
+    if forced == 1:  # the second most probable type first
+        b1 = int(np.argmax(probs))
+        first = 0 if b1 != 0 else 1
+        for i in range(4):
+            if i != b1 and probs[i] > probs[first]:
+                first = i
     if explore and not greedy:  # sample the first type; the others follow most probable first
         r = np.random.random()
         acc = 0.0
@@ -151,7 +171,7 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
             t = first + 1
         p = probs[t - 1]
         probs[t - 1] = -1.0
-        if p < 0.02:
+        if p < 0.02 and not (_rank == 0 and first >= 0):
             break
         if (t == T_RIGHT or t == T_LEFT) and count < 6:
             continue
@@ -185,7 +205,8 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
         if s < NET_FLOOR:
             continue
         PR[k, 0] = t
-        PR[k, 1] = 1.0 + p if not (explore and _rank == 0) else 2.0  # a sampled type goes first
+        # a sampled or forced type goes first
+        PR[k, 1] = 2.0 if _rank == 0 and (explore or first >= 0) else 1.0 + p
         PR[k, 2] = x1
         PR[k, 3] = y1
         PR[k, 4] = x2
@@ -199,6 +220,13 @@ def net_propose(S, n, PR, buf, relax, W, x, h, u, out):
     for i in range(k, k + m):
         PR[i, SRC_COL] = 0.0
     return k + m
+
+
+def force_noise(index: int, change: int) -> tuple[float, ...]:
+    """The noise vector of a counterfactual episode: no exploration noise, and the relax-0
+    candidate number ``index`` (counted over the whole ``mesh`` call) decided otherwise:
+    ``change`` 0 reverses pi_a's verdict, 1 puts pi_b's second most probable type first."""
+    return (1.0, 0.0, 0.0, 0.0, float(index), float(change), 0.0)
 
 
 def weights_tuple(w, noise=None) -> tuple:
