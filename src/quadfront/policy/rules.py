@@ -29,6 +29,7 @@ PR_COLS = 10
 PR_ROWS = 48
 DEG = math.pi / 180.0
 FLAT_BOUNDARY = 150.0 * DEG
+PARALLELOGRAM_BAND = 20.0 * DEG
 
 
 @njit(cache=True)
@@ -183,7 +184,7 @@ def rules_propose(S, n, PR, buf, relax):
         half = 0.5 * th
         bx = math.cos(half) * urx - math.sin(half) * ury
         by = math.sin(half) * urx + math.cos(half) * ury
-        for c in range(4):
+        for c in range(0 if abs(th - 0.5 * math.pi) < PARALLELOGRAM_BAND else 1, 4):
             if c == 0:
                 px = xl + xr - x0
                 py = yl + yr - y0
