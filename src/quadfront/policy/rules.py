@@ -30,6 +30,9 @@ PR_ROWS = 48
 DEG = math.pi / 180.0
 FLAT_BOUNDARY = 150.0 * DEG
 PARALLELOGRAM_BAND = 20.0 * DEG
+"""Type 1 proposes the parallelogram completion P1l + P1r - P0 only where the front angle at
+P0 is within this of a right angle: elsewhere it copies a sheared corner into the next row,
+and row after row a wedge fills with parallelograms (the bisector points do not)."""
 
 
 @njit(cache=True)
