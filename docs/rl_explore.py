@@ -260,8 +260,9 @@ def counterfactual(a, specs: list, rng: np.random.Generator) -> None:
         p, h = b["rows"]["p_a"][k:k + 1], 2.0 * b["mesh"]["size"]
         loc = (train_rl.local_reward(r["mesh"]["points"], r["mesh"]["quads"], p, h)
                - train_rl.local_reward(b["mesh"]["points"], b["mesh"]["quads"], p, h))[0]
-        changed = len(r["mesh"]["quads"]) != len(b["mesh"]["quads"]) or \
-            not np.allclose(r["mesh"]["points"], b["mesh"]["points"])
+        rp, bp = r["mesh"]["points"], b["mesh"]["points"]
+        changed = not (np.array_equal(r["mesh"]["quads"], b["mesh"]["quads"])
+                       and rp.shape == bp.shape and np.allclose(rp, bp))
         xs.append(b["rows"]["x_a"][k])
         kinds.append(kind)
         doms.append(d)

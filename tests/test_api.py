@@ -183,16 +183,15 @@ def test_a_refused_learned_mesh_is_remeshed_by_rules_and_counted() -> None:
     assert raw.validate() != []      # the learned mesh itself really was invalid
 
 
-@pytest.mark.parametrize("wkt", [
-    "POLYGON ((0 0, 3 0, 2.2 0.8, 0 0))",                   # an acute triangle
-    "POLYGON ((0.533 -0.217, 0.645 -0.541, 0.331 -0.65, 0.198 -0.483, 0.171 -0.63, "
-    "-0.506 -0.483, -0.479 -0.436, 0.733 0.578, 0.533 -0.217))",   # a star with a long wedge
+@pytest.mark.parametrize("wkt, size", [
+    ("POLYGON ((0 0, 3 0, 2.2 0.8, 0 0))", 0.05),             # an acute triangle
+    ("POLYGON ((0.533 -0.217, 0.645 -0.541, 0.331 -0.65, 0.198 -0.483, 0.171 -0.63, "
+     "-0.506 -0.483, -0.479 -0.436, 0.733 0.578, 0.533 -0.217))", 0.03),  # a long wedge
 ])
-def test_a_wedge_is_not_filled_with_a_sheared_grid(wkt: str) -> None:
+def test_a_wedge_is_not_filled_with_a_sheared_grid(wkt: str, size: float) -> None:
     # the rules once copied a sheared corner row after row (mean SJ 0.71 and 0.70 here)
     from shapely import wkt as shapely_wkt
 
-    g = shapely_wkt.loads(wkt)
-    m = quadfront.mesh(g, size=0.03 if g.area < 1 else 0.05)
+    m = quadfront.mesh(shapely_wkt.loads(wkt), size=size)
     assert m.validate() == []
     assert m.report()["sj_mean"] > 0.9

@@ -251,7 +251,8 @@ def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before
                 # another type is proposed first (the guard or the squareness floor may
                 # still refuse it, and the network's best follows)
                 other_type.append(candidate(r, int(k))[1] not in (t, -1))
-            changed.append(len(m.quads) != len(base.quads)
-                           or not np.allclose(m.points, base.points))
+            changed.append(not (np.array_equal(m.quads, base.quads)
+                                and m.points.shape == base.points.shape
+                                and np.allclose(m.points, base.points)))
     # a vertex rejected can come back to the same quads later, but not every time
     assert any(changed) and any(other_type)
