@@ -37,6 +37,13 @@ of the changed vertex); then whether "better" can be predicted from the state th
 see: the ROC AUC of a small classifier trained on the other domains' decisions (five folds by
 domain; 0.5 is chance). A policy can only learn the part of a decision's worth its state
 predicts.
+
+``--shift`` asks whether a global knob beats the SL networks where a per-decision one cannot:
+it adds a constant to pi_a's accept logit and to pi_b's four type logits (``shifted``; each
+shift ``DA,B1,B2,B3,B4``, ``;``-separated, default the nine of the README) and meshes the
+held-out domains and the trainer's validation domains with each, noise-free. A shift is the
+cheapest policy change that acts on every decision alike (the SL export's prior correction is
+one), so its effect does not depend on crediting single decisions.
 """
 from __future__ import annotations
 
@@ -70,6 +77,8 @@ def main() -> None:
     ap.add_argument("--explore", choices=("sample", "greedy"), default="sample")
     ap.add_argument("--counterfactual", type=int, default=0,
                     help="episodes per domain with one decision changed")
+    ap.add_argument("--shift", nargs="?", const=DEFAULT_SHIFTS, default="",
+                    help="logit shifts DA,B1,B2,B3,B4 separated by ';' (no value: the README's)")
     a = ap.parse_args()
     specs = [(family_of(1, i), 1, i) for i in range(a.domains)]
     noise = (train_rl.Args.eta, train_rl.Args.alpha, train_rl.Args.sigma2) \
@@ -77,6 +86,8 @@ def main() -> None:
     rng = np.random.default_rng(a.seed)
     if a.null:
         return null(a)
+    if a.shift:
+        return shift(a)
     if a.heldout:
         return heldout(a, noise, rng)
     if a.counterfactual:
@@ -177,6 +188,73 @@ def _summary(recs: list[dict]) -> tuple[float, float, float]:
             float(np.mean([r["r_fin"] for r in ok])))
 
 
+DEFAULT_SHIFTS = ("-1,0,0,0,0;1,0,0,0,0;-0.3,0,0,0,0;0.3,0,0,0,0;0,1,0,0,0;0,0,-1,0,0;"
+                  "0,0,1,0,0;0,0,-0.4,0,0;0,0,0,1,1;0,0,0,-1,-1;0,0,0,0.4,0.4")
+
+
+def shifted(layers: dict, da: float, db) -> dict:
+    """A copy of the networks' layers with ``da`` added to pi_a's accept logit (half to the
+    accept output, minus half to the reject one) and ``db`` (4,) to pi_b's type logits."""
+    out = {k: list(v) for k, v in layers.items()}
+    w, b = out["a"][-1]
+    out["a"][-1] = (w, b + np.array([-0.5 * da, 0.5 * da]))
+    w, b = out["b"][-1]
+    out["b"][-1] = (w, b + np.asarray(db, float))
+    return out
+
+
+def _validation_domains(ex, weights: str) -> tuple[list, list[int]]:
+    """The trainer's validation specs and the usable ones (its filter on the SL meshes)."""
+    vseed = 1 + train_rl.VAL_SALT
+    vspecs = [(family_of(vseed, i), vseed, i) for i in range(train_rl.Args.val_domains)]
+    vdoms = [r["dom"] for r in ex.map(train_rl.episode, [(weights, d, s, 0, None)
+                                                         for d, s in enumerate(vspecs)])
+             if train_rl.usable(r, train_rl.Args())]
+    return vspecs, vdoms
+
+
+def shift(a) -> None:
+    import tempfile
+    from pathlib import Path
+
+    from quadfront.bench.suites import heldout_names
+    names = heldout_names()
+    shifts = [[float(x) for x in s.split(",")] for s in a.shift.split(";") if s.strip()]
+    if any(len(s) != 5 for s in shifts):
+        raise SystemExit("--shift takes DA,B1,B2,B3,B4 per shift")
+    with tempfile.TemporaryDirectory() as tmp, \
+            cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
+        vspecs, vdoms = _validation_domains(ex, a.weights)
+
+        def measure(path: str) -> tuple[tuple, tuple]:
+            h = list(ex.map(_heldout_episode, [(n, path, 0, None) for n in names], chunksize=1))
+            v = list(ex.map(train_rl.episode, [(path, d, vspecs[d], 0, None) for d in vdoms],
+                            chunksize=1))
+            return _summary(h), _summary(v)
+
+        h0, v0 = measure(a.weights)
+        print(f"SL: held-out EP {100 * h0[0]:.2f} % SJ {h0[1]:.3f} R_fin {h0[2]:.3f}; validation "
+              f"R_fin {v0[2]:.3f}", flush=True)
+        res = []
+        for i, s in enumerate(shifts):
+            out = Path(tmp) / f"shift{i}.npz"
+            net.save_weights(out, shifted(net.load_weights(a.weights).layers(), s[0], s[1:]),
+                             training={}, metrics={}, policy="rl")
+            h, v = measure(str(out))
+            res.append((h, v))
+            print(f"shift a {s[0]:+g}, b {s[1]:+g} {s[2]:+g} {s[3]:+g} {s[4]:+g}: held-out EP "
+                  f"{100 * h[0]:.2f} % SJ {h[1]:.3f} R_fin {h[2]:.3f}; validation R_fin "
+                  f"{v[2]:.3f}", flush=True)
+    hep = np.array([r[0][0] for r in res])
+    vr = np.array([r[1][2] for r in res])
+    pick = int(np.argmax(vr))
+    better = int(sum(r[0][0] < h0[0] and r[0][1] >= h0[1] for r in res))
+    print(f"{len(res)} shifts: held-out EP {100 * hep.min():.2f}-{100 * hep.max():.2f} % against "
+          f"SL's {100 * h0[0]:.2f} %; {better} with fewer EPs at SL's mean SJ or better; the one "
+          f"with the best validation R_fin ({vr[pick]:.3f} against SL's {v0[2]:.3f}) has held-out "
+          f"EP {100 * hep[pick]:.2f} %")
+
+
 def null(a) -> None:
     import tempfile
     from pathlib import Path
@@ -187,8 +265,6 @@ def null(a) -> None:
         raise SystemExit("--null needs the SL dataset in the cache (`quadfront train data`)")
     alphas = train_rl.sl_alphas(sl)
     names = heldout_names()
-    vseed = 1 + train_rl.VAL_SALT
-    vspecs = [(family_of(vseed, i), vseed, i) for i in range(train_rl.Args.val_domains)]
 
     def measure(ex, path: str) -> tuple[tuple, tuple]:
         h = list(ex.map(_heldout_episode, [(n, path, 0, None) for n in names], chunksize=1))
@@ -199,10 +275,7 @@ def null(a) -> None:
     res = []
     with tempfile.TemporaryDirectory() as tmp, \
             cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
-        # the validation domains the trainer uses (its filter on the SL meshes)
-        vdoms = [r["dom"] for r in ex.map(train_rl.episode, [(a.weights, d, s, 0, None)
-                                                             for d, s in enumerate(vspecs)])
-                 if train_rl.usable(r, train_rl.Args())]
+        vspecs, vdoms = _validation_domains(ex, a.weights)
         h0, v0 = measure(ex, a.weights)
         print(f"SL: held-out EP {100 * h0[0]:.2f} % SJ {h0[1]:.3f} R_fin {h0[2]:.3f}; validation "
               f"R_fin {v0[2]:.3f}")

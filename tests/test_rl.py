@@ -256,3 +256,34 @@ def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before
                                 and np.allclose(m.points, base.points)))
     # a vertex rejected can come back to the same quads later, but not every time
     assert any(changed) and any(other_type)
+
+
+def test_a_logit_shift_moves_every_decision_alike(tmp_path):
+    """docs/rl_explore.py --shift: pi_a's accept margin and pi_b's type logits move by the
+    shift on every state, and the shifted networks still mesh validly (a different mesh)."""
+    import importlib.util
+    from pathlib import Path
+
+    from quadfront.policy.net import save_weights
+    from quadfront.state import STATE_DIM
+
+    spec = importlib.util.spec_from_file_location(
+        "rl_explore", Path(__file__).resolve().parents[1] / "docs" / "rl_explore.py")
+    rl_explore = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rl_explore)
+    w = load_weights(policy="sl")
+    db = np.array([0.0, 0.5, -0.25, 0.75])
+    path = save_weights(tmp_path / "s.npz", rl_explore.shifted(w.layers(), 1.5, db), policy="rl")
+    s = load_weights(path)
+    x = np.random.default_rng(0).normal(size=(64, STATE_DIM))
+    a0, a1 = w.predict("a", x), s.predict("a", x)
+    assert np.allclose((a1[:, 1] - a1[:, 0]) - (a0[:, 1] - a0[:, 0]), 1.5)
+    assert np.allclose(s.predict("b", x) - w.predict("b", x), db)
+    for k in ("c", "d"):
+        assert np.array_equal(s.predict(k, x), w.predict(k, x))
+    dom, size = _domain()
+    base = qf.mesh(dom, size, policy="sl")
+    m = qf.mesh(dom, size, policy="sl", weights=s.arrays(None))
+    assert base.validate() == [] and m.validate() == []
+    assert (m.quads.shape != base.quads.shape or m.points.shape != base.points.shape
+            or not np.array_equal(m.quads, base.quads) or not np.allclose(m.points, base.points))

@@ -602,12 +602,26 @@ def close_remaining(points, quads, remaining, boundary, max_size, advance_fn, co
 
 
 def _min_sj(points: np.ndarray, quads: np.ndarray) -> float:
-    p = points[quads]
-    e1 = np.roll(p, -1, axis=1) - p
-    e0 = p - np.roll(p, 1, axis=1)
-    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
-    ln = np.linalg.norm(e0, axis=2) * np.linalg.norm(e1, axis=2)
-    return float(np.min(cr / np.maximum(ln, 1e-300)))
+    """Worst corner sine (scaled Jacobian) of ``quads`` (k, 4) over ``points``; a corner
+    with a zero-length edge counts as 0."""
+    return float(_min_sj_kernel(points, np.asarray(quads, np.int64).reshape(-1, 4)))
+
+
+@njit(cache=True)
+def _min_sj_kernel(points, quads):
+    worst = np.inf
+    for i in range(quads.shape[0]):
+        for k in range(4):
+            a, b, c = quads[i, (k + 3) % 4], quads[i, k], quads[i, (k + 1) % 4]
+            e0x = points[b, 0] - points[a, 0]
+            e0y = points[b, 1] - points[a, 1]
+            e1x = points[c, 0] - points[b, 0]
+            e1y = points[c, 1] - points[b, 1]
+            ln = math.sqrt(e0x * e0x + e0y * e0y) * math.sqrt(e1x * e1x + e1y * e1y)
+            w = (e0x * e1y - e0y * e1x) / max(ln, 1e-300)
+            if w < worst:
+                worst = w
+    return worst
 
 
 def hexagon_split(points: np.ndarray, h: np.ndarray, ladder: bool = False):
@@ -617,8 +631,9 @@ def hexagon_split(points: np.ndarray, h: np.ndarray, ladder: bool = False):
     Returns (new_points, quads, worst scaled Jacobian) or None.
     """
     best = None
+    h = np.asarray(h, np.int64)
     for i in range(3):
-        r = np.roll(h, -i)
+        r = h[_LADDER_ROT[i]]  # np.roll(h, -i)
         q = np.array([r[[0, 1, 2, 3]], r[[3, 4, 5, 0]]], np.int64)
         w = _min_sj(points, q)
         if w > 1e-3 and (best is None or w > best[2]):
@@ -627,7 +642,7 @@ def hexagon_split(points: np.ndarray, h: np.ndarray, ladder: bool = False):
     c = points[h].mean(axis=0)
     allp = np.vstack([points, c])
     for i in range(2):
-        r = np.roll(h, -i)
+        r = h[_LADDER_ROT[i]]
         q = np.array([[r[0], r[1], r[2], base], [r[2], r[3], r[4], base],
                       [r[4], r[5], r[0], base]], np.int64)
         w = _min_sj(allp, q)

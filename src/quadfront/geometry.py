@@ -168,9 +168,12 @@ def wraps_once(points: np.ndarray, quads, v: int) -> bool:
     """The corner angles at v of ``quads`` (each a counter-clockwise 4-sequence holding v
     once) sum to one full turn: v's star covers a neighbourhood of v exactly once."""
     tot = 0.0
+    vx, vy = points[v].tolist()
     for q in quads:
-        k = list(q).index(v)
-        a = points[q[(k + 1) % 4]] - points[v]
-        b = points[q[(k + 3) % 4]] - points[v]
-        tot += math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+        q = list(q)
+        k = q.index(v)
+        px, py = points[q[(k + 1) % 4]].tolist()
+        qx, qy = points[q[(k + 3) % 4]].tolist()
+        ax, ay, bx, by = px - vx, py - vy, qx - vx, qy - vy
+        tot += math.atan2(ax * by - ay * bx, ax * bx + ay * by)
     return abs(tot - TWO_PI) < 1e-6
