@@ -34,7 +34,8 @@ def airfoil_layers() -> None:
     info = m.info
     print(f"airfoil_layers: first height {info['layer_first_height']:.4g}, growth "
           f"{info['layer_growth']:.3g}, EPs added {info['layer_eps_added']}, worst aspect "
-          f"{info['aspect_worst_without_layers']:.3g} -> {m.quality()['aspect_worst']:.3g}")
+          f"{info['aspect_worst_without_layers']:.3g} -> {m.quality()['aspect_worst']:.3g}, worst "
+          f"scaled Jacobian {info['sj_worst_without_layers']:.2f} -> {m.quality()['sj_worst']:.2f}")
 
 
 def examples() -> None:

@@ -27,6 +27,35 @@ def test_layers_on_airfoil_trailing_edge_stay_valid():
     assert m.quality()["sj_worst"] > 0
 
 
+@pytest.mark.parametrize("policy", ["rules", "sl", "rl"])
+def test_no_poor_quad_is_left_next_to_a_thinned_stack(policy):
+    """A slot with a hole, six layers: the stack is thinned where the hole comes close to the
+    slot, and the interior quads next to it were left distorted (worst scaled Jacobian 0.20
+    under rules, 0.07 under sl and rl) until the vertices the layers do not own were
+    optimised after the split; the layers themselves keep their heights."""
+    from quadfront.bench.suites import heldout
+
+    c = heldout(names=["slot_hole_w2h"])[0]
+    t = c.size / 40
+    m = quadfront.mesh(c.domain, size=c.size, boundary_layers=6, bl_thickness=t, bl_growth=1.2,
+                       policy=policy)
+    assert m.validate() == []
+    assert abs(m.info["layer_first_height"] - t) <= 0.05 * t
+    assert abs(m.info["layer_growth"] - 1.2) <= 0.1 * 1.2
+    assert m.quality()["sj_worst"] >= 0.3
+
+
+def test_paper_airfoil_layers_leave_no_sliver():
+    """The paper benchmark's three-element airfoil with its two layers on the holes: the quads
+    where the stacks pinch in the slot gaps had a worst scaled Jacobian of 0.06."""
+    from quadfront.bench.paper import paper_cases
+
+    c = paper_cases(names=["airfoil"])[0]
+    m = quadfront.mesh(c.domain, c.size, boundary_layers=2, bl_on="holes")
+    assert m.validate() == []
+    assert m.quality()["sj_worst"] >= 0.25
+
+
 def test_layer_options_are_checked():
     with pytest.raises(OptionError, match="boundary layers"):
         quadfront.mesh(quadfront.examples.path("square_hole"), boundary_layers=-1)

@@ -341,15 +341,26 @@ def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
     shared = [(a, b) for (a, b), t in zip(bedges, btags) if t == "shared"]
     nb_all = np.vstack([nb, np.array(shared, np.int64).reshape(-1, 2)])
     tags_all = np.array(tags + ["shared"] * len(shared))
+    # the split leaves some interior quads next to a thinned stack distorted (a vertex of the
+    # old mesh now flat between a stack and its neighbours): a max-min pass on the vertices
+    # the layers did not place or move (the layer vertices, the boundary and the shared curves
+    # stay put, so heights and growth are as measured), which never lowers a star's worst
+    from .smoothing import optimize_worst
+
+    held = np.ones(len(res.points), bool)
+    held[:len(points)] = np.any(res.points[:len(points)] != points, axis=1)
+    held[nb_all.ravel()] = True
+    layered, _ = optimize_worst(res.points, res.quads, held)
     info = res.report()
     info["aspect_worst_without_layers"] = before["aspect_worst"]
+    info["sj_worst_without_layers"] = before["sj_worst"]
     # EPs the layers added, counted against the mesh without layers (the bands included)
     info["layer_eps_added"] = int(_interior_ep_count(res.quads, len(res.points))
                                   - _interior_ep_count(quads0, len(points0)))
     info["layer_bands"] = room.banded
     info["layer_warning_text"] = room.notes + list(res.warnings)
     info["layer_warnings"] = len(info["layer_warning_text"])
-    return res.points, res.quads, res.region.astype(np.int32), nb_all.astype(np.int64), \
+    return layered, res.quads, res.region.astype(np.int32), nb_all.astype(np.int64), \
         tags_all, info
 
 

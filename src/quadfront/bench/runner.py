@@ -646,8 +646,9 @@ def _cmd_layers(args: argparse.Namespace) -> int:
     print(f"layers on holes: T = size / {args.t_ratio:g}, G = {args.growth:g} "
           "(targets: first height within 5 % of T, growth within 10 % of G, medians)")
     print(f"{'case':20s} {'N':>3s} {'valid':>5s} {'h/T':>6s} {'growth':>7s} {'target':>6s} "
-          f"{'EPs+':>5s} {'aspect':>14s} {'warnings':>8s}")
+          f"{'EPs+':>5s} {'aspect':>14s} {'worst SJ':>12s} {'warnings':>8s}")
     misses = invalid = 0
+    worst_sj = 1.0
     for c in cases:
         for n in args.layers:
             t = c.size / args.t_ratio
@@ -659,13 +660,17 @@ def _cmd_layers(args: argparse.Namespace) -> int:
             hit = abs(i["layer_first_height"] - t) <= 0.05 * t and (
                 n == 1 or abs(i["layer_growth"] - args.growth) <= 0.1 * args.growth)
             misses += not hit
-            aspect = f"{i['aspect_worst_without_layers']:.3g}->{m.quality()['aspect_worst']:.3g}"
+            q = m.quality()
+            worst_sj = min(worst_sj, q["sj_worst"])
+            aspect = f"{i['aspect_worst_without_layers']:.3g}->{q['aspect_worst']:.3g}"
+            sj = f"{i['sj_worst_without_layers']:.2f}->{q['sj_worst']:.2f}"
             print(f"{c.name:20s} {n:3d} {'yes' if ok else 'NO':>5s} "
                   f"{i['layer_first_height'] / t:6.3f} {i['layer_growth']:7.3f} "
                   f"{'ok' if hit else 'MISS':>6s} {i['layer_eps_added']:5d} {aspect:>14s} "
-                  f"{i['layer_warnings']:8d}")
+                  f"{sj:>12s} {i['layer_warnings']:8d}")
     total = len(cases) * len(args.layers)
-    print(f"valid {total - invalid}/{total}; height and growth on target {total - misses}/{total}")
+    print(f"valid {total - invalid}/{total}; height and growth on target {total - misses}/{total}; "
+          f"worst scaled Jacobian {worst_sj:.2f}")
     return 0 if invalid == 0 else 1
 
 
