@@ -607,103 +607,115 @@ def _record(S, R, C, n, kind, label, PR, i, x):
     C[C_REC] = k + 1
 
 
-@njit(cache=True)
-def run(S, max_steps, max_pops, policy_kind, W, R):
-    """Advance the front until every loop is closed, it is stuck, or a bound is hit.
+def _make_run(learned: bool):
+    """``run`` for one kind of policy (below); ``learned`` is a constant of the compiled
+    function, so numba prunes the other kind's branches before typing them: the rules policy
+    never compiles the networks (a first run after installing compiles only what it uses).
+    Both variants share one cache index, keyed by the constant."""
 
-    ``max_steps`` bounds the front updates, ``max_pops`` the candidates examined; either
-    ends the run with the loops left for the fallbacks (meshing always terminates).
-    ``policy_kind`` 0 is the rule policy, 1 the learned one with weights ``W``
-    (policy/sl.py; eight flat arrays, see policy/net.py).
+    @njit(cache=True)
+    def run(S, max_steps, max_pops, W, R):
+        """Advance the front until every loop is closed, it is stuck, or a bound is hit.
 
-    ``R`` (rows, 8 + STATE_DIM) records the learned policy's decisions when it has rows
-    (``record_decisions``): per row kind (0 pi_a, 1 pi_b), label (accept, or type - 1),
-    the new vertices in ``encode_vertex`` coordinates (types 1 and 4), the reference
-    vertex P0 (the engine's coordinates), then the state.
-    """
-    FN, LP, C = S[2], S[4], S[12]
-    PR = np.zeros((PR_ROWS, PR_COLS))
-    buf = np.empty(4096, np.int64)
-    q = np.empty((4, 2))
-    nodes = np.empty(4, np.int64)
-    width = 8 + max(W[1][:, 1].max(), W[3][:, 1].max(), W[5][:, 1].max(), W[7][:, 1].max(),
-                    W[1][:, 2].max(), W[3][:, 2].max(), W[5][:, 2].max(), W[7][:, 2].max())
-    xs = np.zeros(width)
-    hs = np.zeros(width)
-    us = np.zeros(width)
-    outs = np.zeros(8)
-    pops = 0
-    while True:
-        if C[C_STATUS] != STATUS_OK:
-            C[C_RESULT] = RESULT_OVERFLOW
-            return
-        if C[C_ALIVE_LOOPS] == 0:
-            C[C_RESULT] = RESULT_DONE
-            return
-        if C[C_STEPS] >= max_steps or pops >= max_pops:
-            C[C_RESULT] = RESULT_STEPS
-            return
-        pops += 1
-        key, n, stamp = heap_pop(S)
-        if n < 0:
-            C[C_RESULT] = RESULT_STUCK
-            return
-        if FN[n, ALIVE] != 1 or FN[n, STAMP] != stamp:
-            continue
-        # a vertex rejected at relax level r waits in the heap with key >= (r + 1) * REJECT_KEY
-        relax = int(key // REJECT_KEY)
-        if relax > 2:
-            C[C_RESULT] = RESULT_STUCK
-            return
-        loop = FN[n, LOOP]
-        if LP[loop, L_COUNT] <= 4:
-            LP[loop, L_HEAD] = n
-            if try_close(S, loop, buf):
-                C[C_STEPS] += 1
+        ``max_steps`` bounds the front updates, ``max_pops`` the candidates examined; either
+        ends the run with the loops left for the fallbacks (meshing always terminates).
+        ``learned`` (the factory's constant) False is the rule policy, True the learned one
+        with weights ``W`` (policy/sl.py; eight flat arrays, see policy/net.py).
+
+        ``R`` (rows, 8 + STATE_DIM) records the learned policy's decisions when it has rows
+        (``record_decisions``): per row kind (0 pi_a, 1 pi_b), label (accept, or type - 1),
+        the new vertices in ``encode_vertex`` coordinates (types 1 and 4), the reference
+        vertex P0 (the engine's coordinates), then the state.
+        """
+        FN, LP, C = S[2], S[4], S[12]
+        PR = np.zeros((PR_ROWS, PR_COLS))
+        buf = np.empty(4096, np.int64)
+        q = np.empty((4, 2))
+        nodes = np.empty(4, np.int64)
+        width = 8 + max(W[1][:, 1].max(), W[3][:, 1].max(), W[5][:, 1].max(), W[7][:, 1].max(),
+                        W[1][:, 2].max(), W[3][:, 2].max(), W[5][:, 2].max(), W[7][:, 2].max())
+        xs = np.zeros(width)
+        hs = np.zeros(width)
+        us = np.zeros(width)
+        outs = np.zeros(8)
+        pops = 0
+        while True:
+            if C[C_STATUS] != STATUS_OK:
+                C[C_RESULT] = RESULT_OVERFLOW
+                return
+            if C[C_ALIVE_LOOPS] == 0:
+                C[C_RESULT] = RESULT_DONE
+                return
+            if C[C_STEPS] >= max_steps or pops >= max_pops:
+                C[C_RESULT] = RESULT_STEPS
+                return
+            pops += 1
+            key, n, stamp = heap_pop(S)
+            if n < 0:
+                C[C_RESULT] = RESULT_STUCK
+                return
+            if FN[n, ALIVE] != 1 or FN[n, STAMP] != stamp:
                 continue
-        if policy_kind == 1:
-            cnt = net_propose(S, n, PR, buf, relax, W, xs, hs, us, outs)
-            if relax == 0:
-                _record(S, R, C, n, 0, outs[7], PR, -1, xs)
-        else:
-            cnt = rules_propose(S, n, PR, buf, relax)
-        L = 0.5 * (F.edge_len(S, n) + F.edge_len(S, FN[n, PREV]))
-        best = -1
-        best_score = 0.0
-        for i in range(cnt):
-            raw = PR[i, 1]
-            if raw < THRESH[relax] or raw <= best_score:
-                break
-            t = int(PR[i, 0])
-            if t == T_CONNECT:
-                adj = raw if guard_chain(S, n, int(PR[i, 6]), L, buf) else -1.0
+            # a vertex rejected at relax level r waits in the heap with key >= (r + 1) * REJECT_KEY
+            relax = int(key // REJECT_KEY)
+            if relax > 2:
+                C[C_RESULT] = RESULT_STUCK
+                return
+            loop = FN[n, LOOP]
+            if LP[loop, L_COUNT] <= 4:
+                LP[loop, L_HEAD] = n
+                if try_close(S, loop, buf):
+                    C[C_STEPS] += 1
+                    continue
+            if learned:
+                cnt = net_propose(S, n, PR, buf, relax, W, xs, hs, us, outs)
+                if relax == 0:
+                    _record(S, R, C, n, 0, outs[7], PR, -1, xs)
             else:
-                _proposal_quad(S, n, PR, i, q, nodes)
-                c = guard(S, q, nodes, L, buf, relax)
-                adj = -1.0 if c < 0.0 else raw * _clearance_factor(c)
-            if adj >= THRESH[relax] and adj > best_score:
-                best = i
-                best_score = adj
-        done = False
-        if best >= 0:
-            if best > 0:
-                C[C_FB_NEXT] += 1
-            if relax == 1:
-                C[C_FB_RELAX1] += 1
-            elif relax == 2:
-                C[C_FB_RELAX2] += 1
-            if policy_kind == 1:
-                if PR[best, 8] == 0.0:
-                    C[C_FB_RULES] += 1
+                cnt = rules_propose(S, n, PR, buf, relax)
+            L = 0.5 * (F.edge_len(S, n) + F.edge_len(S, FN[n, PREV]))
+            best = -1
+            best_score = 0.0
+            for i in range(cnt):
+                raw = PR[i, 1]
+                if raw < THRESH[relax] or raw <= best_score:
+                    break
+                t = int(PR[i, 0])
+                if t == T_CONNECT:
+                    adj = raw if guard_chain(S, n, int(PR[i, 6]), L, buf) else -1.0
                 else:
-                    _record(S, R, C, n, 1, PR[best, 0] - 1.0, PR, best, xs)
-            apply(S, n, PR, best)
-            done = True
-        if done:
-            C[C_STEPS] += 1
-        else:
-            C[C_FB_REJECT] += 1
-            heap_push(S, (relax + 1) * REJECT_KEY + F.heap_key(S, n), n, stamp)
+                    _proposal_quad(S, n, PR, i, q, nodes)
+                    c = guard(S, q, nodes, L, buf, relax)
+                    adj = -1.0 if c < 0.0 else raw * _clearance_factor(c)
+                if adj >= THRESH[relax] and adj > best_score:
+                    best = i
+                    best_score = adj
+            done = False
+            if best >= 0:
+                if best > 0:
+                    C[C_FB_NEXT] += 1
+                if relax == 1:
+                    C[C_FB_RELAX1] += 1
+                elif relax == 2:
+                    C[C_FB_RELAX2] += 1
+                if learned:
+                    if PR[best, 8] == 0.0:
+                        C[C_FB_RULES] += 1
+                    else:
+                        _record(S, R, C, n, 1, PR[best, 0] - 1.0, PR, best, xs)
+                apply(S, n, PR, best)
+                done = True
+            if done:
+                C[C_STEPS] += 1
+            else:
+                C[C_FB_REJECT] += 1
+                heap_push(S, (relax + 1) * REJECT_KEY + F.heap_key(S, n), n, stamp)
+
+    return run
+
+
+run_rules = _make_run(False)
+run_learned = _make_run(True)
 
 
 # ---------------------------------------------------------------- Python side
@@ -759,11 +771,11 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
     S = F.new_front_state(lpts, boundary[used], lloops, nb + 2 * max_steps + 64,
                           max_steps + nb + 64, cell, seed_size[used], max_size,
                           size_cells=size_cells)
-    kind = 0 if weights is None else 1
     rec = _RECORDS is not None and weights is not None
     R = np.zeros((6 * max_steps + 1000 if rec else 0, 8 + STATE_DIM))
     W = dummy_weights() if weights is None else weights
-    run(S, max_steps, 40 * max_steps + 100_000, kind, W, R)
+    run = run_rules if weights is None else run_learned
+    run(S, max_steps, 40 * max_steps + 100_000, W, R)
     if rec:
         _RECORDS.append(R[:int(S[12][C_REC])].copy())
     C = S[12]
