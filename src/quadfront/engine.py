@@ -607,6 +607,11 @@ def _record(S, R, C, n, kind, label, PR, i, x):
     C[C_REC] = k + 1
 
 
+GRID_GROWTHS = 6
+"""Times ``advance`` may double the front grid's entry store (``front.grow_grid``) and resume:
+64x the store sized from the boundary, a few hundred MB at most on the densest inputs."""
+
+
 def _make_run(learned: bool):
     """``run`` for one kind of policy (below); ``learned`` is a constant of the compiled
     function, so numba prunes the other kind's branches before typing them: the rules policy
@@ -775,7 +780,11 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
     R = np.zeros((6 * max_steps + 1000 if rec else 0, 8 + STATE_DIM))
     W = dummy_weights() if weights is None else weights
     run = run_rules if weights is None else run_learned
-    run(S, max_steps, 40 * max_steps + 100_000, W, R)
+    for grown in range(GRID_GROWTHS + 1):
+        run(S, max_steps, 40 * max_steps + 100_000, W, R)
+        if S[12][C_STATUS] != F.STATUS_GRID_FULL or grown == GRID_GROWTHS:
+            break
+        S = F.grow_grid(S)   # and resume where it stopped (the steps and records carry on)
     if rec:
         _RECORDS.append(R[:int(S[12][C_REC])].copy())
     C = S[12]

@@ -24,7 +24,7 @@ BFLAG, NQUAD = 0, 1
 # slots of C (counters)
 C_NP, C_NN, C_NL, C_NQ, C_NH, C_NE, C_MARK, C_STATUS, C_ALIVE_LOOPS = range(9)
 C_SIZE = 64
-STATUS_OK, STATUS_OVERFLOW = 0, 1
+STATUS_OK, STATUS_OVERFLOW, STATUS_GRID_FULL = 0, 1, 2
 KEY_SIZE_WEIGHT = 0.5
 
 
@@ -440,7 +440,7 @@ def grid_insert(S, n):
     if not _grid_put(S, n):
         grid_compact(S)
         if not _grid_put(S, n):
-            S[12][C_STATUS] = STATUS_OVERFLOW
+            S[12][C_STATUS] = STATUS_GRID_FULL
 
 
 @njit(cache=True)
@@ -452,8 +452,23 @@ def grid_compact(S):
     for n in range(C[C_NN]):
         if FN[n, ALIVE] == 1:
             if not _grid_put(S, n):
-                C[C_STATUS] = STATUS_OVERFLOW
+                C[C_STATUS] = STATUS_GRID_FULL
                 return
+
+
+def grow_grid(S: tuple) -> tuple:
+    """The front state with twice the grid's entry store, rebuilt from the live edges.
+
+    An edge is registered in every cell of its bounding box, so where the front coarsens far
+    beyond the cell (tiny boundary seeds, a coarse interior) the store sized from the boundary
+    fills up: the engine stops with ``STATUS_GRID_FULL`` and ``engine.advance`` grows the store
+    and resumes (the step that filled it is complete but for its grid entries, which the
+    rebuild adds)."""
+    GE = S[9]
+    S = S[:9] + (np.zeros((2 * GE.shape[0], GE.shape[1]), GE.dtype),) + S[10:]
+    S[12][C_STATUS] = STATUS_OK
+    grid_compact(S)
+    return S
 
 
 @njit(cache=True)

@@ -1,0 +1,55 @@
+"""The advancing-front engine's capacities: the front grid's entry store grows and the run
+resumes (engine.advance, front.grow_grid)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import quadfront as qf
+from quadfront import engine, front
+
+
+@pytest.mark.parametrize("name,policy", [("square_hole", "rules"), ("gear", "rules"),
+                                         ("two_regions", "sl")])
+def test_a_full_grid_grows_and_the_run_resumes_to_the_same_mesh(monkeypatch, name, policy):
+    """Every front state starts with a sixteenth of its grid store: the engine fills it, grows
+    it and resumes, and the mesh is the one an ample store gives, bit for bit."""
+    full = qf.mesh(qf.examples.path(name), policy=policy)
+    make, grow = front.new_front_state, front.grow_grid
+    grown = []
+
+    def small(*args, **kwargs):
+        S = make(*args, **kwargs)
+        GE = S[9]
+        S = S[:9] + (np.zeros((max(64, GE.shape[0] // 16), GE.shape[1]), GE.dtype),) + S[10:]
+        front.grid_compact(S)      # consistent with the small store, or full at once
+        return S
+
+    def counted(S):
+        grown.append(S[9].shape[0])
+        return grow(S)
+
+    monkeypatch.setattr(engine.F, "new_front_state", small)
+    monkeypatch.setattr(engine.F, "grow_grid", counted)
+    m = qf.mesh(qf.examples.path(name), policy=policy)
+    assert grown
+    assert m.validate() == []
+    assert m.quads.shape == full.quads.shape and np.array_equal(m.quads, full.quads)
+    assert np.array_equal(m.points, full.points)
+
+
+def test_a_densely_traced_outline_is_meshed_by_the_front_not_the_step_bound():
+    """800 noisy vertices on a wavy circle: the noise keeps hundreds of input corners (turning
+    over 30 degrees), so the seeds are tiny and the interior coarse; the front's long interior
+    edges filled the grid store sized from the boundary, and the engine stopped there (its step
+    bound counted, the rest left to the last-resort closures)."""
+    rng = np.random.default_rng(7)
+    t = np.linspace(0, 2 * math.pi, 800, endpoint=False)
+    r = 1 + 0.1 * np.sin(5 * t) + 0.003 * rng.standard_normal(800)
+    ring = np.c_[r * np.cos(t), r * np.sin(t)]
+    m = qf.mesh(qf.Domain.from_rings(ring))
+    assert m.validate() == []
+    assert m.info["fallbacks"].get("step_bound", 0) == 0
+    assert m.quality()["sj_mean"] > 0.9
