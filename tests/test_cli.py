@@ -300,3 +300,24 @@ def test_help_and_version_exit_0(capsys, argv: list[str]) -> None:
     assert code == 0
     assert "quadfront" in out
     assert err == ""
+
+
+def test_quality_accepts_the_mesh_of_a_noisy_traced_outline(tmp_path, capsys):
+    """A 100-vertex circle with 3 % radial noise: the vertices that turn the boundary by less
+    than 30 degrees are not seeds, so boundary edges are chords over small zigzags whose
+    midpoints sit up to ~0.2 edge lengths off the trace; `quality --domain` reported the mesh
+    quadfront had just made (and validated) invalid."""
+    import math
+
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 2 * math.pi, 100, endpoint=False)
+    r = 1 + 0.03 * rng.standard_normal(100)
+    xy = np.c_[r * np.cos(t), r * np.sin(t)]
+    src = tmp_path / "noisy.geojson"
+    src.write_text(json.dumps({"type": "Polygon",
+                               "coordinates": [np.vstack([xy, xy[:1]]).tolist()]}))
+    out = tmp_path / "noisy.vtu"
+    assert main(["mesh", str(src), "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["quality", str(out), "--domain", str(src)]) == 0
+    assert "VALID" in capsys.readouterr().out

@@ -275,3 +275,24 @@ def test_large_mesh_is_fast() -> None:
     t = time.perf_counter()
     assert validate.check(pts, quads, domain(rect(0, 0, 450, 450))) == []
     assert time.perf_counter() - t < 6.0                            # ~1 s on an idle core
+
+
+
+def test_chordal_check_accepts_chords_of_a_traced_zigzag_and_refuses_a_cut_notch():
+    """A 10 x 1 strip of 0.1 quads. Its domain's top is traced with a vertex every 0.05, the
+    ones between mesh vertices 0.012 above and below by turns (each turns the boundary by 27
+    degrees, less than a corner's 30, and the area is unchanged): the mesh edges' midpoints are
+    0.0117 = 0.117 x their length from the trace, which the midpoint rule alone refused (a
+    noisy traced outline meshed by quadfront was reported invalid). A 0.1-wide, 0.05-deep
+    notch that a mesh edge cuts across stays refused."""
+    pts, qs = grid(100, 10, 0.1)
+    xs = np.linspace(10.0, 0.0, 201)
+    k = np.arange(201)
+    ys = 1.0 + np.where(k % 2 == 1, 0.012 * np.where(k % 4 == 1, 1.0, -1.0), 0.0)
+    zigzag = Domain.from_rings(np.vstack([[0.0, 0.0], [10.0, 0.0], np.column_stack([xs, ys])]))
+    assert any("leaves the domain boundary" in r for r in validate.check(pts, qs, zigzag))
+    assert validate.check(pts, qs, zigzag, chord_rtol=0.1, area_rtol=5e-3) == []
+    notch = Domain.from_rings(np.array([[0, 0], [10, 0], [10, 1], [5.1, 1], [5.1, 0.95],
+                                        [5.0, 0.95], [5.0, 1], [0, 1]], dtype=float))
+    cut = validate.check(pts, qs, notch, chord_rtol=0.1, area_rtol=5e-3)
+    assert any("leaves the domain boundary" in r for r in cut)

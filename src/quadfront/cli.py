@@ -234,7 +234,7 @@ def _cmd_quality(args: argparse.Namespace) -> int:
     reasons: list[str] | None = None
     if args.domain:
         from quadfront.domain import load
-        from quadfront.validate import check
+        from quadfront.validate import CHORD_ARC_RATIO, check
 
         dom = load(_domain_source(args.domain))
         reasons = check(points, quads, dom)
@@ -244,7 +244,8 @@ def _cmd_quality(args: argparse.Namespace) -> int:
             if not chordal:
                 reasons = []
                 rep["boundary"] = (f"chords of the curved domain boundary (midpoints within "
-                                   f"{CHORD_RTOL:g} of their edge length)")
+                                   f"{CHORD_RTOL:g} of their edge length, or spanning at most "
+                                   f"{CHORD_ARC_RATIO:g} times it of the boundary)")
 
     if args.json:
         extra = {} if reasons is None else {"valid": not reasons, "reasons": reasons}

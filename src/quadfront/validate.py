@@ -54,8 +54,9 @@ def check(
 
     ``chord_rtol`` accepts a mesh whose boundary edges are chords of a curved (densely
     sampled) domain boundary: each boundary-edge midpoint may then lie up to
-    ``chord_rtol`` times the edge's length from the domain boundary (vertices must still lie
-    on it); pair it with a matching ``area_rtol``.
+    ``chord_rtol`` times the edge's length from the domain boundary, or the edge may be the
+    chord of a short arc of one ring (``CHORD_ARC_RATIO``); vertices must still lie on it and
+    the corners stay mesh vertices. Pair it with a matching ``area_rtol``.
     """
     tol = DEFAULT_TOL if tol is None else float(tol)
     pts, qs, reasons = _structure(points, quads)
@@ -499,8 +500,10 @@ def _on_domain_boundary(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regi
         bad_e = off(mid)
     else:
         _, dmid = tree.query_nearest(shapely.points(mid), return_distance=True, all_matches=False)
-        lim = np.maximum(frame.eps, chord_rtol * np.hypot(*(p[bedges[:, 1]] - p[bedges[:, 0]]).T))
-        bad_e = np.flatnonzero(dmid > lim)
+        length = np.hypot(*(p[bedges[:, 1]] - p[bedges[:, 0]]).T)
+        bad_e = np.flatnonzero(dmid > np.maximum(frame.eps, chord_rtol * length))
+        if len(bad_e):
+            bad_e = bad_e[~_short_arc_chords(p, bedges[bad_e], regions, length[bad_e])]
     reasons += _capped(
         (f"boundary edge {bedges[e, 0]}-{bedges[e, 1]} leaves the domain boundary: its midpoint "
          f"{_xy(0.5 * (pts[bedges[e, 0]] + pts[bedges[e, 1]]))} is "
@@ -508,6 +511,31 @@ def _on_domain_boundary(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regi
         bad_e.size, "boundary edges off the domain boundary",
     )
     return reasons
+
+
+CHORD_ARC_RATIO = 1.1
+"""With ``chord_rtol``, a boundary edge whose midpoint is farther from the domain boundary is
+still a chord when its ends lie on one ring and the shorter way between them along the ring is
+at most this times the edge's length: the edge skips a few input vertices that do not turn the
+boundary enough to be kept (a noisy trace's zigzag, arc / chord up to about 1.06), where the
+midpoint rule alone misreads their bumps as the edge leaving the boundary. An edge cutting off
+a notch or a lobe has a much longer arc (a right-angled notch 1.41)."""
+
+
+def _short_arc_chords(p: np.ndarray, bedges: np.ndarray, regions: list,
+                      length: np.ndarray) -> np.ndarray:
+    """(k,) edges that are chords of a short arc of one ring (``CHORD_ARC_RATIO``)."""
+    rings = [shapely.LineString(np.vstack([r, r[:1]])) for ext, holes in regions
+             for r in (ext, *holes)]
+    tree = shapely.STRtree(rings)
+    ends = [shapely.points(p[bedges[:, k]]) for k in (0, 1)]
+    ia, ib = (tree.query_nearest(e, all_matches=False)[1] for e in ends)
+    geoms = np.array(rings, dtype=object)
+    sa = shapely.line_locate_point(geoms[ia], ends[0])
+    sb = shapely.line_locate_point(geoms[ia], ends[1])
+    d = np.abs(sa - sb)
+    arc = np.minimum(d, shapely.length(geoms[ia]) - d)
+    return (ia == ib) & (arc <= CHORD_ARC_RATIO * length)
 
 
 def _turning_vertices(ring: np.ndarray) -> np.ndarray:
