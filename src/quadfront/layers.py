@@ -1370,15 +1370,15 @@ def _band(pts: np.ndarray, qs: np.ndarray, reg: np.ndarray, loop: list[int], thi
     L = np.array(loop, dtype=np.int64)
     P = pts[L]
     d, stretch = _band_directions(P)
-    O = P + (thick * np.minimum(stretch, 3.0))[:, None] * d
+    far = P + (thick * np.minimum(stretch, 3.0))[:, None] * d
     n0 = len(pts)
     o_ids = n0 + np.arange(m)
     band = np.stack([L, np.roll(L, -1), np.roll(o_ids, -1), o_ids], axis=1)
-    allp = np.vstack([pts, O])
+    allp = np.vstack([pts, far])
     if _min_sj(allp[band]).min() < _BAND_MIN_SJ:
         raise _NoBand("the band's rays would cross (the boundary curves too sharply inward)",
                       final=True)
-    ring = shapely.LinearRing(O)
+    ring = shapely.LinearRing(far)
     if not ring.is_simple:
         raise _NoBand("the band's far side would cross itself", final=True)
     band_poly = shapely.union_all([shapely.Polygon(allp[b]) for b in band.tolist()])
