@@ -40,7 +40,7 @@ predicts.
 
 ``--shift`` asks whether a global knob beats the SL networks where a per-decision one cannot:
 it adds a constant to pi_a's accept logit and to pi_b's four type logits (``shifted``; each
-shift ``DA,B1,B2,B3,B4``, ``;``-separated, default the nine of the README) and meshes the
+shift ``DA,B1,B2,B3,B4``, ``;``-separated, default the eleven of the README) and meshes the
 held-out domains and the trainer's validation domains with each, noise-free. A shift is the
 cheapest policy change that acts on every decision alike (the SL export's prior correction is
 one), so its effect does not depend on crediting single decisions.

@@ -17,6 +17,7 @@ def test_a_full_grid_grows_and_the_run_resumes_to_the_same_mesh(monkeypatch, nam
     """Every front state starts with a sixteenth of its grid store: the engine fills it, grows
     it and resumes, and the mesh is the one an ample store gives, bit for bit."""
     full = qf.mesh(qf.examples.path(name), policy=policy)
+    assert full.validate() == []
     make, grow = front.new_front_state, front.grow_grid
     grown = []
 

@@ -609,7 +609,9 @@ def _record(S, R, C, n, kind, label, PR, i, x):
 
 GRID_GROWTHS = 6
 """Times ``advance`` may double the front grid's entry store (``front.grow_grid``) and resume:
-64x the store sized from the boundary, a few hundred MB at most on the densest inputs."""
+64x the store sized from the boundary, a few hundred MB at most on the densest inputs. The
+step bound counts across the resumed runs; each run has its own candidate budget, so the
+candidates examined stay bounded by (GRID_GROWTHS + 1) x ``max_pops``."""
 
 
 def _make_run(learned: bool):
