@@ -164,6 +164,7 @@ def test_bad_domains(tmp_path: Path) -> None:
         quadfront.mesh(42)
 
 
+@pytest.mark.remeshed_by_rules
 def test_a_refused_learned_mesh_is_remeshed_by_rules_and_counted() -> None:
     """At the float limit (1e-6 across, offset 1e7) rl's mesh rounds to coincident vertices:
     the guard refuses it, rules meshes the domain, and the report says so."""

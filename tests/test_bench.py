@@ -167,7 +167,7 @@ def test_quality_smoke(tmp_path, capsys) -> None:
     out = tmp_path / "q.json"
     assert main(["quality", "--limit", "3", "--jobs", "1", "--quiet", "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert re.search(r"valid \d+/3", text)
+    assert re.search(r"\bvalid 3/3\b", text), text
     assert "guard fallbacks" in text
     data = json.loads(out.read_text())
     assert [c["name"] for c in data["cases"]] == heldout_names()[:3]
@@ -180,12 +180,12 @@ def test_quality_side_by_side_with_gmsh(flag: str, capsys) -> None:
     assert main(["quality", "--only", "l_shape,sector_25deg", flag, "--jobs", "2",
                  "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert re.search(r"quadfront: valid \d+/2", text)
+    assert re.search(r"quadfront: valid 2/2\b", text), text
     assert re.search(r"gmsh \(subdivision.*\): valid \d+/2", text)
     assert "g_sj_worst" in text
 
 
-def test_quality_with_a_weights_file(tmp_path, capsys) -> None:
+def test_quality_with_a_weights_file(tmp_path, capsys, learned) -> None:
     from quadfront.policy.net import default_path
 
     rl, out = default_path("rl"), tmp_path / "q.json"
@@ -195,8 +195,11 @@ def test_quality_with_a_weights_file(tmp_path, capsys) -> None:
     [case] = json.loads(out.read_text())["cases"]
     ref = qf.mesh(heldout(names=["l_shape"])[0].domain, case["size"], policy="rl")
     sl = qf.mesh(heldout(names=["l_shape"])[0].domain, case["size"], policy="sl")
+    learned(ref, qf.mesh(heldout(names=["l_shape"])[0].domain, case["size"], policy="rules"))
+    learned(sl)
     assert len(ref.quads) != len(sl.quads)                      # so the counts tell them apart
     assert case["valid"] and case["quads"] == len(ref.quads)    # the file's networks meshed it
+    assert case["fallbacks"]["rules_fallback"] <= 0.5 * case["steps"]
     assert main(["quality", "--only", "l_shape", "--weights", str(rl), "--jobs", "0"]) == 2
     assert "needs --policy sl or rl" in capsys.readouterr().err
 

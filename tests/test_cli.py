@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import re
 import sys
 import types
 from pathlib import Path
@@ -147,7 +148,8 @@ def _bad_cases() -> list[tuple[str, list[str], str]]:
         ("unknown color", [*m, "--color", "pink"], "--color"),
         ("self-crossing domain", ["mesh", "{tmp}/bowtie.geojson", "-o", "{tmp}/out.vtu"],
          "crosses itself"),
-        ("empty domain file", ["mesh", "{tmp}/empty.geojson", "-o", "{tmp}/out.vtu"], ""),
+        ("empty domain file", ["mesh", "{tmp}/empty.geojson", "-o", "{tmp}/out.vtu"],
+         "file is empty"),
         ("unknown option", [*m, "--bogus"], "--bogus"),
         ("missing command", [], "missing command"),
         ("unknown command", ["frobnicate"], "frobnicate"),
@@ -252,7 +254,7 @@ def test_quality_against_another_domain_is_invalid_with_exit_1(capsys, vtu: Path
     square.write_text("POLYGON ((0 0, 3 0, 3 3, 0 3, 0 0))")
     code, out, err = run(capsys, "quality", vtu, "--domain", square)
     assert code == 1
-    assert "INVALID" in out
+    assert re.search(r"^INVALID \(\d+ problems\):$", out, re.MULTILINE), out
     assert err == ""
 
 
@@ -261,7 +263,7 @@ def test_quality_of_two_regions_read_back(capsys, tmp_path: Path) -> None:
     assert run(capsys, "mesh", "two_regions", "-o", out)[0] == 0
     code, stdout, err = run(capsys, "quality", out, "--domain", "two_regions")
     assert code == 0, err
-    assert stdout.strip().endswith("VALID")
+    assert stdout.strip().splitlines()[-1] == "VALID"
 
 
 def test_plot_writes_a_png(capsys, vtu: Path, tmp_path: Path) -> None:
@@ -320,4 +322,4 @@ def test_quality_accepts_the_mesh_of_a_noisy_traced_outline(tmp_path, capsys):
     assert main(["mesh", str(src), "-o", str(out)]) == 0
     capsys.readouterr()
     assert main(["quality", str(out), "--domain", str(src)]) == 0
-    assert "VALID" in capsys.readouterr().out
+    assert capsys.readouterr().out.strip().splitlines()[-1] == "VALID"

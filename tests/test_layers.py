@@ -13,10 +13,7 @@ from quadfront import layers
 from quadfront.errors import MeshingError
 from quadfront.layers import add_layers, layer_heights_report
 
-try:
-    from quadfront.validate import check as validator_check
-except ImportError:  # pragma: no cover - the validator is written separately
-    validator_check = None
+from quadfront.validate import check as validator_check
 
 
 # ---------------------------------------------------------------------------------------------
@@ -199,8 +196,7 @@ def assert_valid(pts_in: np.ndarray, quads_in: np.ndarray, res: layers.LayerResu
                         1e-9 * scale).all()
     assert len(res.region) == len(quads)
     assert res.eps_added == _ep_count(quads, n) - _ep_count(quads_in, len(pts_in))
-    if validator_check is not None:
-        assert validator_check(pts, quads) == []
+    assert validator_check(pts, quads) == []
 
 
 def assert_heights(res: layers.LayerResult, T: float, G: float, n_layers: int) -> None:

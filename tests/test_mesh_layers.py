@@ -28,7 +28,7 @@ def test_layers_on_airfoil_trailing_edge_stay_valid():
 
 
 @pytest.mark.parametrize("policy", ["rules", "sl", "rl"])
-def test_no_poor_quad_is_left_next_to_a_thinned_stack(policy):
+def test_no_poor_quad_is_left_next_to_a_thinned_stack(policy, learned):
     """A slot with a hole, six layers: the stack is thinned where the hole comes close to the
     slot, and the interior quads next to it were left distorted (worst scaled Jacobian 0.20
     under rules, 0.07 under sl and rl) until the vertices the layers do not own were
@@ -43,6 +43,9 @@ def test_no_poor_quad_is_left_next_to_a_thinned_stack(policy):
     assert abs(m.info["layer_first_height"] - t) <= 0.05 * t
     assert abs(m.info["layer_growth"] - 1.2) <= 0.1 * 1.2
     assert m.quality()["sj_worst"] >= 0.3
+    if policy != "rules":
+        learned(m, quadfront.mesh(c.domain, size=c.size, boundary_layers=6, bl_thickness=t,
+                                  bl_growth=1.2, policy="rules"))
 
 
 def test_paper_airfoil_layers_leave_no_sliver():

@@ -441,10 +441,12 @@ def test_a_coarse_side_is_graded_toward_a_small_hole_across_a_gap(scale, offset)
 
 
 @pytest.mark.parametrize("policy", ["rules", "sl", "rl"])
-def test_a_tiny_hole_by_a_reentrant_corner_meshes_without_slivers(policy):
+def test_a_tiny_hole_by_a_reentrant_corner_meshes_without_slivers(policy, learned):
     # rl left a 15-degree sliver (scaled Jacobian 0.26) under the corner's 5x coarser edge
     import quadfront
 
     m = quadfront.mesh(_l_with_tiny_hole(), 0.06, policy=policy)
     assert m.validate() == []
     assert m.quality()["sj_worst"] >= 0.3
+    if policy != "rules":
+        learned(m, quadfront.mesh(_l_with_tiny_hole(), 0.06, policy="rules"))

@@ -449,7 +449,7 @@ def test_optimize_worst_rs_keeps_the_scaled_jacobian_bound() -> None:
         optimize_worst(points, quads, None, key="angle")
 
 
-def test_mesh_raises_the_least_square_quads_of_the_paper_lake() -> None:
+def test_mesh_raises_the_least_square_quads_of_the_paper_lake(learned) -> None:
     """The lake's small islands leave transition quads with short edges (R^s 0.23 for rl
     before the R^s pass); mesh() lifts the worst above 0.3 and keeps the mesh valid."""
     from quadfront.bench.paper import paper_domain
@@ -457,6 +457,7 @@ def test_mesh_raises_the_least_square_quads_of_the_paper_lake() -> None:
 
     case = paper_domain("lake").case()
     m = mesh(case.domain, case.size, policy="rl")
+    learned(m)
     assert not m.validate()
     rep = m.report()
     assert rep["rs_min"] >= 0.3

@@ -1,0 +1,81 @@
+"""Shared test fixtures and the learned-policy net.
+
+The net: a learned policy (sl, rl) whose mesh the guard refused is re-meshed by ``rules`` and
+counted as ``info["fallbacks"]["whole_mesh_by_rules"]``; a test of sl or rl passing on that mesh
+would pass on the rules' work. ``quadfront.mesh`` is wrapped for the whole session (before any
+test module imports it, and the package imports ``mesh`` lazily everywhere else), every mesh it
+returns in a test is recorded, and a test fails if any of its meshes was re-meshed by rules,
+unless it is marked ``@pytest.mark.remeshed_by_rules`` (the one test of that fallback itself).
+Meshes made in worker processes (bench --jobs N, the CLI in a subprocess) are not seen here: the
+tests of those check ``assert_learned`` on their own records.
+"""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+import quadfront
+import quadfront.meshing as _meshing
+
+_SEEN: list = []
+_original_mesh = _meshing.mesh
+
+
+@functools.wraps(_original_mesh)
+def _recording_mesh(*args, **kwargs):
+    m = _original_mesh(*args, **kwargs)
+    _SEEN.append(m)
+    return m
+
+
+_meshing.mesh = _recording_mesh
+quadfront.mesh = _recording_mesh
+
+
+def pytest_configure(config) -> None:
+    config.addinivalue_line(
+        "markers", "remeshed_by_rules: the test expects a learned mesh re-meshed by rules")
+
+
+@pytest.fixture(autouse=True)
+def _no_learned_mesh_remeshed_by_rules(request):
+    del _SEEN[:]
+    yield
+    if request.node.get_closest_marker("remeshed_by_rules"):
+        return
+    bad = [m.info.get("policy") for m in _SEEN
+           if isinstance(getattr(m, "info", None), dict)
+           and m.info.get("fallbacks", {}).get("whole_mesh_by_rules")]
+    del _SEEN[:]
+    if bad:
+        pytest.fail(f"a learned mesh ({', '.join(map(str, bad))}) was thrown away and re-meshed "
+                    "by rules (whole_mesh_by_rules): the test ran on the rules' work")
+
+
+def rules_share(m) -> float:
+    """Share of the engine's steps where the learned policy had no valid proposal and the
+    rules proposed instead (``rules_fallback`` / steps)."""
+    steps = m.info.get("steps", 0)
+    return m.info["fallbacks"].get("rules_fallback", 0) / steps if steps else 0.0
+
+
+def assert_learned(m, rules_mesh=None, max_rules_share: float = 0.5) -> None:
+    """``m`` is a learned policy's own mesh: not re-meshed by rules, most steps proposed by the
+    networks, and (given ``rules_mesh``, the rules' mesh of the same input) not the rules' mesh."""
+    fb = m.info["fallbacks"]
+    assert m.info["policy"] in ("sl", "rl"), m.info["policy"]
+    assert not fb.get("whole_mesh_by_rules"), f"re-meshed by rules: {m.info.get('refused_mesh')}"
+    assert rules_share(m) <= max_rules_share, f"rules proposed {rules_share(m):.0%} of the steps"
+    if rules_mesh is not None:
+        same = (m.points.shape == rules_mesh.points.shape and m.quads.shape == rules_mesh.quads.shape
+                and np.array_equal(m.points, rules_mesh.points)
+                and np.array_equal(m.quads, rules_mesh.quads))
+        assert not same, "the learned mesh is the rules' mesh"
+
+
+@pytest.fixture
+def learned():
+    """``learned(m, rules_mesh=None)``: assert ``m`` is a learned policy's own mesh."""
+    return assert_learned
