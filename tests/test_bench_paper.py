@@ -281,17 +281,21 @@ def test_quick_run_writes_table_json_and_figures(tmp_path: Path, capsys) -> None
                  "--figures", str(figs)])
     out = capsys.readouterr().out
     assert code == 0, out
-    rl_ran = paper.available_policies(["rl"])[0] == ["rl"]  # known, and its weights load
-    assert ("rl skipped: " in out) is not rl_ran
+    # the shipped rl weights load, so rl runs: a skipped rl is a failure, not an option
+    assert paper.available_policies(["rl"]) == (["rl"], [])
+    assert "skipped" not in out
     payload = json.loads(js.read_text())
     assert [r["domain"] for r in payload["domains"]] == list(NAMES)
     for r in payload["domains"]:
         runs = r["quadfront"]
-        assert "rules" in runs and ("rl" in runs) is rl_ran
+        assert set(runs) == {"rules", "rl"}, r["domain"]
         for policy, rec in runs.items():
             # the command checked every mesh with Mesh.validate()
             assert rec["valid"] is True and rec["reasons"] == [], (r["domain"], policy)
             assert rec["quads"] > 0 and rec["r_fin"] is not None
+        rl = runs["rl"]      # rl's own mesh: the networks proposed most steps, not the rules
+        assert rl["fallbacks"]["rules_fallback"] <= 0.5 * sum(rl["type_counts"].values())
+        assert not rl["fallbacks"].get("whole_mesh_by_rules")
         assert r["gmsh"] == {}
     assert payload["domains"][3]["quadfront"]["rules"]["layers"]["valid"] is True  # airfoil
     text = md.read_text()
@@ -336,14 +340,8 @@ def test_run_with_gmsh_in_a_worker(tmp_path: Path, capsys) -> None:
 
 
 @pytest.mark.skipif(not gmsh_available(), reason="gmsh is not installed")
-def test_when_rl_exists_it_is_the_one_compared_and_drawn(tmp_path: Path, monkeypatch,
-                                                         capsys) -> None:
-    from quadfront import meshing
-
-    if not paper.available_policies(["rl"])[0]:  # stand-in: the sl networks named rl
-        if "rl" not in meshing.POLICIES:
-            monkeypatch.setattr(meshing, "POLICIES", (*meshing.POLICIES, "rl"))
-        monkeypatch.setitem(meshing._WEIGHTS, "rl", meshing.policy_weights("sl"))
+def test_when_rl_exists_it_is_the_one_compared_and_drawn(tmp_path: Path, capsys) -> None:
+    assert paper.available_policies(["rl"]) == (["rl"], [])  # the shipped weights load
     js, figs = tmp_path / "p.json", tmp_path / "figs"
     code = main(["paper", "--policies", "rules,rl", "--domains", "curve", "--size-factor", "3",
                  "--gmsh-routes", "subdivision", "--gmsh-boundary", "seeds", "--jobs", "0",
