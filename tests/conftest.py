@@ -5,7 +5,8 @@ counted as ``info["fallbacks"]["whole_mesh_by_rules"]``; a test of sl or rl pass
 would pass on the rules' work. ``quadfront.mesh`` is wrapped for the whole session (before any
 test module imports it, and the package imports ``mesh`` lazily everywhere else), every mesh it
 returns in a test is recorded, and a test fails if any of its meshes was re-meshed by rules,
-unless it is marked ``@pytest.mark.remeshed_by_rules`` (the one test of that fallback itself).
+unless it is marked ``@pytest.mark.remeshed_by_rules`` (the one test of that fallback itself);
+it fails too if the rules proposed most of a learned mesh's steps (``rules_fallback``).
 Meshes made in worker processes (bench --jobs N, the CLI in a subprocess) are not seen here: the
 tests of those check ``assert_learned`` on their own records.
 """
@@ -20,6 +21,9 @@ import quadfront
 import quadfront.meshing as _meshing
 
 _SEEN: list = []
+# a learned mesh whose steps were proposed by the rules more often than this is the rules' work
+# (the shipped networks: at most ~31 % on the digest sets' domains, most under 15 %)
+MAX_RULES_SHARE = 0.5
 _original_mesh = _meshing.mesh
 
 
@@ -39,19 +43,37 @@ def pytest_configure(config) -> None:
         "markers", "remeshed_by_rules: the test expects a learned mesh re-meshed by rules")
 
 
-@pytest.fixture(autouse=True)
-def _no_learned_mesh_remeshed_by_rules(request):
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item):
+    """The test's own call fails if any learned mesh it made was re-meshed by rules."""
     del _SEEN[:]
-    yield
-    if request.node.get_closest_marker("remeshed_by_rules"):
-        return
-    bad = [m.info.get("policy") for m in _SEEN
-           if isinstance(getattr(m, "info", None), dict)
-           and m.info.get("fallbacks", {}).get("whole_mesh_by_rules")]
-    del _SEEN[:]
+    try:
+        result = yield
+    finally:
+        seen, _SEEN[:] = list(_SEEN), []
+    if item.get_closest_marker("remeshed_by_rules"):
+        return result
+    problems = learned_mesh_problems(seen)
+    if problems:
+        pytest.fail("; ".join(problems) + ": the test ran on the rules' work", pytrace=False)
+    return result
+
+
+def learned_mesh_problems(meshes) -> list[str]:
+    """Why these meshes are not the learned policies' own work (empty when they are)."""
+    learned = [m for m in meshes if isinstance(getattr(m, "info", None), dict)
+               and m.info.get("policy") in ("sl", "rl")]
+    out = []
+    bad = [m.info["policy"] for m in learned if m.info["fallbacks"].get("whole_mesh_by_rules")]
     if bad:
-        pytest.fail(f"a learned mesh ({', '.join(map(str, bad))}) was thrown away and re-meshed "
-                    "by rules (whole_mesh_by_rules): the test ran on the rules' work")
+        out.append(f"a learned mesh ({', '.join(bad)}) was thrown away and re-meshed by rules "
+                   "(whole_mesh_by_rules)")
+    ruled = [f"{m.info['policy']} {rules_share(m):.0%}" for m in learned
+             if rules_share(m) > MAX_RULES_SHARE]
+    if ruled:
+        out.append(f"the rules proposed most steps of a learned mesh ({', '.join(ruled)} of its "
+                   "steps by rules_fallback)")
+    return out
 
 
 def rules_share(m) -> float:
@@ -61,7 +83,7 @@ def rules_share(m) -> float:
     return m.info["fallbacks"].get("rules_fallback", 0) / steps if steps else 0.0
 
 
-def assert_learned(m, rules_mesh=None, max_rules_share: float = 0.5) -> None:
+def assert_learned(m, rules_mesh=None, max_rules_share: float = MAX_RULES_SHARE) -> None:
     """``m`` is a learned policy's own mesh: not re-meshed by rules, most steps proposed by the
     networks, and (given ``rules_mesh``, the rules' mesh of the same input) not the rules' mesh."""
     fb = m.info["fallbacks"]
