@@ -223,3 +223,14 @@ def test_layers_runner_reports_validity_and_targets(capsys):
     out = capsys.readouterr().out
     assert "valid 5/5" in out
     assert "height and growth on target" in out
+
+
+def test_micro_prints_the_time_and_budget_of_each_benchmark(capsys) -> None:
+    assert main(["micro", "--only", "quality_250k,smooth_100k", "--repeat", "1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[:3] == ["benchmark", "best", "s"]
+    rows = {line.split()[0]: line.split()[1:3] for line in lines[1:]}
+    assert set(rows) == {"quality_250k", "smooth_100k"}
+    assert all(float(best) > 0 and float(budget) > 0 for best, budget in rows.values())
+    assert main(["micro", "--only", "nosuch"]) == 2
+    assert "nosuch" in capsys.readouterr().err

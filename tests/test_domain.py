@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -692,18 +691,15 @@ def test_regions_touching_at_a_point_are_fine():
     assert load([[SQUARE], [other]]).area == pytest.approx(2.0)
 
 
-def test_large_shared_curve_is_fast():
+def test_large_shared_curve():
+    """(its speed: `quadfront bench micro --only load_shared_50k`)"""
     lower, upper = sine_split(50_001, noise=1e-13)
-    t0 = time.perf_counter()
     d = load([[lower], [upper]])
-    assert time.perf_counter() - t0 < 10.0
     assert len(shared_coords(d)) == 50_001
     y = np.linspace(0.0, 1.0, 50_001)
     left = np.vstack([[(0.0, 0.0)], np.column_stack([np.ones_like(y), y]), [(0.0, 1.0)]])
     right = [(1.0, 0.0), (2.0, 0.0), (2.0, 1.0), (1.0, 1.0)]
-    t0 = time.perf_counter()
     d = load([[left], [right]])
-    assert time.perf_counter() - t0 < 10.0
     assert len(d.regions[1].exterior) == 50_003  # every vertex of the straight side inserted
     assert len(shared_coords(d)) == 50_001
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import struct
-import time
 from pathlib import Path
 
 import numpy as np
@@ -207,9 +206,8 @@ def test_plot_without_axes_uses_pyplot() -> None:
 
 
 @pytest.mark.parametrize("color", [None, "quality"])
-def test_grid_100x100_is_fast(tmp_path: Path, color: str | None) -> None:
+def test_grid_100x100(tmp_path: Path, color: str | None) -> None:
+    """(its speed: `quadfront bench micro --only plot_10k`)"""
     points, quads = grid(100, jitter=0.2)
-    start = time.perf_counter()
     plot.save_png(tmp_path / "big.png", points, quads, color=color)
-    assert time.perf_counter() - start < 10.0
     assert (tmp_path / "big.png").stat().st_size > 50_000

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import numpy as np
 import pytest
@@ -186,9 +185,8 @@ def test_numbering_does_not_matter() -> None:
     assert quality.report(pts[perm], shuffled) == pytest.approx(quality.report(pts, quads))
 
 
-def test_large_mesh_is_fast() -> None:
-    pts, quads = grid(500, 500)                    # 250k quads
-    t = time.perf_counter()
+def test_large_mesh() -> None:
+    """250k quads (its speed: `quadfront bench micro --only quality_250k`)."""
+    pts, quads = grid(500, 500)
     r = quality.report(pts, quads)
-    assert time.perf_counter() - t < 2.0
     assert r["quads"] == 250_000 and r["ep"] == 0

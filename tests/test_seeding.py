@@ -1,7 +1,6 @@
 """Boundary seeding: parity, kept corners, sizes (eq. 1), conformity, scale, bad sizes."""
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -292,13 +291,12 @@ def test_invalid_sizes_are_refused(bad):
 
 
 def test_a_size_giving_too_many_quads_is_refused_before_seeding():
-    t0 = time.perf_counter()
+    # (seeding 1e10 quads' boundary would take hours and gigabytes: refused from the estimate)
     with pytest.raises(SizeError, match=r"size 1e-05 would give about 1\.0e\+10 quads "
                                         r"\(limit 5000000\); use a larger --size"):
         seed(one(SQUARE), 1e-5)
     with pytest.raises(SizeError, match=r"\(limit 1000\)"):
         seed(one(SQUARE), 0.02, max_elements=1000)
-    assert time.perf_counter() - t0 < 1.0
 
 
 def test_overlapping_or_degenerate_rings_are_domain_errors():
@@ -316,14 +314,12 @@ def test_clockwise_exterior_and_closed_rings_are_tolerated():
     assert len(s.points) == 40 and signed_area(s.points[s.loops[0][0]]) > 0
 
 
-def test_a_million_seeds_take_a_few_seconds():
+def test_a_million_seeds():
+    """(its speed: `quadfront bench micro --only seed_1m`)"""
     domain = one(circle(1.0, 100_000))
-    t0 = time.perf_counter()
     s = seed(domain, 6e-6, max_elements=10**12)
-    elapsed = time.perf_counter() - t0
     assert len(s.points) > 1_000_000
     assert len(s.loops[0][0]) % 2 == 0
-    assert elapsed < 10.0
 
 
 # ---------------------------------------------------------------- micro-edges (benign mess)
@@ -370,15 +366,14 @@ def test_micro_edge_chamfering_a_corner_keeps_the_corner():
 
 
 @pytest.mark.parametrize("scale,offset", [(1.0, 0.0), (1e-6, 1e7)])
-def test_micro_edge_meshes_fast_and_valid(scale, offset):
+def test_micro_edge_meshes_valid(scale, offset):
+    """(its speed: `quadfront bench micro --only mesh_micro_edge`)"""
     import quadfront
 
     ring = _femur_like()
     e = np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1)
     assert e.min() < 1e-5            # the geometry still carries its micro-edge
-    t0 = time.perf_counter()
     m = quadfront.mesh(ring * scale + offset, 0.03 * scale)   # validates
-    assert time.perf_counter() - t0 < 5.0
     assert m.validate() == []
     assert m.quality()["sj_worst"] > 0
 
@@ -395,9 +390,7 @@ def test_micro_edge_on_a_shared_curve_stays_conformal(k):
     lower = np.vstack(([[0.0, 0.0], [1.0, 0.0]], curve[::-1]))
     upper = np.vstack((curve, [[1.0, 1.0], [0.0, 1.0]]))
     dom = Domain(regions=(Region(exterior=lower), Region(exterior=upper)))
-    t0 = time.perf_counter()
     m = quadfront.mesh(dom, 0.05)
-    assert time.perf_counter() - t0 < 5.0
     assert m.validate() == []
     shared = {k for k, v in m.seeds.boundary_tag.items() if v == "shared"}
     assert shared

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -267,16 +266,14 @@ def test_bad_arguments(
         smooth(points, quads, fixed)
 
 
-def test_speed_on_100k_quads() -> None:
-    """A jiggled 316 x 316 grid (~100k quads); generous bound, the target is < 0.5 s."""
+def test_a_100k_quad_grid_is_smoothed() -> None:
+    """A jiggled 316 x 316 grid (~100k quads; its speed: `quadfront bench micro --only
+    smooth_100k`)."""
     points, quads = grid(316, 316)
     start = jiggle(points, quads, 0.2, 0)
-    smooth(*MESHES["grid"](0))  # compile (or load the cache) outside the timing
-    t0 = time.perf_counter()
     out = smooth(start, quads)
-    elapsed = time.perf_counter() - t0
+    assert _scaled_jacobian_min(start, quads).min() < 0.9
     assert _scaled_jacobian_min(out, quads).min() > 0.9
-    assert elapsed < 2.5, f"{elapsed:.2f} s"
 
 
 def test_kernel_floor_matches_numpy() -> None:

@@ -1,7 +1,6 @@
 """Mesh validity checks (DESIGN.md "Invariants") on hand-made valid and broken meshes."""
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -267,14 +266,13 @@ def test_random_renumbered_grid_is_valid() -> None:
     assert validate.check(pts[perm], shuffled, domain(rect(0, 0, 20, 13))) == []
 
 
-def test_large_mesh_is_fast() -> None:
+def test_large_mesh() -> None:
+    """(its speed: `quadfront bench micro --only validate_200k`)"""
     rng = np.random.default_rng(5)
     pts, quads = grid(450, 450)                                     # 202,500 quads
     inner = (pts[:, 0] % 450 != 0) & (pts[:, 1] % 450 != 0)
     pts[inner] += rng.uniform(-0.2, 0.2, (inner.sum(), 2))
-    t = time.perf_counter()
     assert validate.check(pts, quads, domain(rect(0, 0, 450, 450))) == []
-    assert time.perf_counter() - t < 6.0                            # ~1 s on an idle core
 
 
 

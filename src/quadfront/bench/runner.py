@@ -719,6 +719,13 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument("--quads", type=int, default=1000, help="target quads (default 1000)")
     u.set_defaults(func=_cmd_startup)
 
+    from quadfront.bench import micro
+
+    mi = sub.add_parser("micro", help="wall time of the kernels on large inputs (quality, "
+                        "validate, smoothing, seeding, load, plot, mesh) against their budgets")
+    micro.add_arguments(mi)
+    mi.set_defaults(func=micro.command)
+
     la = sub.add_parser("layers", help="boundary layers on held-out domains with holes")
     la.add_argument("--layers", type=int, nargs="+", default=[1, 3, 6, 10])
     la.add_argument("--t-ratio", type=float, default=40.0, help="T = size / this (default 40)")
