@@ -16,4 +16,4 @@ def test_ci_has_the_test_extra(module: str) -> None:
         import torch
 
         assert torch.__version__.split("+")[0] == "2.13.0", torch.__version__
-        assert not torch.cuda.is_available()
+        assert torch.version.cuda is None  # the CPU build, not the multi-GB CUDA one
