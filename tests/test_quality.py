@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from quadfront import quality
+from quadfront import quality, topology
 
 
 def grid(nx: int, ny: int, h: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -63,9 +63,9 @@ def test_report_is_plain_json() -> None:
 
 def test_valence_and_boundary_of_grid() -> None:
     pts, quads = grid(2, 2)
-    val = quality.valence(pts, quads)
+    val = topology.valence(quads, len(pts))
     assert val.tolist() == [2, 3, 2, 3, 4, 3, 2, 3, 2]
-    b = quality.boundary_edges(quads)
+    b = topology.boundary_edges(quads)
     assert b.shape == (8, 2)
     assert sorted(np.unique(b).tolist()) == [0, 1, 2, 3, 5, 6, 7, 8]
     # oriented as in the quads: the domain lies on the left, so the loop encloses +area
@@ -73,13 +73,13 @@ def test_valence_and_boundary_of_grid() -> None:
     assert 0.5 * np.sum(p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]) == pytest.approx(4.0)
     sides = {tuple(e) for quad in quads for e in zip(quad, np.roll(quad, -1))}
     assert all(tuple(e) in sides for e in b)
-    assert quality.boundary_vertex_mask(pts, quads).sum() == 8
+    assert topology.boundary_vertex_mask(quads, len(pts)).sum() == 8
 
 
 @pytest.mark.parametrize(("k", "valence"), [(3, 3), (5, 5)])
 def test_single_ep_at_fan_centre(k: int, valence: int) -> None:
     pts, quads = fan(k)
-    assert quality.valence(pts, quads)[0] == valence
+    assert topology.valence(quads, len(pts))[0] == valence
     r = quality.report(pts, quads)
     n = 2 * k + 1
     assert (r["vertices"], r["quads"], r["ep"], r["cep"]) == (n, k, 1, 0)
@@ -142,7 +142,7 @@ def test_empty_mesh() -> None:
     r = quality.report(np.zeros((0, 2)), np.zeros((0, 4), dtype=int))
     assert r["quads"] == 0 and r["sj_worst"] is None and r["ep"] == 0
     assert quality.format_summary(r) == "0 quads, 0 vertices"
-    assert quality.boundary_edges(np.zeros((0, 4), dtype=int)).shape == (0, 2)
+    assert topology.boundary_edges(np.zeros((0, 4), dtype=int)).shape == (0, 2)
 
 
 @pytest.mark.parametrize(("scale", "offset"), [(1e-6, 0.0), (1.0, 1e7), (1e3, -3e5)])

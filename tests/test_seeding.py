@@ -387,7 +387,7 @@ def test_micro_edge_meshes_fast_and_valid(scale, offset):
 def test_micro_edge_on_a_shared_curve_stays_conformal(k):
     # k = 0: the micro-edge starts at the junction (0, 0.5), which must stay exactly
     import quadfront
-    from quadfront.quality import boundary_edges
+    from quadfront.topology import boundary_edges
 
     x = np.linspace(0.0, 1.0, 41)
     curve = np.c_[x, 0.5 + 0.1 * np.sin(2 * np.pi * x)]

@@ -10,9 +10,9 @@ import pytest
 from quadfront.smoothing import (
     _scaled_jacobian_min,
     _smooth_reference,
-    boundary_vertex_mask,
     smooth,
 )
+from quadfront.topology import boundary_vertex_mask
 
 
 def grid(nx: int, ny: int, sx: float = 1.0, sy: float = 1.0) -> tuple[np.ndarray, np.ndarray]:

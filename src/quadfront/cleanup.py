@@ -41,7 +41,8 @@ import numpy as np
 from numba import njit
 
 from .geometry import quad_min_sj, wraps_once
-from .smoothing import boundary_vertex_mask, smooth
+from .smoothing import smooth
+from .topology import boundary_vertex_mask
 
 __all__ = ["reduce_eps"]
 

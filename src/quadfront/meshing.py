@@ -331,7 +331,7 @@ def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
         for u, v in zip(chain[:-1], chain[1:]):
             parent[(min(u, v), max(u, v))] = (min(a, b), max(a, b))
     old = {(min(int(a), int(b)), max(int(a), int(b))): t for (a, b), t in zip(bedges, btags)}
-    from .quality import boundary_edges as _be
+    from .topology import boundary_edges as _be
 
     nb = _be(res.quads)
     tags = []
@@ -480,7 +480,7 @@ def _compact(points, quads, n_fixed, parent_edge):
 
 
 def _boundary(quads, seeds, parent_edge):
-    from .quality import boundary_edges
+    from .topology import boundary_edges
 
     be = boundary_edges(quads)
 

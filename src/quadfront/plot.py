@@ -16,6 +16,7 @@ import numpy as np
 
 from quadfront._files import atomic_path
 from quadfront.errors import OptionError, QuadfrontError
+from quadfront.topology import boundary_vertex_mask, unique_edges, valence
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -248,11 +249,8 @@ def scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
 
 def extraordinary_points(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
     """Bool (n,): interior vertices whose valence (edges at the vertex) is not 4."""
-    edges, counts = _unique_edges(quads, len(points))
-    valence = np.bincount(edges.reshape(-1), minlength=len(points))
-    boundary = np.zeros(len(points), dtype=bool)
-    boundary[edges[counts == 1].reshape(-1)] = True
-    return (valence > 0) & ~boundary & (valence != 4)
+    val = valence(quads, len(points))
+    return (val > 0) & ~boundary_vertex_mask(quads, len(points)) & (val != 4)
 
 
 def _checked(points: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -265,14 +263,6 @@ def _checked(points: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndar
             f"quads refer to vertices {quads.min()}..{quads.max()} but there are {len(points)}"
         )
     return points, quads
-
-
-def _unique_edges(quads: np.ndarray, n_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct edges (k, 2) with a < b, and how many quads use each."""
-    pairs = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
-    pairs.sort(axis=1)
-    keys, counts = np.unique(pairs[:, 0] * n_points + pairs[:, 1], return_counts=True)
-    return np.column_stack([keys // n_points, keys % n_points]), counts
 
 
 def _visible(points: np.ndarray, quads: np.ndarray, zoom: tuple | None) -> np.ndarray:
@@ -292,7 +282,7 @@ def _inside(xy: np.ndarray, zoom: tuple) -> np.ndarray:
 
 def _draw_edges(ax: Axes, points: np.ndarray, quads: np.ndarray, lw: float) -> None:
     """All distinct edges as one NaN-separated line: far faster than a LineCollection."""
-    edges, _ = _unique_edges(quads, len(points))
+    edges, _ = unique_edges(quads, len(points))
     path = np.full((len(edges), 3, 2), np.nan)
     path[:, :2] = points[edges]
     path = path.reshape(-1, 2)

@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from .topology import unique_edges
+
 __all__ = [
     "TABLE2_COLUMNS",
-    "boundary_edges",
-    "boundary_vertex_mask",
     "format_summary",
     "per_quad_aspect_ratio",
     "per_quad_rs",
@@ -24,7 +24,6 @@ __all__ = [
     "r_fin",
     "report",
     "table2_row",
-    "valence",
 ]
 
 #: Paper Table 2 column headers, by the keys of :func:`table2_row`.
@@ -150,71 +149,6 @@ def r_fin(rs: np.ndarray, rep: float) -> float:
 
 
 # ---------------------------------------------------------------------------------------------
-# topology: edges, boundary, valence
-# ---------------------------------------------------------------------------------------------
-
-
-def _edge_keys(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Undirected key ``min * n + max`` per quad side ``(4m,)``, and its ends ``a -> b``."""
-    a = quads.ravel()
-    b = quads[:, _NEXT].ravel()
-    return np.minimum(a, b) * n + np.maximum(a, b), a, b
-
-
-def _unique_edges(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct undirected edges ``(e, 2)`` (low id first) and how many quad sides use each."""
-    keys = _edge_keys(quads, n)[0]
-    if keys.size == 0:
-        return np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=np.int64)
-    keys = np.sort(keys, kind="stable")           # timsort: fast on the runs a mesher leaves
-    starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
-    counts = np.diff(np.append(starts, keys.size))
-    uniq = keys[starts]
-    return np.stack([uniq // n, uniq % n], axis=1), counts
-
-
-def boundary_edges(quads: np.ndarray) -> np.ndarray:
-    """Edges used by exactly one quad, ``(k, 2)`` int64, oriented as in their quad.
-
-    Rows come in quad order, then corner order; for a counter-clockwise mesh the domain lies on
-    the left of each edge.
-    """
-    qs = np.asarray(quads, dtype=np.int64).reshape(-1, 4)
-    if qs.size == 0:
-        return np.empty((0, 2), dtype=np.int64)
-    n = int(qs.max()) + 1
-    keys, a, b = _edge_keys(qs, n)
-    edges, counts = _unique_edges(qs, n)
-    once = edges[counts == 1]
-    once_keys = once[:, 0] * n + once[:, 1]
-    pos = np.searchsorted(once_keys, keys)
-    pos[pos == once_keys.size] = 0
-    hit = once_keys[pos] == keys if once_keys.size else np.zeros(keys.size, dtype=bool)
-    return np.stack([a[hit], b[hit]], axis=1)
-
-
-def _valence_from_edges(edges: np.ndarray, n: int) -> np.ndarray:
-    return np.bincount(edges.ravel(), minlength=n).astype(np.int64)
-
-
-def valence(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Valence per vertex ``(n,)``: the number of distinct mesh edges incident to it."""
-    n = len(points)
-    qs = np.asarray(quads, dtype=np.int64).reshape(-1, 4)
-    edges, _ = _unique_edges(qs, n)
-    return _valence_from_edges(edges, n)
-
-
-def boundary_vertex_mask(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Vertices on an edge used by exactly one quad, as an ``(n,)`` bool mask."""
-    n = len(points)
-    edges, counts = _unique_edges(np.asarray(quads, dtype=np.int64).reshape(-1, 4), n)
-    mask = np.zeros(n, dtype=bool)
-    mask[edges[counts == 1].ravel()] = True
-    return mask
-
-
-# ---------------------------------------------------------------------------------------------
 # the report
 # ---------------------------------------------------------------------------------------------
 
@@ -269,8 +203,8 @@ def report(
             )
         )
 
-    edges, counts = _unique_edges(qs, n)
-    val = _valence_from_edges(edges, n)
+    edges, counts = unique_edges(qs, n)
+    val = np.bincount(edges.ravel(), minlength=n).astype(np.int64)
     if boundary_vertices is None:
         on_boundary = np.zeros(n, dtype=bool)
         on_boundary[edges[counts == 1].ravel()] = True

@@ -45,23 +45,12 @@ import numpy as np
 from numba import njit
 
 from .geometry import quad_rs
+from .topology import boundary_vertex_mask
 
-__all__ = ["boundary_vertex_mask", "optimize_worst", "smooth"]
+__all__ = ["optimize_worst", "smooth"]
 
 _EPS_KEY = 1e-9  # dimensionless margin for "the quality key improved"
 _EPS_SJ = 1e-12  # covers rounding in "shape q <= scaled Jacobian"
-
-
-def boundary_vertex_mask(quads: np.ndarray, n_points: int) -> np.ndarray:
-    """Vertices on an edge that is not shared by exactly two quads (the mesh boundary)."""
-    qs = np.asarray(quads, dtype=np.int64).reshape(-1, 4)
-    lo = np.minimum(qs, np.roll(qs, -1, axis=1)).ravel()
-    hi = np.maximum(qs, np.roll(qs, -1, axis=1)).ravel()
-    keys, counts = np.unique(lo * n_points + hi, return_counts=True)
-    mask = np.zeros(n_points, dtype=bool)
-    mask[keys[counts != 2] // n_points] = True
-    mask[keys[counts != 2] % n_points] = True
-    return mask
 
 
 def smooth(

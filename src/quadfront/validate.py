@@ -15,7 +15,8 @@ import numpy as np
 import shapely
 
 from .errors import MeshingError
-from .quality import _corner_sj, _corners, _edge_keys, _max4, _min4
+from .quality import _corner_sj, _corners, _max4, _min4
+from .topology import edge_keys
 
 __all__ = ["AREA_RTOL", "CORNER_TURN_DEG", "DEFAULT_TOL", "assert_valid", "check", "is_valid"]
 
@@ -73,7 +74,7 @@ def check(
     good = (area > 0) & (_min4(corner_sj) > tol)
     reasons += _orientation(pts, qs, corner_sj, area, good)
 
-    keys, a, b = _edge_keys(qs, len(p))
+    keys, a, b = edge_keys(qs, len(p))
     edges, counts, forward = _edge_table(keys, a < b, len(p))
     reasons += _conformity(pts, qs, keys, edges, counts, forward)
     reasons += _capped(

@@ -215,12 +215,13 @@ def local_reward(points: np.ndarray, quads: np.ndarray, xy: np.ndarray,
     Mean squareness R^s of the quads whose centroid is within ``radius``, times one minus
     the EP fraction of the interior vertices within it; NaN where no quad is that close.
     """
-    from ..quality import boundary_vertex_mask, per_quad_rs, valence
+    from ..quality import per_quad_rs
+    from ..topology import boundary_vertex_mask, valence
 
     rs = per_quad_rs(points, quads)
     cen = points[quads].mean(axis=1)
-    val = valence(points, quads)
-    inner = (val > 0) & ~boundary_vertex_mask(points, quads)
+    val = valence(quads, len(points))
+    inner = (val > 0) & ~boundary_vertex_mask(quads, len(points))
     vp, vep = points[inner], (val[inner] != 4).astype(float)
     out = np.full(len(xy), np.nan)
     r2 = radius * radius
