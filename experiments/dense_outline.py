@@ -1,4 +1,4 @@
-"""A densely traced outline (README, "The guard and fallbacks"): python docs/dense_outline.py
+"""A densely traced outline (docs/method.md, "The front's spatial grid"): python experiments/dense_outline.py
 
 A 3 x 1 ellipse traced by 2,000 vertices with a wavy radius and a little noise (seed 99), as a
 digitised or GIS outline comes: the noise makes hundreds of input vertices turn the boundary by
