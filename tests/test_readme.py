@@ -207,8 +207,11 @@ def test_every_quadfront_command_in_the_docs_exists(capsys: pytest.CaptureFixtur
                 continue  # needs .[learn]; checked where torch is installed
             checked.add(tuple(argv))
             text = _help(argv, capsys)
+            for choices in re.findall(r"--policy ((?:\w+\|)+\w+)", command):
+                for policy in choices.split("|"):
+                    assert re.search(rf"\b{policy}\b", text), f"{page}: {command}: no policy {policy}"
             for option in re.findall(r"(?<![\w-])(--?[a-z][\w-]*)", " ".join(words[1:])):
-                assert re.search(rf"(?<![\w-]){re.escape(option)}\b", text), (
+                assert re.search(rf"(?<![\w-]){re.escape(option)}(?![\w-])", text), (
                     f"{page}: {command}: quadfront {' '.join(argv)} has no option {option}")
     assert ("mesh",) in checked and ("bench", "paper") in checked
 
