@@ -1,4 +1,4 @@
-"""The topological clean-up of extraordinary points (quadfront.cleanup)."""
+"""The topological clean-up of extraordinary points (quadfront.improve.cleanup)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 from quadfront import quality
 from quadfront.bench.suites import heldout
-from quadfront.cleanup import reduce_eps
+from quadfront.improve.cleanup import reduce_eps
 from quadfront.meshing import mesh
 from quadfront.validate import check
 

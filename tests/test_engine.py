@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import quadfront as qf
-from quadfront import engine, front
+from quadfront import front
 
 
 @pytest.mark.parametrize("name,policy", [("square_hole", "rules"), ("gear", "rules"),
@@ -32,8 +32,8 @@ def test_a_full_grid_grows_and_the_run_resumes_to_the_same_mesh(monkeypatch, nam
         grown.append(S[9].shape[0])
         return grow(S)
 
-    monkeypatch.setattr(engine.F, "new_front_state", small)
-    monkeypatch.setattr(engine.F, "grow_grid", counted)
+    monkeypatch.setattr(front, "new_front_state", small)
+    monkeypatch.setattr(front, "grow_grid", counted)
     m = qf.mesh(qf.examples.path(name), policy=policy)
     assert grown
     assert m.validate() == []

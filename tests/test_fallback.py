@@ -1,4 +1,5 @@
-"""Last resorts and clean-ups of fallback.py on small hand-made cases."""
+"""Closures, splits and repairs (engine.closure, engine.splits, improve.repatch,
+improve.optimize) on small hand-made cases."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,7 +7,9 @@ import pytest
 from shapely.geometry import MultiPolygon, Polygon
 
 import quadfront
-from quadfront import fallback
+from quadfront import topology
+from quadfront.engine import closure, splits
+from quadfront.improve import optimize, repatch
 from quadfront.quality import per_quad_scaled_jacobian
 from quadfront.validate import check
 
@@ -41,7 +44,7 @@ def _sliver(n_short=12):
 def test_parity_split_fills_a_sliver_loop_with_its_edges_whole():
     pts = _sliver()
     loop = np.arange(len(pts))
-    res = fallback.parity_split(pts, [loop])
+    res = splits.parity_split(pts, [loop])
     assert res is not None
     allp, q = _quads_of(pts, [loop], res)
     _assert_fills(pts, [loop], allp, q)
@@ -54,7 +57,7 @@ def test_parity_split_of_even_polygons(n):
     r = rng.uniform(0.5, 1.0, n)
     pts = np.column_stack([r * np.cos(t), r * np.sin(t)])
     loop = np.arange(n)
-    res = fallback.parity_split(pts, [loop])
+    res = splits.parity_split(pts, [loop])
     assert res is not None
     allp, q = _quads_of(pts, [loop], res)
     _assert_fills(pts, [loop], allp, q)
@@ -65,7 +68,7 @@ def test_parity_split_with_a_hole():
     hole = np.array([(1, 1), (1, 2), (2, 2), (2, 1)], float)   # clockwise
     pts = np.vstack([outer, hole])
     loops = [np.arange(6), np.arange(6, 10)]
-    res = fallback.parity_split(pts, loops)
+    res = splits.parity_split(pts, loops)
     assert res is not None
     allp, q = _quads_of(pts, loops, res)
     _assert_fills(pts, loops, allp, q)
@@ -73,7 +76,7 @@ def test_parity_split_with_a_hole():
 
 def test_parity_split_refuses_an_odd_polygon():
     pts = np.array([(0, 0), (1, 0), (1, 1), (0.5, 1.5), (0, 1)], float)
-    assert fallback.parity_split(pts, [np.arange(5)]) is None
+    assert splits.parity_split(pts, [np.arange(5)]) is None
 
 
 def test_local_split_closes_a_stuck_sliver_loop_without_touching_other_quads():
@@ -83,7 +86,7 @@ def test_local_split_closes_a_stuck_sliver_loop_without_touching_other_quads():
     far = np.array([(5, 5), (6, 5), (6, 6), (5, 6)], float)
     allpts = np.vstack([pts, far])
     quads = np.array([[len(pts), len(pts) + 1, len(pts) + 2, len(pts) + 3]])
-    res = fallback.local_split(allpts, quads, loop)
+    res = splits.local_split(allpts, quads, loop)
     assert res is not None
     newp, q, keep, used = res
     assert keep.tolist() == [True] and used == []
@@ -101,7 +104,7 @@ def _flat_boundary_pair():
 def test_ladder_gives_the_flat_boundary_vertex_a_second_quad():
     pts, quads = _flat_boundary_pair()
     assert per_quad_scaled_jacobian(pts, quads).min() < 0.1
-    newp, q, w = fallback._ladder_split(pts, np.array([1, 2, 3, 4, 5, 0]))
+    newp, q, w = closure._ladder_split(pts, np.array([1, 2, 3, 4, 5, 0]))
     allp = np.vstack([pts, newp])
     assert w >= 0.3
     assert check(allp, q, Polygon(pts)) == []
@@ -109,12 +112,10 @@ def test_ladder_gives_the_flat_boundary_vertex_a_second_quad():
 
 
 def test_improve_worst_removes_a_triangle_like_boundary_quad():
-    from quadfront.meshing import _advance_patch
-
     pts, quads = _flat_boundary_pair()
     fixed = np.ones(len(pts), bool)
     region = np.zeros(len(quads), np.int32)
-    p2, q2, r2, done = fallback.improve_worst(pts, quads, region, fixed, _advance_patch)
+    p2, q2, r2, done = repatch.improve_worst(pts, quads, region, fixed)
     assert done >= 1 and len(r2) == len(q2)
     assert check(p2, q2, Polygon(pts)) == []
     assert per_quad_scaled_jacobian(p2, q2).min() >= 0.3
@@ -127,7 +128,7 @@ def test_untangle_points_makes_a_folded_star_convex():
                     (2.6, 1.7)], float)
     quads = np.array([[0, 1, 8, 7], [1, 2, 3, 8], [8, 3, 4, 5], [7, 8, 5, 6]])
     assert per_quad_scaled_jacobian(pts, quads).min() < 0
-    out = fallback.untangle_points(pts, quads, np.array([8]))
+    out = optimize.untangle_points(pts, quads, np.array([8]))
     assert np.array_equal(out[:8], pts[:8])
     assert per_quad_scaled_jacobian(out, quads).min() > 0.9
 
@@ -144,7 +145,7 @@ def test_paper_polygon_is_closed_locally():
     assert m.report()["sj_mean"] > 0.6
 
 
-def test_repatch_never_re_advances_a_long_hole():
+def test_repatch_never_re_advances_a_long_hole(monkeypatch):
     # a 1 x 40 strip of quads: its hole has 82 edges, more than REPATCH_MAX_LOOP
     n = 40
     x = np.arange(n + 1, dtype=float)
@@ -153,12 +154,13 @@ def test_repatch_never_re_advances_a_long_hole():
     fixed = np.zeros(len(pts), bool)
     calls = []
 
-    def advance_fn(*a):
+    def advance_patch(*a):
         calls.append(a)
         raise AssertionError("re-advanced a hole longer than the cap")
 
-    assert 2 * n + 2 > fallback.REPATCH_MAX_LOOP
-    assert fallback._repatch(pts, quads, np.arange(n), fixed, advance_fn, len(pts)) is None
+    monkeypatch.setattr(repatch, "advance_patch", advance_patch)
+    assert 2 * n + 2 > repatch.REPATCH_MAX_LOOP
+    assert repatch._repatch(pts, quads, np.arange(n), fixed, len(pts)) is None
     assert not calls
 
 
@@ -167,7 +169,7 @@ def test_untangle_points_visits_only_what_changed():
     g = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0)), -1).reshape(-1, 2)
     quads = np.array([[r * 5 + c, r * 5 + c + 1, r * 5 + c + 6, r * 5 + c + 5]
                       for r in range(4) for c in range(4)], np.int64)
-    out = fallback.untangle_points(g, quads, np.array([6, 7, 8, 11, 12, 13, 16, 17, 18]))
+    out = optimize.untangle_points(g, quads, np.array([6, 7, 8, 11, 12, 13, 16, 17, 18]))
     assert np.allclose(out, g)
 
 
@@ -191,7 +193,6 @@ def test_improve_worst_by_squareness_re_advances_a_flat_strip():
     (0.15) re-advances its patch."""
     from shapely.geometry import box
 
-    from quadfront.meshing import _advance_patch
     from quadfront.quality import per_quad_rs
 
     n = 5
@@ -205,9 +206,8 @@ def test_improve_worst_by_squareness_re_advances_a_flat_strip():
     region = np.zeros(len(quads), np.int32)
     assert per_quad_scaled_jacobian(pts, quads).min() > 0.7
     assert per_quad_rs(pts, quads).min() < 0.2
-    assert fallback.improve_worst(pts, quads, region, fixed, _advance_patch)[3] == 0
-    p2, q2, r2, done = fallback.improve_worst(pts, quads, region, fixed, _advance_patch,
-                                              key="rs")
+    assert repatch.improve_worst(pts, quads, region, fixed)[3] == 0
+    p2, q2, r2, done = repatch.improve_worst(pts, quads, region, fixed, key="rs")
     assert done == 1 and len(r2) == len(q2)
     used = np.unique(q2)
     assert check(p2[used], np.searchsorted(used, q2), box(0, 0, n - 1, n - 1)) == []
@@ -233,7 +233,7 @@ def test_untangle_close_closes_a_dart_by_its_own_quad():
     loop = np.array([5, 6, 10, 9])
     assert per_quad_scaled_jacobian(pts, quads).min() > 0
     assert per_quad_scaled_jacobian(pts, loop[None]).min() < 0
-    out = fallback.untangle_close(pts, quads, boundary, loop)
+    out = closure.untangle_close(pts, quads, boundary, loop)
     assert out is not None
     p2, q2, w = out
     assert len(q2) == 9 and w > 0.5
@@ -250,7 +250,7 @@ def test_untangle_close_drops_the_vertex_a_single_quad_would_leave_a_doublet():
     quads = np.vstack([quads, [16, 9, 5, 6]])
     loop = np.array([16, 6, 10, 9])
     assert per_quad_scaled_jacobian(pts, quads).min() > 0
-    out = fallback.untangle_close(pts, quads, boundary, loop)
+    out = closure.untangle_close(pts, quads, boundary, loop)
     assert out is not None
     p2, q2, w = out
     assert len(q2) == 9 and not (q2 == 16).any() and w > 0.9
@@ -262,7 +262,7 @@ def test_untangle_close_leaves_a_dart_it_cannot_fix():
     pts, quads, boundary = _grid_ring()
     pts[10] = (1.35, 1.35)
     boundary[:] = 1
-    assert fallback.untangle_close(pts, quads, boundary, np.array([5, 6, 10, 9])) is None
+    assert closure.untangle_close(pts, quads, boundary, np.array([5, 6, 10, 9])) is None
 
 
 def test_cheap_close_remaining_closes_a_dart_and_refuses_what_needs_a_last_resort():
@@ -272,20 +272,20 @@ def test_cheap_close_remaining_closes_a_dart_and_refuses_what_needs_a_last_resor
     pts, quads, boundary = _grid_ring()
     pts[10] = (1.35, 1.35)
     counts: dict = {}
-    p2, q2, _ = fallback.close_remaining(pts, quads, [np.array([5, 6, 10, 9])], boundary,
-                                         1.0, None, counts, cheap=True)
+    p2, q2, _ = closure.close_remaining(pts, quads, [np.array([5, 6, 10, 9])], boundary,
+                                         1.0, counts, cheap=True)
     assert counts == {"untangle_close": 1}
     assert check(p2, q2, Polygon([(0, 0), (3, 0), (3, 3), (0, 3)])) == []
     # a 3 x 1 hole (eight edges) in a 5 x 3 block of cells: no hexagon, no own quad, so
     # only a re-advance or a split could close it, which the cheap mode never tries
-    # (advance_fn None would fail if it were called)
+    # (a re-advance would raise: the cheap mode never calls one)
     pts = np.array([(i, j) for j in range(4) for i in range(6)], float)
     quads = np.array([[6 * j + i, 6 * j + i + 1, 6 * j + i + 7, 6 * j + i + 6]
                       for j in range(3) for i in range(5) if not (j == 1 and 1 <= i <= 3)])
     hole = np.array([7, 8, 9, 10, 16, 15, 14, 13])
     with pytest.raises(MeshingError):
-        fallback.close_remaining(pts, quads, [hole], np.ones(24, np.int64), 1.0, None, {},
-                                 cheap=True)
+        closure.close_remaining(pts, quads, [hole], np.ones(24, np.int64), 1.0, {},
+                                cheap=True)
 
 
 def test_window_holds_the_quads_within_the_rings():
@@ -295,7 +295,7 @@ def test_window_holds_the_quads_within_the_rings():
     quads = np.array([[j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i]
                       for j in range(n - 1) for i in range(n - 1)], np.int64)
     for rings, cells in ((1, 4), (2, 16), (3, 36)):
-        win = fallback._window(quads, [24], rings)
+        win = topology.quads_within(quads, [24], rings)
         assert len(win) == cells and np.all(np.diff(win) > 0)
         lo, hi = 3 - rings, 3 + rings   # cell (i, j) is row j * 6 + i
         assert {int(r) for r in win} == {j * 6 + i for j in range(max(lo, 0), min(hi, 6))

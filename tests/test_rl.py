@@ -84,7 +84,7 @@ def test_tiny_rl_run_writes_weights_plot_and_resumes(tmp_path):
 
 
 def test_recorded_decisions_are_the_networks_own_and_do_not_change_the_mesh():
-    from quadfront.engine import record_decisions
+    from quadfront.engine.advance import record_decisions
     from quadfront.learn.train_rl import decision_rows
     from quadfront.policy.net import mlp_forward, softmax_inplace
 
@@ -136,7 +136,7 @@ def test_store_keeps_decision_rows_across_a_checkpoint(tmp_path):
 
 
 def test_greedy_exploration_changes_only_close_calls():
-    from quadfront.engine import record_decisions
+    from quadfront.engine.advance import record_decisions
     from quadfront.learn.train_rl import decision_rows
 
     dom, size = _domain()
@@ -214,7 +214,7 @@ def test_tiny_rl_run_with_decision_rows(tmp_path, opts):
 
 
 def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before():
-    from quadfront.engine import record_decisions
+    from quadfront.engine.advance import record_decisions
     from quadfront.policy.sl import force_noise
 
     dom, size = _domain()

@@ -1418,7 +1418,8 @@ def _band(pts: np.ndarray, qs: np.ndarray, reg: np.ndarray, loop: list[int], thi
     out_q = np.vstack([qs[keep], band, fill])
     r0 = reg[removed][0]
     out_r = np.concatenate([reg[keep], np.full(len(band) + len(fill), r0, dtype=reg.dtype)])
-    from .smoothing import optimize_worst, smooth
+    from .improve.smoothing import smooth
+    from .improve.optimize import optimize_worst
 
     fixed = np.ones(len(out_pts), dtype=bool)
     fixed[n0 + m:] = False

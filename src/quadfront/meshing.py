@@ -144,21 +144,71 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
     ``weights`` (a learned policy only) replaces the shipped weights: a ``.npz`` path or a
     ``PolicyWeights``. ``cleanup`` runs the topological clean-up of extraordinary points
-    (``quadfront.cleanup``) after smoothing; ``smooth=False`` skips it too.
+    (``quadfront.improve.cleanup``) after smoothing; ``smooth=False`` skips it too.
     """
+    from .improve import pipeline
+
     size = _check_options(size, policy, max_elements)
     weights = policy_weights(policy, weights)
     _check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()
-    xmin, ymin, xmax, ymax = dom.bounds
+    size = _element_size(size, dom.bounds)
+    seeds = seed(dom, size, max_elements=max_elements)
+    center, scale = engine_frame(dom.bounds)
+    fallbacks: dict[str, int] = {}
+    types: dict[str, int] = {}
+    points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, size, weights,
+                                                       fallbacks, types)
+    pm = pipeline.PipelineMesh(points, quads, region, parent_edge, seeds.points, center, scale,
+                               fallbacks)
+    pm.compact()
+    if smooth and len(pm.quads):
+        pipeline.run(pm, cleanup=cleanup)
+    points, quads, region = pm.points, pm.quads, pm.region
+    bedges, btags = _boundary(quads, seeds, pm.parent_edge)
+    layer_info = None
+    if boundary_layers:
+        points, quads, region, bedges, btags, layer_info = _add_layers(
+            points, quads, region, bedges, btags, boundary_layers,
+            bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on)
+    info = _info(policy, size, time.perf_counter() - t0, fallbacks, types, pm)
+    if layer_info is not None:
+        info.update(layer_info)
+    m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
+             boundary_tag=btags, info=info, domain=dom, seeds=seeds)
+    if validate:
+        reasons = m.validate()
+        if reasons and policy != "rules":
+            # the guard's last word on a learned policy: its whole mesh is refused and the
+            # rules policy meshes the domain instead (counted; seen only at the float limit,
+            # e.g. a domain 1e-6 across at an offset of 1e7)
+            m = mesh(domain, size, policy="rules", seed_value=seed_value, smooth=smooth,
+                     max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
+                     bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
+                     cleanup=cleanup)
+            _refused(m, policy, reasons)
+        elif reasons:
+            raise MeshingError("engine produced an invalid mesh (please report): "
+                               + "; ".join(reasons[:3]))
+    return m
+
+
+def _element_size(size, bounds) -> float:
+    """The element size: ``size``, or 0.05 times the larger side of the bounding box."""
+    xmin, ymin, xmax, ymax = bounds
     span = max(xmax - xmin, ymax - ymin)
     if size is None:
         size = 0.05 * span
     if size < 1e-9 * span:
         raise SizeError(f"size {size:g} is absurdly small for a domain {span:g} across")
-    seeds = seed(dom, size, max_elements=max_elements)
-    center, scale = engine_frame(dom.bounds)
+    return size
+
+
+def _mesh_regions(seeds, center, scale, size, weights, fallbacks, types):
+    """Every region of the seeds meshed by the engine and the closures, in domain
+    coordinates: (points (seeds first), quads, region per quad, parent_edge: split boundary
+    edge -> its seed edge). ``fallbacks`` and ``types`` are counted into."""
     pts_n = (seeds.points - center) / scale
     size_n = size / scale
     sizes_n = np.asarray(seeds.size, float) / scale
@@ -166,10 +216,6 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     n_total = len(seeds.points)
     all_quads = []
     regions = []
-    fallbacks: dict[str, int] = {}
-    cleanup_edits: dict[str, int] = {}
-    rs_raised = 0
-    types: dict[str, int] = {}
     parent_edge: dict[tuple[int, int], tuple[int, int]] = {}
     for r, loops in enumerate(seeds.loops):
         shared = any(seeds.boundary_tag.get((min(a, b), max(a, b))) == "shared"
@@ -191,74 +237,19 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     points = np.vstack(all_points)
     quads = np.vstack(all_quads) if all_quads else np.zeros((0, 4), np.int64)
     region = np.concatenate(regions) if regions else np.zeros(0, np.int32)
-    n_seeds = len(seeds.points)
-    points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
-    if smooth and len(quads):
-        from .fallback import improve_worst
-        from .smoothing import smooth as _smooth
+    return points, quads, region, parent_edge
 
-        points = _smooth(points, quads, _first(len(points), n_seeds))
-        points[:n_seeds] = seeds.points
-        patched = 0
-        for _pass in range(3):
-            pn = (points - center) / scale
-            pn, quads, region, done = improve_worst(pn, quads, region, _first(len(points), n_seeds),
-                                                    _advance_patch)
-            if not done:
-                break
-            patched += done
-            points = np.vstack([points, pn[len(points):] * scale + center])
-            points = _smooth(points, quads, _first(len(points), n_seeds))
-            points[:n_seeds] = seeds.points
-        if patched:
-            fallbacks["quality_repatch"] = patched
-            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
-        if cleanup:
-            from .cleanup import reduce_eps
 
-            points, quads, region, cleanup_edits = reduce_eps(points, quads, region,
-                                                              _first(len(points), n_seeds))
-            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
-        # last: max-min moves of the vertices around the quads still below the threshold
-        from .smoothing import optimize_worst
-
-        points, raised = optimize_worst(points, quads, _first(len(points), n_seeds))
-        if raised:
-            fallbacks["worst_optimized"] = raised
-        # and of the least square quads (short edges, sharp or flat corners) by their R^s
-        def raise_rs(points, quads):
-            return optimize_worst(points, quads, _first(len(points), n_seeds), key="rs",
-                                  threshold=RS_RAISE, rings=2, sweeps=10)
-
-        points, rs_raised = raise_rs(points, quads)
-        points[:n_seeds] = seeds.points
-        # the quads that are still far from square (a flat strip where a coarse edge meets
-        # fine quads): their patch re-advanced, kept when its worst R^s is better
-        pn = (points - center) / scale
-        pn, quads, region, squared = improve_worst(pn, quads, region,
-                                                   _first(len(points), n_seeds), _advance_patch,
-                                                   threshold=RS_REPATCH, key="rs")
-        if squared:
-            fallbacks["squareness_repatch"] = squared
-            points = np.vstack([points, pn[len(points):] * scale + center])
-            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
-            points, _ = raise_rs(points, quads)
-            points[:n_seeds] = seeds.points
-    bedges, btags = _boundary(quads, seeds, parent_edge)
-    layer_info = None
-    if boundary_layers:
-        points, quads, region, bedges, btags, layer_info = _add_layers(
-            points, quads, region, bedges, btags, boundary_layers,
-            bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on)
-    t1 = time.perf_counter()
+def _info(policy, size, time_s, fallbacks, types, pm) -> dict:
+    """The meshing facts of ``Mesh.info`` (``fallbacks`` loses its two non-fallback counts)."""
     rejected = fallbacks.pop("vertex_rejected", 0)
     loops_closed = fallbacks.pop("loops_closed_by_last_resort", 0)
     steps = sum(types.values())
     total = sum(fallbacks.values())
-    info = {
+    return {
         "policy": policy,
         "size": size,
-        "time_s": t1 - t0,
+        "time_s": time_s,
         "steps": steps,
         "fallbacks": fallbacks,
         "fallbacks_total": total,
@@ -266,32 +257,17 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         "candidates_rejected": rejected,
         "loops_closed_by_last_resort": loops_closed,
         "type_counts": types,
-        "cleanup_edits": cleanup_edits,
-        "rs_raised": rs_raised,
+        "cleanup_edits": pm.cleanup_edits,
+        "rs_raised": pm.rs_raised,
     }
-    if layer_info is not None:
-        info.update(layer_info)
-    m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
-             boundary_tag=btags, info=info, domain=dom, seeds=seeds)
-    if validate:
-        reasons = m.validate()
-        if reasons and policy != "rules":
-            # the guard's last word on a learned policy: its whole mesh is refused and the
-            # rules policy meshes the domain instead (counted; seen only at the float limit,
-            # e.g. a domain 1e-6 across at an offset of 1e7)
-            m = mesh(domain, size, policy="rules", seed_value=seed_value, smooth=smooth,
-                     max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
-                     bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
-                     cleanup=cleanup)
-            m.info["policy"] = policy
-            m.info["fallbacks"]["whole_mesh_by_rules"] = 1
-            m.info["fallbacks_total"] += 1
-            m.info["refused_mesh"] = reasons[:3]
-            return m
-        if reasons:
-            raise MeshingError("engine produced an invalid mesh (please report): "
-                               + "; ".join(reasons[:3]))
-    return m
+
+
+def _refused(m: Mesh, policy: str, reasons: list[str]) -> None:
+    """Mark the rules mesh ``m`` as standing in for the refused mesh of ``policy``."""
+    m.info["policy"] = policy
+    m.info["fallbacks"]["whole_mesh_by_rules"] = 1
+    m.info["fallbacks_total"] += 1
+    m.info["refused_mesh"] = reasons[:3]
 
 
 def _check_layer_options(n, thickness, growth, on):
@@ -345,7 +321,7 @@ def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
     # old mesh now flat between a stack and its neighbours): a max-min pass on the vertices
     # the layers did not place or move (the layer vertices, the boundary and the shared curves
     # stay put, so heights and growth are as measured), which never lowers a star's worst
-    from .smoothing import optimize_worst
+    from .improve.optimize import optimize_worst
 
     held = np.ones(len(res.points), bool)
     held[:len(points)] = np.any(res.points[:len(points)] != points, axis=1)
@@ -384,7 +360,6 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
                  edge_splits=None, weights=None):
     """Run the engine on one region; returns (new points (normalised), quads on local ids)."""
     from .engine import advance
-    from .fallback import close_remaining
 
     ids = np.unique(np.concatenate(loops))
     local = {int(g): i for i, g in enumerate(ids)}
@@ -404,19 +379,16 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
         types[k] = types.get(k, 0) + v
     points, quads = res.points, res.quads
     if res.remaining:
-        def adv(pts, lps, bnd, sizes, mx):
-            e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
-            r2 = advance(pts, lps, bnd, expected_quads=e, cell=2.0 * float(np.median(sizes[np.concatenate(lps)])),
-                         seed_size=np.maximum(sizes, 1e-12), max_size=mx)
-            return r2
+        from .engine.closure import close_remaining
+
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
-            points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n, adv,
+            points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n,
                                                fallbacks)
             fallbacks["loops_closed_by_last_resort"] = \
                 fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
         except MeshingError:
-            from .fallback import region_split, region_split_fine
+            from .engine.splits import region_split, region_split_fine
 
             whole = region_split(P, lp_local)
             if whole is None and not shared:
@@ -435,48 +407,6 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     out[is_b] = ids[quads[is_b]]
     out[~is_b] = quads[~is_b] - len(P) + len(pts_n)
     return points[len(P):], out
-
-
-PATCH_SIZE_CELLS = 200   # size-field grid of a re-meshed patch (a few dozen seeds)
-
-
-def _advance_patch(pts, lps, bnd, sizes, mx):
-    """The engine on the hole of a removed patch (normalised coordinates)."""
-    from .engine import advance
-
-    e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
-    cell = 2.0 * float(np.median(sizes[np.concatenate(lps)]))
-    return advance(pts, lps, bnd, expected_quads=e, cell=cell,
-                   seed_size=np.maximum(sizes, 1e-12), max_size=mx, size_cells=PATCH_SIZE_CELLS)
-
-
-RS_RAISE = 0.4
-"""Quads of squareness R^s below this get a last max-min pass on R^s (``optimize_worst``)."""
-
-RS_REPATCH = 0.3
-"""Quads still below this squareness after that pass get their patch re-advanced
-(``improve_worst(key="rs")``)."""
-
-
-def _first(n, k):
-    """(n,) mask of the first k vertices (the seeds, which never move)."""
-    mask = np.zeros(n, bool)
-    mask[:k] = True
-    return mask
-
-
-def _compact(points, quads, n_fixed, parent_edge):
-    """Drop interior points no quad uses (the boundary seeds keep their ids); returns the
-    points, the quads and ``parent_edge`` (split boundary edge -> its seed edge) renumbered."""
-    used = np.zeros(len(points), bool)
-    used[quads.ravel()] = True
-    used[:n_fixed] = True
-    if used.all():
-        return points, quads, parent_edge
-    new_id = np.cumsum(used) - 1
-    parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
-                   for (a, b), v in parent_edge.items()}
-    return points[used], new_id[quads], parent_edge
 
 
 def _boundary(quads, seeds, parent_edge):

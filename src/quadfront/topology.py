@@ -1,4 +1,5 @@
-"""Mesh connectivity: edges, valence, boundary edges and vertices, loops of edges. One copy each.
+"""Mesh connectivity: edges, valence, boundary edges and vertices, loops of edges, rings of
+quads around vertices. One copy each.
 
 Quads are ``(m, 4)`` int, counter-clockwise; side ``i`` of a quad runs from corner ``i`` to
 corner ``i + 1``. An edge is *boundary* when it is not shared by exactly two quads (on a valid
@@ -6,9 +7,13 @@ mesh: used by one quad).
 """
 from __future__ import annotations
 
-import numpy as np
+import math
 
-__all__ = ["boundary_edges", "boundary_vertex_mask", "edge_keys", "unique_edges", "valence"]
+import numpy as np
+from numba import njit
+
+__all__ = ["boundary_edges", "boundary_vertex_mask", "chain_loops", "edge_keys", "hole_boundary",
+           "quads_within", "unique_edges", "valence"]
 
 _NEXT = np.array([1, 2, 3, 0])
 
@@ -68,3 +73,85 @@ def boundary_vertex_mask(quads: np.ndarray, n: int) -> np.ndarray:
     mask = np.zeros(n, dtype=bool)
     mask[edges[counts != 2].ravel()] = True
     return mask
+
+
+def chain_loops(edges: list[tuple[int, int]], points: np.ndarray) -> list[np.ndarray] | None:
+    """Chain directed boundary edges (interior on the left) into loops; None if ambiguous."""
+    out: dict[int, list[int]] = {}
+    for a, b in edges:
+        out.setdefault(a, []).append(b)
+    loops = []
+    used = set()
+    for a0, b0 in edges:
+        if (a0, b0) in used:
+            continue
+        loop = [a0]
+        u, v = a0, b0
+        used.add((u, v))
+        while v != a0 or len(loop) == 0:
+            loop.append(v)
+            cands = [w for w in out.get(v, []) if (v, w) not in used]
+            if not cands:
+                return None
+            if len(cands) > 1:
+                din = points[u] - points[v]
+
+                def turn(w):
+                    d = points[w] - points[v]
+                    a = math.atan2(d[0] * din[1] - d[1] * din[0], d[0] * din[0] + d[1] * din[1])
+                    return a if a > 0 else a + 2 * math.pi
+                cands.sort(key=turn)
+            w = cands[0]
+            used.add((v, w))
+            u, v = v, w
+            if len(loop) > len(edges) + 1:
+                return None
+        if loop[-1] == a0:
+            loop.pop()
+        loops.append(np.array(loop, np.int64))
+    return loops
+
+
+def hole_boundary(qs, loop, extra=()):
+    """Directed boundary (interior on the left) of the selected quads plus the loops' holes."""
+    cnt: dict[tuple[int, int], int] = {}
+    order = []
+    for q in qs:
+        for k in range(4):
+            e = (int(q[k]), int(q[(k + 1) % 4]))
+            order.append(e)
+            cnt[e] = cnt.get(e, 0) + 1
+    for lp in (loop, *extra):
+        m = len(lp)
+        for k in range(m):
+            e = (int(lp[k]), int(lp[(k + 1) % m]))
+            order.append(e)
+            cnt[e] = cnt.get(e, 0) + 1
+    return [e for e in order if (e[1], e[0]) not in cnt]
+
+
+def quads_within(quads: np.ndarray, verts, rings: int) -> np.ndarray:
+    """Rows of the quads within ``rings`` vertex rings of ``verts`` (rings 1: the quads at
+    them), ascending: every quad at a vertex within rings - 1 of them is among them."""
+    verts = np.asarray(verts, np.int64)
+    if not len(quads):
+        return np.zeros(0, np.int64)
+    mark = np.zeros(max(int(quads.max()), int(verts.max())) + 1, np.bool_)
+    mark[verts] = True
+    return _quads_within_kernel(np.ascontiguousarray(quads, np.int64), mark, rings)
+
+
+@njit(cache=True)
+def _quads_within_kernel(quads, mark, rings):
+    at = np.zeros(len(quads), np.bool_)
+    for r in range(rings):
+        for i in range(len(quads)):
+            if not at[i] and (mark[quads[i, 0]] or mark[quads[i, 1]] or mark[quads[i, 2]]
+                              or mark[quads[i, 3]]):
+                at[i] = True
+        if r + 1 < rings:
+            for i in range(len(quads)):
+                if at[i]:
+                    for k in range(4):
+                        mark[quads[i, k]] = True
+    return np.flatnonzero(at)

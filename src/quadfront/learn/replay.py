@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import front as F
-from ..engine import REJECT_KEY, apply_update
+from ..engine.advance import REJECT_KEY, apply_update
 from ..front import ALIVE, LOOP, NEXT, PREV, STAMP, V, heap_pop, heap_push
 from ..state import STATE_DIM, STATE_SCHEMA, encode_vertex, state_vector
 

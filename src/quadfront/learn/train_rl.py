@@ -151,7 +151,7 @@ def episode(job: tuple) -> dict:
 
     Returns the scores and, for a valid mesh, its arrays in ``data.TeacherMesh`` form.
     """
-    from ..engine import record_decisions
+    from ..engine.advance import record_decisions
     from ..errors import QuadfrontError
     from ..meshing import engine_frame, mesh
     from ..policy.sl import seed_noise

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from . import front as F
-from .front import (
+from .. import front as F
+from ..front import (
     ALIVE,
     C_ALIVE_LOOPS,
     C_NN,
@@ -45,8 +45,8 @@ from .front import (
     new_point,
     touch_edge,
 )
-from .geometry import angle_from, orient, point_segment_dist2, quad_min_sj, segment_segment_dist2
-from .policy.rules import (
+from ..geometry import angle_from, orient, point_segment_dist2, quad_min_sj, segment_segment_dist2
+from ..policy.rules import (
     PR_COLS,
     PR_ROWS,
     T_BRIDGE,
@@ -58,8 +58,8 @@ from .policy.rules import (
     T_TWO,
     rules_propose,
 )
-from .policy.sl import dummy_weights, net_propose
-from .state import STATE_DIM, encode_vertex
+from ..policy.sl import dummy_weights, net_propose
+from ..state import STATE_DIM, encode_vertex
 
 # counters in C (front.C_SIZE = 64 slots; 0-8 are the front's own)
 C_STEPS = 9

@@ -40,9 +40,9 @@ from collections import defaultdict, deque
 import numpy as np
 from numba import njit
 
-from .geometry import quad_min_sj, wraps_once
+from ..geometry import quad_min_sj, wraps_once
+from ..topology import boundary_vertex_mask
 from .smoothing import smooth
-from .topology import boundary_vertex_mask
 
 __all__ = ["reduce_eps"]
 

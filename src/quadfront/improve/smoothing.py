@@ -44,10 +44,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .geometry import quad_rs
-from .topology import boundary_vertex_mask
 
-__all__ = ["optimize_worst", "smooth"]
+__all__ = ["smooth"]
 
 _EPS_KEY = 1e-9  # dimensionless margin for "the quality key improved"
 _EPS_SJ = 1e-12  # covers rounding in "shape q <= scaled Jacobian"
@@ -69,16 +67,16 @@ def smooth(
     sweeps; ``tol`` is the smallest move, relative to the local edge length, that keeps the
     neighbourhood active.
     """
-    pts, qs, movable = _prepare(points, quads, fixed)
+    pts, qs, movable = prepare(points, quads, fixed)
     if len(qs) == 0 or iterations <= 0 or not movable.any():
         return pts
-    inc_ptr, inc = _incidence(qs, len(pts))
+    inc_ptr, inc = incidence(qs, len(pts))
     floor = _worst_jacobian(pts, qs.ravel())
     _smooth_kernel(pts, qs.ravel(), inc_ptr, inc, movable, int(iterations), float(tol), floor)
     return pts
 
 
-def _prepare(
+def prepare(
     points: np.ndarray, quads: np.ndarray, fixed: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Checked float64 copy of the points, int64 quads and the mask of not-fixed vertices."""
@@ -101,7 +99,7 @@ def _prepare(
     return pts, qs, ~fixed
 
 
-def _corner_scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+def corner_scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
     """(m, 4): cross(e1, e2) / (|e1| |e2|) at each corner of each quad (degenerate: -1)."""
     p = points[quads]
     e = np.roll(p, -1, axis=1) - p
@@ -112,12 +110,12 @@ def _corner_scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray
         return np.where(prod > 0.0, det / np.sqrt(prod), -1.0)
 
 
-def _scaled_jacobian_min(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+def scaled_jacobian_min(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
     """Per quad, the minimum over corners of the scaled Jacobian (degenerate: -1)."""
-    return _corner_scaled_jacobian(points, quads).min(axis=1)
+    return corner_scaled_jacobian(points, quads).min(axis=1)
 
 
-def _incidence(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+def incidence(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """CSR vertex -> incident corners: ``inc[inc_ptr[v]:inc_ptr[v + 1]]`` index ``quads.ravel()``.
 
     Corners come in quad order, so the kernel and the reference visit a star the same way.
@@ -135,8 +133,8 @@ def _incidence(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 # coordinates relative to v: columns ax ay bx by cx cy, the fixed edges e1 = b - a, e2 = c - b,
 # their squared lengths l1 l2, and the shape q of the corner at b (which v does not move).
 
-_AX, _AY, _BX, _BY, _CX, _CY, _E1X, _E1Y, _E2X, _E2Y, _L1, _L2, _QB = range(13)
-_NCOL = 13
+STAR_AX, STAR_AY, _BX, _BY, _CX, _CY, _E1X, _E1Y, _E2X, _E2Y, _L1, _L2, _QB = range(13)
+STAR_COLS = 13
 
 
 @njit(cache=True)
@@ -149,7 +147,7 @@ def _shape(ex: float, ey: float, fx: float, fy: float, le: float, lf: float) -> 
 
 
 @njit(cache=True)
-def _jacobian(ex: float, ey: float, fx: float, fy: float, le: float, lf: float) -> float:
+def corner_jacobian(ex: float, ey: float, fx: float, fy: float, le: float, lf: float) -> float:
     """Scaled Jacobian of the corner between incoming edge e and outgoing edge f."""
     p = le * lf
     if p <= 0.0:
@@ -166,13 +164,13 @@ def _worst_jacobian(pts: np.ndarray, qf: np.ndarray) -> float:
             p, o, r = qf[base + (k + 3) % 4], qf[base + k], qf[base + (k + 1) % 4]
             ex, ey = pts[o, 0] - pts[p, 0], pts[o, 1] - pts[p, 1]
             fx, fy = pts[r, 0] - pts[o, 0], pts[r, 1] - pts[o, 1]
-            j = _jacobian(ex, ey, fx, fy, ex * ex + ey * ey, fx * fx + fy * fy)
+            j = corner_jacobian(ex, ey, fx, fy, ex * ex + ey * ey, fx * fx + fy * fy)
             worst = min(worst, j)
     return worst
 
 
 @njit(cache=True)
-def _gather(
+def gather_star(
     pts: np.ndarray,
     qf: np.ndarray,
     inc: np.ndarray,
@@ -196,7 +194,7 @@ def _gather(
         cx, cy = pts[c, 0] - vx, pts[c, 1] - vy
         e1x, e1y, e2x, e2y = bx - ax, by - ay, cx - bx, cy - by
         l1, l2 = e1x * e1x + e1y * e1y, e2x * e2x + e2y * e2y
-        star[i, _AX], star[i, _AY], star[i, _BX], star[i, _BY] = ax, ay, bx, by
+        star[i, STAR_AX], star[i, STAR_AY], star[i, _BX], star[i, _BY] = ax, ay, bx, by
         star[i, _CX], star[i, _CY] = cx, cy
         star[i, _E1X], star[i, _E1Y], star[i, _E2X], star[i, _E2Y] = e1x, e1y, e2x, e2y
         star[i, _L1], star[i, _L2] = l1, l2
@@ -219,7 +217,7 @@ def _star_key(star: np.ndarray, k: int, dx: float, dy: float) -> tuple[float, fl
     worst = np.inf
     total = 0.0
     for i in range(k):
-        e0x, e0y = star[i, _AX] - dx, star[i, _AY] - dy
+        e0x, e0y = star[i, STAR_AX] - dx, star[i, STAR_AY] - dy
         e3x, e3y = dx - star[i, _CX], dy - star[i, _CY]
         l0 = e0x * e0x + e0y * e0y
         l3 = e3x * e3x + e3y * e3y
@@ -238,16 +236,16 @@ def _star_jacobian(star: np.ndarray, k: int, dx: float, dy: float) -> float:
     """Worst scaled Jacobian of the star's quads with v displaced by (dx, dy)."""
     worst = np.inf
     for i in range(k):
-        e0x, e0y = star[i, _AX] - dx, star[i, _AY] - dy
+        e0x, e0y = star[i, STAR_AX] - dx, star[i, STAR_AY] - dy
         e3x, e3y = dx - star[i, _CX], dy - star[i, _CY]
         l0 = e0x * e0x + e0y * e0y
         l3 = e3x * e3x + e3y * e3y
         e1x, e1y, e2x, e2y = star[i, _E1X], star[i, _E1Y], star[i, _E2X], star[i, _E2Y]
         l1, l2 = star[i, _L1], star[i, _L2]
-        jv = _jacobian(e3x, e3y, e0x, e0y, l3, l0)
-        ja = _jacobian(e0x, e0y, e1x, e1y, l0, l1)
-        jb = _jacobian(e1x, e1y, e2x, e2y, l1, l2)
-        jc = _jacobian(e2x, e2y, e3x, e3y, l2, l3)
+        jv = corner_jacobian(e3x, e3y, e0x, e0y, l3, l0)
+        ja = corner_jacobian(e0x, e0y, e1x, e1y, l0, l1)
+        jb = corner_jacobian(e1x, e1y, e2x, e2y, l1, l2)
+        jc = corner_jacobian(e2x, e2y, e3x, e3y, l2, l3)
         worst = min(worst, min(min(jv, ja), min(jb, jc)))
     return worst
 
@@ -276,14 +274,14 @@ def _half_turn(
 
 
 @njit(cache=True)
-def _candidates(star: np.ndarray, pair: np.ndarray, k: int, out: np.ndarray) -> float:
+def star_candidates(star: np.ndarray, pair: np.ndarray, k: int, out: np.ndarray) -> float:
     """Write the Laplacian and the angle-based displacement of v into ``out`` (2, 2).
 
     Returns the mean squared distance from v to its edge neighbours.
     """
     lx = ly = zx = zy = len2 = 0.0
     for i in range(k):
-        ax, ay = star[i, _AX], star[i, _AY]
+        ax, ay = star[i, STAR_AX], star[i, STAR_AY]
         lx += ax
         ly += ay
         len2 += ax * ax + ay * ay
@@ -318,7 +316,7 @@ def _relax_vertex(
     """Move v to its best accepted candidate; return the move relative to the local length."""
     vx, vy = pts[v, 0], pts[v, 1]
     w0, mu0 = _star_key(star, k, 0.0, 0.0)
-    len2 = _candidates(star, pair, k, cand)
+    len2 = star_candidates(star, pair, k, cand)
     bw, bmu, bdx, bdy = w0, mu0, 0.0, 0.0
     sj_min = np.nan
     for i in range(2):
@@ -360,7 +358,7 @@ def _smooth_kernel(
     kmax = 0
     for v in range(n):
         kmax = max(kmax, inc_ptr[v + 1] - inc_ptr[v])
-    star = np.empty((kmax, _NCOL))
+    star = np.empty((kmax, STAR_COLS))
     ids = np.empty((kmax, 3), dtype=np.int64)
     pair = np.empty(kmax, dtype=np.int64)
     cand = np.empty((2, 2))
@@ -372,7 +370,7 @@ def _smooth_kernel(
         moved = False
         for v in range(n):
             lo, k = inc_ptr[v], inc_ptr[v + 1] - inc_ptr[v]
-            if not active[v] or k == 0 or not _gather(pts, qf, inc, lo, k, v, star, ids, pair):
+            if not active[v] or k == 0 or not gather_star(pts, qf, inc, lo, k, v, star, ids, pair):
                 continue
             if _relax_vertex(pts, v, k, floor, star, pair, cand) > tol:
                 moved = True
@@ -400,7 +398,7 @@ def _smooth_reference(
     tol: float = 1e-4,
 ) -> np.ndarray:
     """Plain-numpy version of :func:`smooth` (slow; for tests on small meshes)."""
-    pts, qs, movable = _prepare(points, quads, fixed)
+    pts, qs, movable = prepare(points, quads, fixed)
     if len(qs) == 0 or iterations <= 0 or not movable.any():
         return pts
     stars: dict[int, list[list[int]]] = {}
@@ -410,7 +408,7 @@ def _smooth_reference(
                 [quad[(k + 1) % 4], quad[(k + 2) % 4], quad[(k + 3) % 4]]
             )
     closed = {v: _ref_closed_fan(s) for v, s in stars.items()}
-    floor = float(_scaled_jacobian_min(pts, qs).min())
+    floor = float(scaled_jacobian_min(pts, qs).min())
     active = movable.copy()
     for _ in range(iterations):
         touched = np.zeros(len(pts), dtype=bool)
@@ -482,268 +480,3 @@ def _ref_relax(pts: np.ndarray, v: int, star: np.ndarray, floor: float) -> float
 def _ref_better(key: tuple[float, float], ref: tuple[float, float]) -> bool:
     """The acceptance rule of :func:`_better`, on tuples."""
     return key[0] > ref[0] + _EPS_KEY or (key[0] >= ref[0] and key[1] > ref[1] + _EPS_KEY)
-
-
-# ---------------------------------------------------------------- worst-quad optimisation
-
-_OPT_DIRS = 16          # compass directions of the pattern search
-_OPT_STEP0 = 0.25       # first step, relative to the vertex's local edge length
-_OPT_STEP_MIN = 1e-4    # smallest step, relative likewise
-_OPT_ITERS = 80         # pattern-search moves per vertex visit
-_OPT_EDGE = 0.1         # no edge of a star shrinks below min(its shortest, this * local length)
-_OPT_ASPECT = 8.0       # no quad of a star stretches beyond max(the star's first worst aspect, this)
-
-
-def optimize_worst(
-    points: np.ndarray,
-    quads: np.ndarray,
-    fixed: np.ndarray | None = None,
-    *,
-    threshold: float = 0.4,
-    rings: int = 2,
-    sweeps: int = 30,
-    target: float = 0.5,
-    key: str = "sj",
-    sj_keep: float = 0.4,
-) -> tuple[np.ndarray, int]:
-    """Raise the quads whose scaled Jacobian is below ``threshold`` by max-min vertex moves.
-
-    ``key="rs"`` raises the quads' squareness R^s (paper eq. 11: angles and edge-length
-    ratio) the same way instead, no move taking a star's worst scaled Jacobian below
-    min(its own, ``sj_keep``).
-
-    The free vertices within ``rings`` vertex rings of those quads (not ``fixed``, their quads
-    closing one fan around them) are visited Gauss-Seidel. Each starts from the best of its
-    Laplacian and angle-based positions (full and half steps) and goes on by a compass
-    pattern search (16 directions turned a little every sweep, steps from a quarter of its
-    local edge length down to 1e-4 of it). The key of a position is the worst scaled Jacobian
-    over all corners of the vertex's quads, ties going to the smaller penalty
-    sum((target - sj)^2) over the corners below ``target`` (when the worst corner is held by
-    another vertex too, easing its neighbours lets that vertex move next). A position is
-    taken only when its worst is no lower than the current one and no edge of the star gets
-    shorter than min(its shortest, 0.1 local lengths); a vertex moves only when the worst grows
-    or the penalty drops by 0.1 %, and is visited again only when a vertex of its quads moved.
-    So the worst scaled Jacobian of each star, hence of the mesh, never decreases, and since
-    a moved star keeps filling its fixed outer polygon with convex quads, a valid mesh stays
-    valid. Quads with a corner no move can change (its vertex and both neighbours
-    immovable) under the threshold are left out; the second ring is used only around the
-    quads still below it. Everything is relative to the local edge length, so scale and
-    offset do not matter. Returns (new points, number of quads below the threshold that
-    ended above it).
-    """
-    if key not in ("sj", "rs"):
-        raise ValueError(f"key must be 'sj' or 'rs', got {key!r}")
-    pts, qs, movable = _prepare(points, quads, fixed)
-    if len(qs) == 0:
-        return pts, 0
-    rs = key == "rs"
-
-    def measure(p):
-        if rs:
-            from .quality import per_quad_rs
-
-            return per_quad_rs(p, qs)
-        return _scaled_jacobian_min(p, qs)
-
-    n = len(pts)
-    bad0 = measure(pts) < threshold
-    if not bad0.any():
-        return pts, 0
-    movable &= ~boundary_vertex_mask(qs, n)
-    # a corner whose three vertices all stay put bounds its quad: skip the hopeless quads
-    bad0 &= _fixed_corner_bound(pts, qs, movable, rs) >= threshold
-    if not bad0.any():
-        return pts, 0
-    inc_ptr, inc = _incidence(qs, n)
-    qf = qs.ravel()
-    bad = bad0
-    for ring in range(1, rings + 1):
-        sel = np.zeros(n, dtype=bool)
-        sel[qs[bad].ravel()] = True
-        for _ in range(ring - 1):
-            sel[qs[sel[qs].any(axis=1)].ravel()] = True
-        order = np.flatnonzero(sel & movable).astype(np.int64)
-        if len(order):
-            _optimize_kernel(pts, qf, inc_ptr, inc, order, int(sweeps), float(target), rs,
-                             float(sj_keep))
-        bad = measure(pts) < threshold
-        if not bad.any():
-            break
-    return pts, int((bad0 & ~bad).sum())
-
-
-def _fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray,
-                        rs: bool = False) -> np.ndarray:
-    """Per quad, the worst scaled Jacobian of its corners that no vertex move changes (their
-    vertex and both neighbours immovable); +inf when every corner can change. ``rs``: the
-    bound such a corner of angle t puts on R^s instead, cbrt(min(t, 90) / 90 (2 - max(t,
-    90) / 90))."""
-    if rs:
-        from .quality import _corner_angles, _corners
-
-        t = _corner_angles(*_corners(pts, qs)[:2]).T / 90.0     # (m, 4), in right angles
-        bound = np.cbrt(np.clip(np.minimum(t, 1.0) * (2.0 - np.maximum(t, 1.0)), 0.0, None))
-    else:
-        bound = _corner_scaled_jacobian(pts, qs)
-    m = movable[qs]
-    still = ~(m | np.roll(m, 1, axis=1) | np.roll(m, -1, axis=1))
-    return np.where(still, bound, np.inf).min(axis=1)
-
-
-@njit(cache=True)
-def _star_eval(
-    pts: np.ndarray, qf: np.ndarray, inc: np.ndarray, lo: int, k: int, v: int, dx: float,
-    dy: float, target: float, cx: np.ndarray, cy: np.ndarray, cq: np.ndarray,
-    rs: bool = False,
-) -> tuple[float, float, float, float, float]:
-    """(key, penalty, shortest edge, worst aspect ratio, worst scaled Jacobian) of the quads
-    of v with v displaced by (dx, dy); coordinates relative to v. The key is the worst scaled
-    Jacobian over the corners and the penalty the sum of (target - scaled Jacobian)^2 over
-    those below ``target``; with ``rs`` both are taken over the quads' squareness R^s
-    (paper eq. 11, ``geometry.quad_rs``; ``cq`` a (4, 2) scratch) instead."""
-    vx, vy = pts[v, 0], pts[v, 1]
-    worst = np.inf
-    pen = 0.0
-    emin = np.inf
-    amax = 1.0
-    rworst = np.inf
-    rpen = 0.0
-    for i in range(k):
-        f = inc[lo + i]
-        base = f - f % 4
-        for j in range(4):
-            o = qf[base + j]
-            if o == v:
-                cx[j], cy[j] = dx, dy
-            else:
-                cx[j], cy[j] = pts[o, 0] - vx, pts[o, 1] - vy
-        qlo, qhi = np.inf, 0.0
-        for j in range(4):
-            jp, jn = (j + 3) % 4, (j + 1) % 4
-            ex, ey = cx[j] - cx[jp], cy[j] - cy[jp]
-            fx, fy = cx[jn] - cx[j], cy[jn] - cy[j]
-            le, lf = ex * ex + ey * ey, fx * fx + fy * fy
-            sj = _jacobian(ex, ey, fx, fy, le, lf)
-            worst = min(worst, sj)
-            emin = min(emin, lf)
-            qlo, qhi = min(qlo, lf), max(qhi, lf)
-            if sj < target:
-                pen += (target - sj) * (target - sj)
-        if qlo > 0.0:
-            amax = max(amax, math.sqrt(qhi / qlo))
-        else:
-            amax = np.inf
-        if rs:
-            for j in range(4):
-                cq[j, 0], cq[j, 1] = cx[j], cy[j]
-            r = quad_rs(cq)
-            rworst = min(rworst, r)
-            if r < target:
-                rpen += (target - r) * (target - r)
-    if rs:
-        return rworst, rpen, math.sqrt(emin), amax, worst
-    return worst, pen, math.sqrt(emin), amax, worst
-
-
-@njit(cache=True)
-def _opt_better(w: float, pn: float, w_ref: float, pn_ref: float) -> bool:
-    """Whether (worst, penalty) beats the reference: a larger worst, or the same worst and a
-    smaller penalty (which gives the neighbours room when the worst itself is stuck)."""
-    return w > w_ref + 1e-9 or (w >= w_ref and pn < pn_ref - 1e-15)
-
-
-@njit(cache=True)
-def _optimize_kernel(
-    pts: np.ndarray, qf: np.ndarray, inc_ptr: np.ndarray, inc: np.ndarray, order: np.ndarray,
-    sweeps: int, target: float, rs: bool = False, sj_keep: float = 0.0,
-) -> int:
-    """Max-min pattern search of the vertices ``order`` (in place); returns the vertices moved.
-
-    ``rs``: the key is the squareness R^s, and no move takes a star's worst scaled Jacobian
-    below min(its own, ``sj_keep``)."""
-    n = pts.shape[0]
-    active = np.zeros(n, dtype=np.bool_)
-    inset = np.zeros(n, dtype=np.bool_)
-    for v in order:
-        active[v] = True
-        inset[v] = True
-    kmax = 0
-    for v in order:
-        kmax = max(kmax, inc_ptr[v + 1] - inc_ptr[v])
-    ids = np.empty((kmax, 3), dtype=np.int64)
-    pair = np.empty(kmax, dtype=np.int64)
-    star = np.empty((kmax, _NCOL))
-    cx = np.empty(4)
-    cy = np.empty(4)
-    cq = np.empty((4, 2))
-    cand = np.empty((2, 2))
-    cdir = np.empty(_OPT_DIRS)
-    sdir = np.empty(_OPT_DIRS)
-    acap0 = np.zeros(n)
-    moves = 0
-    for s in range(sweeps):
-        moved = False
-        # the compass turns between sweeps so a ridge between two directions is not missed
-        off = 0.3819660112501051 * s * 2.0 * math.pi / _OPT_DIRS
-        for d in range(_OPT_DIRS):
-            a = off + 2.0 * math.pi * d / _OPT_DIRS
-            cdir[d], sdir[d] = math.cos(a), math.sin(a)
-        for v in order:
-            if not active[v]:
-                continue
-            active[v] = False
-            lo, k = inc_ptr[v], inc_ptr[v + 1] - inc_ptr[v]
-            if k == 0 or not _gather(pts, qf, inc, lo, k, v, star, ids, pair):
-                continue
-            h2 = 0.0
-            for i in range(k):
-                h2 += star[i, _AX] ** 2 + star[i, _AY] ** 2
-            h = math.sqrt(h2 / k)
-            w0, p0, e0, a0, s0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy,
-                                            cq, rs)
-            smin = min(s0, sj_keep) if rs else -np.inf
-            emin = min(e0, _OPT_EDGE * h)
-            if acap0[v] == 0.0:          # the cap is set by the star as it was first seen
-                acap0[v] = max(a0, _OPT_ASPECT)
-            acap = acap0[v]
-            bx, by, bw, bp = 0.0, 0.0, w0, p0
-            # jump candidates first: the Laplacian and the angle-based positions of smoothing
-            _candidates(star, pair, k, cand)
-            for i in range(2):
-                for frac in (1.0, 0.5):
-                    tx, ty = frac * cand[i, 0], frac * cand[i, 1]
-                    w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
-                                                 cq, rs)
-                    if w >= w0 and e >= emin and a <= acap and sw >= smin and \
-                            _opt_better(w, pn, bw, bp):
-                        bx, by, bw, bp = tx, ty, w, pn
-            step = _OPT_STEP0 * h
-            it = 0
-            while step > _OPT_STEP_MIN * h and it < _OPT_ITERS:
-                it += 1
-                gx, gy, gw, gp = bx, by, bw, bp
-                for d in range(_OPT_DIRS):
-                    tx, ty = bx + step * cdir[d], by + step * sdir[d]
-                    w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
-                                                 cq, rs)
-                    if w < w0 or e < emin or a > acap or sw < smin:
-                        continue
-                    if _opt_better(w, pn, gw, gp):
-                        gx, gy, gw, gp = tx, ty, w, pn
-                if gx != bx or gy != by:
-                    bx, by, bw, bp = gx, gy, gw, gp
-                else:
-                    step *= 0.5
-            if (bw > w0 + 1e-6 or bp < p0 * (1.0 - 1e-3)) and bw > 0.0:
-                pts[v, 0] += bx
-                pts[v, 1] += by
-                moves += 1
-                moved = True
-                for i in range(k):
-                    for j in range(3):
-                        u = ids[i, j]
-                        if inset[u]:
-                            active[u] = True
-        if not moved:
-            break
-    return moves
