@@ -9,7 +9,7 @@ from shapely.geometry import MultiPolygon, Polygon
 import quadfront
 from quadfront import topology
 from quadfront.engine import closure, splits
-from quadfront.improve import optimize, repatch
+from quadfront.improve import repatch
 from quadfront.quality import per_quad_scaled_jacobian
 from quadfront.validate import check
 
@@ -128,7 +128,7 @@ def test_untangle_points_makes_a_folded_star_convex():
                     (2.6, 1.7)], float)
     quads = np.array([[0, 1, 8, 7], [1, 2, 3, 8], [8, 3, 4, 5], [7, 8, 5, 6]])
     assert per_quad_scaled_jacobian(pts, quads).min() < 0
-    out = optimize.untangle_points(pts, quads, np.array([8]))
+    out = splits.untangle_points(pts, quads, np.array([8]))
     assert np.array_equal(out[:8], pts[:8])
     assert per_quad_scaled_jacobian(out, quads).min() > 0.9
 
@@ -169,7 +169,7 @@ def test_untangle_points_visits_only_what_changed():
     g = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0)), -1).reshape(-1, 2)
     quads = np.array([[r * 5 + c, r * 5 + c + 1, r * 5 + c + 6, r * 5 + c + 5]
                       for r in range(4) for c in range(4)], np.int64)
-    out = optimize.untangle_points(g, quads, np.array([6, 7, 8, 11, 12, 13, 16, 17, 18]))
+    out = splits.untangle_points(g, quads, np.array([6, 7, 8, 11, 12, 13, 16, 17, 18]))
     assert np.allclose(out, g)
 
 

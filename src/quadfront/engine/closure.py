@@ -24,7 +24,7 @@ from ..geometry import wraps_once
 from ..improve.optimize import optimize_worst
 from ..topology import chain_loops, hole_boundary, quads_within
 from .advance import EngineResult, advance
-from .splits import local_split, min_sj, pillow, triangle_split
+from .splits import corner_sines, local_split, min_sj, pillow, triangle_split
 
 __all__ = ["advance_patch", "close_remaining", "hexagon_split", "loop_sizes", "merge_close",
            "union_hexagon", "untangle_close"]
@@ -371,11 +371,7 @@ def _ladder_eval(p: np.ndarray, c1: np.ndarray, c2: np.ndarray) -> np.ndarray:
     Q[:, :, 1] = np.stack([hp[:, :, 1], hp[:, :, 2], c2, c1], axis=2)
     Q[:, :, 2] = np.stack([hp[:, :, 2], hp[:, :, 3], hp[:, :, 4], c2], axis=2)
     Q[:, :, 3] = np.stack([c1, c2, hp[:, :, 4], hp[:, :, 5]], axis=2)
-    e1 = np.roll(Q, -1, axis=3) - Q
-    e0 = Q - np.roll(Q, 1, axis=3)
-    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
-    ln = np.linalg.norm(e0, axis=4) * np.linalg.norm(e1, axis=4)
-    return (cr / np.maximum(ln, 1e-300)).min(axis=(2, 3))
+    return corner_sines(Q).min(axis=(2, 3))
 
 
 def _ladder_split(points: np.ndarray, h: np.ndarray, samples: int = 48, seed: int = 0):

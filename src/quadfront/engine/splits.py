@@ -19,11 +19,10 @@ import numpy as np
 from numba import njit
 
 from ..geometry import polygon_area
-from ..improve.optimize import untangle_points
 from ..topology import chain_loops, hole_boundary, quads_within
 
-__all__ = ["local_split", "min_sj", "parity_split", "pillow", "region_split", "region_split_fine",
-           "triangle_split"]
+__all__ = ["corner_sines", "local_split", "min_sj", "parity_split", "pillow", "region_split",
+           "region_split_fine", "triangle_split", "untangle_points"]
 
 
 def _cdt(points: np.ndarray, loops: list[np.ndarray], distinct: bool = False):
@@ -50,11 +49,7 @@ def _cdt(points: np.ndarray, loops: list[np.ndarray], distinct: bool = False):
 
 
 def _convex_ok(points: np.ndarray, quads: np.ndarray, tol: float = 1e-4) -> bool:
-    p = points[quads]
-    e1 = np.roll(p, -1, axis=1) - p
-    e0 = p - np.roll(p, 1, axis=1)
-    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
-    ln = np.linalg.norm(e0, axis=2) * np.linalg.norm(e1, axis=2)
+    cr, ln = corner_cross(points[quads])
     return bool(np.all(cr > tol * ln))
 
 
@@ -166,11 +161,7 @@ def pillow(points: np.ndarray, loop: np.ndarray, tries: int = 4000, seed: int = 
         inner = np.concatenate([inner, centre], axis=1)
     allp = np.concatenate([np.broadcast_to(p, (tries, n, 2)), inner], axis=1)
     cq = allp[:, np.array(local)]
-    e1 = np.roll(cq, -1, axis=2) - cq
-    e0 = cq - np.roll(cq, 1, axis=2)
-    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
-    sj = cr / (np.linalg.norm(e0, axis=3) * np.linalg.norm(e1, axis=3) + 1e-300)
-    worst = sj.min(axis=(1, 2))
+    worst = corner_sines(cq).min(axis=(1, 2))
     best = int(np.argmax(worst))
     if worst[best] <= 1e-4:
         return None
@@ -420,16 +411,38 @@ def _sharpest(points: np.ndarray, loops: list[np.ndarray]) -> float:
     """The smallest sine of a convex interior angle of the loops (1 when none is convex)."""
     best = 1.0
     for lp in loops:
-        p = points[lp]
-        a = np.roll(p, 1, axis=0) - p
-        b = np.roll(p, -1, axis=0) - p
-        cr = b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0]
-        ln = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-        sn = cr / np.maximum(ln, 1e-300)
+        sn = corner_sines(points[lp])
         sn = sn[sn > 0]
         if len(sn):
             best = min(best, float(sn.min()))
     return best
+
+
+# The measures the splits and closures judge their quads by. They are not
+# geometry.quad_min_sj or quality.per_quad_scaled_jacobian on purpose: a corner with a
+# zero-length edge counts 0 here (-1 in quad_min_sj), a sine rounded above 1 is not capped at
+# 1, and the lengths are multiplied as |e0| |e1| (quality takes hypot per edge, smoothing
+# sqrt(|e0|^2 |e1|^2)): their last bits differ, and these values pick between candidate
+# splits, so each keeps the arithmetic its decisions were made with. ``min_sj`` (numba, for
+# the many small calls) and ``corner_sines`` (numpy, for batches of candidates) compute the
+# same numbers.
+
+
+def corner_cross(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per corner of the rings ``xy`` (..., k, 2): cross(e0, e1) of its incoming edge e0 and
+    outgoing edge e1, and |e0| |e1|; each of shape (..., k)."""
+    e1 = np.roll(xy, -1, axis=-2) - xy
+    e0 = xy - np.roll(xy, 1, axis=-2)
+    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
+    ln = np.linalg.norm(e0, axis=-1) * np.linalg.norm(e1, axis=-1)
+    return cr, ln
+
+
+def corner_sines(xy: np.ndarray) -> np.ndarray:
+    """Sine (scaled Jacobian) of every corner of the rings ``xy`` (..., k, 2), shape (..., k);
+    0 at a corner with a zero-length edge."""
+    cr, ln = corner_cross(xy)
+    return cr / np.maximum(ln, 1e-300)
 
 
 def min_sj(points: np.ndarray, quads: np.ndarray) -> float:
@@ -453,3 +466,63 @@ def _min_sj_kernel(points, quads):
             if w < worst:
                 worst = w
     return worst
+
+
+_UNTANGLE_SCALES = np.array([0.3, 0.1, 0.03, 0.01, 1e-3, 1e-4])
+
+
+def untangle_points(points: np.ndarray, quads: np.ndarray, movable: np.ndarray,
+                    sweeps: int = 40, samples: int = 48, seed: int = 0) -> np.ndarray:
+    """Move the ``movable`` vertices to raise the worst scaled Jacobian of their quads.
+
+    Gauss-Seidel max-min: each vertex in turn goes to the best of a few candidate places
+    (the mean of its edge neighbours, the mean of its quads' other corners, random points
+    around it at distances from 0.3 down to 1e-4 local edge lengths, and in the box of its
+    neighbours) when
+    that raises the worst scaled Jacobian of its quads; sweeps stop when nothing moves. After
+    the first sweep a vertex is visited again only when a vertex of one of its quads moved.
+    Returns the new points (a copy); other vertices keep their coordinates exactly.
+    """
+    P = np.array(points, dtype=np.float64, copy=True)
+    rng = np.random.default_rng(seed)
+    star: dict[int, list[int]] = {}
+    for qi, q in enumerate(quads):
+        for v in q:
+            star.setdefault(int(v), []).append(qi)
+    order = [int(v) for v in movable if int(v) in star]
+    # worklist: after the first sweep only vertices sharing a quad with one that moved are
+    # visited again (the others' quads did not change), so converged parts cost nothing
+    active = set(order)
+    for _ in range(sweeps):
+        moved = False
+        touched: set[int] = set()
+        for v in order:
+            if v not in active:
+                continue
+            qs = quads[star[v]]
+            nb = set()
+            for q in qs:
+                k = int(np.nonzero(q == v)[0][0])
+                nb.add(int(q[(k + 1) % 4]))
+                nb.add(int(q[(k + 3) % 4]))
+            nbp = P[sorted(nb)]
+            others = P[np.unique(qs[qs != v])]
+            h = float(np.sqrt(((nbp - P[v]) ** 2).sum(axis=1)).mean())
+            lo, hi = nbp.min(axis=0), nbp.max(axis=0)
+            scale = h * np.repeat(_UNTANGLE_SCALES, samples // (2 * len(_UNTANGLE_SCALES)) + 1)
+            jig = rng.normal(0.0, 1.0, size=(len(scale), 2)) * scale[:, None]
+            cand = np.vstack([P[v], nbp.mean(axis=0), others.mean(axis=0), P[v] + jig,
+                              lo + (hi - lo) * rng.random((samples // 2, 2))])
+            cq = np.broadcast_to(P[qs], (len(cand),) + qs.shape + (2,)).copy()
+            mask = qs == v
+            cq[:, mask] = cand[:, None, :]
+            w = corner_sines(cq).min(axis=(1, 2))
+            b = int(np.argmax(w))
+            if w[b] > w[0] + 1e-9:
+                P[v] = cand[b]
+                moved = True
+                touched.update(int(u) for u in qs.ravel())
+        if not moved:
+            break
+        active = touched
+    return P

@@ -2,8 +2,7 @@
 Jacobian (or squareness R^s) of their quads, never lowering a star's worst.
 
 ``optimize_worst`` (a compass pattern search, numba) runs after smoothing in the
-post-processing pipeline and inside re-meshed patches; ``untangle_points`` (a seeded random
-search, numpy) moves the new vertices of a split until its quads are convex.
+post-processing pipeline, inside re-meshed patches and around an untangled loop closure.
 """
 from __future__ import annotations
 
@@ -27,7 +26,7 @@ from .smoothing import (
     star_candidates,
 )
 
-__all__ = ["fixed_corner_bound", "optimize_worst", "untangle_points"]
+__all__ = ["fixed_corner_bound", "optimize_worst"]
 
 _OPT_DIRS = 16          # compass directions of the pattern search
 _OPT_STEP0 = 0.25       # first step, relative to the vertex's local edge length
@@ -290,67 +289,3 @@ def _optimize_kernel(
         if not moved:
             break
     return moves
-
-
-_UNTANGLE_SCALES = np.array([0.3, 0.1, 0.03, 0.01, 1e-3, 1e-4])
-
-
-def untangle_points(points: np.ndarray, quads: np.ndarray, movable: np.ndarray,
-                    sweeps: int = 40, samples: int = 48, seed: int = 0) -> np.ndarray:
-    """Move the ``movable`` vertices to raise the worst scaled Jacobian of their quads.
-
-    Gauss-Seidel max-min: each vertex in turn goes to the best of a few candidate places
-    (the mean of its edge neighbours, the mean of its quads' other corners, random points
-    around it at distances from 0.3 down to 1e-4 local edge lengths, and in the box of its
-    neighbours) when
-    that raises the worst scaled Jacobian of its quads; sweeps stop when nothing moves. After
-    the first sweep a vertex is visited again only when a vertex of one of its quads moved.
-    Returns the new points (a copy); other vertices keep their coordinates exactly.
-    """
-    P = np.array(points, dtype=np.float64, copy=True)
-    rng = np.random.default_rng(seed)
-    star: dict[int, list[int]] = {}
-    for qi, q in enumerate(quads):
-        for v in q:
-            star.setdefault(int(v), []).append(qi)
-    order = [int(v) for v in movable if int(v) in star]
-    # worklist: after the first sweep only vertices sharing a quad with one that moved are
-    # visited again (the others' quads did not change), so converged parts cost nothing
-    active = set(order)
-    for _ in range(sweeps):
-        moved = False
-        touched: set[int] = set()
-        for v in order:
-            if v not in active:
-                continue
-            qs = quads[star[v]]
-            nb = set()
-            for q in qs:
-                k = int(np.nonzero(q == v)[0][0])
-                nb.add(int(q[(k + 1) % 4]))
-                nb.add(int(q[(k + 3) % 4]))
-            nbp = P[sorted(nb)]
-            others = P[np.unique(qs[qs != v])]
-            h = float(np.sqrt(((nbp - P[v]) ** 2).sum(axis=1)).mean())
-            lo, hi = nbp.min(axis=0), nbp.max(axis=0)
-            scale = h * np.repeat(_UNTANGLE_SCALES, samples // (2 * len(_UNTANGLE_SCALES)) + 1)
-            jig = rng.normal(0.0, 1.0, size=(len(scale), 2)) * scale[:, None]
-            cand = np.vstack([P[v], nbp.mean(axis=0), others.mean(axis=0), P[v] + jig,
-                              lo + (hi - lo) * rng.random((samples // 2, 2))])
-            cq = np.broadcast_to(P[qs], (len(cand),) + qs.shape + (2,)).copy()
-            mask = qs == v
-            cq[:, mask] = cand[:, None, :]
-            e1 = np.roll(cq, -1, axis=2) - cq
-            e0 = cq - np.roll(cq, 1, axis=2)
-            cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
-            ln = np.linalg.norm(e0, axis=3) * np.linalg.norm(e1, axis=3)
-            w = (cr / np.maximum(ln, 1e-300)).min(axis=(1, 2))
-            b = int(np.argmax(w))
-            if w[b] > w[0] + 1e-9:
-                P[v] = cand[b]
-                moved = True
-                touched.update(int(u) for u in qs.ravel())
-        if not moved:
-            break
-        active = touched
-    return P

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from ..engine.closure import advance_patch, close_remaining, hexagon_split, loop_sizes, union_hexagon
-from ..engine.splits import min_sj
+from ..engine.splits import corner_sines, min_sj
 from ..errors import MeshingError
 from ..quality import per_quad_rs, per_quad_scaled_jacobian
 from ..topology import boundary_vertex_mask, chain_loops, hole_boundary, unique_edges, valence
@@ -378,12 +378,7 @@ def _edge_set(quads: np.ndarray) -> set:
 
 def _worst_corner(points: np.ndarray, q: np.ndarray) -> int:
     """Index of the corner of quad q with the smallest scaled Jacobian."""
-    p = points[q]
-    e1 = np.roll(p, -1, axis=0) - p
-    e0 = p - np.roll(p, 1, axis=0)
-    cr = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
-    return int(np.argmin(cr / np.maximum(np.linalg.norm(e0, axis=1) *
-                                         np.linalg.norm(e1, axis=1), 1e-300)))
+    return int(np.argmin(corner_sines(points[q])))
 
 
 def _corner_total(points: np.ndarray, quads: np.ndarray, around: np.ndarray, v: int) -> float:
