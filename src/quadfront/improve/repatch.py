@@ -82,6 +82,7 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     bad = rp.worst(max_patches)
     if not len(bad):
         return points, quads, region, 0
+    rp.start()
     for qi in bad:
         if rp.touched[qi]:
             continue
@@ -104,7 +105,11 @@ class _Repatcher:
         self.threshold, self.rs_key = threshold, rs_key
         self.sj = per_quad_scaled_jacobian(points, quads)
         self.score = per_quad_rs(points, quads) if rs_key else self.sj
-        self.n = n = len(points)
+        self.n = len(points)
+
+    def start(self):
+        """The vertex -> quads index and the bookkeeping (only when some quad is visited)."""
+        quads, n = self.quads, self.n
         order = np.argsort(quads.ravel(), kind="stable")
         self.vq = order // 4
         self.starts = np.searchsorted(quads.ravel()[order], np.arange(n + 1))

@@ -99,6 +99,11 @@ def prepare(
     return pts, qs, ~fixed
 
 
+# The smoothing's scaled Jacobian, det / sqrt(|e1|^2 |e2|^2) and -1 at a degenerate corner:
+# ``corner_jacobian`` in the kernels, ``corner_scaled_jacobian`` its numpy form (the same
+# arithmetic, bit for bit). Not quality.per_quad_scaled_jacobian: that one multiplies hypot
+# lengths and gives 0 at a degenerate corner, so its last bits differ, and the floors and
+# thresholds of smooth and optimize_worst are decided with this one.
 def corner_scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
     """(m, 4): cross(e1, e2) / (|e1| |e2|) at each corner of each quad (degenerate: -1)."""
     p = points[quads]
