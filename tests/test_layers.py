@@ -11,7 +11,7 @@ import pytest
 
 from quadfront import layers
 from quadfront.errors import MeshingError
-from quadfront.layers import add_layers, layer_heights_report
+from quadfront.layers import add_layers, layer_heights_report, templates
 
 try:
     from quadfront.validate import check as validator_check
@@ -291,7 +291,7 @@ def test_template_d_preferred_over_c(monkeypatch: pytest.MonkeyPatch) -> None:
     pts, quads = l_shape()
     edges = _boundary(quads)
     with_d = add_layers(pts, quads, edges, n_layers=3, thickness=0.005, growth=1.2)
-    monkeypatch.setattr(layers, "D_OVER_C", 1e9)
+    monkeypatch.setattr(templates, "D_OVER_C", 1e9)
     with_c = add_layers(pts, quads, edges, n_layers=3, thickness=0.005, growth=1.2)
     for res in (with_d, with_c):
         assert_valid(pts, quads, res)

@@ -13,6 +13,7 @@ from . import domain as _domain
 from . import quality as _quality
 from .errors import MeshingError, OptionError, SizeError
 from .geometry import polygon_area
+from .layers import add_layers_to_mesh, check_layer_options
 from .seeding import Seeds, seed
 
 POLICIES = ("rules", "sl", "rl")
@@ -121,9 +122,6 @@ def _check_options(size, policy, max_elements):
     return size
 
 
-LAYER_TARGETS = {"holes": ("hole",), "outer": ("outer",), "all": ("hole", "outer")}
-
-
 def engine_frame(bounds) -> tuple[np.ndarray, float]:
     """(center, scale) of the engine's coordinates: ``(x - center) / scale``, the domain's
     bounding box centred at 0 with its larger side 1."""
@@ -148,7 +146,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     """
     size = _check_options(size, policy, max_elements)
     weights = policy_weights(policy, weights)
-    _check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
+    check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()
     xmin, ymin, xmax, ymax = dom.bounds
@@ -247,7 +245,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     bedges, btags = _boundary(quads, seeds, parent_edge)
     layer_info = None
     if boundary_layers:
-        points, quads, region, bedges, btags, layer_info = _add_layers(
+        points, quads, region, bedges, btags, layer_info = add_layers_to_mesh(
             points, quads, region, bedges, btags, boundary_layers,
             bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on)
     t1 = time.perf_counter()
@@ -292,92 +290,6 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             raise MeshingError("engine produced an invalid mesh (please report): "
                                + "; ".join(reasons[:3]))
     return m
-
-
-def _check_layer_options(n, thickness, growth, on):
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0 or n > 100:
-        raise OptionError(f"boundary layers must be a whole number from 0 to 100, got {n!r}")
-    if thickness is not None and not (isinstance(thickness, (int, float)) and
-                                      math.isfinite(thickness) and thickness > 0):
-        raise OptionError(f"boundary-layer thickness must be a positive number, got {thickness!r}")
-    if not (isinstance(growth, (int, float)) and math.isfinite(growth) and growth > 0):
-        raise OptionError(f"boundary-layer growth must be a positive number, got {growth!r}")
-    if on not in LAYER_TARGETS:
-        raise OptionError(f"--bl-on must be one of {', '.join(LAYER_TARGETS)}, got {on!r}")
-
-
-def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
-    """Boundary layers (paper §3.1, Fig. 7) after meshing; returns the new mesh and report fields."""
-    from . import quality
-    from .layers import add_layers
-
-    sel = np.isin(btags, LAYER_TARGETS[on])
-    if not sel.any():
-        raise OptionError(f"the domain has no '{on}' boundary to put layers on")
-    before = quality.report(points, quads)
-    from .layers import _interior_ep_count, make_room, stack_height
-
-    points0, quads0 = points, quads
-    room = make_room(points, quads, region, bedges[sel], stack_height(n, thickness, growth),
-                     _mesh_annulus)
-    points, quads, region = room.points, room.quads, room.region
-    if room.new_id is not None:
-        bedges = room.new_id[bedges]
-    res = add_layers(points, quads, bedges[sel], n_layers=n, thickness=thickness, growth=growth,
-                     region=region)
-    parent = {}
-    for (a, b), mids in res.edge_splits.items():
-        chain = [a, *mids, b]
-        for u, v in zip(chain[:-1], chain[1:]):
-            parent[(min(u, v), max(u, v))] = (min(a, b), max(a, b))
-    old = {(min(int(a), int(b)), max(int(a), int(b))): t for (a, b), t in zip(bedges, btags)}
-    from .topology import boundary_edges as _be
-
-    nb = _be(res.quads)
-    tags = []
-    for a, b in nb:
-        e = (min(int(a), int(b)), max(int(a), int(b)))
-        tags.append(old.get(parent.get(e, e), "outer"))
-    shared = [(a, b) for (a, b), t in zip(bedges, btags) if t == "shared"]
-    nb_all = np.vstack([nb, np.array(shared, np.int64).reshape(-1, 2)])
-    tags_all = np.array(tags + ["shared"] * len(shared))
-    # the split leaves some interior quads next to a thinned stack distorted (a vertex of the
-    # old mesh now flat between a stack and its neighbours): a max-min pass on the vertices
-    # the layers did not place or move (the layer vertices, the boundary and the shared curves
-    # stay put, so heights and growth are as measured), which never lowers a star's worst
-    from .smoothing import optimize_worst
-
-    held = np.ones(len(res.points), bool)
-    held[:len(points)] = np.any(res.points[:len(points)] != points, axis=1)
-    held[nb_all.ravel()] = True
-    layered, _ = optimize_worst(res.points, res.quads, held)
-    info = res.report()
-    info["aspect_worst_without_layers"] = before["aspect_worst"]
-    info["sj_worst_without_layers"] = before["sj_worst"]
-    # EPs the layers added, counted against the mesh without layers (the bands included)
-    info["layer_eps_added"] = int(_interior_ep_count(res.quads, len(res.points))
-                                  - _interior_ep_count(quads0, len(points0)))
-    info["layer_bands"] = room.banded
-    info["layer_warning_text"] = room.notes + list(res.warnings)
-    info["layer_warnings"] = len(info["layer_warning_text"])
-    return layered, res.quads, res.region.astype(np.int32), nb_all.astype(np.int64), \
-        tags_all, info
-
-
-def _mesh_annulus(xy, loops):
-    """Mesh the region between boundary-layer room and the rest of the mesh (`make_room`):
-    ``loops`` (outer CCW, inner CW) are ids into ``xy``; returns new points and quads."""
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
-    center, scale = 0.5 * (lo + hi), float(max(hi - lo))
-    pn = (xy - center) / scale
-    sizes = np.zeros(len(pn))
-    for lp in loops:
-        e = np.linalg.norm(np.roll(pn[lp], -1, axis=0) - pn[lp], axis=1)
-        sizes[lp] = 0.5 * (e + np.roll(e, 1))
-    fb: dict[str, int] = {}
-    newp, quads = _mesh_region(pn, sizes, loops, float(sizes.max()), fb, {}, shared=True,
-                               edge_splits={})
-    return newp * scale + center, quads
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
