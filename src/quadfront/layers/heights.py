@@ -1,5 +1,10 @@
 """Layer heights: the nominal stack, a stack thinned to fit its room, the grading of neighbouring
-stacks along the boundary, and the heights measured on a mesh."""
+stacks along the boundary, and the heights measured on a mesh.
+
+Where the quads are too thin for the whole stack it is thinned, the growth first and then the
+first height, and a warning names the place: a layer cannot stop in the middle of a loop
+without breaking conformity, so the count of layers is kept.
+"""
 from __future__ import annotations
 
 import heapq
@@ -50,11 +55,11 @@ def fitted_stack(room: float, nominal: np.ndarray, N: int, T: float, G: float
     return h, (room, h[1], G)
 
 
-def graded(room: dict[int, float], sel: set[tuple[int, int]]) -> dict[int, float]:
-    """Room limited so neighbouring stacks along the selected edges ``sel`` differ by at most
+def graded(room: dict[int, float], edges: set[tuple[int, int]]) -> dict[int, float]:
+    """Room limited so neighbouring stacks along the layered ``edges`` differ by at most
     `GRADING`."""
     nbr: dict[int, list[int]] = {}
-    for a, b in sel:
+    for a, b in edges:
         nbr.setdefault(a, []).append(b)
         nbr.setdefault(b, []).append(a)
     out = dict(room)
@@ -72,14 +77,14 @@ def graded(room: dict[int, float], sel: set[tuple[int, int]]) -> dict[int, float
 
 
 def thinning_warnings(thinned: dict[int, tuple[float, float, float]],
-                      sel: set[tuple[int, int]], pts: np.ndarray, T: float,
+                      edges: set[tuple[int, int]], pts: np.ndarray, T: float,
                       nominal: np.ndarray, N: int) -> list[str]:
-    """One line per run of boundary vertices (along ``sel``) where the stack had to be
+    """One line per run of boundary vertices (along the layered ``edges``) where the stack had to be
     thinned; ``thinned`` is `fitted_stack`'s second value per vertex."""
     if not thinned:
         return []
     nbr: dict[int, list[int]] = {}
-    for a, c in sel:
+    for a, c in edges:
         if a in thinned and c in thinned:
             nbr.setdefault(a, []).append(c)
             nbr.setdefault(c, []).append(a)

@@ -1,5 +1,13 @@
 """Where the stacks go: the rays of layer vertices leaving each layered boundary vertex, and how
-tall a stack fits there."""
+tall a stack fits there.
+
+A ray lies on a mesh edge leaving the boundary vertex into the interior and leans toward the
+averaged inward normal. Where the boundary is nearly straight, all the interior edges of a
+vertex share one ray and the quads between them only have their corner moved up the stack
+(merged (b): one EP instead of two per (b)); sliver quads at sharper corners are merged the same
+way rather than split. Where a selected chain ends, its last ray runs along the unselected
+boundary edge (its layer vertices lie on the boundary polyline).
+"""
 from __future__ import annotations
 
 import math
@@ -178,7 +186,7 @@ def _remainders(sel: Selection, a: int, q: int, lo: Ray | None, hi: Ray | None,
         return lambda H: [[pa + H * vb, P[(j + 1) % 4], P[(j + 2) % 4], pa + H * (vb + vd)],
                           [pa + H * (vb + vd), P[(j + 2) % 4], P[j - 1], pa + H * vd]]
     # template (a): the layered edge is (a, next) or (previous, a)
-    k = j if (c[j], c[(j + 1) % 4]) in sel.sel else (j - 1) % 4
+    k = j if (c[j], c[(j + 1) % 4]) in sel.edges else (j - 1) % 4
     u, w = c[k], c[(k + 1) % 4]
     tu, tw = tip(u, c[k - 1]), tip(w, c[(k + 2) % 4])
     if tu is None or tw is None:

@@ -32,7 +32,7 @@ class Fan:
 
 
 class Selection:
-    """The selected boundary edges ``sel`` (oriented with the domain on their left), the
+    """The selected boundary edges ``edges`` (oriented with the domain on their left), the
     quads ``touched`` by their vertices with their directed edges ``dedge`` (``(u, w) ->
     (quad, side)``), the `Fan` of each layered vertex, and per quad the ``limit`` its split
     cells' scaled Jacobian must exceed. ``warnings`` says which edges were given up and why.
@@ -56,7 +56,7 @@ class Selection:
         self._check_input_quads(touched)
         self._outgoing = self._outgoing_boundary_edges()
 
-        sel: set[tuple[int, int]] = set()
+        chosen: set[tuple[int, int]] = set()
         for a, b in edges.tolist():
             if a == b:
                 raise MeshingError(f"boundary edge ({a}, {b}) joins a vertex to itself")
@@ -69,11 +69,11 @@ class Selection:
             if not (fwd or back):
                 raise MeshingError(f"({a}, {b}) from {fmt_xy(pts[a])} to {fmt_xy(pts[b])} is "
                                    "not an edge of the mesh")
-            sel.add((a, b) if fwd else (b, a))
-        self.sel = sel
+            chosen.add((a, b) if fwd else (b, a))
+        self.edges = chosen
         self._active: set[int] | None = None
         self.fans: dict[int, Fan] = {v: self._fan(v) for v in np.unique(
-            np.array(sorted(sel))).tolist()}
+            np.array(sorted(chosen))).tolist()}
         self._drop_unsupported_patterns()
 
     # --- the mesh around the selection ----------------------------------------------------------
@@ -128,19 +128,19 @@ class Selection:
     def active(self) -> set[int]:
         """The layered boundary vertices: endpoints of the selected edges."""
         if self._active is None:
-            self._active = {v for e in self.sel for v in e}
+            self._active = {v for e in self.edges for v in e}
         return self._active
 
     def out_sel(self, a: int) -> bool:
         """The boundary edge leaving ``a`` is layered."""
-        return (a, self.fans[a].spokes[0]) in self.sel
+        return (a, self.fans[a].spokes[0]) in self.edges
 
     def in_sel(self, a: int) -> bool:
         """The boundary edge arriving at ``a`` is layered."""
-        return (self.fans[a].spokes[-1], a) in self.sel
+        return (self.fans[a].spokes[-1], a) in self.edges
 
     def _deselect(self, edge: tuple[int, int], why: str) -> None:
-        self.sel.discard(edge)
+        self.edges.discard(edge)
         self._active = None
         a, b = edge
         self.warnings.append(
@@ -155,7 +155,7 @@ class Selection:
             changed = False
             for q in self.touched.tolist():
                 c = self.qs[q].tolist()
-                s = [(c[j], c[(j + 1) % 4]) in self.sel for j in range(4)]
+                s = [(c[j], c[(j + 1) % 4]) in self.edges for j in range(4)]
                 if sum(s) >= 3:
                     j = next(j for j in range(4) if s[j] and s[j - 1] and s[(j + 1) % 4])
                     self._deselect((c[j], c[(j + 1) % 4]),
@@ -179,7 +179,7 @@ class Selection:
         for v in sorted(ends):
             fan = self.fans[v]
             edge = (v, fan.spokes[0]) if self.out_sel(v) else (fan.spokes[-1], v)
-            if edge in self.sel:
+            if edge in self.edges:
                 self._deselect(edge, why)
         if where - ends:
             self._drop_loops(where - ends, why)
@@ -188,9 +188,9 @@ class Selection:
     def _drop_loops(self, seeds: set[int], why: str) -> None:
         """Leave the whole layered loops (or chains) through ``seeds`` unlayered."""
         chain = self._chains(seeds)
-        edges = [e for e in self.sel if e[0] in chain]
+        edges = [e for e in self.edges if e[0] in chain]
         for e in edges:
-            self.sel.discard(e)
+            self.edges.discard(e)
         self._active = None
         if edges:
             where = min(seeds)
@@ -201,7 +201,7 @@ class Selection:
     def _chains(self, seeds: Iterable[int]) -> set[int]:
         """All layered vertices connected to ``seeds`` along selected edges."""
         nbr: dict[int, list[int]] = {}
-        for a, b in self.sel:
+        for a, b in self.edges:
             nbr.setdefault(a, []).append(b)
             nbr.setdefault(b, []).append(a)
         seen = {v for v in seeds if v in nbr}

@@ -169,7 +169,7 @@ class _Layering:
         straight: dict[int, float] = {}
         scale: dict[int, float] = {}
         for _ in range(_MAX_ROUNDS):
-            if not sel.sel:
+            if not sel.edges:
                 raise MeshingError("no boundary layer could be inserted anywhere: "
                                    + "; ".join(sel.warnings))
             try:
@@ -197,11 +197,11 @@ class _Layering:
     def _finish(self, b: _Build, reg: np.ndarray) -> LayerResult:
         sel = self.sel
         layered = []
-        for a, c in sorted(sel.sel):
+        for a, c in sorted(sel.edges):
             chain = [a, *b.splits.get((a, c), []), c]
             layered.extend(itertools.pairwise(chain))
         layered_arr = np.array(layered, dtype=np.int64).reshape(-1, 2)
-        sel.warnings.extend(thinning_warnings(b.thinned, sel.sel, sel.pts, self.T,
+        sel.warnings.extend(thinning_warnings(b.thinned, sel.edges, sel.pts, self.T,
                                               self.nominal, self.N))
         eps = (interior_ep_count(b.quads, len(b.points))
                - interior_ep_count(sel.qs, len(sel.pts)))
@@ -215,7 +215,7 @@ class _Layering:
         active = sorted(sel.active)
         rays = {a: rays_at(sel, a, straight.get(a, 0.0)) for a in active}
         room = {a: room_at(sel, a, rays, sel.active) * scale.get(a, 1.0) for a in active}
-        room = graded(room, sel.sel)
+        room = graded(room, sel.edges)
         H: dict[int, np.ndarray] = {}
         thinned = {}
         for a in active:
@@ -273,7 +273,7 @@ class _Layering:
                 c = sel.qs[q].tolist()
                 sides = [raypts.get((c[j], c[(j + 1) % 4]), [])
                          + raypts.get((c[(j + 1) % 4], c[j]), [])[::-1] for j in range(4)]
-                sflag = [(c[j], c[(j + 1) % 4]) in sel.sel for j in range(4)]
+                sflag = [(c[j], c[(j + 1) % 4]) in sel.edges for j in range(4)]
                 for j in range(4):
                     e = (c[j], c[(j + 1) % 4])
                     if sides[j] and (e[1], e[0]) not in sel.dedge:
