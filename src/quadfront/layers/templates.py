@@ -161,7 +161,12 @@ class Splitter:
         raise AssertionError("unreachable")
 
     def _quality(self, cells: list[tuple[int, ...]]) -> float:
-        """Worst corner scaled Jacobian of a few cells (plain Python: they are small)."""
+        """Worst corner scaled Jacobian of a few cells (plain Python: they are small).
+
+        Its own arithmetic (one square root of the product of squared lengths, not
+        `common.min_sj`'s two hypots) decides which way template (b) is made: kept as it is so
+        that the meshes stay the same.
+        """
         n0, base, new = len(self.pts), self.pts_list, self.xy
         worst = math.inf
         for cell in cells:
