@@ -32,6 +32,7 @@ from shapely.geometry import GeometryCollection, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from quadfront.errors import DomainError
+from quadfront.geometry import polygon_area
 
 __all__ = [
     "COLLINEAR_TURN",
@@ -97,7 +98,7 @@ class Region:
     @property
     def area(self) -> float:
         """Area of the exterior minus the holes."""
-        return _signed_area(self.exterior) + sum(_signed_area(h) for h in self.holes)
+        return polygon_area(self.exterior) + sum(polygon_area(h) for h in self.holes)
 
     def to_shapely(self) -> Polygon:
         """This region as a shapely Polygon."""
@@ -557,13 +558,6 @@ def _short(v: Any) -> str:
     return r if len(r) <= 40 else r[:37] + "..."
 
 
-def _signed_area(a: np.ndarray) -> float:
-    """Shoelace area of an open ring, computed about its centroid of vertices for accuracy."""
-    c = a - a.mean(axis=0)
-    x, y = c[:, 0], c[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-
-
 def _is_collinear(a: np.ndarray) -> bool:
     """True if all points lie on one line, up to ZERO_AREA_RTOL of the ring's size."""
     c = a - a.mean(axis=0)
@@ -751,7 +745,7 @@ def _build(raw: _Raw) -> Domain:
             raise DomainError(
                 f"{names[n]} encloses zero area (its points are collinear) near {_fmt(a[0])}"
             )
-        area = _signed_area(a)
+        area = polygon_area(a)
         if (area < 0) == (ring_index[n] == 0):
             a = np.roll(a[::-1], 1, axis=0)  # reversed, same first vertex
         rings[n] = a

@@ -158,10 +158,22 @@ def corner_angle(q, k):
 
 
 def polygon_area(xy: np.ndarray) -> float:
-    """Signed area of a polygon given as an open ring (positive when counter-clockwise)."""
-    x = xy[:, 0]
-    y = xy[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    """Signed area of a polygon given as an open ring ``(n, 2)`` (positive when counter-clockwise).
+
+    The shoelace formula on coordinates relative to the vertex mean, so a ring far from the
+    origin keeps its accuracy. The one ring area of the package (domains, seeding, validation,
+    the engine).
+    """
+    c = xy - xy.mean(axis=0)
+    x, y = c[:, 0], c[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def quad_areas(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Signed area per quad ``(m,)``: half the cross product of its diagonals (CCW positive)."""
+    d1 = points[quads[:, 2]] - points[quads[:, 0]]
+    d2 = points[quads[:, 3]] - points[quads[:, 1]]
+    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
 
 
 def wraps_once(points: np.ndarray, quads, v: int) -> bool:

@@ -40,6 +40,7 @@ import numpy as np
 
 from quadfront.domain import Domain
 from quadfront.errors import DomainError, SizeError
+from quadfront.geometry import polygon_area
 
 CORNER_TURN = math.pi / 6
 """An input vertex turning the boundary by more than this (30 degrees) is kept as a seed."""
@@ -109,7 +110,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
     """
     s_a = _check_size(size)
     rings = _merge_close(_rings(domain), MERGE_FRACTION * s_a / MIN_SIZE_DIVISOR)
-    area = sum(abs(_signed_area(ring)) * (1 if j == 0 else -1) for _, j, ring in rings)
+    area = sum(abs(polygon_area(ring)) * (1 if j == 0 else -1) for _, j, ring in rings)
     perimeter = sum(float(np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1).sum())
                     for _, _, ring in rings)
     _check_count(s_a, area / s_a**2 + perimeter / s_a, max_elements)
@@ -160,11 +161,6 @@ def _check_count(s_a: float, estimate: float, max_elements: int) -> None:
                         f"(limit {max_elements}); use a larger --size")
 
 
-def _signed_area(ring: np.ndarray) -> float:
-    d = ring - ring[0]
-    return 0.5 * float(np.sum(d[:-1, 0] * d[1:, 1] - d[1:, 0] * d[:-1, 1]))
-
-
 def _rings(domain: Domain) -> list[tuple[int, int, np.ndarray]]:
     """(region, ring index, coordinates) of every ring, open, exterior CCW and holes CW."""
     if not domain.regions:
@@ -184,7 +180,7 @@ def _rings(domain: Domain) -> list[tuple[int, int, np.ndarray]]:
             ring = ring[keep]
             if len(ring) < 3:
                 raise DomainError(f"{name} has fewer than 3 distinct points")
-            area = _signed_area(ring)
+            area = polygon_area(ring)
             if area == 0:
                 raise DomainError(f"{name} has zero area near ({ring[0, 0]:.6g}, {ring[0, 1]:.6g})")
             if (area < 0) == (j == 0):

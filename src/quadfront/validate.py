@@ -15,6 +15,7 @@ import numpy as np
 import shapely
 
 from .errors import MeshingError
+from .geometry import polygon_area, quad_areas
 from .quality import _corner_sj, _corners, _max4, _min4
 from .topology import edge_keys
 
@@ -70,7 +71,7 @@ def check(
 
     cross, _, lengths = _corners(p, qs)
     corner_sj = _corner_sj(cross, lengths)          # (4, m)
-    area = _signed_areas(p, qs)
+    area = quad_areas(p, qs)
     good = (area > 0) & (_min4(corner_sj) > tol)
     reasons += _orientation(pts, qs, corner_sj, area, good)
 
@@ -185,13 +186,6 @@ def _quad_boxes(p: np.ndarray, qs: np.ndarray, pad: float) -> tuple[np.ndarray, 
         lo[:, d] = _min4(c.T) - pad
         hi[:, d] = _max4(c.T) + pad
     return lo, hi
-
-
-def _signed_areas(p: np.ndarray, qs: np.ndarray) -> np.ndarray:
-    """Signed area per quad: half the cross product of its diagonals (CCW positive)."""
-    d1 = p[qs[:, 2]] - p[qs[:, 0]]
-    d2 = p[qs[:, 3]] - p[qs[:, 1]]
-    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -445,14 +439,9 @@ def _crossings(pts: np.ndarray, p: np.ndarray, edges: np.ndarray, eps: float) ->
     return _capped((line(h) for h in hit), hit.size, "crossing edge pairs")
 
 
-def _ring_area(ring: np.ndarray) -> float:
-    nxt = np.roll(ring, -1, axis=0)
-    return 0.5 * float(np.sum(ring[:, 0] * nxt[:, 1] - ring[:, 1] * nxt[:, 0]))
-
-
 def _area(area: np.ndarray, regions: list, frame: _Frame, rtol: float) -> list[str]:
     """The mesh covers exactly the domain's area."""
-    target = sum(abs(_ring_area(ext)) - sum(abs(_ring_area(h)) for h in holes)
+    target = sum(abs(polygon_area(ext)) - sum(abs(polygon_area(h)) for h in holes)
                  for ext, holes in regions)
     got = float(area.sum())
     if abs(got - target) <= rtol * abs(target):
