@@ -13,6 +13,7 @@ from matplotlib.figure import Figure
 
 from quadfront import plot
 from quadfront.errors import OptionError, QuadfrontError
+from quadfront.quality import per_quad_scaled_jacobian
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -102,7 +103,7 @@ def test_quality_colouring_uses_scaled_jacobian() -> None:
     ax = plot.plot(points, quads, ax=new_axes(), color="quality")
     faces = [c for c in ax.collections if isinstance(c, PolyCollection)]
     assert len(faces) == 1
-    np.testing.assert_allclose(faces[0].get_array(), plot.scaled_jacobian(points, quads))
+    np.testing.assert_allclose(faces[0].get_array(), per_quad_scaled_jacobian(points, quads))
     assert len(ax.figure.axes) == 2  # the colour bar
     assert faces[0].get_clim() == (0.0, 1.0)
 
@@ -126,14 +127,6 @@ def test_bad_colour_options() -> None:
         plot.plot(points, quads, ax=new_axes(), color="region")
     with pytest.raises(QuadfrontError, match="region has 3 ids for 4 quads"):
         plot.plot(points, quads, ax=new_axes(), color="region", region=[0, 1, 2])
-
-
-def test_scaled_jacobian_values() -> None:
-    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    rhombus = np.array([[0.0, 0.0], [1.0, 0.0], [1.5, np.sqrt(3) / 2], [0.5, np.sqrt(3) / 2]])
-    points = np.vstack([square, rhombus])
-    quads = np.array([[0, 1, 2, 3], [4, 5, 6, 7], [0, 3, 2, 1]])
-    np.testing.assert_allclose(plot.scaled_jacobian(points, quads), [1.0, np.sqrt(3) / 2, -1.0])
 
 
 # --- extraordinary points ----------------------------------------------------------------------

@@ -16,12 +16,13 @@ import numpy as np
 
 from quadfront._files import atomic_path
 from quadfront.errors import OptionError, QuadfrontError
+from quadfront.quality import per_quad_scaled_jacobian
 from quadfront.topology import boundary_vertex_mask, unique_edges, valence
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["extraordinary_points", "plot", "save_png", "scaled_jacobian"]
+__all__ = ["extraordinary_points", "plot", "save_png"]
 
 _COLORS = (None, "quality", "region")
 _EDGE_COLOR = "0.15"
@@ -235,18 +236,6 @@ def _draw_box(ax: Axes, window: Sequence[float], label: str | None) -> None:
                     zorder=5)
 
 
-def scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Per quad, the minimum over corners of ``cross(e1, e2) / (|e1| |e2|)`` (1 for a square)."""
-    corners = points[quads]  # (m, 4, 2)
-    e1 = np.roll(corners, -1, axis=1) - corners
-    e2 = np.roll(corners, 1, axis=1) - corners
-    cross = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-    norms = np.linalg.norm(e1, axis=2) * np.linalg.norm(e2, axis=2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sj = np.where(norms > 0, cross / norms, -1.0)
-    return sj.min(axis=1) if len(quads) else np.zeros(0)
-
-
 def extraordinary_points(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
     """Bool (n,): interior vertices whose valence (edges at the vertex) is not 4."""
     val = valence(quads, len(points))
@@ -302,7 +291,7 @@ def _draw_faces(
 
     faces = PolyCollection(points[quads], edgecolors=_EDGE_COLOR, linewidths=lw)
     if color == "quality":
-        sj = scaled_jacobian(points, quads)
+        sj = per_quad_scaled_jacobian(points, quads)
         faces.set_array(sj)
         faces.set_cmap("viridis")
         faces.set_clim(min(0.0, float(sj.min())) if len(sj) else 0.0, 1.0)

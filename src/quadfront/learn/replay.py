@@ -30,18 +30,13 @@ import numpy as np
 from .. import front as F
 from ..engine import REJECT_KEY, apply_update
 from ..front import ALIVE, LOOP, NEXT, PREV, STAMP, V, heap_pop, heap_push
+from ..quality import per_quad_scaled_jacobian
 from ..state import STATE_DIM, STATE_SCHEMA, encode_vertex, state_vector
 
 DATASET_SCHEMA = "quadfront-sl-dataset"
 DATASET_VERSION = 1
 NETS = ("a", "b", "c", "d")
 TARGET_DIM = {"a": 0, "b": 0, "c": 2, "d": 4}
-
-
-def _quad_sj(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    from ..quality import per_quad_scaled_jacobian
-
-    return per_quad_scaled_jacobian(points, quads) if len(quads) else np.zeros(0)
 
 
 class _Rows:
@@ -86,7 +81,7 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
     S = F.new_front_state(P, np.asarray(boundary, np.int64), loops, len(P) + 16,
                           len(quads) + 16, cell, ss, size / scale)
     FN, FANG, LP, C = S[2], S[3], S[4], S[12]
-    sj = _quad_sj(P, quads)
+    sj = per_quad_scaled_jacobian(P, quads)
     edge_quad: dict[tuple[int, int], tuple[int, int]] = {}
     for qi, q in enumerate(quads.tolist()):
         for k in range(4):
