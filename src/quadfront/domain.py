@@ -45,6 +45,7 @@ __all__ = [
     "corner_angles",
     "load",
     "min_corner_angle",
+    "unit_frame",
 ]
 
 DUPLICATE_RTOL = 1e-12
@@ -77,6 +78,18 @@ def _readonly(a: Any) -> np.ndarray:
     arr = np.ascontiguousarray(arr)
     arr.setflags(write=False)
     return arr
+
+
+def unit_frame(bounds: Sequence[float]) -> tuple[np.ndarray, float]:
+    """``(center, scale)`` of the unit frame of the box ``bounds = (xmin, ymin, xmax, ymax)``.
+
+    ``(x - center) / scale`` centres the box at 0 with its larger side 1 (the coordinates the
+    engine works in, and `Domain.normalized`); ``center + scale * x`` maps back. The scale is
+    0 for a box of zero size.
+    """
+    xmin, ymin, xmax, ymax = bounds
+    center = np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax)])
+    return center, float(max(xmax - xmin, ymax - ymin))
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,9 +165,7 @@ class Domain:
         center is the bbox center and scale the larger bbox side, so the result fits in
         [-0.5, 0.5]^2 with its larger side exactly 1.0. Shared vertices stay bitwise shared.
         """
-        xmin, ymin, xmax, ymax = self.bounds
-        center = np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax)])
-        scale = float(max(xmax - xmin, ymax - ymin))
+        center, scale = unit_frame(self.bounds)
 
         def fwd(a: np.ndarray) -> np.ndarray:
             return (a - center) / scale

@@ -16,7 +16,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from quadfront.domain import Domain
+from quadfront.domain import Domain, unit_frame
 from quadfront.errors import OptionError, QuadfrontError, SizeError
 
 ROUTES = ("subdivision", "recombine", "quasi")
@@ -365,8 +365,8 @@ def _mesh_geometry(geometry: _Geometry, route: str, threads: int) -> dict[str, n
 
 def _run_gmsh(gmsh: Any, geometry: _Geometry, route: str, threads: int) -> dict[str, np.ndarray]:
     # Gmsh works in the unit box: its tolerances are absolute, input may be offset or tiny.
-    lo, hi = geometry.points.min(axis=0), geometry.points.max(axis=0)
-    center, scale = 0.5 * (lo + hi), float(max(hi - lo)) or 1.0
+    center, scale = unit_frame((*geometry.points.min(axis=0), *geometry.points.max(axis=0)))
+    scale = scale or 1.0
     unit = (geometry.points - center) / scale
 
     geo = gmsh.model.geo
