@@ -80,7 +80,7 @@ def test_dataset_schema_refused(tmp_path):
 def test_paper_polygon_simple_and_seeded():
     from shapely.geometry import Polygon
 
-    from quadfront.learn.data import paper_polygon
+    from quadfront.shapes import paper_polygon
 
     for n in (4, 10, 30):
         p = paper_polygon(np.random.default_rng(n), n)

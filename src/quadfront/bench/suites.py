@@ -24,6 +24,7 @@ from shapely.geometry import Polygon, box
 from shapely.geometry.base import BaseGeometry
 
 from quadfront.domain import Domain, load
+from quadfront.shapes import circle, gear
 
 __all__ = [
     "SUITES",
@@ -55,13 +56,6 @@ class Case:
 
 
 # --------------------------------------------------------------------------- shape helpers
-
-
-def _circle(center: Sequence[float], radius: float, n: int, clockwise: bool = False) -> Ring:
-    t = 2.0 * np.pi * np.arange(n) / n
-    if clockwise:
-        t = -t
-    return np.column_stack([center[0] + radius * np.cos(t), center[1] + radius * np.sin(t)])
 
 
 def _rect(x0: float, y0: float, x1: float, y1: float) -> Ring:
@@ -209,12 +203,12 @@ def disc_sectors(rng: np.random.Generator, sectors: int = 3, core: float = 0.0,
     Spoke k runs from radius ``core`` to 1 at angle ``theta_k + bend * (r - 1)``; its ends are
     vertices of the circles, so the arcs and spokes share vertices bitwise.
     """
-    outer = _circle((0.0, 0.0), 1.0, n_circle)
+    outer = circle((0.0, 0.0), 1.0, n_circle)
     step = n_circle // sectors
     jitter = rng.integers(-step // 6, step // 6 + 1, size=sectors)
     ends = (np.arange(sectors) * step + jitter) % n_circle
     n_core = n_circle // 2 if core > 0 else 0
-    inner = _circle((0.0, 0.0), core, n_core) if core > 0 else None
+    inner = circle((0.0, 0.0), core, n_core) if core > 0 else None
     spokes = []
     starts = []
     for e in ends:
@@ -405,7 +399,7 @@ def random_polygon(rng: np.random.Generator, n: int, min_angle: float = 0.01) ->
 def annulus(r_in: float, r_out: float = 1.0, offset: Sequence[float] = (0.0, 0.0),
             n: int = 96) -> Domain:
     """A disc of radius ``r_out`` with a hole of radius ``r_in`` centred at ``offset``."""
-    return load([_circle((0.0, 0.0), r_out, n), _circle(offset, r_in, max(24, int(n * r_in)),
+    return load([circle((0.0, 0.0), r_out, n), circle(offset, r_in, max(24, int(n * r_in)),
                                                         clockwise=True)])
 
 
@@ -419,28 +413,12 @@ def letter_shape(kind: str) -> Domain:
     return load(np.asarray(rings[kind], dtype=np.float64))
 
 
-def gear(teeth: int = 28, tip: float = 1.0, root: float = 0.88, bore: float = 0.35,
-         holes: int = 0) -> Domain:
-    """A spur gear with trapezoidal teeth, a central bore and ``holes`` lightening holes."""
-    profile = [(0.0, root), (0.25, root), (0.38, tip), (0.62, tip), (0.75, root)]
-    pitch = 2.0 * np.pi / teeth
-    pts = np.array([(r * np.cos((i + f) * pitch), r * np.sin((i + f) * pitch))
-                    for i in range(teeth) for f, r in profile])
-    rings = [pts, _circle((0.0, 0.0), bore, 48, clockwise=True)]
-    mid = 0.5 * (bore + root)
-    for j in range(holes):
-        a = 2.0 * np.pi * (j + 0.5) / holes
-        rings.append(_circle((mid * np.cos(a), mid * np.sin(a)), 0.3 * (root - bore), 32,
-                             clockwise=True))
-    return load(rings)
-
-
 def plate_with_holes(width: float = 2.0, height: float = 1.0) -> Domain:
     """A rectangular plate with seven circular holes of different radii."""
     holes = [((0.3, 0.3), 0.12), ((0.35, 0.72), 0.1), ((0.75, 0.5), 0.2), ((1.2, 0.25), 0.1),
              ((1.25, 0.72), 0.15), ((1.7, 0.45), 0.18), ((1.72, 0.85), 0.06)]
     rings = [_rect(0.0, 0.0, width, height)]
-    rings += [_circle(c, r, max(32, int(400 * r)), clockwise=True) for c, r in holes]
+    rings += [circle(c, r, max(32, int(400 * r)), clockwise=True) for c, r in holes]
     return load(rings)
 
 
@@ -479,7 +457,7 @@ def _heldout_specs() -> list[_Spec]:
     specs = [
         _Spec("l_shape", lambda rng: letter_shape("L"), 700, ("letter",)),
         _Spec("t_shape", lambda rng: letter_shape("T"), 700, ("letter",)),
-        _Spec("circle", lambda rng: _place(load(_circle((0.0, 0.0), 1.0, 128)), 1e4, (2e4, -3e4)),
+        _Spec("circle", lambda rng: _place(load(circle((0.0, 0.0), 1.0, 128)), 1e4, (2e4, -3e4)),
               1200, ("circle", "curved", "scaled", "offset")),
         _Spec("u_shape", lambda rng: _place(letter_shape("U"), 1e3, (1e5, 1e5)), 900,
               ("letter", "scaled", "offset")),
@@ -587,4 +565,4 @@ def small_domain(target_quads: int = 1000) -> tuple[Domain, float]:
 
 def tiny_domain() -> tuple[Domain, float]:
     """(domain, size) of a few dozen quads: a square with a hole, for warm-up calls."""
-    return load([_rect(0.0, 0.0, 1.0, 1.0), _circle((0.5, 0.5), 0.2, 16, clockwise=True)]), 0.2
+    return load([_rect(0.0, 0.0, 1.0, 1.0), circle((0.5, 0.5), 0.2, 16, clockwise=True)]), 0.2

@@ -16,18 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
+from quadfront import shapes
 from quadfront.domain import Domain, load
-
-
-def _circle(center: tuple[float, float], radius: float, n: int) -> np.ndarray:
-    t = 2.0 * np.pi * np.arange(n) / n
-    return np.column_stack([center[0] + radius * np.cos(t), center[1] + radius * np.sin(t)])
 
 
 def square_hole() -> Domain:
     """The unit square with a circular hole of radius 0.25 at its center (64 segments)."""
     square = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
-    return load([square, _circle((0.5, 0.5), 0.25, 64)])
+    return load([square, shapes.circle((0.5, 0.5), 0.25, 64)])
 
 
 def l_shape() -> Domain:
@@ -35,26 +31,15 @@ def l_shape() -> Domain:
     return load([(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (1.0, 1.0), (1.0, 2.0), (0.0, 2.0)])
 
 
-def gear(teeth: int = 20, tip: float = 1.0, root: float = 0.82, bore: float = 0.3) -> Domain:
-    """A spur-gear-like polygon with trapezoidal teeth and a circular central hole."""
-    # (fraction of the tooth pitch, radius): root arc, rising flank, tip arc, falling flank
-    profile = [
-        (0.0, root),
-        (0.125, root),
-        (0.25, root),
-        (0.4, tip),
-        (0.5, tip),
-        (0.6, tip),
-        (0.75, root),
-        (0.875, root),
-    ]
-    pitch = 2.0 * np.pi / teeth
-    pts = [
-        (r * np.cos((i + f) * pitch), r * np.sin((i + f) * pitch))
-        for i in range(teeth)
-        for f, r in profile
-    ]
-    return load([pts, _circle((0.0, 0.0), bore, 48)])
+#: The example gear's tooth (see `quadfront.shapes.GEAR_TOOTH`): root arc, rising flank, tip arc,
+#: falling flank, with a vertex in the middle of each arc.
+GEAR_TOOTH = ((0.0, False), (0.125, False), (0.25, False), (0.4, True), (0.5, True), (0.6, True),
+              (0.75, False), (0.875, False))
+
+
+def gear() -> Domain:
+    """A spur-gear-like polygon: 20 trapezoidal teeth and a circular central hole."""
+    return shapes.gear(teeth=20, tip=1.0, root=0.82, bore=0.3, tooth=GEAR_TOOTH)
 
 
 def two_regions() -> Domain:

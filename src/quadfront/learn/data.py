@@ -30,6 +30,7 @@ import numpy as np
 
 from ..domain import Domain, load
 from ..errors import QuadfrontError
+from ..shapes import paper_polygon
 
 DATA_VERSION = 1
 FAMILIES = ("paper", "blob", "holes", "ortho", "exterior", "shared")
@@ -47,67 +48,6 @@ def default_cache() -> Path:
 
 
 # ---------------------------------------------------------------- domains
-
-
-def _segments_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Proper or touching intersection of segment a-b with each segment c[i]-d[i]."""
-    def orient(p, q, r):
-        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
-            r[..., 0] - p[..., 0])
-    o1 = orient(a, b, c)
-    o2 = orient(a, b, d)
-    o3 = orient(c, d, a)
-    o4 = orient(c, d, b)
-    return (o1 * o2 <= 0) & (o3 * o4 <= 0)
-
-
-def _cross_any(a: np.ndarray, p: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """For each candidate p[i]: does segment a-p[i] (a (2,) or (T, 2)) touch any segment c[j]-d[j]?"""
-    if len(c) == 0:
-        return np.zeros(len(p), bool)
-    a = np.broadcast_to(a, p.shape)[:, None, :]
-    q = p[:, None, :]
-    c = c[None]
-    d = d[None]
-
-    def orient(u, v, w):
-        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (
-            w[..., 0] - u[..., 0])
-    return ((orient(a, q, c) * orient(a, q, d) <= 0) & (orient(c, d, a) * orient(c, d, q) <= 0)).any(1)
-
-
-def paper_polygon(rng: np.random.Generator, n: int | None = None, tries: int = 256) -> np.ndarray:
-    """The paper's random polygon: n points in the unit square joined in order without crossings.
-
-    A point whose segment to the previous one crosses an earlier segment (or, for
-    the last points, whose closing segment would) is re-drawn, ``tries`` draws at
-    a time; when none fits, the walk backs up (further after repeated dead ends:
-    it can trap itself in a pocket of its own path). The last sixth of the
-    points must each see the first point, so a long walk cannot box itself in.
-    """
-    if n is None:
-        n = 2 * int(rng.integers(2, 51))
-    pts = [rng.random(2)]
-    fails = streak = 0
-    while len(pts) < n:
-        k = len(pts)
-        arr = np.array(pts)
-        cand = rng.random((tries, 2))
-        bad = _cross_any(arr[-1], cand, arr[:-2], arr[1:-1]) if k >= 2 else np.zeros(tries, bool)
-        if k >= n - max(3, n // 6) and k >= 3:  # the closing segment must stay possible
-            bad |= _cross_any(arr[0], cand, arr[1:-1], arr[2:])
-        good = np.flatnonzero(~bad)
-        if len(good):
-            pts.append(cand[good[0]])
-            streak = 0
-            continue
-        fails += 1
-        streak += 1
-        back = min(k - 1, int(rng.integers(1, 2 + 2 ** min(streak, 6))))
-        del pts[k - back:]
-        if fails > 20 * n:
-            pts, fails = [rng.random(2)], 0
-    return np.array(pts)
 
 
 def _blob(rng: np.random.Generator, center=(0.0, 0.0), radius=1.0, m: int | None = None,
