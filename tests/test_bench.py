@@ -15,7 +15,8 @@ import shapely
 from shapely.geometry import Polygon
 
 import quadfront as qf
-from quadfront.bench.runner import main, run_cases, summarize
+from quadfront.bench.commands import main
+from quadfront.bench.runner import run_cases, summarize
 from quadfront.bench.suites import (
     Case,
     heldout,
@@ -214,7 +215,7 @@ def test_speed_smoke(capsys) -> None:
 
 
 def test_layers_runner_reports_validity_and_targets(capsys):
-    from quadfront.bench.runner import main
+    from quadfront.bench.commands import main
 
     assert main(["layers", "--layers", "2"]) == 0
     out = capsys.readouterr().out

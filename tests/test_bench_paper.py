@@ -20,7 +20,7 @@ from shapely.geometry import Polygon
 import quadfront
 from quadfront.bench import paper
 from quadfront.bench.gmsh_peer import gmsh_available
-from quadfront.bench.runner import main
+from quadfront.bench.commands import main
 from quadfront.domain import Domain, load
 from quadfront.errors import QuadfrontError
 from quadfront.plot import save_png

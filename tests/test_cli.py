@@ -283,9 +283,9 @@ def test_examples_lists_the_names(capsys) -> None:
 
 def test_bench_forwards_its_arguments(capsys, monkeypatch: pytest.MonkeyPatch) -> None:
     seen: list[list[str]] = []
-    fake = types.ModuleType("quadfront.bench.runner")
+    fake = types.ModuleType("quadfront.bench.commands")
     fake.main = lambda argv: seen.append(list(argv)) or 0
-    monkeypatch.setitem(sys.modules, "quadfront.bench.runner", fake)
+    monkeypatch.setitem(sys.modules, "quadfront.bench.commands", fake)
     assert main(["bench", "quality", "--json", "--size", "0.1"]) == 0
     assert seen == [["quality", "--json", "--size", "0.1"]]
 

@@ -281,7 +281,7 @@ def _cmd_examples(args: argparse.Namespace) -> int:
 
 def _bench(argv: list[str]) -> int:
     try:
-        from quadfront.bench.runner import main as bench_main
+        from quadfront.bench.commands import main as bench_main
     except ImportError as exc:
         if getattr(exc, "name", None) == "gmsh":
             raise OptionError("the benchmarks need Gmsh: pip install 'quadfront[bench]'") from exc

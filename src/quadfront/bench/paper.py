@@ -41,8 +41,11 @@ from shapely.geometry import Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import polygonize
 
+from quadfront.bench.runner import error_text, gmsh_reasons, run_tasks
 from quadfront.bench.suites import Case, glyphs, three_element_airfoil
+from quadfront.bench.tables import fmt, pct, table
 from quadfront.domain import Domain, load, min_corner_angle
+from quadfront.shapes import paper_polygon
 
 __all__ = [
     "KNEE_REGIONS",
@@ -78,7 +81,7 @@ def random_curve(seed: int = CURVE_SEED, n: int = CURVE_N) -> Domain:
     """The paper's "curve" (Fig. 1a): ``n`` random points in the unit square joined in order.
 
     Made exactly as the paper makes its training boundaries, by
-    `quadfront.learn.data.paper_polygon` (a point whose segment would cross an earlier one is
+    `quadfront.shapes.paper_polygon` (a point whose segment would cross an earlier one is
     re-drawn), from the generator ``default_rng([PAPER_SEED, n, seed])``; not smoothed.
     Random polygons are often degenerate (sub-degree slivers, necks thinner than an element),
     so the seed was picked, not smoothed away: of seeds 0..1499 for ``n = 16``, 13 give a
@@ -86,8 +89,6 @@ def random_curve(seed: int = CURVE_SEED, n: int = CURVE_N) -> Domain:
     that stays one piece when shrunk by 0.015 (no neck narrower than 0.03); seed 736 has the
     largest sharpest corner of those (43 degrees). `curve_is_reasonable` checks this.
     """
-    from quadfront.learn.data import paper_polygon
-
     return load(paper_polygon(np.random.default_rng([PAPER_SEED, n, seed]), n))
 
 
@@ -330,11 +331,6 @@ class PaperTask:
         return self.gmsh_timeout + 30.0 if self.mesher == "gmsh" else None
 
 
-def _error(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0] if text else ''}"[:300]
-
-
 def run_paper_task(task: PaperTask) -> dict[str, Any]:
     """Mesh, validate and measure one task; a record (``_mesh``: quadfront's arrays)."""
     if task.mesher == "gmsh":
@@ -361,7 +357,7 @@ def _run_quadfront(task: PaperTask) -> dict[str, Any]:
         rec["reasons"] = reasons[:3]
         rec["_mesh"] = {"points": m.points, "quads": m.quads, "region": m.region}
     except Exception as exc:  # noqa: BLE001 - a failing mesh is a result, not a crash
-        rec["error"] = _error(exc)
+        rec["error"] = error_text(exc)
         rec["wall_s"] = time.perf_counter() - t0
         return rec
     if task.layers:
@@ -384,13 +380,12 @@ def _layers_record(task: PaperTask) -> dict[str, Any]:
                    first_height=m.info.get("layer_first_height"),
                    growth=m.info.get("layer_growth"), time_s=m.info.get("time_s"))
     except Exception as exc:  # noqa: BLE001
-        out["error"] = _error(exc)
+        out["error"] = error_text(exc)
     return out
 
 
 def _run_gmsh(task: PaperTask) -> dict[str, Any]:
     from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
-    from quadfront.bench.runner import gmsh_reasons
     from quadfront.quality import report
     from quadfront.seeding import seed
 
@@ -413,7 +408,7 @@ def _run_gmsh(task: PaperTask) -> dict[str, Any]:
         rec["valid"] = not reasons
         rec["reasons"] = reasons[:3]
     except Exception as exc:  # noqa: BLE001 - includes TimeoutError and Gmsh's own failures
-        rec["error"] = _error(exc)
+        rec["error"] = error_text(exc)
         rec["wall_s"] = time.perf_counter() - t0
     return rec
 
@@ -434,7 +429,7 @@ def available_policies(requested: Sequence[str]) -> tuple[list[str], list[tuple[
         try:
             meshing.policy_weights(policy)
         except Exception as exc:  # noqa: BLE001 - WeightsError, or a broken file
-            skipped.append((policy, f"its weights do not load ({_error(exc)})"))
+            skipped.append((policy, f"its weights do not load ({error_text(exc)})"))
             continue
         ok.append(policy)
     return ok, skipped
@@ -468,7 +463,6 @@ def run(specs: Sequence[PaperDomain], policies: Sequence[str], *, size_factor: f
     ``(domain name, policy)``: ``points``, ``quads``, ``region``. ``progress(done, total,
     domain, label, record)`` is called as each task finishes.
     """
-    from quadfront.bench.runner import run_tasks
 
     cases = [spec.case(size_factor) for spec in specs]
     tasks: list[PaperTask] = []
@@ -559,16 +553,6 @@ def comparisons(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def _fmt(value: Any, spec: str = ".3f") -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "-"
-    return format(value, spec)
-
-
-def _pct(x: Any) -> float | None:
-    return None if x is None else 100.0 * float(x)
-
-
 def _rows(records: Sequence[dict[str, Any]]) -> list[tuple[dict[str, Any], str, dict[str, Any]]]:
     """(domain record, mesher label, run record) in table order."""
     rows = []
@@ -593,27 +577,25 @@ TEXT_HEADERS = ("domain", "mesher", "valid", "vert", "elem", "AR_best", "AR_wors
 
 def table_text(records: Sequence[dict[str, Any]]) -> str:
     """The plain-text table: one row per domain and mesher, Table 2's columns and R_fin."""
-    from quadfront.bench.runner import _table
-
     rows = []
     last = None
     for r, label, rec in _rows(records):
         rows.append([
             r["domain"] if r["domain"] != last else "", label, _status(rec),
-            _fmt(rec.get("vertices"), "d"), _fmt(rec.get("quads"), "d"),
-            _fmt(rec.get("aspect_best"), ".2f"), _fmt(rec.get("aspect_worst"), ".2f"),
-            _fmt(rec.get("ep"), "d"), _fmt(_pct(rec.get("ep_frac")), ".1f"),
-            _fmt(rec.get("cep"), "d"), _fmt(_pct(rec.get("cep_frac")), ".1f"),
-            _fmt(rec.get("angle_min"), ".1f"), _fmt(rec.get("angle_max"), ".1f"),
-            _fmt(rec.get("sj_worst"), ".3f"), _fmt(rec.get("sj_best"), ".3f"),
-            _fmt(rec.get("time_s"), ".2f"), _fmt(rec.get("r_fin"), ".3f"),
+            fmt(rec.get("vertices"), "d"), fmt(rec.get("quads"), "d"),
+            fmt(rec.get("aspect_best"), ".2f"), fmt(rec.get("aspect_worst"), ".2f"),
+            fmt(rec.get("ep"), "d"), fmt(pct(rec.get("ep_frac")), ".1f"),
+            fmt(rec.get("cep"), "d"), fmt(pct(rec.get("cep_frac")), ".1f"),
+            fmt(rec.get("angle_min"), ".1f"), fmt(rec.get("angle_max"), ".1f"),
+            fmt(rec.get("sj_worst"), ".3f"), fmt(rec.get("sj_best"), ".3f"),
+            fmt(rec.get("time_s"), ".2f"), fmt(rec.get("r_fin"), ".3f"),
         ])
         last = r["domain"]
-    return _table(TEXT_HEADERS, rows)
+    return table(TEXT_HEADERS, rows)
 
 
 def _pair(a: Any, b: Any, spec: str) -> str:
-    return f"[{_fmt(a, spec)}, {_fmt(b, spec)}]"
+    return f"[{fmt(a, spec)}, {fmt(b, spec)}]"
 
 
 def table_markdown(records: Sequence[dict[str, Any]]) -> str:
@@ -634,11 +616,11 @@ def table_markdown(records: Sequence[dict[str, Any]]) -> str:
                 "[{:,}, {:,}]".format(*t2["mesh_size"]),
                 _pair(*t2["aspect_ratio"], ".1f"),
                 "[{}, {}]".format(*t2["valence"]),
-                f"{_fmt(_pct(rec['ep_frac']), '.1f')}, {_fmt(_pct(rec['cep_frac']), '.1f')}",
-                f"[{_fmt(t2['angle'][0], '.0f')}°, {_fmt(t2['angle'][1], '.0f')}°]",
+                f"{fmt(pct(rec['ep_frac']), '.1f')}, {fmt(pct(rec['cep_frac']), '.1f')}",
+                f"[{fmt(t2['angle'][0], '.0f')}°, {fmt(t2['angle'][1], '.0f')}°]",
                 _pair(*t2["jacobian"], ".2f"),
-                _fmt(t2["time"], ".2f"),
-                _fmt(rec.get("r_fin"), ".3f"),
+                fmt(t2["time"], ".2f"),
+                fmt(rec.get("r_fin"), ".3f"),
             ]
         else:
             cells += ["-"] * 8
@@ -661,8 +643,8 @@ def comparison_lines(records: Sequence[dict[str, Any]]) -> list[str]:
                 verdict = "yes" if c["ge"] else "no"
                 if c["note"]:
                     verdict += f" ({c['note']})"
-                parts.append(f"gmsh {where} {_fmt(c['gmsh_r_fin'])}: {verdict}")
-            lines.append(f"{r['domain']}: {policy} {_fmt(comp_rfin(mine, policy))} >= "
+                parts.append(f"gmsh {where} {fmt(c['gmsh_r_fin'])}: {verdict}")
+            lines.append(f"{r['domain']}: {policy} {fmt(comp_rfin(mine, policy))} >= "
                          + "; ".join(parts))
     for policy in dict.fromkeys(c["policy"] for c in comp):
         for boundary in dict.fromkeys(c["gmsh_boundary"] for c in comp):
@@ -709,9 +691,9 @@ def layer_lines(records: Sequence[dict[str, Any]]) -> list[str]:
             lines.append(
                 f"{r['domain']} [quadfront {policy}] with {lay['n']} boundary layers on the "
                 f"holes: {'valid' if lay['valid'] else 'NOT valid'}, {lay['quads']} quads, "
-                f"worst aspect ratio {_fmt(q.get('aspect_worst'), '.1f')} -> "
-                f"{_fmt(lay['aspect_worst'], '.1f')}, worst scaled Jacobian "
-                f"{_fmt(lay['sj_worst'], '.2f')}")
+                f"worst aspect ratio {fmt(q.get('aspect_worst'), '.1f')} -> "
+                f"{fmt(lay['aspect_worst'], '.1f')}, worst scaled Jacobian "
+                f"{fmt(lay['sj_worst'], '.2f')}")
     return lines
 
 
@@ -805,7 +787,7 @@ def write_figures(records: Sequence[dict[str, Any]],
         worst = int(np.argmin(per_quad_scaled_jacobian(m["points"], m["quads"])))
         spec = paper_domain(r["domain"])
         title = (f"{r['title']}: quadfront {policy}, {rec['quads']:,} quads, "
-                 f"EP {_fmt(_pct(rec['ep_frac']), '.1f')} %, R_fin {_fmt(rec['r_fin'])}"
+                 f"EP {fmt(pct(rec['ep_frac']), '.1f')} %, R_fin {fmt(rec['r_fin'])}"
                  + ("" if rec.get("valid") else " (NOT VALID)"))
         path = save_png(out_dir / f"{r['domain']}.png", m["points"], m["quads"], dpi=dpi,
                         width=10.0, title=title, color=spec.color, region=m["region"],
@@ -837,7 +819,7 @@ def _commit() -> str | None:
 
 
 def command(args: Any) -> int:
-    """``quadfront bench paper`` (arguments from `runner`'s parser); the exit code.
+    """``quadfront bench paper`` (arguments from `commands`'s parser); the exit code.
 
     0 when every quadfront mesh is valid, 1 otherwise, 2 for bad options.
     """

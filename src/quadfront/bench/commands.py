@@ -1,0 +1,407 @@
+"""The ``quadfront bench`` subcommand: quality over a suite, throughput and start-up time.
+
+    quadfront bench quality [--suite heldout] [--policy rules] [--jobs N] [--json FILE]
+                            [--gmsh | --gmsh-seeds] [--limit N] [--only NAMES]
+    quadfront bench speed [--quads 100000] [--policy rules] [--repeat 1]
+    quadfront bench startup
+    quadfront bench paper [--policies rules,sl,rl] [--no-gmsh] [--size-factor F] [--jobs N]
+                          [--json FILE] [--markdown FILE] [--figures DIR]
+
+``quality`` meshes every case of a suite in worker processes (spawned; a case that raises,
+hangs past ``--timeout`` or kills its worker is reported as invalid, never fatal), validates
+every mesh and prints one row per case and a summary; ``--gmsh`` adds Gmsh's all-quad route
+(Frontal-Delaunay for quads + Blossom + subdivision) on the same domain and size, side by
+side (``--gmsh-seeds``: on quadfront's boundary seeds, so both share the boundary).
+``speed`` times quadfront and Gmsh on the same ~100k-quad domain in one run. ``startup``
+times the ``quadfront mesh`` command end to end. Output is plain text tables; results are
+printed in case order, so the output depends only on the measurements. The cases run in
+`quadfront.bench.runner`.
+
+``paper`` meshes the paper's five domains (`quadfront.bench.paper`) with every available
+policy and Gmsh's all-quad routes, and prints the paper's Table 2 columns with R_fin.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from quadfront.bench.runner import (
+    GMSH_TIMEOUT_S,
+    SJ_GOOD,
+    SMOOTH_ANGLE_DEG,
+    error_text,
+    run_cases,
+    summarize,
+)
+from quadfront.bench.suites import SUITES, heldout, small_domain, speed_domain, tiny_domain
+from quadfront.bench.tables import fmt, pct, table
+
+__all__ = ["main"]
+
+
+def _status(rec: dict[str, Any]) -> str:
+    if rec.get("error"):
+        return "ERROR"
+    return "ok" if rec.get("valid") else "INVALID"
+
+
+def _summary_text(s: dict[str, Any], label: str = "quadfront") -> list[str]:
+    lines = [
+        f"{label}: valid {s['valid']}/{s['total']}; {s['quads']} quads in {s['time_s']:.2f} s",
+        f"  mean sj_mean (valid meshes): {fmt(s['sj_mean_mean'])}",
+        (f"  worst sj_worst, cases with min corner >= {SMOOTH_ANGLE_DEG:g} deg: "
+         f"{fmt(s['sj_worst_smooth'])}; sj_worst >= {SJ_GOOD:g} on {s['smooth_sj_ok']} of "
+         f"{s['smooth_cases']} such cases (invalid ones count as below)"),
+        (f"  ep_frac (valid meshes): mean {fmt(s['ep_frac_mean'], '.2%')}, "
+         f"max {fmt(s['ep_frac_max'], '.2%')}"),
+    ]
+    if s.get("failed"):
+        lines.append(f"  not valid: {', '.join(s['failed'])}")
+    return lines
+
+
+def _print_quality(records: Sequence[dict[str, Any]], summary: dict[str, Any],
+                   out: Any, seeds: bool = False) -> None:
+    with_gmsh = "gmsh" in summary
+    headers = ["case", "quads", "sj_worst", "sj_mean", "ep%", "fallbk", "time_s", "status"]
+    if with_gmsh:
+        headers += ["|", "gmsh", "g_quads", "g_sj_worst", "g_sj_mean", "g_ep%", "g_time_s"]
+    rows = []
+    for r in records:
+        row = [r["name"], fmt(r.get("quads"), "d"), fmt(r.get("sj_worst")),
+               fmt(r.get("sj_mean")), fmt(pct(r.get("ep_frac")), ".1f"),
+               fmt(sum((r.get("fallbacks") or {}).values()) if "fallbacks" in r else None, "d"),
+               fmt(r.get("time_s")), _status(r)]
+        if with_gmsh:
+            g = r.get("gmsh", {})
+            row += ["|", _status(g), fmt(g.get("quads"), "d"), fmt(g.get("sj_worst")),
+                    fmt(g.get("sj_mean")), fmt(pct(g.get("ep_frac")), ".1f"),
+                    fmt(g.get("time_s"))]
+        rows.append(row)
+    print(table(headers, rows), file=out)
+    problems = [(r["name"], "quadfront", r) for r in records if not r.get("valid")]
+    if with_gmsh:
+        problems += [(r["name"], "gmsh", r["gmsh"]) for r in records
+                     if not r.get("gmsh", {}).get("valid")]
+    if problems:
+        print("\nproblems:", file=out)
+        for name, who, r in problems:
+            why = r.get("error") or "; ".join(r.get("reasons") or []) or "unknown"
+            print(f"  {name} [{who}]: {why}", file=out)
+    print(file=out)
+    for line in _summary_text(summary):
+        print(line, file=out)
+    steps = summary["steps"]
+    total = summary["fallbacks_total"]
+    print(f"  guard fallbacks: {total} over {steps} steps ({fmt(_ratio(total, steps), '.2%')})",
+          file=out)
+    for kind, count in summary["fallbacks"].items():
+        print(f"    {kind:32s} {count:8d}  ({fmt(_ratio(count, steps), '.2%')} of steps)",
+              file=out)
+    if with_gmsh:
+        label = "gmsh (subdivision" + (", quadfront's seeds)" if seeds else ")")
+        for line in _summary_text(summary["gmsh"], label):
+            print(line, file=out)
+
+
+def _ratio(a: float, b: float) -> float | None:
+    return a / b if b else None
+
+
+# --------------------------------------------------------------------------- subcommands
+
+
+def _cmd_quality(args: argparse.Namespace) -> int:
+    suite = SUITES[args.suite]
+    names = suite.names()
+    if args.only:
+        wanted = {w.strip() for w in args.only.split(",") if w.strip()}
+        unknown = sorted(wanted - set(names))
+        if unknown:
+            print(f"error: no case named {', '.join(unknown)} in suite {args.suite}",
+                  file=sys.stderr)
+            return 2
+        names = [n for n in names if n in wanted]
+    if args.limit is not None:
+        names = names[: max(0, args.limit)]
+    if args.weights and (args.policy == "rules" or not Path(args.weights).is_file()):
+        print(f"error: --weights {args.weights} needs --policy sl or rl and an existing file",
+              file=sys.stderr)
+        return 2
+    cases = suite.cases(seed=args.seed, names=names)
+    gmsh = args.gmsh or args.gmsh_seeds
+    peer = ", with gmsh" + (" on quadfront's seeds" if args.gmsh_seeds else "") if gmsh else ""
+    weights = f" ({args.weights})" if args.weights else ""
+    print(f"suite {args.suite} (seed {args.seed}): {len(cases)} cases, policy {args.policy}"
+          f"{weights}, {args.jobs} jobs{peer}", flush=True)
+    finished = 0
+    n_tasks = len(cases) * (2 if gmsh else 1)
+
+    def progress(name: str, mesher: str, rec: dict[str, Any]) -> None:
+        nonlocal finished
+        finished += 1
+        if not args.quiet:
+            print(f"  [{finished}/{n_tasks}] {name} {mesher}: {_status(rec)}", file=sys.stderr,
+                  flush=True)
+
+    records = run_cases(cases, policy=args.policy, gmsh=gmsh, gmsh_seeds=args.gmsh_seeds,
+                        jobs=args.jobs, timeout=args.timeout, progress=progress,
+                        cleanup=not args.no_cleanup, weights=args.weights)
+    summary = summarize(records)
+    _print_quality(records, summary, sys.stdout, seeds=args.gmsh_seeds)
+    if args.json:
+        payload = {"suite": args.suite, "seed": args.seed, "policy": args.policy,
+                   "weights": args.weights, "gmsh": "seeds" if args.gmsh_seeds else ("domain" if gmsh else None),
+                   "cases": records, "summary": summary}
+        Path(args.json).write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _cmd_speed(args: argparse.Namespace) -> int:
+    from quadfront.meshing import mesh
+    from quadfront.validate import check
+
+    domain, size = speed_domain(args.quads)
+    tiny, tiny_size = tiny_domain()
+    print(f"speed: plate with holes, size {size:.6g} (target {args.quads} quads), "
+          f"policy {args.policy}, best of {args.repeat}", flush=True)
+    rows = []
+    ours: tuple[float, float] | None = None
+    try:
+        mesh(tiny, tiny_size, policy=args.policy, validate=False)  # numba compilation
+        best = None
+        for _ in range(max(1, args.repeat)):
+            t0 = time.perf_counter()
+            m = mesh(domain, size, policy=args.policy, validate=False)
+            wall = time.perf_counter() - t0
+            if best is None or m.info["time_s"] < best[0].info["time_s"]:
+                best = (m, wall)
+        m, wall = best  # type: ignore[misc]
+        t0 = time.perf_counter()
+        reasons = m.validate()
+        check_s = time.perf_counter() - t0
+        n = len(m.quads)
+        ours = (n / m.info["time_s"], n / wall)
+        rows.append(["quadfront", str(n), fmt(m.info["time_s"]), f"{ours[0]:.0f}",
+                     fmt(wall), f"{ours[1]:.0f}", "yes" if not reasons else "NO"])
+        if reasons:
+            print(f"quadfront mesh invalid: {'; '.join(reasons[:3])}")
+        print(f"quadfront validation took {check_s:.2f} s (not timed)")
+    except Exception as exc:  # noqa: BLE001 - report, never crash
+        print(f"quadfront failed: {error_text(exc)}")
+        rows.append(["quadfront", "-", "-", "-", "-", "-", "ERROR"])
+
+    theirs: tuple[float, float] | None = None
+    from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
+
+    if gmsh_available():
+        try:
+            gmsh_quad_mesh(tiny, tiny_size)  # load the library, first-call costs
+            t0 = time.perf_counter()
+            points, quads, info = gmsh_quad_mesh(domain, size)
+            wall = time.perf_counter() - t0
+            reasons = check(points, quads, domain)
+            if info.get("triangles"):
+                reasons.insert(0, f"{info['triangles']} triangles left")
+            n = len(quads)
+            theirs = (n / info["time_s"], n / wall)
+            rows.append(["gmsh subdivision", str(n), fmt(info["time_s"]), f"{theirs[0]:.0f}",
+                         fmt(wall), f"{theirs[1]:.0f}", "yes" if not reasons else "NO"])
+            if reasons:
+                print(f"gmsh mesh invalid: {'; '.join(reasons[:3])}")
+        except Exception as exc:  # noqa: BLE001
+            print(f"gmsh failed: {error_text(exc)}")
+            rows.append(["gmsh subdivision", "-", "-", "-", "-", "-", "ERROR"])
+    else:
+        print("gmsh is not installed: no comparison")
+    print(table(["mesher", "quads", "time_s", "quads/s", "wall_s", "quads/s(wall)", "valid"],
+                 rows))
+    if ours and theirs:
+        print(f"ratio quadfront/gmsh: {ours[0] / theirs[0]:.2f}x by meshing time, "
+              f"{ours[1] / theirs[1]:.2f}x by wall time")
+    return 0 if ours else 1
+
+
+def _cli_command() -> list[str]:
+    """How to run the ``quadfront`` command: the installed script, else the module."""
+    script = Path(sys.executable).with_name("quadfront")
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-m", "quadfront"]
+
+
+def _cmd_startup(args: argparse.Namespace) -> int:
+    domain, size = small_domain(args.quads)
+    package_root = str(Path(__file__).resolve().parents[2])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
+    with tempfile.TemporaryDirectory(prefix="quadfront-startup-") as tmp:
+        src = Path(tmp, "domain.geojson")
+        src.write_text(json.dumps(domain.to_geojson()), encoding="utf-8")
+        cmd = [*_cli_command(), "mesh", str(src), "--size", repr(size), "-o",
+               str(Path(tmp, "x.vtu"))]
+        print(f"startup: quadfront mesh DOMAIN --size {size:.6g} -o OUT.vtu "
+              f"(plate with holes, ~{args.quads} quads; {' '.join(cmd[:-6])})")
+        times = []
+        for run in (1, 2):
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, env=env, capture_output=True, text=True,
+                                  stdin=subprocess.DEVNULL, check=False)
+            times.append(time.perf_counter() - t0)
+            if proc.returncode != 0:
+                last = (proc.stderr.strip().splitlines() or [f"exit code {proc.returncode}"])[-1]
+                print(f"run {run} failed (exit code {proc.returncode}): {last}")
+                return 1
+            print(f"run {run}: {times[-1]:.2f} s wall  | {proc.stdout.strip()[:120]}")
+    print(f"startup (second run, end to end): {times[1]:.2f} s")
+    return 0
+
+
+LAYER_CASES = ("airfoil_3_element", "annulus", "slot_hole_w2h", "glyph_B", "coastline")
+
+
+def _cmd_layers(args: argparse.Namespace) -> int:
+    """Boundary layers on held-out domains with holes: validity, first height and growth."""
+    from quadfront.meshing import mesh
+
+    cases = heldout(seed=args.seed, names=list(LAYER_CASES))
+    print(f"layers on holes: T = size / {args.t_ratio:g}, G = {args.growth:g} "
+          "(targets: first height within 5 % of T, growth within 10 % of G, medians)")
+    print(f"{'case':20s} {'N':>3s} {'valid':>5s} {'h/T':>6s} {'growth':>7s} {'target':>6s} "
+          f"{'EPs+':>5s} {'aspect':>14s} {'worst SJ':>12s} {'warnings':>8s}")
+    misses = invalid = 0
+    worst_sj = 1.0
+    for c in cases:
+        for n in args.layers:
+            t = c.size / args.t_ratio
+            m = mesh(c.domain, size=c.size, boundary_layers=n, bl_thickness=t,
+                     bl_growth=args.growth, bl_on="holes", validate=False)
+            ok = not m.validate()
+            invalid += not ok
+            i = m.info
+            hit = abs(i["layer_first_height"] - t) <= 0.05 * t and (
+                n == 1 or abs(i["layer_growth"] - args.growth) <= 0.1 * args.growth)
+            misses += not hit
+            q = m.quality()
+            worst_sj = min(worst_sj, q["sj_worst"])
+            aspect = f"{i['aspect_worst_without_layers']:.3g}->{q['aspect_worst']:.3g}"
+            sj = f"{i['sj_worst_without_layers']:.2f}->{q['sj_worst']:.2f}"
+            print(f"{c.name:20s} {n:3d} {'yes' if ok else 'NO':>5s} "
+                  f"{i['layer_first_height'] / t:6.3f} {i['layer_growth']:7.3f} "
+                  f"{'ok' if hit else 'MISS':>6s} {i['layer_eps_added']:5d} {aspect:>14s} "
+                  f"{sj:>12s} {i['layer_warnings']:8d}")
+    total = len(cases) * len(args.layers)
+    print(f"valid {total - invalid}/{total}; height and growth on target {total - misses}/{total}; "
+          f"worst scaled Jacobian {worst_sj:.2f}")
+    return 0 if invalid == 0 else 1
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    """The paper's five domains (Table 2), every quadfront policy and Gmsh: see bench.paper."""
+    from quadfront.bench.paper import command
+
+    return command(args)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quadfront bench",
+                                     description="Benchmarks of quadfront, side by side with Gmsh.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    q = sub.add_parser("quality", help="mesh and validate every case of a suite")
+    q.add_argument("--suite", default="heldout", choices=sorted(SUITES))
+    q.add_argument("--seed", type=int, default=12345, help="seed of the suite's generators")
+    q.add_argument("--policy", default="rules")
+    q.add_argument("--weights", metavar="NPZ",
+                   help="weights file of a learned policy (e.g. a `train rl --out`) instead of "
+                        "the shipped one; with --policy sl or rl")
+    q.add_argument("--no-cleanup", action="store_true",
+                   help="mesh without the topological clean-up of extraordinary points")
+    q.add_argument("--jobs", type=int, default=2,
+                   help="worker processes (0: run in this process, no timeout)")
+    q.add_argument("--json", metavar="FILE", help="also write every record and the summary")
+    q.add_argument("--gmsh", action="store_true",
+                   help="also mesh each case with Gmsh's all-quad route (timeout 120 s)")
+    q.add_argument("--gmsh-seeds", action="store_true",
+                   help="like --gmsh, giving Gmsh quadfront's boundary seeds (same boundary)")
+    q.add_argument("--limit", type=int, help="only the first N cases")
+    q.add_argument("--only", metavar="NAMES", help="only these cases (comma-separated)")
+    q.add_argument("--timeout", type=float, default=120.0,
+                   help="seconds per quadfront mesh before it counts as failed (default 120)")
+    q.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    q.set_defaults(func=_cmd_quality)
+
+    s = sub.add_parser("speed", help="quads per second, quadfront and Gmsh on the same domain")
+    s.add_argument("--quads", type=int, default=100_000, help="target quads (default 100000)")
+    s.add_argument("--policy", default="rules")
+    s.add_argument("--repeat", type=int, default=1, help="quadfront runs; the fastest counts")
+    s.set_defaults(func=_cmd_speed)
+
+    u = sub.add_parser("startup", help="wall time of `quadfront mesh` on a small domain")
+    u.add_argument("--quads", type=int, default=1000, help="target quads (default 1000)")
+    u.set_defaults(func=_cmd_startup)
+
+    la = sub.add_parser("layers", help="boundary layers on held-out domains with holes")
+    la.add_argument("--layers", type=int, nargs="+", default=[1, 3, 6, 10])
+    la.add_argument("--t-ratio", type=float, default=40.0, help="T = size / this (default 40)")
+    la.add_argument("--growth", type=float, default=1.2)
+    la.add_argument("--seed", type=int, default=12345)
+    la.set_defaults(func=_cmd_layers)
+
+    pa = sub.add_parser("paper", help="the paper's five domains (its Table 2): every quadfront "
+                        "policy and Gmsh, figures")
+    pa.add_argument("--policies", default="rules,sl,rl",
+                    help="quadfront policies, comma-separated (default rules,sl,rl; one that "
+                         "is not available is skipped with a line saying why)")
+    pa.add_argument("--domains", metavar="NAMES",
+                    help="only these domains: curve, cmu_logo, knee, airfoil, lake")
+    pa.add_argument("--size-factor", type=float, default=1.0,
+                    help="multiply every domain's element size (e.g. 3 for a quick run)")
+    pa.add_argument("--no-gmsh", action="store_true", help="quadfront only")
+    pa.add_argument("--gmsh-routes", default="subdivision,recombine",
+                    help="Gmsh routes tried (best valid all-quad one by R_fin is reported; "
+                         "default subdivision,recombine; quasi is slow)")
+    pa.add_argument("--gmsh-boundary", choices=("domain", "seeds", "both"), default="both",
+                    help="Gmsh on the domain's own boundary, on quadfront's seeds, or both "
+                         "(default)")
+    pa.add_argument("--gmsh-timeout", type=float, default=GMSH_TIMEOUT_S,
+                    help=f"seconds per Gmsh run (default {GMSH_TIMEOUT_S:g})")
+    pa.add_argument("--timeout", type=float, default=300.0,
+                    help="seconds per quadfront task before it counts as failed (default 300)")
+    pa.add_argument("--jobs", type=int, default=1,
+                    help="worker processes (default 1: meshers timed one at a time; "
+                         "0: in this process, no timeout)")
+    pa.add_argument("--json", metavar="PATH", help="write every record as JSON")
+    pa.add_argument("--markdown", metavar="PATH", help="write the table as Markdown")
+    pa.add_argument("--figures", metavar="DIR", default="docs/img/paper",
+                    help="one PNG per domain here (default docs/img/paper)")
+    pa.add_argument("--no-figures", action="store_true", help="write no figures")
+    pa.add_argument("--figure-policy", default="auto",
+                    help="policy drawn (default auto: rl if it ran, else the best R_fin)")
+    pa.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    pa.set_defaults(func=_cmd_paper)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``quadfront bench ARGS``; returns the exit code."""
+    argv = list(argv) if argv is not None else sys.argv[1:]
+    args = _parser().parse_args(argv)
+    args.argv = argv
+    return int(args.func(args))
+
+
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
