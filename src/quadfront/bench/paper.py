@@ -308,7 +308,6 @@ GMSH_BOUNDARIES = ("domain", "seeds")
 """``domain``: Gmsh discretises the domain itself (every input vertex is a Gmsh point);
 ``seeds``: Gmsh is given quadfront's boundary seeds, so both mesh the same polygon."""
 QUADFRONT_TIMEOUT_S = 300.0
-DEFAULT_POLICIES = ("rules", "sl", "rl")
 
 
 @dataclass(frozen=True)
