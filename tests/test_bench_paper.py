@@ -18,7 +18,7 @@ import pytest
 from shapely.geometry import Polygon
 
 import quadfront
-from quadfront.bench import paper
+from quadfront.bench import paper, paper_report, paper_run
 from quadfront.bench.gmsh_peer import gmsh_available
 from quadfront.bench.commands import main
 from quadfront.domain import Domain, load
@@ -204,7 +204,7 @@ def test_hardest_windows_find_the_worst_quad_and_an_ep_cluster(knee_mesh) -> Non
 
     m = knee_mesh
     size = 2.0 * paper.paper_domain("knee").size
-    windows = paper.hardest_windows(m.points, m.quads, size)
+    windows = paper_report.hardest_windows(m.points, m.quads, size)
     assert 1 <= len(windows) <= 2
     worst = int(np.argmin(per_quad_scaled_jacobian(m.points, m.quads)))
     (x0, y0, x1, y1), title = windows[0]
@@ -222,7 +222,7 @@ def test_hardest_windows_find_the_worst_quad_and_an_ep_cluster(knee_mesh) -> Non
         assert inside >= 3 and title2 == f"densest EP cluster: {inside} EPs"
     # the same places on the mesh moved far away (windows depend on the mesh, not the frame)
     shift = np.array([-40.0, 25.0])
-    moved = paper.hardest_windows(m.points + shift, m.quads, size)
+    moved = paper_report.hardest_windows(m.points + shift, m.quads, size)
     assert [t for _, t in moved] == [t for _, t in windows]
     for (w, _), (v, _) in zip(windows, moved):
         assert np.allclose(np.add(w, np.tile(shift, 2)), v, atol=1e-9)
@@ -249,7 +249,7 @@ def test_save_png_with_zoom_panels(tmp_path: Path, knee_mesh) -> None:
 
 
 def test_available_policies_say_why_one_is_skipped() -> None:
-    ok, skipped = paper.available_policies(["rules", "no_such_policy", "rules"])
+    ok, skipped = paper_run.available_policies(["rules", "no_such_policy", "rules"])
     assert ok == ["rules"]
     assert skipped == [("no_such_policy", skipped[0][1])]
     assert "not in quadfront.meshing.POLICIES" in skipped[0][1]
@@ -265,13 +265,13 @@ def test_comparisons_count_invalid_meshes_honestly() -> None:
         {"domain": "c", "quadfront": {"rules": rec(0.9, False)}, "gmsh": {"domain": rec(0.1)}},
         {"domain": "d", "quadfront": {"rules": rec(0.2)}, "gmsh": {"domain": rec(0.9, False)}},
     ]
-    got = {c["domain"]: (c["ge"], c["note"]) for c in paper.comparisons(records)}
+    got = {c["domain"]: (c["ge"], c["note"]) for c in paper_report.comparisons(records)}
     assert got == {"a": (True, None), "b": (False, None),
                    "c": (False, "quadfront mesh not valid"),
                    "d": (True, "gmsh made no valid all-quad mesh")}
     # with rl among the policies, only rl is compared
     records[0]["quadfront"]["rl"] = rec(0.5)
-    assert [c["policy"] for c in paper.comparisons(records[:1])] == ["rl"]
+    assert [c["policy"] for c in paper_report.comparisons(records[:1])] == ["rl"]
 
 
 def test_quick_run_writes_table_json_and_figures(tmp_path: Path, capsys) -> None:
@@ -281,7 +281,7 @@ def test_quick_run_writes_table_json_and_figures(tmp_path: Path, capsys) -> None
                  "--figures", str(figs)])
     out = capsys.readouterr().out
     assert code == 0, out
-    rl_ran = paper.available_policies(["rl"])[0] == ["rl"]  # known, and its weights load
+    rl_ran = paper_run.available_policies(["rl"])[0] == ["rl"]  # known, and its weights load
     assert ("rl skipped: " in out) is not rl_ran
     payload = json.loads(js.read_text())
     assert [r["domain"] for r in payload["domains"]] == list(NAMES)
@@ -340,7 +340,7 @@ def test_when_rl_exists_it_is_the_one_compared_and_drawn(tmp_path: Path, monkeyp
                                                          capsys) -> None:
     from quadfront import meshing
 
-    if not paper.available_policies(["rl"])[0]:  # stand-in: the sl networks named rl
+    if not paper_run.available_policies(["rl"])[0]:  # stand-in: the sl networks named rl
         if "rl" not in meshing.POLICIES:
             monkeypatch.setattr(meshing, "POLICIES", (*meshing.POLICIES, "rl"))
         monkeypatch.setitem(meshing._WEIGHTS, "rl", meshing.policy_weights("sl"))
@@ -357,4 +357,4 @@ def test_when_rl_exists_it_is_the_one_compared_and_drawn(tmp_path: Path, monkeyp
     assert [c["policy"] for c in payload["comparisons"]] == ["rl"]
     assert re.search(r"^  curve: rl [\d.]+ >= gmsh on seeds [\d.-]+: (yes|no)", out, re.MULTILINE)
     assert "quadfront rl" in out and (figs / "curve.png").is_file()
-    assert paper.figure_policy(rec) == "rl"
+    assert paper_report.figure_policy(rec) == "rl"

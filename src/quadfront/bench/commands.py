@@ -25,7 +25,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import platform
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -306,11 +309,138 @@ def _cmd_layers(args: argparse.Namespace) -> int:
     return 0 if invalid == 0 else 1
 
 
-def _cmd_paper(args: argparse.Namespace) -> int:
-    """The paper's five domains (Table 2), every quadfront policy and Gmsh: see bench.paper."""
-    from quadfront.bench.paper import command
+def _names(text: str | None) -> list[str]:
+    return [w.strip() for w in (text or "").split(",") if w.strip()]
 
-    return command(args)
+
+def _commit() -> str | None:
+    """The git commit of this source tree (with ``-dirty``), if it is a git checkout."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[3]
+    try:
+        out = subprocess.run(["git", "-C", str(root), "describe", "--always", "--dirty"],
+                             capture_output=True, text=True, timeout=10, check=False,
+                             stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return (out.stdout.strip() or None) if out.returncode == 0 else None
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    """``quadfront bench paper``: the paper's five domains (Table 2), every quadfront policy and
+    Gmsh (`quadfront.bench.paper_run`), printed by `quadfront.bench.paper_report`.
+
+    0 when every quadfront mesh is valid, 1 otherwise, 2 for bad options.
+    """
+    from quadfront.bench.gmsh_peer import ROUTES
+    from quadfront.bench.paper import PAPER_DOMAINS, paper_domain
+    from quadfront.bench.paper_report import (
+        comparison_lines,
+        comparisons,
+        layer_lines,
+        problem_lines,
+        status_word,
+        table_markdown,
+        table_text,
+        write_figures,
+    )
+    from quadfront.bench.paper_run import GMSH_BOUNDARIES, available_policies, run
+
+    try:
+        specs = ([paper_domain(n) for n in _names(args.domains)] if args.domains
+                 else list(PAPER_DOMAINS))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    routes = _names(args.gmsh_routes)
+    bad = sorted(set(routes) - set(ROUTES))
+    if bad or not routes:
+        print(f"error: unknown gmsh route {', '.join(bad) or '(none)'} "
+              f"(choose from {', '.join(ROUTES)})", file=sys.stderr)
+        return 2
+    if not (math.isfinite(args.size_factor) and args.size_factor > 0):
+        print("error: --size-factor must be a positive number", file=sys.stderr)
+        return 2
+    boundaries = [] if args.no_gmsh else (
+        list(GMSH_BOUNDARIES) if args.gmsh_boundary == "both" else [args.gmsh_boundary])
+
+    policies, skipped = available_policies(_names(args.policies))
+    if args.figure_policy != "auto" and args.figure_policy not in policies:
+        print(f"error: --figure-policy {args.figure_policy} is not among the policies run "
+              f"({', '.join(policies) or 'none'})", file=sys.stderr)
+        return 2
+    peer = "no gmsh" if not boundaries else (
+        f"gmsh routes {', '.join(routes)} on "
+        + " and ".join("its own boundary" if b == "domain" else "quadfront's seeds"
+                       for b in boundaries))
+    print(f"paper benchmark: {len(specs)} domains, size factor {args.size_factor:g}, "
+          f"policies {', '.join(policies) or 'none'}; {peer}; "
+          + (f"{args.jobs} worker process{'es' if args.jobs > 1 else ''}" if args.jobs > 0
+             else "in this process"), flush=True)
+    for policy, why in skipped:
+        print(f"{policy} skipped: {why}", flush=True)
+    if not policies:
+        print("error: no quadfront policy can run", file=sys.stderr)
+        return 2
+
+    def progress(done: int, total: int, name: str, label: str, rec: dict[str, Any]) -> None:
+        if not args.quiet:
+            status = status_word(rec) if not rec.get("error") else f"ERROR {rec['error']}"
+            print(f"  [{done}/{total}] {name} {label}: {status}", file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    records, meshes = run(specs, policies, size_factor=args.size_factor, gmsh_routes=routes,
+                          gmsh_boundaries=boundaries, jobs=args.jobs, timeout=args.timeout,
+                          gmsh_timeout=args.gmsh_timeout, progress=progress)
+    wall = time.perf_counter() - t0
+    print(table_text(records))
+    if "seeds" in boundaries:
+        print("  @seeds: Gmsh given quadfront's boundary seeds (the same polygon as quadfront); "
+              "otherwise Gmsh discretises the domain itself.")
+    print("  EP: interior vertices of valence != 4; cEP: edges joining two EPs; % of all "
+          "vertices. SJ: scaled Jacobian; time_s: meshing only.")
+    problems = problem_lines(records)
+    if problems:
+        print("\nproblems:")
+        for line in problems:
+            print(f"  {line}")
+    extra = layer_lines(records)
+    if extra:
+        print()
+        for line in extra:
+            print(line)
+    comp = comparison_lines(records) if boundaries else []
+    if comp:
+        print("\nR_fin (paper eq. 13) of quadfront >= Gmsh's:")
+        for line in comp:
+            print(f"  {line}")
+    print(f"\nwall time {wall:.1f} s")
+
+    argv = getattr(args, "argv", None) or ["paper"]
+    meta = {"command": "quadfront bench " + " ".join(shlex.quote(a) for a in argv),
+            "size_factor": args.size_factor, "policies": policies,
+            "skipped_policies": dict(skipped), "gmsh_routes": routes,
+            "gmsh_boundaries": boundaries, "jobs": args.jobs, "commit": _commit(),
+            "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or None,
+                        "python": platform.python_version()},
+            "wall_s": wall}
+    if args.json:
+        payload = {**meta, "domains": records, "comparisons": comparisons(records)}
+        Path(args.json).write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+    if args.markdown:
+        stamp = (f"<!-- {meta['command']} | commit {meta['commit']} | "
+                 f"{meta['machine']['cpus']} cpus -->")
+        text = [stamp, table_markdown(records), ""]
+        text += [f"- {line}" for line in [*extra, *comp]]
+        Path(args.markdown).write_text("\n".join(text).rstrip() + "\n", encoding="utf-8")
+        print(f"wrote {args.markdown}")
+    if not args.no_figures:
+        for path in write_figures(records, meshes, args.figures, args.figure_policy):
+            print(f"wrote {path}")
+    ok = all(q.get("valid") for r in records for q in r["quadfront"].values())
+    return 0 if ok else 1
 
 
 def _parser() -> argparse.ArgumentParser:
