@@ -1,0 +1,285 @@
+"""Domain sources read into labelled raw rings, for `quadfront.domain.load` to clean and check.
+
+A source is a path (GeoJSON or WKT, other extensions sniffed), a GeoJSON dict or string, WKT
+text, a shapely geometry, or coordinate lists. Every polygon becomes one region, named
+"region i" (with the feature it came from when the numbering differs); its rings are not
+checked here.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.errors import GEOSException
+from shapely.geometry import GeometryCollection, MultiPolygon, Polygon
+from shapely.geometry.base import BaseGeometry
+
+from quadfront.errors import DomainError
+
+_WKT_RE = re.compile(
+    r"^\s*(SRID=\d+;\s*)?(MULTI)?(POINT|LINESTRING|POLYGON|CURVEPOLYGON|GEOMETRYCOLLECTION"
+    r"|LINEARRING|TRIANGLE|TIN|POLYHEDRALSURFACE)\b",
+    re.IGNORECASE,
+)
+
+Raw = list[tuple[str, list[Any]]]  # (label, [exterior, hole, ...]) per region; rings unchecked
+
+
+def parse(src: Any) -> Raw:
+    if isinstance(src, BaseGeometry):
+        return _label(_polygons_from_shapely(src))
+    if isinstance(src, dict):
+        return _label(_polygons_from_geojson(src))
+    if isinstance(src, bytes):
+        raise DomainError("cannot read a domain from bytes; pass a path, a str or a GeoJSON dict")
+    if isinstance(src, str):
+        return _parse_string(src)
+    if isinstance(src, os.PathLike):
+        return _parse_file(Path(src))
+    if isinstance(src, (list, tuple, np.ndarray)):
+        return _label(_polygons_from_lists(src))
+    raise DomainError(f"cannot read a domain from a {type(src).__name__}")
+
+
+def _label(polys: list[tuple[str | None, list[Any]]]) -> Raw:
+    """Name regions 'region i', adding the feature they came from when numbering differs."""
+    out = []
+    for i, (origin, rings) in enumerate(polys):
+        name = f"region {i}"
+        if origin is not None and origin != f"feature {i}":
+            name += f" ({origin})"
+        out.append((name, rings))
+    if not out:
+        raise DomainError("the domain is empty: no polygons")
+    return out
+
+
+def _parse_string(s: str) -> Raw:
+    text = s.strip()
+    if not text:
+        raise DomainError("the domain string is empty")
+    if text[0] in "{[":
+        return _from_json_text(text, "the GeoJSON string")
+    if _WKT_RE.match(text):
+        return _read_wkt(text, "the WKT string")
+    if "\n" in text or "(" in text:
+        raise DomainError(
+            f"cannot read the domain string: neither GeoJSON, WKT nor a path: {text[:40]!r}"
+        )
+    return _parse_file(Path(s))
+
+
+def _parse_file(path: Path) -> Raw:
+    try:
+        if not path.exists():
+            raise DomainError(f"file not found: {path}")
+        if path.is_dir():
+            raise DomainError(f"is a directory, not a domain file: {path}")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise DomainError(f"cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise DomainError(f"cannot read {path}: not a text file (invalid UTF-8)") from None
+    if not text.strip():
+        raise DomainError(f"file is empty: {path}")
+    ext = path.suffix.lower()
+    where = str(path)
+    if ext in (".geojson", ".json"):
+        return _from_json_text(text, where)
+    if ext == ".wkt":
+        return _read_wkt(text, where)
+    stripped = text.lstrip()
+    if stripped[0] in "{[":
+        return _from_json_text(text, where)
+    if _WKT_RE.match(stripped):
+        return _read_wkt(text, where)
+    kind = "no extension" if not ext else f"unknown extension {ext!r}"
+    raise DomainError(f"cannot read {path}: {kind} and the content is neither GeoJSON nor WKT")
+
+
+def _from_json_text(text: str, where: str) -> Raw:
+    try:
+        obj = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DomainError(
+            f"malformed JSON in {where}: {exc.msg} at line {exc.lineno} column {exc.colno}"
+        ) from None
+    except RecursionError:
+        raise DomainError(f"malformed JSON in {where}: nested too deeply") from None
+    if isinstance(obj, dict):
+        return _label(_polygons_from_geojson(obj))
+    if isinstance(obj, list):
+        return _label(_polygons_from_lists(obj))
+    raise DomainError(f"{where} holds a JSON {type(obj).__name__}, not a GeoJSON object")
+
+
+def _read_wkt(text: str, where: str) -> Raw:
+    try:
+        return _label(_polygons_from_shapely(shapely.from_wkt(text.strip())))
+    except (GEOSException, ValueError, TypeError) as exc:
+        # GEOS refuses unclosed and too short rings: read them ourselves for clearer messages
+        if "closed linestring" in str(exc) or "number of points" in str(exc):
+            polys = _unclosed_wkt_polygons(text)
+            if polys is not None:
+                return _label([(None, rings) for rings in polys])
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DomainError(f"malformed WKT in {where}: {first}") from None
+
+
+_WKT_TOKEN_RE = re.compile(r"\s*(\(|\)|,|[^\s(),]+)")
+
+
+def _unclosed_wkt_polygons(text: str) -> list[list[Any]] | None:
+    """Polygons of a POLYGON / MULTIPOLYGON text whose rings may be unclosed; None if other."""
+    tokens = _WKT_TOKEN_RE.findall(text.strip())
+    if not tokens:
+        return None
+    tag = tokens[0].upper()
+    pos = 1
+    while pos < len(tokens) and tokens[pos].upper() in ("Z", "M", "ZM"):
+        pos += 1
+    if tag not in ("POLYGON", "MULTIPOLYGON"):
+        return None
+
+    def nested(i: int) -> tuple[Any, int]:
+        if tokens[i] != "(":
+            point = []
+            while i < len(tokens) and tokens[i] not in (",", ")"):
+                point.append(float(tokens[i]))
+                i += 1
+            return point, i
+        items, i = [], i + 1
+        while True:
+            item, i = nested(i)
+            items.append(item)
+            if tokens[i] == ")":
+                return items, i + 1
+            if tokens[i] != ",":
+                raise ValueError(tokens[i])
+            i += 1
+
+    try:
+        body, end = nested(pos)
+    except (ValueError, IndexError):
+        return None
+    if end != len(tokens):
+        return None
+    return [body] if tag == "POLYGON" else body
+
+
+_NON_POLYGON_GEOJSON = {"Point", "MultiPoint", "LineString", "MultiLineString"}
+
+
+def _polygons_from_geojson(obj: dict) -> list[tuple[str | None, list[Any]]]:
+    kind = obj.get("type")
+    if kind == "FeatureCollection":
+        features = obj.get("features")
+        if not isinstance(features, list):
+            raise DomainError("GeoJSON FeatureCollection has no 'features' list")
+        if not features:
+            raise DomainError("GeoJSON FeatureCollection is empty: no features")
+        out = []
+        for k, feat in enumerate(features):
+            polys = _polygons_of_feature(feat, f"feature {k}")
+            multi = len(polys) > 1
+            out += [
+                (f"feature {k}, polygon {p}" if multi else f"feature {k}", rings)
+                for p, rings in enumerate(polys)
+            ]
+        return out
+    if kind == "Feature":
+        return [(None, rings) for rings in _polygons_of_feature(obj, "the feature")]
+    return [(None, rings) for rings in _polygons_of_geometry(obj, "the GeoJSON object")]
+
+
+def _polygons_of_feature(feat: Any, where: str) -> list[list[Any]]:
+    if not isinstance(feat, dict) or feat.get("type") != "Feature":
+        raise DomainError(f"{where} is not a GeoJSON Feature")
+    if "geometry" not in feat:
+        raise DomainError(f"{where} has no 'geometry' member")
+    if feat["geometry"] is None:
+        raise DomainError(f"{where} has no geometry (null)")
+    return _polygons_of_geometry(feat["geometry"], where)
+
+
+def _polygons_of_geometry(geom: Any, where: str) -> list[list[Any]]:
+    """The polygons (each [exterior, hole, ...] coordinate lists) of a GeoJSON geometry."""
+    if not isinstance(geom, dict):
+        raise DomainError(f"{where}: geometry is not a GeoJSON object")
+    kind = geom.get("type")
+    if kind is None:
+        raise DomainError(f"{where} has no 'type' member (not GeoJSON)")
+    if kind in _NON_POLYGON_GEOJSON:
+        raise DomainError(f"{where} is a {kind}; a domain needs Polygon or MultiPolygon geometry")
+    if kind == "GeometryCollection":
+        members = geom.get("geometries")
+        if not isinstance(members, list):
+            raise DomainError(f"{where}: GeometryCollection has no 'geometries' list")
+        if not members:
+            raise DomainError(f"{where} is an empty GeometryCollection")
+        out = []
+        for k, g in enumerate(members):
+            out += _polygons_of_geometry(g, f"{where}, member {k}")
+        return out
+    if kind not in ("Polygon", "MultiPolygon"):
+        raise DomainError(f"{where} has unknown GeoJSON type {kind!r}")
+    coords = geom.get("coordinates")
+    if not isinstance(coords, list):
+        raise DomainError(f"{where}: {kind} has no 'coordinates' list")
+    if not coords:
+        raise DomainError(f"{where} is an empty {kind}")
+    polys = [coords] if kind == "Polygon" else coords
+    for p, rings in enumerate(polys):
+        if not isinstance(rings, list) or not rings:
+            raise DomainError(f"{where}: polygon {p} of the {kind} is empty")
+    return polys
+
+
+def _polygons_from_shapely(geom: BaseGeometry) -> list[tuple[str | None, list[Any]]]:
+    if geom.is_empty:
+        raise DomainError(f"the geometry is empty ({geom.geom_type} EMPTY)")
+    if isinstance(geom, Polygon):
+        rings = [shapely.get_coordinates(geom.exterior)]
+        rings += [shapely.get_coordinates(h) for h in geom.interiors]
+        return [(None, rings)]
+    if isinstance(geom, (MultiPolygon, GeometryCollection)):
+        out = []
+        for k, g in enumerate(geom.geoms):
+            if not isinstance(g, (Polygon, MultiPolygon, GeometryCollection)):
+                raise DomainError(
+                    f"member {k} of the {geom.geom_type} is a {g.geom_type}, not a polygon"
+                )
+            if g.is_empty:
+                raise DomainError(f"member {k} of the {geom.geom_type} is empty")
+            out += _polygons_from_shapely(g)
+        return out
+    raise DomainError(
+        f"the geometry is a {geom.geom_type}; a domain needs a Polygon or MultiPolygon"
+    )
+
+
+def _polygons_from_lists(src: Any) -> list[tuple[str | None, list[Any]]]:
+    depth, x = 0, src
+    while isinstance(x, (list, tuple, np.ndarray)):
+        if len(x) == 0:
+            raise DomainError(
+                "the coordinate list is empty" if depth == 0 else "a coordinate list is empty"
+            )
+        x, depth = x[0], depth + 1
+    if depth == 2:
+        return [(None, [src])]
+    if depth == 3:
+        return [(None, src)]
+    if depth == 4:
+        return [(None, p) for p in src]
+    raise DomainError(
+        "a coordinate list must be a list of (x, y), a list of rings [exterior, hole, ...]"
+        " or a list of such polygons"
+    )
