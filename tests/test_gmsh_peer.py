@@ -11,7 +11,7 @@ import pytest
 from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
 from quadfront.domain import Domain, Region
 from quadfront.errors import OptionError, SizeError
-from quadfront.geometry import polygon_area, quad_areas
+from quadfront.geometry import polygon_area, cell_areas
 from quadfront.shapes import circle
 
 pytest.importorskip("gmsh")
@@ -45,8 +45,8 @@ def assert_valid_quads(points: np.ndarray, quads: np.ndarray, area: float) -> No
     assert points.dtype == np.float64 and points.shape[1] == 2
     assert quads.dtype == np.int64 and quads.shape[1] == 4
     assert np.array_equal(np.unique(quads), np.arange(len(points))), "unused or missing nodes"
-    assert np.all(quad_areas(points, quads) > 0), "quads not counter-clockwise"
-    assert quad_areas(points, quads).sum() == pytest.approx(area, rel=1e-9)
+    assert np.all(cell_areas(points, quads) > 0), "quads not counter-clockwise"
+    assert cell_areas(points, quads).sum() == pytest.approx(area, rel=1e-9)
     assert len(np.unique(points, axis=0)) == len(points), "duplicate coincident nodes"
     assert max(edge_counts(quads).values()) <= 2, "an edge is shared by more than two quads"
 
@@ -101,14 +101,14 @@ def test_recombine_route_reports_triangles() -> None:
     points, quads, info = gmsh_quad_mesh(square_with_hole(), 0.05, route="recombine")
     assert info["triangles"] == len(info["triangle_cells"])
     assert info["all_quad"] == (info["triangles"] == 0)
-    assert np.all(quad_areas(points, quads) > 0)
+    assert np.all(cell_areas(points, quads) > 0)
 
 
 def test_quasi_route_gives_quads() -> None:
     domain = square_with_hole()
     points, quads, info = gmsh_quad_mesh(domain, 0.1, route="quasi")
     assert info["route"] == "quasi" and len(quads) > 0
-    assert np.all(quad_areas(points, quads) > 0)
+    assert np.all(cell_areas(points, quads) > 0)
 
 
 def test_two_regions_share_a_curved_edge_conformally() -> None:
@@ -171,7 +171,7 @@ def test_seeds_are_the_mesh_boundary(route: str) -> None:
         for a, b in zip(ids.tolist(), np.roll(ids, -1).tolist())
     }
     assert boundary == seed_edges
-    assert np.all(quad_areas(points, quads) > 0)
+    assert np.all(cell_areas(points, quads) > 0)
     if route == "subdivision":
         assert info["all_quad"]
 

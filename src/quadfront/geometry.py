@@ -169,11 +169,12 @@ def polygon_area(xy: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
-def quad_areas(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Signed area per quad ``(m,)``: half the cross product of its diagonals (CCW positive)."""
-    d1 = points[quads[:, 2]] - points[quads[:, 0]]
-    d2 = points[quads[:, 3]] - points[quads[:, 1]]
-    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+def cell_areas(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Signed area per cell ``(m,)`` of polygonal cells ``(m, k)`` (quads, triangles), positive
+    when counter-clockwise: the shoelace formula over each cell's corners."""
+    p = points[cells]
+    x, y = p[..., 0], p[..., 1]
+    return 0.5 * (x * np.roll(y, -1, axis=-1) - np.roll(x, -1, axis=-1) * y).sum(axis=-1)
 
 
 def wraps_once(points: np.ndarray, quads, v: int) -> bool:

@@ -19,6 +19,7 @@ import numpy as np
 
 from quadfront._files import atomic_path
 from quadfront.errors import OptionError, QuadfrontError
+from quadfront.topology import boundary_edges
 
 __all__ = ["SUPPORTED_EXTENSIONS", "check_extension", "read", "to_meshio", "write"]
 
@@ -234,7 +235,7 @@ def _checked_boundary(
     if edges is None:
         if tags is not None:
             raise QuadfrontError("boundary_tag given without boundary_edges")
-        return _free_edges(quads), None
+        return boundary_edges(quads), None
     edges = np.asarray(edges).reshape(-1, 2).astype(np.int64)
     if edges.size and (edges.min() < 0 or edges.max() >= n_points):
         raise QuadfrontError(
@@ -246,14 +247,6 @@ def _checked_boundary(
         if tags.shape != (len(edges),):
             raise QuadfrontError(f"boundary_tag must have shape ({len(edges)},), got {tags.shape}")
     return edges, tags
-
-
-def _free_edges(quads: np.ndarray) -> np.ndarray:
-    """Edges (k, 2) that belong to exactly one quad."""
-    edges = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
-    keys = np.sort(edges, axis=1)
-    _, first, counts = np.unique(keys, axis=0, return_index=True, return_counts=True)
-    return edges[np.sort(first[counts == 1])]
 
 
 def _with_z(points: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 import shapely
 
 from .errors import MeshingError
-from .geometry import polygon_area, quad_areas
+from .geometry import polygon_area, cell_areas
 from .quality import _corner_sj, _corners, _max4, _min4
 from .topology import edge_keys
 
@@ -71,7 +71,7 @@ def check(
 
     cross, _, lengths = _corners(p, qs)
     corner_sj = _corner_sj(cross, lengths)          # (4, m)
-    area = quad_areas(p, qs)
+    area = cell_areas(p, qs)
     good = (area > 0) & (_min4(corner_sj) > tol)
     reasons += _orientation(pts, qs, corner_sj, area, good)
 

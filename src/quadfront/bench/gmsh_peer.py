@@ -18,6 +18,7 @@ import numpy as np
 
 from quadfront.domain import Domain, unit_frame
 from quadfront.errors import OptionError, QuadfrontError, SizeError
+from quadfront.geometry import cell_areas
 
 ROUTES = ("subdivision", "recombine", "quasi")
 SMOOTHING_STEPS = 5
@@ -293,12 +294,7 @@ def _orient_by_region(points: np.ndarray, cells: np.ndarray, region: np.ndarray)
     """Reverse the cells of every region whose total signed area is negative."""
     if len(cells) == 0:
         return cells
-    p = points[cells]
-    signed = np.sum(
-        p[:, :, 0] * np.roll(p[:, :, 1], -1, axis=1) - np.roll(p[:, :, 0], -1, axis=1) * p[:, :, 1],
-        axis=1,
-    )
-    total = np.bincount(region, weights=signed)
+    total = np.bincount(region, weights=cell_areas(points, cells))
     flip = total[region] < 0
     out = cells.copy()
     out[flip] = out[flip, ::-1]
