@@ -105,7 +105,8 @@ class Region:
     @property
     def area(self) -> float:
         """Area of the exterior minus the holes."""
-        return polygon_area(self.exterior) + sum(polygon_area(h) for h in self.holes)
+        return polygon_area(self.exterior, centred=True) + sum(
+            polygon_area(h, centred=True) for h in self.holes)
 
     def to_shapely(self) -> Polygon:
         """This region as a shapely Polygon."""
@@ -492,7 +493,7 @@ def _build(raw: Raw) -> Domain:
             raise DomainError(
                 f"{names[n]} encloses zero area (its points are collinear) near {_fmt(a[0])}"
             )
-        area = polygon_area(a)
+        area = polygon_area(a, centred=True)
         if (area < 0) == (ring_index[n] == 0):
             a = np.roll(a[::-1], 1, axis=0)  # reversed, same first vertex
         rings[n] = a

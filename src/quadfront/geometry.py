@@ -157,16 +157,20 @@ def corner_angle(q, k):
     return angle_from(ax, ay, bx, by)
 
 
-def polygon_area(xy: np.ndarray) -> float:
+def polygon_area(xy: np.ndarray, centred: bool = False) -> float:
     """Signed area of a polygon given as an open ring ``(n, 2)`` (positive when counter-clockwise).
 
-    The shoelace formula on coordinates relative to the vertex mean, so a ring far from the
-    origin keeps its accuracy. The one ring area of the package (domains, seeding, validation,
-    the engine).
+    The shoelace formula. ``centred`` runs it on coordinates relative to the vertex mean, so a
+    ring far from the origin keeps its accuracy (domains in user coordinates); the engine's
+    rings, about 1 across and centred at 0, do not need it.
     """
-    c = xy - xy.mean(axis=0)
-    x, y = c[:, 0], c[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    if centred:
+        c = xy - xy.mean(axis=0)
+        x, y = c[:, 0], c[:, 1]
+        return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    x = xy[:, 0]
+    y = xy[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
 def cell_areas(points: np.ndarray, cells: np.ndarray) -> np.ndarray:

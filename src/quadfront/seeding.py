@@ -110,7 +110,8 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
     """
     s_a = _check_size(size)
     rings = _merge_close(_rings(domain), MERGE_FRACTION * s_a / MIN_SIZE_DIVISOR)
-    area = sum(abs(polygon_area(ring)) * (1 if j == 0 else -1) for _, j, ring in rings)
+    area = sum(abs(polygon_area(ring, centred=True)) * (1 if j == 0 else -1)
+               for _, j, ring in rings)
     perimeter = sum(float(np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1).sum())
                     for _, _, ring in rings)
     _check_count(s_a, area / s_a**2 + perimeter / s_a, max_elements)
@@ -180,7 +181,7 @@ def _rings(domain: Domain) -> list[tuple[int, int, np.ndarray]]:
             ring = ring[keep]
             if len(ring) < 3:
                 raise DomainError(f"{name} has fewer than 3 distinct points")
-            area = polygon_area(ring)
+            area = polygon_area(ring, centred=True)
             if area == 0:
                 raise DomainError(f"{name} has zero area near ({ring[0, 0]:.6g}, {ring[0, 1]:.6g})")
             if (area < 0) == (j == 0):

@@ -15,7 +15,7 @@ import numpy as np
 import shapely
 
 from .errors import MeshingError
-from .geometry import polygon_area, cell_areas
+from .geometry import cell_areas, polygon_area
 from .quality import _corner_sj, _corners, _max4, _min4
 from .topology import edge_keys
 
