@@ -173,7 +173,7 @@ def test_cycle_finder_names_the_circle() -> None:
 
 
 @pytest.mark.xfail(strict=False, reason="still over 600 lines while they are being split: "
-                   "domain.py, seeding.py, engine.py, fallback.py, layers.py, smoothing.py, "
+                   "seeding.py, engine.py, fallback.py, layers.py, smoothing.py, "
                    "learn/train_rl.py")
 def test_no_source_file_over_600_lines() -> None:
     big = {str(p.relative_to(SRC / PACKAGE)): n for p in sorted((SRC / PACKAGE).rglob("*.py"))
