@@ -16,8 +16,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from quadfront.domain import Domain
+from quadfront.domain import Domain, unit_frame
 from quadfront.errors import OptionError, QuadfrontError, SizeError
+from quadfront.geometry import cell_areas
 
 ROUTES = ("subdivision", "recombine", "quasi")
 SMOOTHING_STEPS = 5
@@ -293,12 +294,7 @@ def _orient_by_region(points: np.ndarray, cells: np.ndarray, region: np.ndarray)
     """Reverse the cells of every region whose total signed area is negative."""
     if len(cells) == 0:
         return cells
-    p = points[cells]
-    signed = np.sum(
-        p[:, :, 0] * np.roll(p[:, :, 1], -1, axis=1) - np.roll(p[:, :, 0], -1, axis=1) * p[:, :, 1],
-        axis=1,
-    )
-    total = np.bincount(region, weights=signed)
+    total = np.bincount(region, weights=cell_areas(points, cells))
     flip = total[region] < 0
     out = cells.copy()
     out[flip] = out[flip, ::-1]
@@ -365,8 +361,8 @@ def _mesh_geometry(geometry: _Geometry, route: str, threads: int) -> dict[str, n
 
 def _run_gmsh(gmsh: Any, geometry: _Geometry, route: str, threads: int) -> dict[str, np.ndarray]:
     # Gmsh works in the unit box: its tolerances are absolute, input may be offset or tiny.
-    lo, hi = geometry.points.min(axis=0), geometry.points.max(axis=0)
-    center, scale = 0.5 * (lo + hi), float(max(hi - lo)) or 1.0
+    center, scale = unit_frame((*geometry.points.min(axis=0), *geometry.points.max(axis=0)))
+    scale = scale or 1.0
     unit = (geometry.points - center) / scale
 
     geo = gmsh.model.geo
