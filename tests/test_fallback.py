@@ -1,5 +1,5 @@
 """Closures, splits and repairs (engine.closure, engine.splits, improve.repatch,
-improve.optimize) on small hand-made cases."""
+optimize) on small hand-made cases."""
 from __future__ import annotations
 
 import numpy as np

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from quadfront.improve.smoothing import (
+from quadfront.smoothing import (
     scaled_jacobian_min as _scaled_jacobian_min,
     _smooth_reference,
     smooth,
@@ -280,7 +280,7 @@ def test_speed_on_100k_quads() -> None:
 
 
 def test_kernel_floor_matches_numpy() -> None:
-    from quadfront.improve.smoothing import _worst_jacobian
+    from quadfront.smoothing import _worst_jacobian
 
     for seed in range(3):
         points, quads = random_split_mesh(4, seed)
@@ -307,7 +307,7 @@ def sliver_of_meeting_fronts() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def test_optimize_worst_raises_a_sliver_the_smoother_keeps() -> None:
     from shapely.geometry import Polygon
 
-    from quadfront.improve.optimize import optimize_worst
+    from quadfront.optimize import optimize_worst
     from quadfront.validate import check
 
     points, quads, fixed = sliver_of_meeting_fronts()
@@ -318,7 +318,7 @@ def test_optimize_worst_raises_a_sliver_the_smoother_keeps() -> None:
     # the worst at least doubles (0.05 -> 0.13), without stretching any quad beyond the cap
     # (uncapped, the search reached 0.3 only by pulling the sliver into a very long quad)
     from quadfront.quality import per_quad_aspect_ratio
-    from quadfront.improve.optimize import _OPT_ASPECT
+    from quadfront.optimize import _OPT_ASPECT
 
     assert _scaled_jacobian_min(out, quads).min() >= 2 * _scaled_jacobian_min(points, quads).min()
     assert per_quad_aspect_ratio(out, quads).max() <= max(
@@ -328,7 +328,7 @@ def test_optimize_worst_raises_a_sliver_the_smoother_keeps() -> None:
 
 
 def test_optimize_worst_is_scale_and_offset_invariant() -> None:
-    from quadfront.improve.optimize import optimize_worst
+    from quadfront.optimize import optimize_worst
 
     points, quads, fixed = sliver_of_meeting_fronts()
     ref, _ = optimize_worst(points, quads, fixed, threshold=0.3)
@@ -348,7 +348,7 @@ def test_optimize_worst_is_scale_and_offset_invariant() -> None:
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_optimize_worst_never_lowers_the_worst_nor_moves_the_boundary(seed: int) -> None:
-    from quadfront.improve.optimize import optimize_worst
+    from quadfront.optimize import optimize_worst
 
     points, quads = random_split_mesh(5, seed)
     points = jiggle(points, quads, 0.1, seed)
@@ -363,14 +363,14 @@ def test_optimize_worst_never_lowers_the_worst_nor_moves_the_boundary(seed: int)
 
 
 def test_optimize_worst_leaves_a_quad_fixed_corners_bound() -> None:
-    from quadfront.improve.optimize import optimize_worst
+    from quadfront.optimize import optimize_worst
 
     # a 10-degree wedge corner in one quad whose three corner vertices are fixed
     t = np.radians(10.0)
     points = np.array([(0, 0), (2, 0), (1.2, 0.6), (2 * np.cos(t), 2 * np.sin(t))], float)
     quads = np.array([[0, 1, 2, 3]])
     fixed = np.array([True, True, False, True])
-    from quadfront.improve.optimize import fixed_corner_bound as _fixed_corner_bound
+    from quadfront.optimize import fixed_corner_bound as _fixed_corner_bound
 
     bound = _fixed_corner_bound(points, quads, ~fixed)
     assert bound[0] == pytest.approx(np.sin(t))
@@ -410,7 +410,7 @@ def test_optimize_worst_rs_raises_the_least_square_quad(scale: float, shift: flo
     from shapely.geometry import Polygon
 
     from quadfront.quality import per_quad_rs
-    from quadfront.improve.optimize import optimize_worst
+    from quadfront.optimize import optimize_worst
     from quadfront.validate import check
 
     points, quads = vertex_near_a_corner()
@@ -430,7 +430,7 @@ def test_optimize_worst_rs_raises_the_least_square_quad(scale: float, shift: flo
 
 
 def test_optimize_worst_rs_keeps_the_scaled_jacobian_bound() -> None:
-    from quadfront.improve.optimize import optimize_worst
+    from quadfront.optimize import optimize_worst
 
     points, quads = random_split_mesh(5, 1)
     points = jiggle(points, quads, 0.1, 1)

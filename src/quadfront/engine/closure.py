@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import MeshingError
 from ..geometry import wraps_once
-from ..improve.optimize import optimize_worst
+from ..optimize import optimize_worst
 from ..topology import chain_loops, hole_boundary, quads_within
 from .advance import EngineResult, advance
 from .splits import corner_sines, local_split, min_sj, pillow, triangle_split

@@ -42,7 +42,7 @@ from numba import njit
 
 from ..geometry import quad_min_sj, wraps_once
 from ..topology import boundary_vertex_mask
-from .smoothing import smooth
+from ..smoothing import smooth
 
 __all__ = ["reduce_eps"]
 

@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cleanup import reduce_eps
-from .optimize import optimize_worst
+from ..optimize import optimize_worst
 from .repatch import improve_worst
-from .smoothing import smooth
+from ..smoothing import smooth
 
 __all__ = ["PipelineMesh", "compact", "run"]
 

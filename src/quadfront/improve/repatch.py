@@ -19,8 +19,8 @@ from ..engine.splits import corner_sines, min_sj
 from ..errors import MeshingError
 from ..quality import per_quad_rs, per_quad_scaled_jacobian
 from ..topology import boundary_vertex_mask, chain_loops, hole_boundary, unique_edges, valence
-from .optimize import fixed_corner_bound, optimize_worst
-from .smoothing import smooth
+from ..optimize import fixed_corner_bound, optimize_worst
+from ..smoothing import smooth
 
 __all__ = ["improve_worst"]
 

@@ -234,8 +234,8 @@ def _band(pts: np.ndarray, qs: np.ndarray, reg: np.ndarray, loop: list[int], thi
     out_q = np.vstack([qs[keep], band, fill])
     r0 = reg[removed][0]
     out_r = np.concatenate([reg[keep], np.full(len(band) + len(fill), r0, dtype=reg.dtype)])
-    from ..improve.optimize import optimize_worst
-    from ..improve.smoothing import smooth
+    from ..optimize import optimize_worst
+    from ..smoothing import smooth
 
     fixed = np.ones(len(out_pts), dtype=bool)
     fixed[n0 + m:] = False

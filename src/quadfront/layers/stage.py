@@ -57,7 +57,7 @@ def add_layers_to_mesh(points: np.ndarray, quads: np.ndarray, region: np.ndarray
     # old mesh now flat between a stack and its neighbours): a max-min pass on the vertices
     # the layers did not place or move (the layer vertices, the boundary and the shared curves
     # stay put, so heights and growth are as measured), which never lowers a star's worst
-    from ..improve.optimize import optimize_worst
+    from ..optimize import optimize_worst
 
     held = np.ones(len(res.points), bool)
     held[:len(points)] = np.any(res.points[:len(points)] != points, axis=1)

@@ -11,8 +11,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..geometry import quad_rs
-from ..topology import boundary_vertex_mask
+from .geometry import quad_rs
+from .topology import boundary_vertex_mask
 from .smoothing import (
     STAR_AX,
     STAR_AY,
@@ -82,7 +82,7 @@ def optimize_worst(
 
     def measure(p):
         if rs:
-            from ..quality import per_quad_rs
+            from .quality import per_quad_rs
 
             return per_quad_rs(p, qs)
         return scaled_jacobian_min(p, qs)
@@ -121,7 +121,7 @@ def fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray,
     bound such a corner of angle t puts on R^s instead, cbrt(min(t, 90) / 90 (2 - max(t,
     90) / 90))."""
     if rs:
-        from ..quality import _corner_angles, _corners
+        from .quality import _corner_angles, _corners
 
         t = _corner_angles(*_corners(pts, qs)[:2]).T / 90.0     # (m, 4), in right angles
         bound = np.cbrt(np.clip(np.minimum(t, 1.0) * (2.0 - np.maximum(t, 1.0)), 0.0, None))
