@@ -335,16 +335,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     """
     from quadfront.bench.gmsh_peer import ROUTES
     from quadfront.bench.paper import PAPER_DOMAINS, paper_domain
-    from quadfront.bench.paper_report import (
-        comparison_lines,
-        comparisons,
-        layer_lines,
-        problem_lines,
-        status_word,
-        table_markdown,
-        table_text,
-        write_figures,
-    )
+    from quadfront.bench.paper_report import status_word
     from quadfront.bench.paper_run import GMSH_BOUNDARIES, available_policies, run
 
     try:
@@ -394,6 +385,21 @@ def _cmd_paper(args: argparse.Namespace) -> int:
                           gmsh_boundaries=boundaries, jobs=args.jobs, timeout=args.timeout,
                           gmsh_timeout=args.gmsh_timeout, progress=progress)
     wall = time.perf_counter() - t0
+    extra, comp = _print_paper(records, boundaries, wall)
+    _write_paper(args, records, meshes, policies, skipped, routes, boundaries, wall, extra, comp)
+    ok = all(q.get("valid") for r in records for q in r["quadfront"].values())
+    return 0 if ok else 1
+
+
+def _print_paper(records: list, boundaries: list, wall: float) -> tuple[list, list]:
+    """The paper benchmark's tables on stdout; returns its layer and comparison lines."""
+    from quadfront.bench.paper_report import (
+        comparison_lines,
+        layer_lines,
+        problem_lines,
+        table_text,
+    )
+
     print(table_text(records))
     if "seeds" in boundaries:
         print("  @seeds: Gmsh given quadfront's boundary seeds (the same polygon as quadfront); "
@@ -416,6 +422,14 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         for line in comp:
             print(f"  {line}")
     print(f"\nwall time {wall:.1f} s")
+    return extra, comp
+
+
+def _write_paper(args: argparse.Namespace, records: list, meshes: dict, policies: list,
+                 skipped: list, routes: list, boundaries: list, wall: float, extra: list,
+                 comp: list) -> None:
+    """The paper benchmark's --json, --markdown and figure files."""
+    from quadfront.bench.paper_report import comparisons, table_markdown, write_figures
 
     argv = getattr(args, "argv", None) or ["paper"]
     meta = {"command": "quadfront bench " + " ".join(shlex.quote(a) for a in argv),
@@ -439,8 +453,6 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     if not args.no_figures:
         for path in write_figures(records, meshes, args.figures, args.figure_policy):
             print(f"wrote {path}")
-    ok = all(q.get("valid") for r in records for q in r["quadfront"].values())
-    return 0 if ok else 1
 
 
 def _parser() -> argparse.ArgumentParser:

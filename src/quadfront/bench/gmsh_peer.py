@@ -365,6 +365,30 @@ def _run_gmsh(gmsh: Any, geometry: _Geometry, route: str, threads: int) -> dict[
     scale = scale or 1.0
     unit = (geometry.points - center) / scale
 
+    point_tag, edge_line, surfaces = _build_geometry(gmsh, geometry, unit, scale)
+    options = {
+        "General.NumThreads": threads,
+        "Mesh.MaxNumThreads2D": threads,
+        "Mesh.Optimize": 1,
+        "Mesh.Smoothing": SMOOTHING_STEPS,
+        "Mesh.MeshSizeFromCurvature": 0,
+        "Mesh.MeshSizeMax": geometry.size_max / scale,
+        **_ROUTE_OPTIONS[route],
+    }
+    for name, value in options.items():
+        gmsh.option.setNumber(name, value)
+
+    t0 = time.perf_counter()
+    gmsh.model.mesh.generate(2)
+    time_s = time.perf_counter() - t0
+
+    return _read_mesh(gmsh, geometry, point_tag, edge_line, surfaces, center, scale, time_s)
+
+
+def _build_geometry(gmsh: Any, geometry: _Geometry, unit: np.ndarray, scale: float
+                    ) -> tuple[dict[int, int], np.ndarray, list[int]]:
+    """The seeded loops as Gmsh points, lines and plane surfaces (one per region), in the
+    unit box; returns the point tags by seed, each loop edge's line tag, the surfaces."""
     geo = gmsh.model.geo
     point_tag: dict[int, int] = {}
 
@@ -397,22 +421,13 @@ def _run_gmsh(gmsh: Any, geometry: _Geometry, route: str, threads: int) -> dict[
         for tag, _ in lines.values():
             gmsh.model.mesh.setTransfiniteCurve(tag, 2)
 
-    options = {
-        "General.NumThreads": threads,
-        "Mesh.MaxNumThreads2D": threads,
-        "Mesh.Optimize": 1,
-        "Mesh.Smoothing": SMOOTHING_STEPS,
-        "Mesh.MeshSizeFromCurvature": 0,
-        "Mesh.MeshSizeMax": geometry.size_max / scale,
-        **_ROUTE_OPTIONS[route],
-    }
-    for name, value in options.items():
-        gmsh.option.setNumber(name, value)
+    return point_tag, edge_line, surfaces
 
-    t0 = time.perf_counter()
-    gmsh.model.mesh.generate(2)
-    time_s = time.perf_counter() - t0
 
+def _read_mesh(gmsh: Any, geometry: _Geometry, point_tag: dict[int, int], edge_line: np.ndarray,
+               surfaces: list[int], center: np.ndarray, scale: float, time_s: float
+               ) -> dict[str, np.ndarray]:
+    """Gmsh's 2D mesh back in the domain's coordinates, seeds exact, as plain arrays."""
     node_tags, xyz, _ = gmsh.model.mesh.getNodes()
     order = np.argsort(node_tags)
     node_tags, xyz = node_tags[order], xyz.reshape(-1, 3)[order, :2]
