@@ -157,11 +157,28 @@ def corner_angle(q, k):
     return angle_from(ax, ay, bx, by)
 
 
-def polygon_area(xy: np.ndarray) -> float:
-    """Signed area of a polygon given as an open ring (positive when counter-clockwise)."""
+def polygon_area(xy: np.ndarray, centred: bool = False) -> float:
+    """Signed area of a polygon given as an open ring ``(n, 2)`` (positive when counter-clockwise).
+
+    The shoelace formula. ``centred`` runs it on coordinates relative to the vertex mean, so a
+    ring far from the origin keeps its accuracy (domains in user coordinates); the engine's
+    rings, about 1 across and centred at 0, do not need it.
+    """
+    if centred:
+        c = xy - xy.mean(axis=0)
+        x, y = c[:, 0], c[:, 1]
+        return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
     x = xy[:, 0]
     y = xy[:, 1]
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def cell_areas(points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Signed area per cell ``(m,)`` of polygonal cells ``(m, k)`` (quads, triangles), positive
+    when counter-clockwise: the shoelace formula over each cell's corners."""
+    p = points[cells]
+    x, y = p[..., 0], p[..., 1]
+    return 0.5 * (x * np.roll(y, -1, axis=-1) - np.roll(x, -1, axis=-1) * y).sum(axis=-1)
 
 
 def wraps_once(points: np.ndarray, quads, v: int) -> bool:

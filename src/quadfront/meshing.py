@@ -13,6 +13,7 @@ from . import domain as _domain
 from . import quality as _quality
 from .errors import MeshingError, OptionError, SizeError
 from .geometry import polygon_area
+from .layers import add_layers_to_mesh, check_layer_options
 from .seeding import Seeds, seed
 
 POLICIES = ("rules", "sl", "rl")
@@ -121,9 +122,6 @@ def _check_options(size, policy, max_elements):
     return size
 
 
-LAYER_TARGETS = {"holes": ("hole",), "outer": ("outer",), "all": ("hole", "outer")}
-
-
 def engine_frame(bounds) -> tuple[np.ndarray, float]:
     """(center, scale) of the engine's coordinates: ``(x - center) / scale``, the domain's
     bounding box centred at 0 with its larger side 1."""
@@ -144,21 +142,71 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
     ``weights`` (a learned policy only) replaces the shipped weights: a ``.npz`` path or a
     ``PolicyWeights``. ``cleanup`` runs the topological clean-up of extraordinary points
-    (``quadfront.cleanup``) after smoothing; ``smooth=False`` skips it too.
+    (``quadfront.improve.cleanup``) after smoothing; ``smooth=False`` skips it too.
     """
+    from .improve import pipeline
+
     size = _check_options(size, policy, max_elements)
     weights = policy_weights(policy, weights)
-    _check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
+    check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()
-    xmin, ymin, xmax, ymax = dom.bounds
+    size = _element_size(size, dom.bounds)
+    seeds = seed(dom, size, max_elements=max_elements)
+    center, scale = engine_frame(dom.bounds)
+    fallbacks: dict[str, int] = {}
+    types: dict[str, int] = {}
+    points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, size, weights,
+                                                       fallbacks, types)
+    pm = pipeline.PipelineMesh(points, quads, region, parent_edge, seeds.points, center, scale,
+                               fallbacks)
+    pm.compact()
+    if smooth and len(pm.quads):
+        pipeline.run(pm, cleanup=cleanup)
+    points, quads, region = pm.points, pm.quads, pm.region
+    bedges, btags = _boundary(quads, seeds, pm.parent_edge)
+    layer_info = None
+    if boundary_layers:
+        points, quads, region, bedges, btags, layer_info = add_layers_to_mesh(
+            points, quads, region, bedges, btags, boundary_layers,
+            bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on)
+    info = _info(policy, size, time.perf_counter() - t0, fallbacks, types, pm)
+    if layer_info is not None:
+        info.update(layer_info)
+    m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
+             boundary_tag=btags, info=info, domain=dom, seeds=seeds)
+    if validate:
+        reasons = m.validate()
+        if reasons and policy != "rules":
+            # the guard's last word on a learned policy: its whole mesh is refused and the
+            # rules policy meshes the domain instead (counted; seen only at the float limit,
+            # e.g. a domain 1e-6 across at an offset of 1e7)
+            m = mesh(domain, size, policy="rules", seed_value=seed_value, smooth=smooth,
+                     max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
+                     bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
+                     cleanup=cleanup)
+            _refused(m, policy, reasons)
+        elif reasons:
+            raise MeshingError("engine produced an invalid mesh (please report): "
+                               + "; ".join(reasons[:3]))
+    return m
+
+
+def _element_size(size, bounds) -> float:
+    """The element size: ``size``, or 0.05 times the larger side of the bounding box."""
+    xmin, ymin, xmax, ymax = bounds
     span = max(xmax - xmin, ymax - ymin)
     if size is None:
         size = 0.05 * span
     if size < 1e-9 * span:
         raise SizeError(f"size {size:g} is absurdly small for a domain {span:g} across")
-    seeds = seed(dom, size, max_elements=max_elements)
-    center, scale = engine_frame(dom.bounds)
+    return size
+
+
+def _mesh_regions(seeds, center, scale, size, weights, fallbacks, types):
+    """Every region of the seeds meshed by the engine and the closures, in domain
+    coordinates: (points (seeds first), quads, region per quad, parent_edge: split boundary
+    edge -> its seed edge). ``fallbacks`` and ``types`` are counted into."""
     pts_n = (seeds.points - center) / scale
     size_n = size / scale
     sizes_n = np.asarray(seeds.size, float) / scale
@@ -166,10 +214,6 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     n_total = len(seeds.points)
     all_quads = []
     regions = []
-    fallbacks: dict[str, int] = {}
-    cleanup_edits: dict[str, int] = {}
-    rs_raised = 0
-    types: dict[str, int] = {}
     parent_edge: dict[tuple[int, int], tuple[int, int]] = {}
     for r, loops in enumerate(seeds.loops):
         shared = any(seeds.boundary_tag.get((min(a, b), max(a, b))) == "shared"
@@ -191,74 +235,19 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     points = np.vstack(all_points)
     quads = np.vstack(all_quads) if all_quads else np.zeros((0, 4), np.int64)
     region = np.concatenate(regions) if regions else np.zeros(0, np.int32)
-    n_seeds = len(seeds.points)
-    points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
-    if smooth and len(quads):
-        from .fallback import improve_worst
-        from .smoothing import smooth as _smooth
+    return points, quads, region, parent_edge
 
-        points = _smooth(points, quads, _first(len(points), n_seeds))
-        points[:n_seeds] = seeds.points
-        patched = 0
-        for _pass in range(3):
-            pn = (points - center) / scale
-            pn, quads, region, done = improve_worst(pn, quads, region, _first(len(points), n_seeds),
-                                                    _advance_patch)
-            if not done:
-                break
-            patched += done
-            points = np.vstack([points, pn[len(points):] * scale + center])
-            points = _smooth(points, quads, _first(len(points), n_seeds))
-            points[:n_seeds] = seeds.points
-        if patched:
-            fallbacks["quality_repatch"] = patched
-            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
-        if cleanup:
-            from .cleanup import reduce_eps
 
-            points, quads, region, cleanup_edits = reduce_eps(points, quads, region,
-                                                              _first(len(points), n_seeds))
-            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
-        # last: max-min moves of the vertices around the quads still below the threshold
-        from .smoothing import optimize_worst
-
-        points, raised = optimize_worst(points, quads, _first(len(points), n_seeds))
-        if raised:
-            fallbacks["worst_optimized"] = raised
-        # and of the least square quads (short edges, sharp or flat corners) by their R^s
-        def raise_rs(points, quads):
-            return optimize_worst(points, quads, _first(len(points), n_seeds), key="rs",
-                                  threshold=RS_RAISE, rings=2, sweeps=10)
-
-        points, rs_raised = raise_rs(points, quads)
-        points[:n_seeds] = seeds.points
-        # the quads that are still far from square (a flat strip where a coarse edge meets
-        # fine quads): their patch re-advanced, kept when its worst R^s is better
-        pn = (points - center) / scale
-        pn, quads, region, squared = improve_worst(pn, quads, region,
-                                                   _first(len(points), n_seeds), _advance_patch,
-                                                   threshold=RS_REPATCH, key="rs")
-        if squared:
-            fallbacks["squareness_repatch"] = squared
-            points = np.vstack([points, pn[len(points):] * scale + center])
-            points, quads, parent_edge = _compact(points, quads, n_seeds, parent_edge)
-            points, _ = raise_rs(points, quads)
-            points[:n_seeds] = seeds.points
-    bedges, btags = _boundary(quads, seeds, parent_edge)
-    layer_info = None
-    if boundary_layers:
-        points, quads, region, bedges, btags, layer_info = _add_layers(
-            points, quads, region, bedges, btags, boundary_layers,
-            bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on)
-    t1 = time.perf_counter()
+def _info(policy, size, time_s, fallbacks, types, pm) -> dict:
+    """The meshing facts of ``Mesh.info`` (``fallbacks`` loses its two non-fallback counts)."""
     rejected = fallbacks.pop("vertex_rejected", 0)
     loops_closed = fallbacks.pop("loops_closed_by_last_resort", 0)
     steps = sum(types.values())
     total = sum(fallbacks.values())
-    info = {
+    return {
         "policy": policy,
         "size": size,
-        "time_s": t1 - t0,
+        "time_s": time_s,
         "steps": steps,
         "fallbacks": fallbacks,
         "fallbacks_total": total,
@@ -266,125 +255,23 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
         "candidates_rejected": rejected,
         "loops_closed_by_last_resort": loops_closed,
         "type_counts": types,
-        "cleanup_edits": cleanup_edits,
-        "rs_raised": rs_raised,
+        "cleanup_edits": pm.cleanup_edits,
+        "rs_raised": pm.rs_raised,
     }
-    if layer_info is not None:
-        info.update(layer_info)
-    m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
-             boundary_tag=btags, info=info, domain=dom, seeds=seeds)
-    if validate:
-        reasons = m.validate()
-        if reasons and policy != "rules":
-            # the guard's last word on a learned policy: its whole mesh is refused and the
-            # rules policy meshes the domain instead (counted; seen only at the float limit,
-            # e.g. a domain 1e-6 across at an offset of 1e7)
-            m = mesh(domain, size, policy="rules", seed_value=seed_value, smooth=smooth,
-                     max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
-                     bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
-                     cleanup=cleanup)
-            m.info["policy"] = policy
-            m.info["fallbacks"]["whole_mesh_by_rules"] = 1
-            m.info["fallbacks_total"] += 1
-            m.info["refused_mesh"] = reasons[:3]
-            return m
-        if reasons:
-            raise MeshingError("engine produced an invalid mesh (please report): "
-                               + "; ".join(reasons[:3]))
-    return m
 
 
-def _check_layer_options(n, thickness, growth, on):
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0 or n > 100:
-        raise OptionError(f"boundary layers must be a whole number from 0 to 100, got {n!r}")
-    if thickness is not None and not (isinstance(thickness, (int, float)) and
-                                      math.isfinite(thickness) and thickness > 0):
-        raise OptionError(f"boundary-layer thickness must be a positive number, got {thickness!r}")
-    if not (isinstance(growth, (int, float)) and math.isfinite(growth) and growth > 0):
-        raise OptionError(f"boundary-layer growth must be a positive number, got {growth!r}")
-    if on not in LAYER_TARGETS:
-        raise OptionError(f"--bl-on must be one of {', '.join(LAYER_TARGETS)}, got {on!r}")
-
-
-def _add_layers(points, quads, region, bedges, btags, n, thickness, growth, on):
-    """Boundary layers (paper §3.1, Fig. 7) after meshing; returns the new mesh and report fields."""
-    from . import quality
-    from .layers import add_layers
-
-    sel = np.isin(btags, LAYER_TARGETS[on])
-    if not sel.any():
-        raise OptionError(f"the domain has no '{on}' boundary to put layers on")
-    before = quality.report(points, quads)
-    from .layers import _interior_ep_count, make_room, stack_height
-
-    points0, quads0 = points, quads
-    room = make_room(points, quads, region, bedges[sel], stack_height(n, thickness, growth),
-                     _mesh_annulus)
-    points, quads, region = room.points, room.quads, room.region
-    if room.new_id is not None:
-        bedges = room.new_id[bedges]
-    res = add_layers(points, quads, bedges[sel], n_layers=n, thickness=thickness, growth=growth,
-                     region=region)
-    parent = {}
-    for (a, b), mids in res.edge_splits.items():
-        chain = [a, *mids, b]
-        for u, v in zip(chain[:-1], chain[1:]):
-            parent[(min(u, v), max(u, v))] = (min(a, b), max(a, b))
-    old = {(min(int(a), int(b)), max(int(a), int(b))): t for (a, b), t in zip(bedges, btags)}
-    from .quality import boundary_edges as _be
-
-    nb = _be(res.quads)
-    tags = []
-    for a, b in nb:
-        e = (min(int(a), int(b)), max(int(a), int(b)))
-        tags.append(old.get(parent.get(e, e), "outer"))
-    shared = [(a, b) for (a, b), t in zip(bedges, btags) if t == "shared"]
-    nb_all = np.vstack([nb, np.array(shared, np.int64).reshape(-1, 2)])
-    tags_all = np.array(tags + ["shared"] * len(shared))
-    # the split leaves some interior quads next to a thinned stack distorted (a vertex of the
-    # old mesh now flat between a stack and its neighbours): a max-min pass on the vertices
-    # the layers did not place or move (the layer vertices, the boundary and the shared curves
-    # stay put, so heights and growth are as measured), which never lowers a star's worst
-    from .smoothing import optimize_worst
-
-    held = np.ones(len(res.points), bool)
-    held[:len(points)] = np.any(res.points[:len(points)] != points, axis=1)
-    held[nb_all.ravel()] = True
-    layered, _ = optimize_worst(res.points, res.quads, held)
-    info = res.report()
-    info["aspect_worst_without_layers"] = before["aspect_worst"]
-    info["sj_worst_without_layers"] = before["sj_worst"]
-    # EPs the layers added, counted against the mesh without layers (the bands included)
-    info["layer_eps_added"] = int(_interior_ep_count(res.quads, len(res.points))
-                                  - _interior_ep_count(quads0, len(points0)))
-    info["layer_bands"] = room.banded
-    info["layer_warning_text"] = room.notes + list(res.warnings)
-    info["layer_warnings"] = len(info["layer_warning_text"])
-    return layered, res.quads, res.region.astype(np.int32), nb_all.astype(np.int64), \
-        tags_all, info
-
-
-def _mesh_annulus(xy, loops):
-    """Mesh the region between boundary-layer room and the rest of the mesh (`make_room`):
-    ``loops`` (outer CCW, inner CW) are ids into ``xy``; returns new points and quads."""
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
-    center, scale = 0.5 * (lo + hi), float(max(hi - lo))
-    pn = (xy - center) / scale
-    sizes = np.zeros(len(pn))
-    for lp in loops:
-        e = np.linalg.norm(np.roll(pn[lp], -1, axis=0) - pn[lp], axis=1)
-        sizes[lp] = 0.5 * (e + np.roll(e, 1))
-    fb: dict[str, int] = {}
-    newp, quads = _mesh_region(pn, sizes, loops, float(sizes.max()), fb, {}, shared=True,
-                               edge_splits={})
-    return newp * scale + center, quads
+def _refused(m: Mesh, policy: str, reasons: list[str]) -> None:
+    """Mark the rules mesh ``m`` as standing in for the refused mesh of ``policy``."""
+    m.info["policy"] = policy
+    m.info["fallbacks"]["whole_mesh_by_rules"] = 1
+    m.info["fallbacks_total"] += 1
+    m.info["refused_mesh"] = reasons[:3]
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
                  edge_splits=None, weights=None):
     """Run the engine on one region; returns (new points (normalised), quads on local ids)."""
     from .engine import advance
-    from .fallback import close_remaining
 
     ids = np.unique(np.concatenate(loops))
     local = {int(g): i for i, g in enumerate(ids)}
@@ -404,19 +291,16 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
         types[k] = types.get(k, 0) + v
     points, quads = res.points, res.quads
     if res.remaining:
-        def adv(pts, lps, bnd, sizes, mx):
-            e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
-            r2 = advance(pts, lps, bnd, expected_quads=e, cell=2.0 * float(np.median(sizes[np.concatenate(lps)])),
-                         seed_size=np.maximum(sizes, 1e-12), max_size=mx)
-            return r2
+        from .engine.closure import close_remaining
+
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
-            points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n, adv,
+            points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n,
                                                fallbacks)
             fallbacks["loops_closed_by_last_resort"] = \
                 fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
         except MeshingError:
-            from .fallback import region_split, region_split_fine
+            from .engine.splits import region_split, region_split_fine
 
             whole = region_split(P, lp_local)
             if whole is None and not shared:
@@ -437,50 +321,8 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     return points[len(P):], out
 
 
-PATCH_SIZE_CELLS = 200   # size-field grid of a re-meshed patch (a few dozen seeds)
-
-
-def _advance_patch(pts, lps, bnd, sizes, mx):
-    """The engine on the hole of a removed patch (normalised coordinates)."""
-    from .engine import advance
-
-    e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
-    cell = 2.0 * float(np.median(sizes[np.concatenate(lps)]))
-    return advance(pts, lps, bnd, expected_quads=e, cell=cell,
-                   seed_size=np.maximum(sizes, 1e-12), max_size=mx, size_cells=PATCH_SIZE_CELLS)
-
-
-RS_RAISE = 0.4
-"""Quads of squareness R^s below this get a last max-min pass on R^s (``optimize_worst``)."""
-
-RS_REPATCH = 0.3
-"""Quads still below this squareness after that pass get their patch re-advanced
-(``improve_worst(key="rs")``)."""
-
-
-def _first(n, k):
-    """(n,) mask of the first k vertices (the seeds, which never move)."""
-    mask = np.zeros(n, bool)
-    mask[:k] = True
-    return mask
-
-
-def _compact(points, quads, n_fixed, parent_edge):
-    """Drop interior points no quad uses (the boundary seeds keep their ids); returns the
-    points, the quads and ``parent_edge`` (split boundary edge -> its seed edge) renumbered."""
-    used = np.zeros(len(points), bool)
-    used[quads.ravel()] = True
-    used[:n_fixed] = True
-    if used.all():
-        return points, quads, parent_edge
-    new_id = np.cumsum(used) - 1
-    parent_edge = {(int(min(new_id[a], new_id[b])), int(max(new_id[a], new_id[b]))): v
-                   for (a, b), v in parent_edge.items()}
-    return points[used], new_id[quads], parent_edge
-
-
 def _boundary(quads, seeds, parent_edge):
-    from .quality import boundary_edges
+    from .topology import boundary_edges
 
     be = boundary_edges(quads)
 

@@ -16,8 +16,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from quadfront.domain import Domain
+from quadfront.domain import Domain, unit_frame
 from quadfront.errors import OptionError, QuadfrontError, SizeError
+from quadfront.geometry import cell_areas
 
 ROUTES = ("subdivision", "recombine", "quasi")
 SMOOTHING_STEPS = 5
@@ -293,12 +294,7 @@ def _orient_by_region(points: np.ndarray, cells: np.ndarray, region: np.ndarray)
     """Reverse the cells of every region whose total signed area is negative."""
     if len(cells) == 0:
         return cells
-    p = points[cells]
-    signed = np.sum(
-        p[:, :, 0] * np.roll(p[:, :, 1], -1, axis=1) - np.roll(p[:, :, 0], -1, axis=1) * p[:, :, 1],
-        axis=1,
-    )
-    total = np.bincount(region, weights=signed)
+    total = np.bincount(region, weights=cell_areas(points, cells))
     flip = total[region] < 0
     out = cells.copy()
     out[flip] = out[flip, ::-1]
@@ -365,10 +361,34 @@ def _mesh_geometry(geometry: _Geometry, route: str, threads: int) -> dict[str, n
 
 def _run_gmsh(gmsh: Any, geometry: _Geometry, route: str, threads: int) -> dict[str, np.ndarray]:
     # Gmsh works in the unit box: its tolerances are absolute, input may be offset or tiny.
-    lo, hi = geometry.points.min(axis=0), geometry.points.max(axis=0)
-    center, scale = 0.5 * (lo + hi), float(max(hi - lo)) or 1.0
+    center, scale = unit_frame((*geometry.points.min(axis=0), *geometry.points.max(axis=0)))
+    scale = scale or 1.0
     unit = (geometry.points - center) / scale
 
+    point_tag, edge_line, surfaces = _build_geometry(gmsh, geometry, unit, scale)
+    options = {
+        "General.NumThreads": threads,
+        "Mesh.MaxNumThreads2D": threads,
+        "Mesh.Optimize": 1,
+        "Mesh.Smoothing": SMOOTHING_STEPS,
+        "Mesh.MeshSizeFromCurvature": 0,
+        "Mesh.MeshSizeMax": geometry.size_max / scale,
+        **_ROUTE_OPTIONS[route],
+    }
+    for name, value in options.items():
+        gmsh.option.setNumber(name, value)
+
+    t0 = time.perf_counter()
+    gmsh.model.mesh.generate(2)
+    time_s = time.perf_counter() - t0
+
+    return _read_mesh(gmsh, geometry, point_tag, edge_line, surfaces, center, scale, time_s)
+
+
+def _build_geometry(gmsh: Any, geometry: _Geometry, unit: np.ndarray, scale: float
+                    ) -> tuple[dict[int, int], np.ndarray, list[int]]:
+    """The seeded loops as Gmsh points, lines and plane surfaces (one per region), in the
+    unit box; returns the point tags by seed, each loop edge's line tag, the surfaces."""
     geo = gmsh.model.geo
     point_tag: dict[int, int] = {}
 
@@ -401,22 +421,13 @@ def _run_gmsh(gmsh: Any, geometry: _Geometry, route: str, threads: int) -> dict[
         for tag, _ in lines.values():
             gmsh.model.mesh.setTransfiniteCurve(tag, 2)
 
-    options = {
-        "General.NumThreads": threads,
-        "Mesh.MaxNumThreads2D": threads,
-        "Mesh.Optimize": 1,
-        "Mesh.Smoothing": SMOOTHING_STEPS,
-        "Mesh.MeshSizeFromCurvature": 0,
-        "Mesh.MeshSizeMax": geometry.size_max / scale,
-        **_ROUTE_OPTIONS[route],
-    }
-    for name, value in options.items():
-        gmsh.option.setNumber(name, value)
+    return point_tag, edge_line, surfaces
 
-    t0 = time.perf_counter()
-    gmsh.model.mesh.generate(2)
-    time_s = time.perf_counter() - t0
 
+def _read_mesh(gmsh: Any, geometry: _Geometry, point_tag: dict[int, int], edge_line: np.ndarray,
+               surfaces: list[int], center: np.ndarray, scale: float, time_s: float
+               ) -> dict[str, np.ndarray]:
+    """Gmsh's 2D mesh back in the domain's coordinates, seeds exact, as plain arrays."""
     node_tags, xyz, _ = gmsh.model.mesh.getNodes()
     order = np.argsort(node_tags)
     node_tags, xyz = node_tags[order], xyz.reshape(-1, 3)[order, :2]
