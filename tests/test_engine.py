@@ -1,5 +1,5 @@
 """The advancing-front engine's capacities: the front grid's entry store grows and the run
-resumes (engine.advance, front.grow_grid)."""
+resumes (engine.advance, front.grow_grid); the loop's callback hook."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import quadfront as qf
-from quadfront import engine, front
+from quadfront.engine import advance as engine_advance
+from quadfront.engine import front
 
 
 @pytest.mark.parametrize("name,policy", [("square_hole", "rules"), ("gear", "rules"),
@@ -18,22 +19,22 @@ def test_a_full_grid_grows_and_the_run_resumes_to_the_same_mesh(monkeypatch, nam
     it and resumes, and the mesh is the one an ample store gives, bit for bit."""
     full = qf.mesh(qf.examples.path(name), policy=policy)
     assert full.validate() == []
-    make, grow = front.new_front_state, front.grow_grid
+    make, grow = front.new_front, front.grow_grid
     grown = []
 
     def small(*args, **kwargs):
         S = make(*args, **kwargs)
-        GE = S[9]
-        S = S[:9] + (np.zeros((max(64, GE.shape[0] // 16), GE.shape[1]), GE.dtype),) + S[10:]
+        GE = S.GE
+        S = S._replace(GE=np.zeros((max(64, GE.shape[0] // 16), GE.shape[1]), GE.dtype))
         front.grid_compact(S)      # consistent with the small store, or full at once
         return S
 
     def counted(S):
-        grown.append(S[9].shape[0])
+        grown.append(S.GE.shape[0])
         return grow(S)
 
-    monkeypatch.setattr(engine.F, "new_front_state", small)
-    monkeypatch.setattr(engine.F, "grow_grid", counted)
+    monkeypatch.setattr(engine_advance.F, "new_front", small)
+    monkeypatch.setattr(engine_advance.F, "grow_grid", counted)
     m = qf.mesh(qf.examples.path(name), policy=policy)
     assert grown
     assert m.validate() == []

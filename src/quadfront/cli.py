@@ -113,8 +113,6 @@ def _parser() -> _Parser:
                         "(default: 0.05 times the larger side of the bounding box)")
     p.add_argument("--policy", default=DEFAULT_POLICY,
                    help=f"decision policy: {', '.join(POLICIES)} (default: {DEFAULT_POLICY})")
-    p.add_argument("--seed", metavar="N", type=int, default=0,
-                   help="random seed of the policy (default: 0)")
     p.add_argument("--plot", metavar="PNG", help="also draw the mesh into this PNG file")
     p.add_argument("--color", choices=_COLORS, help="colour the faces of the plot")
     p.add_argument("--json", action="store_true", help="print one JSON object instead")
@@ -180,7 +178,7 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
         raise OptionError("--color colours the plot: give --plot PNG too")
     src = _domain_source(args.domain)
 
-    m = mesh(src, args.size, policy=args.policy, seed_value=args.seed,
+    m = mesh(src, args.size, policy=args.policy,
              smooth=not args.no_smooth, cleanup=not args.no_cleanup,
              max_elements=args.max_elements,
              boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -13,34 +14,28 @@ from . import domain as _domain
 from . import quality as _quality
 from .errors import MeshingError, OptionError, SizeError
 from .geometry import polygon_area
+from .policy import Bound, Names
+from .policy import get as get_policy
 from .seeding import Seeds, seed
 
-POLICIES = ("rules", "sl", "rl")
+POLICIES = Names()
+"""The registered policy names (``quadfront.policy.register``), a live view."""
 DEFAULT_POLICY = "rules"
 _WEIGHTS: dict = {}
 
 
-def policy_weights(policy: str, weights: Any = None):
-    """The engine's weight arrays for ``policy`` (None for the rules), loaded once.
+def policy_weights(policy: str, weights: Any = None) -> Bound:
+    """The policy ``policy`` bound to its weights (``quadfront.policy.Bound``), loaded once.
 
-    ``weights`` overrides the shipped file: a path to a weights ``.npz``, a
-    ``PolicyWeights``, or the engine tuple itself (``PolicyWeights.arrays(noise)``,
-    as the RL episodes pass it).
+    ``weights`` overrides the shipped file of a learned policy: a path to a weights ``.npz``,
+    a ``PolicyWeights``, the engine tuple itself (``PolicyWeights.arrays(noise)``, as the RL
+    episodes pass it) or a ``policy.learned.Recording`` of them; a policy without weights
+    ignores it.
     """
-    if policy == "rules":
-        return None
     if weights is not None:
-        from .policy.net import PolicyWeights, load_weights
-
-        if isinstance(weights, tuple):
-            return weights
-        if isinstance(weights, PolicyWeights):
-            return weights.arrays()
-        return load_weights(weights).arrays()
+        return get_policy(policy).bind(weights)
     if policy not in _WEIGHTS:
-        from .policy.net import load_weights
-
-        _WEIGHTS[policy] = load_weights(policy=policy).arrays()
+        _WEIGHTS[policy] = get_policy(policy).bind()
     return _WEIGHTS[policy]
 
 
@@ -131,10 +126,11 @@ def engine_frame(bounds) -> tuple[np.ndarray, float]:
     return np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax)]), max(xmax - xmin, ymax - ymin)
 
 
-def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY, seed_value: int = 0,
+def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
-         bl_on: str = "holes", weights: Any = None, cleanup: bool = True) -> Mesh:
+         bl_on: str = "holes", weights: Any = None, cleanup: bool = True,
+         callback: Callable[[Any, int], None] | None = None) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -142,12 +138,15 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     (default: 0.05 times the larger side of the bounding box). ``boundary_layers`` N > 0 adds N
     layers (first height ``bl_thickness``, default size / 10, growing by ``bl_growth``) along
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
-    ``weights`` (a learned policy only) replaces the shipped weights: a ``.npz`` path or a
-    ``PolicyWeights``. ``cleanup`` runs the topological clean-up of extraordinary points
-    (``quadfront.cleanup``) after smoothing; ``smooth=False`` skips it too.
+    ``policy`` is a registered name (``quadfront.POLICIES``). ``weights`` (a learned policy
+    only) replaces the shipped weights: a ``.npz`` path or a ``PolicyWeights``. ``cleanup`` runs
+    the topological clean-up of extraordinary points (``quadfront.cleanup``) after smoothing;
+    ``smooth=False`` skips it too. ``callback(front, step)`` is called by the advancing loop of
+    each region every ``engine.advance.CALLBACK_EVERY`` steps and at its end (``front`` the
+    ``engine.protocol.Front``, read-only; e.g. progress); the mesh does not depend on it.
     """
     size = _check_options(size, policy, max_elements)
-    weights = policy_weights(policy, weights)
+    bound = policy_weights(policy, weights)
     _check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()
@@ -176,7 +175,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
                      for lp in loops for a, b in zip(lp, np.roll(lp, -1)))
         splits: dict[tuple[int, int], int] = {}
         newp, quads = _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared,
-                                   splits, weights)
+                                   splits, bound, callback)
         for (a, b), k in splits.items():
             mid = n_total + k
             parent_edge[(min(a, mid), max(a, mid))] = (min(a, b), max(a, b))
@@ -279,7 +278,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             # the guard's last word on a learned policy: its whole mesh is refused and the
             # rules policy meshes the domain instead (counted; seen only at the float limit,
             # e.g. a domain 1e-6 across at an offset of 1e7)
-            m = mesh(domain, size, policy="rules", seed_value=seed_value, smooth=smooth,
+            m = mesh(domain, size, policy="rules", smooth=smooth,
                      max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
                      bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
                      cleanup=cleanup)
@@ -381,8 +380,9 @@ def _mesh_annulus(xy, loops):
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
-                 edge_splits=None, weights=None):
-    """Run the engine on one region; returns (new points (normalised), quads on local ids)."""
+                 edge_splits=None, policy=None, callback=None):
+    """Run the engine on one region with the bound ``policy`` (None: the rules); returns
+    (new points (normalised), quads on local ids)."""
     from .engine import advance
     from .fallback import close_remaining
 
@@ -397,7 +397,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     cell = 2.0 * med
     boundary = np.ones(len(P), np.int64)
     res = advance(P, lp_local, boundary, expected_quads=expected, cell=cell, seed_size=sz,
-                  max_size=size_n, weights=weights)
+                  max_size=size_n, policy=policy or policy_weights("rules"), callback=callback)
     for k, v in res.fallbacks.items():
         fallbacks[k] = fallbacks.get(k, 0) + v
     for k, v in res.type_counts.items():
@@ -407,7 +407,8 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
         def adv(pts, lps, bnd, sizes, mx):
             e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
             r2 = advance(pts, lps, bnd, expected_quads=e, cell=2.0 * float(np.median(sizes[np.concatenate(lps)])),
-                         seed_size=np.maximum(sizes, 1e-12), max_size=mx)
+                         seed_size=np.maximum(sizes, 1e-12), max_size=mx,
+                         policy=policy_weights("rules"))
             return r2
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
@@ -447,7 +448,8 @@ def _advance_patch(pts, lps, bnd, sizes, mx):
     e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
     cell = 2.0 * float(np.median(sizes[np.concatenate(lps)]))
     return advance(pts, lps, bnd, expected_quads=e, cell=cell,
-                   seed_size=np.maximum(sizes, 1e-12), max_size=mx, size_cells=PATCH_SIZE_CELLS)
+                   seed_size=np.maximum(sizes, 1e-12), max_size=mx, size_cells=PATCH_SIZE_CELLS,
+                   policy=policy_weights("rules"))
 
 
 RS_RAISE = 0.4

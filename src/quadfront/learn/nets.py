@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..state import STATE_DIM
+from ..policy.state import STATE_DIM
 
 #: output size of each network: pi_a accept/reject logits (reject, accept), pi_b type-1..4
 #: logits, pi_c one new vertex (angle, radius fraction), pi_d two new vertices.

@@ -27,10 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import front as F
-from ..engine import REJECT_KEY, apply_update
-from ..front import ALIVE, LOOP, NEXT, PREV, STAMP, V, heap_pop, heap_push
-from ..state import STATE_DIM, STATE_SCHEMA, encode_vertex, state_vector
+from ..engine import front as F
+from ..engine.advance import REJECT_KEY
+from ..engine.front import heap_pop, heap_push
+from ..engine.protocol import ALIVE, C_ALIVE_LOOPS, C_NN, L_COUNT, LOOP, NEXT, PREV, STAMP, V
+from ..engine.update import apply_update
+from ..policy.state import STATE_DIM, STATE_SCHEMA, encode_vertex, state_vector
+from .teacher import TeacherMesh, parallel
 
 DATASET_SCHEMA = "quadfront-sl-dataset"
 DATASET_VERSION = 1
@@ -83,9 +86,9 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
     ss[ids] = np.asarray(seed_size, float)[ids] / scale
     cell = 2.0 * float(np.median(ss[ids]))
     quads = np.asarray(quads, np.int64)
-    S = F.new_front_state(P, np.asarray(boundary, np.int64), loops, len(P) + 16,
+    S = F.new_front(P, np.asarray(boundary, np.int64), loops, len(P) + 16,
                           len(quads) + 16, cell, ss, size / scale)
-    FN, FANG, LP, C = S[2], S[3], S[4], S[12]
+    FN, FANG, LP, C = S.FN, S.FANG, S.LP, S.C
     sj = _quad_sj(P, quads)
     edge_quad: dict[tuple[int, int], tuple[int, int]] = {}
     for qi, q in enumerate(quads.tolist()):
@@ -101,14 +104,14 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
     progressed = True
     stuck = False
     n_rej = 0
-    while C[F.C_ALIVE_LOOPS] > 0:
+    while C[C_ALIVE_LOOPS] > 0:
         key, n, stamp = heap_pop(S)
         if n < 0 or key >= REJECT_KEY:
             if not progressed:
                 stuck = True
                 break
             progressed = False
-            for m in range(C[F.C_NN]):
+            for m in range(C[C_NN]):
                 if FN[m, ALIVE] == 1:
                     heap_push(S, F.heap_key(S, m), m, FN[m, STAMP])
             continue
@@ -126,7 +129,7 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
         q = quads[qi]
         a, b = int(q[(k + 2) % 4]), int(q[(k + 3) % 4])
         loop = FN[n, LOOP]
-        if LP[loop, F.L_COUNT] == 4 and FN[r2, NEXT] == l1 and b == vl and a == vr2:
+        if LP[loop, L_COUNT] == 4 and FN[r2, NEXT] == l1 and b == vl and a == vr2:
             apply_update(S, n, 2, -1, -1, -1, 0)  # the last quad of the loop
             used[qi] = True
             onfront[[v0, vr, vl, vr2]] -= 1
@@ -179,14 +182,12 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
 
 
 def replay_teacher(path: str | Path, floor: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
-    """Replay every region of a cached teacher mesh (``data.TeacherMesh`` file)."""
-    from .data import TeacherMesh
-
+    """Replay every region of a cached teacher mesh (``teacher.TeacherMesh`` file)."""
     return replay_mesh(TeacherMesh.load(Path(path)), floor)
 
 
 def replay_mesh(t, floor: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
-    """Replay every region of a ``data.TeacherMesh`` (a Gmsh teacher or an RL episode's mesh)."""
+    """Replay every region of a ``teacher.TeacherMesh`` (a Gmsh teacher or an RL episode's mesh)."""
     boundary = np.zeros(len(t.points), np.int64)
     boundary[: t.n_seeds] = 1
     seed_size = np.zeros(len(t.points))
@@ -213,9 +214,7 @@ def _replay_job(job: tuple) -> tuple[dict[str, np.ndarray], dict]:
 def replay_files(paths: Sequence[str], workers: int = 2,
                  floor: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
     """Replay many teacher files (in parallel); rows concatenated with a ``dom_*`` id per row."""
-    from .data import _parallel
-
-    results = _parallel(_replay_job, [(p, floor) for p in paths], workers, "replay")
+    results = parallel(_replay_job, [(p, floor) for p in paths], workers, "replay")
     rows: dict[str, list[np.ndarray]] = {}
     quads = replayed = stuck = 0
     for i, (r, st) in enumerate(results):

@@ -146,15 +146,19 @@ def _domain(spec: tuple[str, int, int]):
     return _CACHE[spec]
 
 
-def episode(job: tuple) -> dict:
+def episode(job: tuple, policy: str = "sl", extra: tuple = ()) -> dict:
     """Mesh one domain with the weights at ``path``; noise (eta, alpha, sigma2) or None.
 
-    Returns the scores and, for a valid mesh, its arrays in ``data.TeacherMesh`` form.
+    ``job`` is (path, domain index, domain spec, episode seed, noise[, record]): the noise is
+    seeded by the episode seed, and with ``record`` the learned policy's decisions come back
+    as ``rows`` (``decision_rows``). ``policy`` is a registered policy running the learned
+    kernel's arrays (``PolicyWeights.arrays(noise)``) followed by ``extra`` arrays (a policy
+    wrapping the learned kernel, as experiments/rl_explore.py's counterfactual one).
+    Returns the scores and, for a valid mesh, its arrays in ``teacher.TeacherMesh`` form.
     """
-    from ..engine import record_decisions
     from ..errors import QuadfrontError
     from ..meshing import engine_frame, mesh
-    from ..policy.sl import seed_noise
+    from ..policy.learned import Recording, seed_noise
 
     path, d, spec, ep_seed, noise, *record = job
     dom, size = _domain(spec)
@@ -162,9 +166,8 @@ def episode(job: tuple) -> dict:
     seed_noise(int(ep_seed))
     t0 = time.perf_counter()
     try:
-        with record_decisions() as decisions:
-            m = mesh(dom, size, policy="sl", weights=w.arrays(noise),
-                     seed_value=int(ep_seed) % 2**31, validate=False)
+        log = Recording(w.arrays(noise) + tuple(extra))
+        m = mesh(dom, size, policy=policy, weights=log, validate=False)
     except QuadfrontError as exc:
         return {"dom": d, "seed": ep_seed, "valid": False, "error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - a bug the noise found: counted, training goes on
@@ -184,18 +187,18 @@ def episode(job: tuple) -> dict:
                        "n_seeds": len(m.seeds.points), "loops": m.seeds.loops,
                        "seed_size": np.asarray(m.seeds.size, float), "size": float(size)}
         if record and record[0]:
-            out["rows"] = decision_rows(decisions, engine_frame(dom.bounds))
+            out["rows"] = decision_rows(log.rows(), engine_frame(dom.bounds))
     return out
 
 
 def decision_rows(decisions: Sequence[np.ndarray],
                   frame: tuple[np.ndarray, float] = (np.zeros(2), 1.0)) -> dict[str, np.ndarray]:
-    """Rows for pi_a .. pi_d from the engine's decision records (``engine.record_decisions``).
+    """Rows for pi_a .. pi_d from the learned policy's decision log (``learned.Recording``).
 
     ``p_a`` .. ``p_d`` are the reference vertices, mapped out of the engine's coordinates by
     ``frame`` (``meshing.engine_frame``) into the domain's.
     """
-    from ..state import STATE_DIM
+    from ..policy.state import STATE_DIM
 
     r = np.concatenate(decisions) if decisions else np.zeros((0, 8 + STATE_DIM))
     x = r[:, 8:].astype(np.float32)
@@ -253,7 +256,7 @@ def credited_rows(rec: dict, base: dict, radius: float, margin: float) -> dict[s
 
 def replay_entry(job: tuple) -> dict[str, np.ndarray]:
     """Rows for pi_a .. pi_d from a kept mesh (its ``mesh`` arrays), with a quality floor."""
-    from .data import TeacherMesh
+    from .teacher import TeacherMesh
     from .replay import replay_mesh
 
     entry, floor = job
@@ -288,7 +291,7 @@ class Store:
         return [e for d in sorted(self.entries) for e in self.entries[d]]
 
     def save(self, folder: Path) -> None:
-        from .data import TeacherMesh
+        from .teacher import TeacherMesh
 
         tmp = folder.with_name(folder.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)
@@ -306,7 +309,7 @@ class Store:
 
     @classmethod
     def load(cls, folder: Path) -> Store:
-        from .data import TeacherMesh
+        from .teacher import TeacherMesh
 
         index = json.loads((folder / "index.json").read_text())
         s = cls(index["k"])
@@ -350,7 +353,7 @@ def _summary(recs: Sequence[dict]) -> dict:
             "rules_fallback": float(np.mean([r["rules_fallback"] for r in ok])) if ok else None}
 
 
-def _fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int,
+def fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int,
                alphas: dict | None = None) -> tuple[dict, dict]:
     """Fine-tune each network on the rows (from its current layers); new layers and row counts.
 
@@ -390,7 +393,7 @@ def _fine_tune(layers: dict, rows: dict[str, np.ndarray], args: Args, rnd: int,
     return new, counts
 
 
-def _sl_rows(spec: str) -> dict[str, np.ndarray] | None:
+def load_sl_rows(spec: str) -> dict[str, np.ndarray] | None:
     """The SL dataset's rows (``spec``: a path, "" for the newest in the cache, "none")."""
     if spec == "none":
         return None
@@ -410,7 +413,7 @@ def _sl_rows(spec: str) -> dict[str, np.ndarray] | None:
     return {k: v for k, v in rows.items() if k.startswith(("x_", "y_"))}
 
 
-def _mix(rows: dict, sl: dict, ratio: float, rng: np.random.Generator) -> dict:
+def mix_rows(rows: dict, sl: dict, ratio: float, rng: np.random.Generator) -> dict:
     """rows plus ``ratio`` times as many SL rows per network (a fresh sample each round)."""
     out = dict(rows)
     for k in policy_net.NET_NAMES:
@@ -471,7 +474,7 @@ def run(args: Args) -> dict:
     vseed = args.seed + VAL_SALT
     val_specs = [(family_of(vseed, i), vseed, i) for i in range(args.val_domains)]
     noise = (args.eta, args.alpha, args.sigma2) + ((1.0,) if args.explore == "greedy" else ())
-    sl_rows = _sl_rows(args.sl_data)
+    sl_rows = load_sl_rows(args.sl_data)
     alphas = None if sl_rows is None else sl_alphas(sl_rows)
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(max_workers=max(1, args.workers), mp_context=ctx)
@@ -561,9 +564,10 @@ def run(args: Args) -> dict:
                 if parts else {}
             layers = policy_net.load_weights(cur).layers()
             if merged and sl_rows is not None:
-                merged = _mix(merged, sl_rows, args.sl_mix, np.random.default_rng([args.seed, rnd, 3]))
+                merged = mix_rows(merged, sl_rows, args.sl_mix,
+                                  np.random.default_rng([args.seed, rnd, 3]))
             if merged:
-                layers, counts = _fine_tune(layers, merged, args, rnd, alphas)
+                layers, counts = fine_tune(layers, merged, args, rnd, alphas)
                 policy_net.save_weights(cur, layers, training={"rl_round": rnd, "args": asdict(args)},
                                         metrics={}, policy="rl")
             else:

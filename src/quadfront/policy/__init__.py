@@ -1,5 +1,14 @@
 """Policies: a policy proposes each front update; the engine's guard disposes.
 
-``rules`` (policy/rules.py) is the classical advancing-front policy and the
-fallback of every learned one.
+A policy is one module that registers a name (``registry.register``): ``rules``
+(policy/rules.py) is the classical advancing-front policy and the fallback of every learned
+one; ``sl`` and ``rl`` (policy/learned.py) are the learned kernel with the supervised and the
+reinforcement-learned weights. ``state.py`` is the observation the learned policies read,
+``net.py`` their networks and weights files.
 """
+from quadfront.policy.registry import Bound, Names, Policy, get, names, no_commit, register
+
+from quadfront.policy import rules as _rules  # noqa: E402,F401,I001  (registers "rules")
+from quadfront.policy import learned as _learned  # noqa: E402,F401  (registers "sl", "rl")
+
+__all__ = ["Bound", "Names", "Policy", "get", "names", "no_commit", "register"]

@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import WeightsError
-from ..state import STATE_DIM, STATE_SCHEMA
+from .state import STATE_DIM, STATE_SCHEMA
 
 WEIGHTS_SCHEMA = "quadfront-policy-weights"
 WEIGHTS_VERSION = 1

@@ -8,7 +8,8 @@ fronts meet), and scored by the squareness R^s of the new quad (paper eq. 11),
 lowered when the step leaves a sharp front angle or finalises an interior
 vertex at a valence other than 4. The engine tries them best first.
 
-Proposal rows (``PR``): type, score, x1, y1, x2, y2, node q, chain edges k.
+Proposal rows (``PR``, columns ``protocol.COL_*``): type, score, x1, y1, x2, y2, node q,
+chain edges k.
 Types 1-4 are the paper's; 5 is type 1 with an existing front vertex as the
 new vertex (fronts meet), 6 is type 4 whose two new vertices are an existing
 front edge (a bridge), 7 is a front split/merge by a chain of k edges
@@ -21,12 +22,35 @@ import math
 import numpy as np
 from numba import njit
 
-from ..front import BFLAG, L_COUNT, LOOP, NEXT, NQUAD, PAR, PREV, V, grid_query, size_at
+from ..engine.front import grid_query, size_at
+from ..engine.protocol import (
+    BFLAG,
+    COL_K,
+    COL_NODE,
+    COL_SCORE,
+    COL_TYPE,
+    COL_X1,
+    COL_X2,
+    COL_Y1,
+    COL_Y2,
+    L_COUNT,
+    LOOP,
+    NEXT,
+    NQUAD,
+    PAR,
+    PREV,
+    T_BRIDGE,
+    T_CONNECT,
+    T_LEFT,
+    T_ONE,
+    T_RIGHT,
+    T_SNAP,
+    T_TWO,
+    V,
+)
 from ..geometry import angle_from, corner_angle, quad_rs
+from .registry import register
 
-T_ONE, T_RIGHT, T_LEFT, T_TWO, T_SNAP, T_BRIDGE, T_CONNECT = 1, 2, 3, 4, 5, 6, 7
-PR_COLS = 10
-PR_ROWS = 48
 DEG = math.pi / 180.0
 FLAT_BOUNDARY = 150.0 * DEG
 PARALLELOGRAM_BAND = 20.0 * DEG
@@ -38,7 +62,7 @@ and row after row a wedge fills with parallelograms (the bisector points do not)
 @njit(cache=True)
 def _valence_factor(S, v, extra):
     """Penalty for finalising vertex v with ``extra`` more quads (interior vertices only)."""
-    VI = S[1]
+    VI = S.VI
     if VI[v, BFLAG] == 1:
         return 1.0
     c = VI[v, NQUAD] + extra
@@ -67,7 +91,7 @@ def score_quad(S, q, nodes, final_extra, ht):
     ``final_extra[k]`` is 1 when corner k leaves the front with this quad;
     ``ht`` is the target size: new edges far from it lower the score.
     """
-    FN, FANG = S[2], S[3]
+    FN, FANG = S.FN, S.FANG
     s = quad_rs(q)
     if s <= 0.0:
         return 0.0
@@ -88,7 +112,7 @@ def score_quad(S, q, nodes, final_extra, ht):
             continue
         if final_extra[k] == 1:
             s *= _valence_factor(S, FN[n, V], 1)
-            if S[1][FN[n, V], BFLAG] == 1 and corner_angle(q, k) > FLAT_BOUNDARY:
+            if S.VI[FN[n, V], BFLAG] == 1 and corner_angle(q, k) > FLAT_BOUNDARY:
                 # a boundary vertex left with one quad and a flat corner: a sliver quad
                 s *= 0.1
         else:
@@ -99,7 +123,7 @@ def score_quad(S, q, nodes, final_extra, ht):
 @njit(cache=True)
 def _rest_convex(S, a, b, c, d):
     """Whether the four front nodes a, b, c, d (a loop left by a closure) form a valid quad."""
-    P, FN = S[0], S[2]
+    P, FN = S.P, S.FN
     r = np.empty((4, 2))
     for k, n in enumerate((a, b, c, d)):
         r[k, 0] = P[FN[n, V], 0]
@@ -110,7 +134,7 @@ def _rest_convex(S, a, b, c, d):
 @njit(cache=True)
 def _steps(S, a, b, maxk):
     """Edges from node a forward to node b when at most maxk, else -1."""
-    FN = S[2]
+    FN = S.FN
     x = a
     for k in range(maxk + 1):
         if x == b:
@@ -122,7 +146,7 @@ def _steps(S, a, b, maxk):
 @njit(cache=True)
 def _sub_ok(S, a, b):
     """A split leaves the loop a -> ... -> b -> a: False when it is a bad four-edge loop."""
-    FN = S[2]
+    FN = S.FN
     d = _steps(S, a, b, 3)
     if d != 3:
         return True
@@ -134,21 +158,21 @@ def _sub_ok(S, a, b):
 def _put(PR, k, t, score, x1, y1, x2, y2, q, chain):
     if k >= PR.shape[0]:
         return k
-    PR[k, 0] = t
-    PR[k, 1] = score
-    PR[k, 2] = x1
-    PR[k, 3] = y1
-    PR[k, 4] = x2
-    PR[k, 5] = y2
-    PR[k, 6] = q
-    PR[k, 7] = chain
+    PR[k, COL_TYPE] = t
+    PR[k, COL_SCORE] = score
+    PR[k, COL_X1] = x1
+    PR[k, COL_Y1] = y1
+    PR[k, COL_X2] = x2
+    PR[k, COL_Y2] = y2
+    PR[k, COL_NODE] = q
+    PR[k, COL_K] = chain
     return k + 1
 
 
 @njit(cache=True)
 def rules_propose(S, n, PR, buf, relax):
     """Fill PR with scored proposals for reference node n, best first; return their number."""
-    P, FN, FANG, LP = S[0], S[2], S[3], S[4]
+    P, FN, FANG, LP = S.P, S.FN, S.FANG, S.LP
     r1 = FN[n, NEXT]
     r2 = FN[r1, NEXT]
     l1 = FN[n, PREV]
@@ -355,10 +379,19 @@ def rules_propose(S, n, PR, buf, relax):
     # best first (insertion sort: a few dozen rows)
     for i in range(1, k):
         j = i
-        while j > 0 and PR[j, 1] > PR[j - 1, 1]:
+        while j > 0 and PR[j, COL_SCORE] > PR[j - 1, COL_SCORE]:
             for c in range(PR.shape[1]):
                 t = PR[j, c]
                 PR[j, c] = PR[j - 1, c]
                 PR[j - 1, c] = t
             j -= 1
     return k
+
+
+@njit(cache=True)
+def propose(S, n, PR, buf, relax, W, X):
+    """The rules' propose kernel of the engine protocol (no arrays of its own)."""
+    return rules_propose(S, n, PR, buf, relax)
+
+
+register("rules", propose, doc="classical advancing-front rules scored by the quad they make")

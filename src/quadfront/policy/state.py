@@ -24,8 +24,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .front import ALIVE, BFLAG, NEXT, NQUAD, PREV, V, grid_query
-from .geometry import angle_from
+from ..engine.front import grid_query
+from ..engine.protocol import ALIVE, BFLAG, NEXT, NQUAD, PREV, V
+from ..geometry import angle_from
 
 STATE_SCHEMA = 1
 STATE_DIM = 28
@@ -34,7 +35,7 @@ NEAR_RADIUS = 3.0
 
 @njit(cache=True)
 def _ep_status(S, v):
-    VI = S[1]
+    VI = S.VI
     c = VI[v, NQUAD]
     if VI[v, BFLAG] == 1:
         return -0.5 if c < 2 else float(c - 2)
@@ -44,7 +45,7 @@ def _ep_status(S, v):
 @njit(cache=True)
 def six_edge_length(S, n):
     """Total length of the three front edges on each side of node n."""
-    P, FN = S[0], S[2]
+    P, FN = S.P, S.FN
     tot = 0.0
     a = n
     for _ in range(3):
@@ -62,7 +63,7 @@ def six_edge_length(S, n):
 @njit(cache=True)
 def state_vector(S, n, out, buf):
     """Fill ``out`` (STATE_DIM,) with the observation of front node n."""
-    P, FN, FANG = S[0], S[2], S[3]
+    P, FN, FANG = S.P, S.FN, S.FANG
     v0 = FN[n, V]
     x0, y0 = P[v0, 0], P[v0, 1]
     r1 = FN[n, NEXT]
@@ -163,7 +164,7 @@ def state_vector(S, n, out, buf):
 @njit(cache=True)
 def encode_vertex(S, n, x, y):
     """Normalised polar coordinates (angle fraction, radius fraction) of point (x, y) about node n."""
-    P, FN, FANG = S[0], S[2], S[3]
+    P, FN, FANG = S.P, S.FN, S.FANG
     v0 = FN[n, V]
     x0, y0 = P[v0, 0], P[v0, 1]
     vr = FN[FN[n, NEXT], V]
@@ -174,7 +175,7 @@ def encode_vertex(S, n, x, y):
 @njit(cache=True)
 def decode_vertex(S, n, af, rf):
     """Point of normalised polar coordinates (af, rf) about node n (inverse of encode_vertex)."""
-    P, FN, FANG = S[0], S[2], S[3]
+    P, FN, FANG = S.P, S.FN, S.FANG
     v0 = FN[n, V]
     x0, y0 = P[v0, 0], P[v0, 1]
     vr = FN[FN[n, NEXT], V]

@@ -1,7 +1,7 @@
 """Array-based front loops, the candidate heap and the spatial grid of front edges.
 
-The whole front lives in one tuple of arrays (``FrontState``) so numba kernels
-can share it. A front *node* is one appearance of a mesh vertex on a loop (a
+The whole front lives in one named tuple of arrays (``protocol.Front``) so numba
+kernels can share it. A front *node* is one appearance of a mesh vertex on a loop (a
 vertex can appear on several loops, or twice on one after a pinch); the edge
 of node ``n`` runs from ``n`` to ``next[n]`` and has the unmeshed region on
 its left. Stale heap and grid entries are skipped by stamps, never searched.
@@ -13,22 +13,39 @@ import math
 import numpy as np
 from numba import njit
 
-from .geometry import inner_angle
+from ..geometry import inner_angle
+from .protocol import (
+    ALIVE,
+    BFLAG,
+    C_ALIVE_LOOPS,
+    C_MARK,
+    C_NE,
+    C_NH,
+    C_NL,
+    C_NN,
+    C_NP,
+    C_NQ,
+    C_SIZE,
+    C_STATUS,
+    L_ALIVE,
+    L_COUNT,
+    LOOP,
+    NEXT,
+    NQUAD,
+    PAR,
+    PREV,
+    STAMP,
+    STATUS_GRID_FULL,
+    STATUS_OK,
+    STATUS_OVERFLOW,
+    V,
+    Front,
+)
 
-# columns of FN (front nodes)
-V, PREV, NEXT, LOOP, ALIVE, STAMP, PAR = 0, 1, 2, 3, 4, 5, 6
-# columns of LP (loops)
-L_COUNT, L_HEAD, L_ALIVE = 0, 1, 2
-# columns of VI (vertex info)
-BFLAG, NQUAD = 0, 1
-# slots of C (counters)
-C_NP, C_NN, C_NL, C_NQ, C_NH, C_NE, C_MARK, C_STATUS, C_ALIVE_LOOPS = range(9)
-C_SIZE = 64
-STATUS_OK, STATUS_OVERFLOW, STATUS_GRID_FULL = 0, 1, 2
 KEY_SIZE_WEIGHT = 0.5
 
 
-def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
+def new_front(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
                     cap_points: int, cap_quads: int, cell: float, seed_size: np.ndarray,
                     max_size: float, grading: float = 0.3, size_cells: int = 1500):
     """Build the front state for the loops of one region (ids into ``points``).
@@ -79,7 +96,7 @@ def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.nda
     SG = np.full((sny, snx), max_size)
     SGP = np.array([lo[0], lo[1], 1.0 / scell, scell, grading, max_size])
     _size_field(SG, SGP, points[bpts], seed_size[bpts])
-    S = (P, VI, FN, FANG, LP, Q, HK, HV, GH, GE, GP, GI, C, MARK, SG, SGP)
+    S = Front(P, VI, FN, FANG, LP, Q, HK, HV, GH, GE, GP, GI, C, MARK, SG, SGP)
     k = 0
     for li, lp in enumerate(loops):
         m = len(lp)
@@ -101,7 +118,7 @@ def new_front_state(points: np.ndarray, boundary: np.ndarray, loops: list[np.nda
 
 @njit(cache=True)
 def _init_front(S):
-    C = S[12]
+    C = S.C
     for n in range(C[C_NN]):
         touch_edge(S, n)
 
@@ -152,7 +169,7 @@ def _size_field(SG, SGP, pts, sz):
 @njit(cache=True)
 def size_at(S, x, y):
     """Target element size at (x, y) from the background size field."""
-    SG, SGP = S[14], S[15]
+    SG, SGP = S.SG, S.SGP
     ny, nx = SG.shape
     cx = int((x - SGP[0]) * SGP[2] + 0.5)
     cy = int((y - SGP[1]) * SGP[2] + 0.5)
@@ -165,20 +182,13 @@ def size_at(S, x, y):
 
 
 @njit(cache=True)
-def node_xy(S, n):
-    P = S[0]
-    v = S[2][n, V]
-    return P[v, 0], P[v, 1]
-
-
-@njit(cache=True)
 def update_angle(S, n):
     """Recompute the inner angle of node n, bump its stamp and push it to the heap.
 
     The stamp also validates the grid entries of the node's edge: callers use
     ``touch_edge``, which re-registers the edge too.
     """
-    P, FN, FANG = S[0], S[2], S[3]
+    P, FN, FANG = S.P, S.FN, S.FANG
     v = FN[n, V]
     a = FN[FN[n, NEXT], V]
     b = FN[FN[n, PREV], V]
@@ -190,18 +200,18 @@ def update_angle(S, n):
 @njit(cache=True)
 def heap_key(S, n):
     """Candidate order: ascending inner angle, finer parts of the front first (as the paper's code)."""
-    P, FN, FANG = S[0], S[2], S[3]
+    P, FN, FANG = S.P, S.FN, S.FANG
     v = FN[n, V]
     a = FN[FN[n, NEXT], V]
     b = FN[FN[n, PREV], V]
     ll = 0.5 * (math.hypot(P[a, 0] - P[v, 0], P[a, 1] - P[v, 1])
                 + math.hypot(P[b, 0] - P[v, 0], P[b, 1] - P[v, 1]))
-    return FANG[n] + KEY_SIZE_WEIGHT * min(ll / S[15][5], 2.0)
+    return FANG[n] + KEY_SIZE_WEIGHT * min(ll / S.SGP[5], 2.0)
 
 
 @njit(cache=True)
 def edge_len(S, n):
-    P, FN = S[0], S[2]
+    P, FN = S.P, S.FN
     a = FN[n, V]
     b = FN[FN[n, NEXT], V]
     return math.hypot(P[b, 0] - P[a, 0], P[b, 1] - P[a, 1])
@@ -209,7 +219,7 @@ def edge_len(S, n):
 
 @njit(cache=True)
 def new_point(S, x, y):
-    P, VI, C = S[0], S[1], S[12]
+    P, VI, C = S.P, S.VI, S.C
     k = C[C_NP]
     if k >= P.shape[0]:
         C[C_STATUS] = STATUS_OVERFLOW
@@ -224,7 +234,7 @@ def new_point(S, x, y):
 
 @njit(cache=True)
 def new_node(S, v, loop):
-    FN, C = S[2], S[12]
+    FN, C = S.FN, S.C
     k = C[C_NN]
     if k >= FN.shape[0]:
         C[C_STATUS] = STATUS_OVERFLOW
@@ -239,7 +249,7 @@ def new_node(S, v, loop):
 
 @njit(cache=True)
 def new_loop(S):
-    LP, C = S[4], S[12]
+    LP, C = S.LP, S.C
     k = C[C_NL]
     if k >= LP.shape[0]:
         C[C_STATUS] = STATUS_OVERFLOW
@@ -253,7 +263,7 @@ def new_loop(S):
 
 @njit(cache=True)
 def add_quad(S, a, b, c, d):
-    Q, VI, C = S[5], S[1], S[12]
+    Q, VI, C = S.Q, S.VI, S.C
     k = C[C_NQ]
     if k >= Q.shape[0]:
         C[C_STATUS] = STATUS_OVERFLOW
@@ -272,14 +282,14 @@ def add_quad(S, a, b, c, d):
 
 @njit(cache=True)
 def kill_node(S, n):
-    FN = S[2]
+    FN = S.FN
     FN[n, ALIVE] = 0
     FN[n, STAMP] += 1
 
 
 @njit(cache=True)
 def kill_loop(S, li):
-    LP, C = S[4], S[12]
+    LP, C = S.LP, S.C
     if LP[li, L_ALIVE] == 1:
         LP[li, L_ALIVE] = 0
         C[C_ALIVE_LOOPS] -= 1
@@ -288,7 +298,7 @@ def kill_loop(S, li):
 @njit(cache=True)
 def relabel_count(S, start, loop):
     """Walk the loop from node start, set every node's loop id, return the edge count."""
-    FN = S[2]
+    FN = S.FN
     n = start
     k = 0
     while True:
@@ -306,7 +316,7 @@ def relabel_count(S, start, loop):
 @njit(cache=True)
 def _heap_put(S, key, node, stamp):
     """Append and sift up; the caller has checked the capacity."""
-    HK, HV, C = S[6], S[7], S[12]
+    HK, HV, C = S.HK, S.HV, S.C
     i = C[C_NH]
     HK[i] = key
     HV[i, 0] = node
@@ -328,7 +338,7 @@ def _heap_put(S, key, node, stamp):
 
 @njit(cache=True)
 def heap_push(S, key, node, stamp):
-    HK, C = S[6], S[12]
+    HK, C = S.HK, S.C
     if C[C_NH] >= HK.shape[0]:
         heap_compact(S)
         if C[C_NH] >= HK.shape[0]:
@@ -340,7 +350,7 @@ def heap_push(S, key, node, stamp):
 @njit(cache=True)
 def heap_pop(S):
     """Pop the entry of smallest key; returns (key, node, stamp) or node -1 when empty."""
-    HK, HV, C = S[6], S[7], S[12]
+    HK, HV, C = S.HK, S.HV, S.C
     m = C[C_NH]
     if m == 0:
         return 0.0, -1, -1
@@ -377,7 +387,7 @@ def heap_pop(S):
 @njit(cache=True)
 def heap_compact(S):
     """Drop stale entries (dead nodes, old stamps) and re-heapify."""
-    HK, HV, FN, C = S[6], S[7], S[2], S[12]
+    HK, HV, FN, C = S.HK, S.HV, S.FN, S.C
     m = C[C_NH]
     k = 0
     for i in range(m):
@@ -399,7 +409,7 @@ def heap_compact(S):
 
 @njit(cache=True)
 def _cell_range(S, x0, y0, x1, y1):
-    GP, GI = S[10], S[11]
+    GP, GI = S.GP, S.GI
     nx, ny = GI[0], GI[1]
     i0 = int((min(x0, x1) - GP[0]) * GP[2])
     i1 = int((max(x0, x1) - GP[0]) * GP[2])
@@ -415,7 +425,7 @@ def _cell_range(S, x0, y0, x1, y1):
 @njit(cache=True)
 def _grid_put(S, n):
     """Register the edge of node n in every cell its bounding box touches; False when full."""
-    P, FN, GH, GE, GI, C = S[0], S[2], S[8], S[9], S[11], S[12]
+    P, FN, GH, GE, GI, C = S.P, S.FN, S.GH, S.GE, S.GI, S.C
     a = FN[n, V]
     b = FN[FN[n, NEXT], V]
     i0, i1, j0, j1 = _cell_range(S, P[a, 0], P[a, 1], P[b, 0], P[b, 1])
@@ -440,13 +450,13 @@ def grid_insert(S, n):
     if not _grid_put(S, n):
         grid_compact(S)
         if not _grid_put(S, n):
-            S[12][C_STATUS] = STATUS_GRID_FULL
+            S.C[C_STATUS] = STATUS_GRID_FULL
 
 
 @njit(cache=True)
 def grid_compact(S):
     """Rebuild the grid from the live edges (called when the entry store is full)."""
-    FN, GH, C = S[2], S[8], S[12]
+    FN, GH, C = S.FN, S.GH, S.C
     GH[:] = -1
     C[C_NE] = 0
     for n in range(C[C_NN]):
@@ -456,7 +466,7 @@ def grid_compact(S):
                 return
 
 
-def grow_grid(S: tuple) -> tuple:
+def grow_grid(S: Front) -> Front:
     """The front state with twice the grid's entry store, rebuilt from the live edges.
 
     An edge is registered in every cell of its bounding box, so where the front coarsens far
@@ -464,9 +474,9 @@ def grow_grid(S: tuple) -> tuple:
     fills up: the engine stops with ``STATUS_GRID_FULL`` and ``engine.advance`` grows the store
     and resumes (the step that filled it is complete but for its grid entries, which the
     rebuild adds)."""
-    GE = S[9]
-    S = S[:9] + (np.zeros((2 * GE.shape[0], GE.shape[1]), GE.dtype),) + S[10:]
-    S[12][C_STATUS] = STATUS_OK
+    GE = S.GE
+    S = S._replace(GE=np.zeros((2 * GE.shape[0], GE.shape[1]), GE.dtype))
+    S.C[C_STATUS] = STATUS_OK
     grid_compact(S)
     return S
 
@@ -474,7 +484,7 @@ def grow_grid(S: tuple) -> tuple:
 @njit(cache=True)
 def grid_query(S, x0, y0, x1, y1, out):
     """Collect the live front edges (their start nodes) whose cells meet the box; returns count."""
-    FN, GH, GE, GI, C, MARK = S[2], S[8], S[9], S[11], S[12], S[13]
+    FN, GH, GE, GI, C, MARK = S.FN, S.GH, S.GE, S.GI, S.C, S.MARK
     C[C_MARK] += 1
     mark = C[C_MARK]
     i0, i1, j0, j1 = _cell_range(S, x0, y0, x1, y1)

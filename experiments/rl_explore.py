@@ -1,6 +1,6 @@
 """What the RL exploration finds before any fine-tuning (the README's "Where RL stalls").
 
-    python docs/rl_explore.py [--episodes 24] [--domains 48] [--workers 2] [--weights sl.npz]
+    python experiments/rl_explore.py [--episodes 24] [--domains 48] [--workers 2] [--weights sl.npz]
 
 Takes the training domains of ``quadfront train rl`` (seed 1, the usable ones: valid, at most
 1500 quads, mean scaled Jacobian >= 0.75, no region split, as the trainer filters them),
@@ -11,7 +11,7 @@ Algorithm 2 keeps), the lowest over the episodes and their mean; the correlation
 fraction and R_fin over the episodes; and the share of episodes whose R_fin beats the
 noise-free mesh's.
 
-``--fit 20,40,19`` then fine-tunes the networks (``train_rl._fine_tune``) on the rows of those
+``--fit 20,40,19`` then fine-tunes the networks (``train_rl.fine_tune``) on the rows of those
 domains' best-R_fin episodes alone (``--lr``, ``--epochs``, ``--batch``, ``--sl-mix`` SL rows
 per row) and prints each domain's noise-free R_fin before, kept and after: can the
 fine-tuning copy a kept mesh at all? Nothing is written but a temporary weights file.
@@ -29,9 +29,10 @@ instead of sampling it (``train rl --explore greedy``).
 
 ``--counterfactual 200`` measures what one decision is worth. Per usable training domain it
 meshes the noise-free mesh and 200 counterfactual episodes, each the same front with one
-decision changed (``policy.sl.force_noise``: a candidate pi_a accepted is rejected, or the
-reverse, or pi_b's second most probable type goes first) and the rest decided by the
-networks as usual. It prints, per kind of change, how often the mesh changed and how often
+decision changed (the ``counterfactual`` policy this script registers: the learned kernel's
+public pieces, with candidate ``index`` at relax level 0 decided otherwise: a candidate pi_a
+accepted is rejected, or the reverse, or pi_b's second most probable type goes first) and the
+rest decided by the networks as usual. It prints, per kind of change, how often the mesh changed and how often
 it came out better (R_fin, EP fraction, and ``train_rl.local_reward`` within 2 element sizes
 of the changed vertex); then whether "better" can be predicted from the state the networks
 see: the ROC AUC of a small classifier trained on the other domains' decisions (five folds by
@@ -52,10 +53,76 @@ import concurrent.futures as cf
 import multiprocessing as mp
 
 import numpy as np
+from numba import njit
 
 from quadfront.learn import train_rl
 from quadfront.learn.data import family_of
-from quadfront.policy import net
+from quadfront.policy import learned, net, register
+
+COUNTERFACTUAL = "counterfactual"
+
+
+@njit(cache=True)
+def _forced(S, n, PR, buf, relax, W, X, change):
+    """The learned kernel's proposals (noise-free) with pi_a's verdict reversed (change 0)
+    or pi_b's second most probable type first (change 1)."""
+    out = X[3]
+    o2 = learned.accept_probabilities(S, n, buf, W, X)
+    if change == 0:
+        if o2[1] >= 0.5:
+            out[7] = 0.0
+            return 0
+    elif relax == 0 and o2[1] < 0.5:
+        out[7] = 0.0
+        return 0
+    out[7] = 1.0
+    probs = learned.type_probabilities(W, X).copy()
+    first = -1
+    if change == 1:
+        b1 = int(np.argmax(probs))
+        first = 0 if b1 != 0 else 1
+        for i in range(4):
+            if i != b1 and probs[i] > probs[first]:
+                first = i
+    return learned.type_rows(S, n, PR, buf, relax, W, X, probs, first, first >= 0)
+
+
+@njit(cache=True)
+def counterfactual_propose(S, n, PR, buf, relax, W, X):
+    """The learned propose kernel, but the relax-0 candidate number ``W[9][0]`` (counted over
+    the whole ``mesh`` call in ``W[9][2]``) is decided otherwise (``W[9][1]``: 0 pi_a's verdict
+    reversed, 1 pi_b's second most probable type first)."""
+    force = W[9]
+    change = -1
+    if relax == 0:
+        if force[2] == force[0]:
+            change = int(force[1])
+        force[2] += 1.0
+    if change < 0:
+        cnt = learned.net_propose(S, n, PR, buf, relax, W, X)
+    else:
+        cnt = _forced(S, n, PR, buf, relax, W, X, change)
+    if relax == 0:
+        learned.record(S, n, X, 0, X[3][7], PR, -1)
+    return cnt
+
+
+register(COUNTERFACTUAL, counterfactual_propose, learned.commit, bind=learned.binder("sl"),
+         doc="experiments/rl_explore.py: the learned kernel with one decision changed")
+
+
+def force(index: int, change: int) -> tuple:
+    """The extra array of a counterfactual episode (``train_rl.episode(extra=...)``): the
+    relax-0 candidate number ``index`` decided otherwise (``change`` 0 reverses pi_a's
+    verdict, 1 puts pi_b's second most probable type first)."""
+    return (np.array([float(index), float(change), 0.0]),)
+
+
+def counterfactual_episode(job: tuple) -> dict:
+    """``train_rl.episode`` of (path, domain, spec, seed, noise, index, change) with the
+    counterfactual policy (a module function, so the worker processes register it too)."""
+    *ep, index, change = job
+    return train_rl.episode(tuple(ep), policy=COUNTERFACTUAL, extra=force(index, change))
 
 
 def main() -> None:
@@ -131,14 +198,13 @@ def _heldout_episode(job: tuple) -> dict:
     """One held-out case meshed with the weights at ``path`` and noise (None: noise-free)."""
     from quadfront.bench.suites import heldout as cases
     from quadfront.meshing import mesh
-    from quadfront.policy.sl import seed_noise
 
     name, path, seed, noise = job
     c = cases(names=[name])[0]
-    seed_noise(int(seed))
+    learned.seed_noise(int(seed))
     try:
         m = mesh(c.domain, c.size, policy="sl", weights=net.load_weights(path).arrays(noise),
-                 seed_value=int(seed) % 2**31, validate=False)
+                 validate=False)
     except Exception as exc:  # noqa: BLE001 - counted as an invalid episode
         return {"name": name, "seed": seed, "valid": False, "error": str(exc)}
     r = m.report()
@@ -260,7 +326,7 @@ def null(a) -> None:
     from pathlib import Path
 
     from quadfront.bench.suites import heldout_names
-    sl = train_rl._sl_rows("")
+    sl = train_rl.load_sl_rows("")
     if sl is None:
         raise SystemExit("--null needs the SL dataset in the cache (`quadfront train data`)")
     alphas = train_rl.sl_alphas(sl)
@@ -289,7 +355,7 @@ def null(a) -> None:
                                       replace=False)
                     rows[f"x_{k}"], rows[f"y_{k}"] = sl[f"x_{k}"][pick], sl[f"y_{k}"][pick]
                 args = train_rl.Args(lr=a.lr, epochs=a.epochs, batch=a.batch, seed=a.seed + i)
-                layers, _ = train_rl._fine_tune(layers, rows, args, rnd, alphas)
+                layers, _ = train_rl.fine_tune(layers, rows, args, rnd, alphas)
             out = Path(tmp) / f"null{i}.npz"
             net.save_weights(out, layers, training={}, metrics={}, policy="rl")
             h, v = measure(ex, str(out))
@@ -310,8 +376,6 @@ CHANGES = ("accepted -> rejected", "rejected -> accepted", "second type first")
 
 
 def counterfactual(a, specs: list, rng: np.random.Generator) -> None:
-    from quadfront.policy.sl import force_noise
-
     targs = train_rl.Args()
     with cf.ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:
         base = list(ex.map(train_rl.episode, [(a.weights, d, s, 0, None, True)
@@ -322,9 +386,9 @@ def counterfactual(a, specs: list, rng: np.random.Generator) -> None:
             acc = b["rows"]["y_a"]
             for k in rng.choice(len(acc), min(a.counterfactual, len(acc)), replace=False):
                 change = int(rng.integers(0, 2)) if acc[k] else 0
-                jobs.append((a.weights, d, specs[d], 0, force_noise(int(k), change)))
+                jobs.append((a.weights, d, specs[d], 0, None, int(k), change))
                 meta.append((d, int(k), 2 if change else int(not acc[k])))
-        res = list(ex.map(train_rl.episode, jobs, chunksize=8))
+        res = list(ex.map(counterfactual_episode, jobs, chunksize=8))
     xs, kinds, doms, dv = [], [], [], []
     for (d, k, kind), r in zip(meta, res, strict=True):
         b = base[d]
@@ -404,13 +468,13 @@ def fit(doms: list[int], best_of: dict, base: list[dict], specs: list, a) -> Non
     rows = {k: np.concatenate(v) for k, v in parts.items()}
     alphas = None
     if a.sl_mix > 0:
-        sl = train_rl._sl_rows("")
+        sl = train_rl.load_sl_rows("")
         if sl is not None:
-            rows = train_rl._mix(rows, sl, a.sl_mix, np.random.default_rng(0))
+            rows = train_rl.mix_rows(rows, sl, a.sl_mix, np.random.default_rng(0))
             alphas = train_rl.sl_alphas(sl)
     args = train_rl.Args(lr=a.lr, epochs=a.epochs, batch=a.batch)
-    layers, counts = train_rl._fine_tune(net.load_weights(a.weights).layers(), rows, args, 1,
-                                         alphas)
+    layers, counts = train_rl.fine_tune(net.load_weights(a.weights).layers(), rows, args, 1,
+                                        alphas)
     print(f"fitted rows per network: {counts}")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "fit.npz"
