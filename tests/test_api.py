@@ -75,8 +75,8 @@ def test_mesh_a_path_and_a_domain(tmp_path: Path) -> None:
 
 
 def test_same_input_same_mesh() -> None:
-    a = quadfront.mesh(quadfront.examples.path("gear"), seed_value=1)
-    b = quadfront.mesh(quadfront.examples.path("gear"), seed_value=1)
+    a = quadfront.mesh(quadfront.examples.path("gear"))
+    b = quadfront.mesh(quadfront.examples.path("gear"))
     np.testing.assert_array_equal(a.points, b.points)
     np.testing.assert_array_equal(a.quads, b.quads)
 

@@ -111,7 +111,7 @@ def test_mesh_accepts_a_file_path_and_inline_wkt(capsys) -> None:
 
 
 def test_mesh_options_reach_the_mesher(capsys) -> None:
-    code, stdout, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "--seed", "3",
+    code, stdout, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE,
                             "--no-smooth", "--max-elements", "100000", "--json")
     assert code == 0, err
     assert json.loads(stdout)["size"] == pytest.approx(0.25)

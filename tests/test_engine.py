@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import quadfront as qf
-from quadfront.engine import advance as engine_advance
+import quadfront.engine.advance as engine_advance
 from quadfront.engine import front
 
 
@@ -55,3 +55,26 @@ def test_a_densely_traced_outline_is_meshed_by_the_front_not_the_step_bound():
     assert m.validate() == []
     assert m.info["fallbacks"].get("step_bound", 0) == 0
     assert m.quality()["sj_mean"] > 0.9
+
+
+def test_the_callback_sees_the_front_as_it_advances_and_changes_nothing():
+    """mesh(callback=...) reaches the advancing loop of each region: it pauses every
+    CALLBACK_EVERY steps and at the end, with the named front and the step count."""
+    from quadfront.engine.protocol import C_NQ, Front
+
+    path = qf.examples.path("two_regions")
+    plain = qf.mesh(path, policy="sl")
+    seen = []
+
+    def callback(S, step):
+        assert isinstance(S, Front)
+        seen.append((step, int(S.C[C_NQ])))
+
+    m = qf.mesh(path, policy="sl", callback=callback)
+    assert np.array_equal(m.quads, plain.quads) and np.array_equal(m.points, plain.points)
+    assert m.info == {**plain.info, "time_s": m.info["time_s"]}
+    steps = [s for s, _ in seen]
+    assert len(seen) > 2 and steps[0] == engine_advance.CALLBACK_EVERY
+    # two regions: the steps rise within each and restart for the second
+    assert sum(b < a for a, b in zip(steps, steps[1:])) == 1
+    assert sum(s for s, b in zip(steps, steps[1:] + [0]) if b < s) == m.info["steps"]

@@ -8,7 +8,7 @@ import pytest
 
 from quadfront.errors import WeightsError
 from quadfront.policy import net
-from quadfront.state import STATE_DIM
+from quadfront.policy.state import STATE_DIM
 
 
 def random_layers(rng, width=16, blocks=2):

@@ -8,7 +8,7 @@ import quadfront as qf
 from quadfront.learn.data import family_of, make_domain
 from quadfront.learn.train_rl import Store, episode
 from quadfront.policy.net import default_path, load_weights
-from quadfront.policy.sl import seed_noise
+from quadfront.policy.learned import Recording, seed_noise
 
 NOISE = (0.99, 0.05, 1e-4)
 
@@ -84,17 +84,16 @@ def test_tiny_rl_run_writes_weights_plot_and_resumes(tmp_path):
 
 
 def test_recorded_decisions_are_the_networks_own_and_do_not_change_the_mesh():
-    from quadfront.engine import record_decisions
     from quadfront.learn.train_rl import decision_rows
     from quadfront.policy.net import mlp_forward, softmax_inplace
 
     dom, size = _domain()
     w = load_weights(policy="sl")
     plain = qf.mesh(dom, size, policy="sl")
-    with record_decisions() as recs:
-        m = qf.mesh(dom, size, policy="sl", weights=w.arrays(None))
+    log = Recording(w.arrays(None))
+    m = qf.mesh(dom, size, policy="sl", weights=log)
     assert np.array_equal(m.quads, plain.quads) and np.allclose(m.points, plain.points)
-    rows = decision_rows(recs)
+    rows = decision_rows(log.rows())
     assert len(rows["y_a"]) >= len(rows["y_b"]) > 0.5 * m.report()["steps"]
     W = w.arrays(None)
     h, u, o = np.zeros(256), np.zeros(256), np.zeros(8)
@@ -116,9 +115,9 @@ def test_recorded_decisions_are_the_networks_own_and_do_not_change_the_mesh():
     close = [np.allclose(probs("c", x), y, atol=0.05) for x, y in zip(rows["x_c"], rows["y_c"])]
     assert np.mean(close) > 0.8
     assert set(np.unique(rows["y_b"])) <= {0, 1, 2, 3}
-    with record_decisions() as recs:
-        qf.mesh(dom, size)                          # the rules make no decision rows
-    assert recs == []
+    log = Recording(w.arrays(None))
+    qf.mesh(dom, size, weights=log)                 # the rules make no decision rows
+    assert log.rows() == []
 
 
 def test_store_keeps_decision_rows_across_a_checkpoint(tmp_path):
@@ -136,7 +135,6 @@ def test_store_keeps_decision_rows_across_a_checkpoint(tmp_path):
 
 
 def test_greedy_exploration_changes_only_close_calls():
-    from quadfront.engine import record_decisions
     from quadfront.learn.train_rl import decision_rows
 
     dom, size = _domain()
@@ -144,10 +142,10 @@ def test_greedy_exploration_changes_only_close_calls():
 
     def disagreement(noise, seed):
         seed_noise(seed)
-        with record_decisions() as recs:
-            m = qf.mesh(dom, size, policy="sl", weights=w.arrays(noise))
+        log = Recording(w.arrays(noise))
+        m = qf.mesh(dom, size, policy="sl", weights=log)
         assert m.validate() == []
-        rows = decision_rows(recs)
+        rows = decision_rows(log.rows())
         p = w.predict("a", rows["x_a"])
         return float(np.mean((p[:, 1] > p[:, 0]) != rows["y_a"].astype(bool)))
 
@@ -213,18 +211,30 @@ def test_tiny_rl_run_with_decision_rows(tmp_path, opts):
     assert m.validate() == []
 
 
-def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before():
-    from quadfront.engine import record_decisions
-    from quadfront.policy.sl import force_noise
+def _rl_explore():
+    import importlib.util
+    from pathlib import Path
 
+    spec = importlib.util.spec_from_file_location(
+        "rl_explore", Path(__file__).resolve().parents[1] / "experiments" / "rl_explore.py")
+    rl_explore = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rl_explore)
+    return rl_explore
+
+
+def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before():
+    """experiments/rl_explore.py --counterfactual: the policy the script registers (the learned
+    kernel's public pieces) changes one decision and keeps the ones before it."""
+    rl_explore = _rl_explore()
     dom, size = _domain()
     w = load_weights(policy="sl")
 
-    def run(noise):
-        with record_decisions() as recs:
-            m = qf.mesh(dom, size, policy="sl", weights=w.arrays(noise))
-        assert m.validate() == []
-        return m, np.concatenate(recs)
+    def run(extra):
+        log = Recording(w.arrays(None) + extra)
+        policy = rl_explore.COUNTERFACTUAL if extra else "sl"
+        m = qf.mesh(dom, size, policy=policy, weights=log)
+        assert m.validate() == [] and "whole_mesh_by_rules" not in m.info["fallbacks"]
+        return m, np.concatenate(log.rows())
 
     def candidate(r, k):
         """Row index of relax-0 candidate k in a recording, and the type it got (-1: none
@@ -233,15 +243,15 @@ def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before
         t = int(r[i + 1, 1]) if i + 1 < len(r) and r[i + 1, 0] == 1 else -1
         return i, t
 
-    base, rb = run(None)
-    same, rs = run(force_noise(10**9, 0))           # an index never reached: no change
+    base, rb = run(())
+    same, rs = run(rl_explore.force(10**9, 0))      # an index never reached: no change
     assert np.array_equal(same.quads, base.quads) and np.allclose(same.points, base.points)
     assert np.array_equal(rs, rb)
     acc = np.flatnonzero(rb[rb[:, 0] == 0, 1] == 1)
     changed, other_type = [], []
     for change in (0, 1):
         for k in acc[len(acc) // 3::max(1, len(acc) // 6)][:4]:
-            m, r = run(force_noise(int(k), change))
+            m, r = run(rl_explore.force(int(k), change))
             i, t = candidate(rb, int(k))
             assert np.array_equal(r[:i], rb[:i])            # the decisions before it are kept
             if change == 0:
@@ -259,18 +269,12 @@ def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before
 
 
 def test_a_logit_shift_moves_every_decision_alike(tmp_path):
-    """docs/rl_explore.py --shift: pi_a's accept margin and pi_b's type logits move by the
-    shift on every state, and the shifted networks still mesh validly (a different mesh)."""
-    import importlib.util
-    from pathlib import Path
-
+    """experiments/rl_explore.py --shift: pi_a's accept margin and pi_b's type logits move by
+    the shift on every state, and the shifted networks still mesh validly (a different mesh)."""
     from quadfront.policy.net import save_weights
-    from quadfront.state import STATE_DIM
+    from quadfront.policy.state import STATE_DIM
 
-    spec = importlib.util.spec_from_file_location(
-        "rl_explore", Path(__file__).resolve().parents[1] / "docs" / "rl_explore.py")
-    rl_explore = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(rl_explore)
+    rl_explore = _rl_explore()
     w = load_weights(policy="sl")
     db = np.array([0.0, 0.5, -0.25, 0.75])
     path = save_weights(tmp_path / "s.npz", rl_explore.shifted(w.layers(), 1.5, db), policy="rl")

@@ -383,7 +383,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
                  edge_splits=None, policy=None, callback=None):
     """Run the engine on one region with the bound ``policy`` (None: the rules); returns
     (new points (normalised), quads on local ids)."""
-    from .engine import advance
+    from .engine.advance import advance
     from .fallback import close_remaining
 
     ids = np.unique(np.concatenate(loops))
@@ -443,7 +443,7 @@ PATCH_SIZE_CELLS = 200   # size-field grid of a re-meshed patch (a few dozen see
 
 def _advance_patch(pts, lps, bnd, sizes, mx):
     """The engine on the hole of a removed patch (normalised coordinates)."""
-    from .engine import advance
+    from .engine.advance import advance
 
     e = max(64, int(4 * sum(len(lp) for lp in lps) ** 2 / 16))
     cell = 2.0 * float(np.median(sizes[np.concatenate(lps)]))
