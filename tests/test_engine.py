@@ -57,7 +57,7 @@ def test_a_densely_traced_outline_is_meshed_by_the_front_not_the_step_bound():
     assert m.quality()["sj_mean"] > 0.9
 
 
-def test_the_callback_sees_the_front_as_it_advances_and_changes_nothing():
+def test_the_callback_sees_the_front_as_it_advances_and_changes_nothing(monkeypatch):
     """mesh(callback=...) reaches the advancing loop of each region: it pauses every
     CALLBACK_EVERY steps and at the end, with the named front and the step count."""
     from quadfront.engine.protocol import C_NQ, Front
@@ -70,11 +70,12 @@ def test_the_callback_sees_the_front_as_it_advances_and_changes_nothing():
         assert isinstance(S, Front)
         seen.append((step, int(S.C[C_NQ])))
 
+    monkeypatch.setattr(engine_advance, "CALLBACK_EVERY", 50)
     m = qf.mesh(path, policy="sl", callback=callback)
     assert np.array_equal(m.quads, plain.quads) and np.array_equal(m.points, plain.points)
     assert m.info == {**plain.info, "time_s": m.info["time_s"]}
     steps = [s for s, _ in seen]
-    assert len(seen) > 2 and steps[0] == engine_advance.CALLBACK_EVERY
+    assert len(seen) > 4 and steps[0] == 50 and steps[1] == 100
     # two regions: the steps rise within each and restart for the second
     assert sum(b < a for a, b in zip(steps, steps[1:])) == 1
     assert sum(s for s, b in zip(steps, steps[1:] + [0]) if b < s) == m.info["steps"]

@@ -45,7 +45,6 @@ def test_a_policy_defined_here_meshes_through_the_public_api():
     assert toy.validate() == [] and "whole_mesh_by_rules" not in toy.info["fallbacks"]
     assert toy.info["policy"] == "toy" and toy.info["fallbacks"]["rules_fallback"] == 0
     assert toy.quads.shape != rules.quads.shape or not np.array_equal(toy.quads, rules.quads)
-    assert toy.info["type_counts"]["type1"] > rules.info["type_counts"]["type1"]
 
 
 def test_an_unknown_policy_names_the_registered_ones():

@@ -171,8 +171,7 @@ class PolicyWeights:
         ``noise`` is (eta, alpha, sigma2) of the RL exploration (paper eqs. 9-10):
         pi_a / pi_b probabilities become eta p + (1 - eta) Dir(alpha) and the action is
         sampled from them; pi_c / pi_d outputs get N(0, sigma2 I). A fourth entry > 0 takes
-        the most probable action of the noisy probabilities instead of sampling it; entries
-        4-6 change one decision of a noise-free run (``sl.force_noise``). None:
+        the most probable action of the noisy probabilities instead of sampling it. None:
         deterministic (most probable first, no noise), as ``quadfront mesh`` runs.
         """
         out: list[np.ndarray] = []
