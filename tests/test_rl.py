@@ -291,3 +291,18 @@ def test_a_logit_shift_moves_every_decision_alike(tmp_path):
     assert base.validate() == [] and m.validate() == []
     assert (m.quads.shape != base.quads.shape or m.points.shape != base.points.shape
             or not np.array_equal(m.quads, base.quads) or not np.allclose(m.points, base.points))
+
+
+def test_mix_rows_adds_the_asked_share_of_sl_rows_and_none_skips_them():
+    """The public pieces experiments/rl_explore.py --fit uses: ``mix_rows`` and ``load_sl_rows``."""
+    from quadfront.learn.train_rl import load_sl_rows, mix_rows
+
+    rng = np.random.default_rng(0)
+    rows = {f"{p}_{k}": np.arange(10 * (i + 1)) for i, k in enumerate("abcd") for p in "xy"}
+    sl = {f"{p}_{k}": -np.arange(100) - 1 for k in "abcd" for p in "xy"}
+    out = mix_rows(rows, sl, 0.5, rng)
+    for i, k in enumerate("abcd"):
+        n = 10 * (i + 1)
+        assert len(out[f"x_{k}"]) == n + n // 2 and (out[f"x_{k}"][n:] < 0).all()
+        assert np.array_equal(out[f"x_{k}"], out[f"y_{k}"])
+    assert load_sl_rows("none") is None
