@@ -149,7 +149,7 @@ def _make_run(kernel: int):
     return run
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _select(S, n, PR, cnt, relax, buf, q, nodes):
     """The best of the first ``cnt`` proposal rows the guard accepts (score times clearance
     factor at least ``THRESH[relax]``), or -1."""

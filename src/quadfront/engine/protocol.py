@@ -139,7 +139,7 @@ def commit(kernel, S, n, PR, best, W, X):
     raise NotImplementedError("a numba-only dispatch: call the policy's kernel directly")
 
 
-@overload(propose)
+@overload(propose, inline="always")
 def _propose(kernel, S, n, PR, buf, relax, W, X):
     fn = _kernel(kernel, 0)
 
@@ -148,7 +148,7 @@ def _propose(kernel, S, n, PR, buf, relax, W, X):
     return impl
 
 
-@overload(commit)
+@overload(commit, inline="always")
 def _commit(kernel, S, n, PR, best, W, X):
     fn = _kernel(kernel, 1)
 

@@ -81,7 +81,7 @@ def _check_small(S, loop):
         kill_loop(S, loop)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def try_close(S, loop, buf):
     """Close a loop of four edges by its quad when the guard accepts it."""
     P, FN, LP = S.P, S.FN, S.LP
@@ -119,7 +119,7 @@ def try_close(S, loop, buf):
 # ---------------------------------------------------------------- applying update types
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def apply(S, n, PR, i):
     """Apply proposal row i for reference node n (already accepted by the guard)."""
     t = int(PR[i, COL_TYPE])
@@ -163,7 +163,7 @@ def apply_update(S, n, t, x1, x2, qn, k):
         _connect(S, n, qn, k)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _type_one(S, n, x):
     """Type 1: the quad (P1l, P0, P1r, x); P0's node moves to the new vertex x."""
     FN, LP = S.FN, S.LP
@@ -177,7 +177,7 @@ def _type_one(S, n, x):
     LP[FN[n, LOOP], L_HEAD] = n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _type_right(S, n):
     """Type 2: the quad (P1l, P0, P1r, P2r) closes P0 and P1r."""
     FN, LP = S.FN, S.LP
@@ -197,7 +197,7 @@ def _type_right(S, n):
     _check_small(S, loop)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _type_left(S, n):
     """Type 3: the quad (P2l, P1l, P0, P1r) closes P1l and P0."""
     FN, LP = S.FN, S.LP
@@ -217,7 +217,7 @@ def _type_left(S, n):
     _check_small(S, loop)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _type_two(S, n, x1, x2):
     """Type 4: the quad (P0, P1r, x1, x2) on the edge P0-P1r; x2, x1 join the front."""
     FN, LP = S.FN, S.LP
@@ -243,7 +243,7 @@ def _type_two(S, n, x1, x2):
     touch_edge(S, r1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _snap(S, n, qn):
     """Type 5: type 1 whose new vertex is the front vertex of node qn (fronts meet)."""
     FN, LP = S.FN, S.LP
@@ -274,7 +274,7 @@ def _snap(S, n, qn):
         _merge_fix(S, q1, loop, qloop, LP[loop, L_COUNT] + LP[qloop, L_COUNT])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bridge(S, n, qa):
     """Type 6: type 4 whose new vertices are the front edge of node qa (a bridge)."""
     FN, LP = S.FN, S.LP
@@ -297,7 +297,7 @@ def _bridge(S, n, qa):
         _merge_fix(S, qb, loop, qloop, LP[loop, L_COUNT] + LP[qloop, L_COUNT])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _chain_nodes(S, first, verts, k, loop, backwards):
     """New front nodes on ``verts[1:k]`` after node ``first`` (from k - 1 down to 1 when
     ``backwards``), parity alternating; returns the last one, -1 on overflow."""
@@ -315,7 +315,7 @@ def _chain_nodes(S, first, verts, k, loop, backwards):
     return prevn
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _connect(S, n, qn, k):
     """Type 7: a chain of k edges from P0 to the front vertex of node qn splits or merges loops."""
     P, FN, LP, C = S.P, S.FN, S.LP, S.C

@@ -44,7 +44,7 @@ class Policy:
     doc: str = ""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def no_commit(S, n, PR, best, W, X):
     """The commit kernel of a policy that keeps no counters or records of its own."""
     return

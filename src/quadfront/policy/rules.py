@@ -172,14 +172,17 @@ def _put(PR, k, t, score, x1, y1, x2, y2, q, chain):
 @njit(cache=True)
 def rules_propose(S, n, PR, buf, relax):
     """Fill PR with scored proposals for reference node n, best first; return their number."""
-    P, FN, LP = S.P, S.FN, S.LP
+    P, FN, FANG, LP = S.P, S.FN, S.FANG, S.LP
     r1 = FN[n, NEXT]
+    r2 = FN[r1, NEXT]
     l1 = FN[n, PREV]
+    l2 = FN[l1, PREV]
     count = LP[FN[n, LOOP], L_COUNT]
     v0 = FN[n, V]
     x0, y0 = P[v0, 0], P[v0, 1]
     xr, yr = P[FN[r1, V], 0], P[FN[r1, V], 1]
     xl, yl = P[FN[l1, V], 0], P[FN[l1, V], 1]
+    th = FANG[n]
     er = math.hypot(xr - x0, yr - y0)
     el = math.hypot(xl - x0, yl - y0)
     ht = size_at(S, x0, y0)
@@ -189,27 +192,9 @@ def rules_propose(S, n, PR, buf, relax):
     q = np.empty((4, 2))
     nodes = np.empty(4, np.int64)
     fin = np.zeros(4, np.int64)
-    k = _type_one_rows(S, n, PR, 0, q, nodes, fin, ht, L, urx, ury)
-    if count >= 6:
-        k = _closing_rows(S, n, PR, k, q, nodes, fin, ht, count)
-    k = _type_two_rows(S, n, PR, k, q, nodes, fin, ht, er, urx, ury, relax)
-    k = _meeting_rows(S, n, PR, k, q, nodes, fin, ht, L, urx, ury, relax, buf)
-    _sort_rows(PR, k)
-    return k
+    k = 0
 
-
-@njit(cache=True)
-def _type_one_rows(S, n, PR, k, q, nodes, fin, ht, L, urx, ury):
-    """Type 1, quad (P1l, P0, P1r, X): the parallelogram point (near a right angle) and three
-    points on the bisector; rows from k, returns the new count."""
-    P, FN, FANG = S.P, S.FN, S.FANG
-    r1 = FN[n, NEXT]
-    l1 = FN[n, PREV]
-    v0 = FN[n, V]
-    x0, y0 = P[v0, 0], P[v0, 1]
-    xr, yr = P[FN[r1, V], 0], P[FN[r1, V], 1]
-    xl, yl = P[FN[l1, V], 0], P[FN[l1, V], 1]
-    th = FANG[n]
+    # type 1: quad (P1l, P0, P1r, X)
     if th < 175.0 * DEG:
         nodes[0] = l1
         nodes[1] = n
@@ -244,77 +229,53 @@ def _type_one_rows(S, n, PR, k, q, nodes, fin, ht, L, urx, ury):
             s = score_quad(S, q, nodes, fin, ht)
             if s > 0.0:
                 k = _put(PR, k, T_ONE, s, px, py, 0.0, 0.0, -1, 0)
-    return k
 
+    # types 2 and 3: close with existing vertices
+    if count >= 6:
+        xr2, yr2 = P[FN[r2, V], 0], P[FN[r2, V], 1]
+        q[0, 0] = xl
+        q[0, 1] = yl
+        q[1, 0] = x0
+        q[1, 1] = y0
+        q[2, 0] = xr
+        q[2, 1] = yr
+        q[3, 0] = xr2
+        q[3, 1] = yr2
+        nodes[0] = l1
+        nodes[1] = n
+        nodes[2] = r1
+        nodes[3] = r2
+        fin[:] = 0
+        fin[1] = 1
+        fin[2] = 1
+        s = score_quad(S, q, nodes, fin, ht)
+        if count == 6 and not _rest_convex(S, l2, l1, r2, FN[r2, NEXT]):
+            s *= 0.05
+        if s > 0.0:
+            k = _put(PR, k, T_RIGHT, s, 0.0, 0.0, 0.0, 0.0, -1, 0)
+        xl2, yl2 = P[FN[l2, V], 0], P[FN[l2, V], 1]
+        q[0, 0] = xl2
+        q[0, 1] = yl2
+        q[1, 0] = xl
+        q[1, 1] = yl
+        q[2, 0] = x0
+        q[2, 1] = y0
+        q[3, 0] = xr
+        q[3, 1] = yr
+        nodes[0] = l2
+        nodes[1] = l1
+        nodes[2] = n
+        nodes[3] = r1
+        fin[:] = 0
+        fin[1] = 1
+        fin[2] = 1
+        s = score_quad(S, q, nodes, fin, ht)
+        if count == 6 and not _rest_convex(S, l2, r1, r2, FN[r2, NEXT]):
+            s *= 0.05
+        if s > 0.0:
+            k = _put(PR, k, T_LEFT, s, 0.0, 0.0, 0.0, 0.0, -1, 0)
 
-@njit(cache=True)
-def _closing_rows(S, n, PR, k, q, nodes, fin, ht, count):
-    """Types 2 and 3: the quads (P1l, P0, P1r, P2r) and (P2l, P1l, P0, P1r) closing with
-    existing vertices (the loop has at least six edges); returns the new count."""
-    P, FN = S.P, S.FN
-    r1 = FN[n, NEXT]
-    r2 = FN[r1, NEXT]
-    l1 = FN[n, PREV]
-    l2 = FN[l1, PREV]
-    v0 = FN[n, V]
-    x0, y0 = P[v0, 0], P[v0, 1]
-    xr, yr = P[FN[r1, V], 0], P[FN[r1, V], 1]
-    xl, yl = P[FN[l1, V], 0], P[FN[l1, V], 1]
-    xr2, yr2 = P[FN[r2, V], 0], P[FN[r2, V], 1]
-    q[0, 0] = xl
-    q[0, 1] = yl
-    q[1, 0] = x0
-    q[1, 1] = y0
-    q[2, 0] = xr
-    q[2, 1] = yr
-    q[3, 0] = xr2
-    q[3, 1] = yr2
-    nodes[0] = l1
-    nodes[1] = n
-    nodes[2] = r1
-    nodes[3] = r2
-    fin[:] = 0
-    fin[1] = 1
-    fin[2] = 1
-    s = score_quad(S, q, nodes, fin, ht)
-    if count == 6 and not _rest_convex(S, l2, l1, r2, FN[r2, NEXT]):
-        s *= 0.05
-    if s > 0.0:
-        k = _put(PR, k, T_RIGHT, s, 0.0, 0.0, 0.0, 0.0, -1, 0)
-    xl2, yl2 = P[FN[l2, V], 0], P[FN[l2, V], 1]
-    q[0, 0] = xl2
-    q[0, 1] = yl2
-    q[1, 0] = xl
-    q[1, 1] = yl
-    q[2, 0] = x0
-    q[2, 1] = y0
-    q[3, 0] = xr
-    q[3, 1] = yr
-    nodes[0] = l2
-    nodes[1] = l1
-    nodes[2] = n
-    nodes[3] = r1
-    fin[:] = 0
-    fin[1] = 1
-    fin[2] = 1
-    s = score_quad(S, q, nodes, fin, ht)
-    if count == 6 and not _rest_convex(S, l2, r1, r2, FN[r2, NEXT]):
-        s *= 0.05
-    if s > 0.0:
-        k = _put(PR, k, T_LEFT, s, 0.0, 0.0, 0.0, 0.0, -1, 0)
-    return k
-
-
-@njit(cache=True)
-def _type_two_rows(S, n, PR, k, q, nodes, fin, ht, er, urx, ury, relax):
-    """Type 4, quad (P0, P1r, X1, X2) on the edge P0-P1r, at two heights (both inner angles
-    open, or at relax level 2); returns the new count."""
-    P, FN, FANG = S.P, S.FN, S.FANG
-    r1 = FN[n, NEXT]
-    v0 = FN[n, V]
-    x0, y0 = P[v0, 0], P[v0, 1]
-    xr, yr = P[FN[r1, V], 0], P[FN[r1, V], 1]
-    th = FANG[n]
+    # type 4: quad (P0, P1r, X1, X2) on the edge P0-P1r
     thr = FANG[r1]
     if (th > 100.0 * DEG and thr > 100.0 * DEG) or relax >= 2:
         a0 = min(0.5 * math.pi, 0.5 * th)
@@ -344,24 +305,8 @@ def _type_two_rows(S, n, PR, k, q, nodes, fin, ht, er, urx, ury, relax):
             s = score_quad(S, q, nodes, fin, ht)
             if s > 0.0:
                 k = _put(PR, k, T_TWO, s, x1, y1, x2, y2, -1, 0)
-    return k
 
-
-@njit(cache=True)
-def _meeting_rows(S, n, PR, k, q, nodes, fin, ht, L, urx, ury, relax, buf):
-    """Fronts meeting, for every front vertex Q within 1.9 L inside P0's wedge: type 5 (snap
-    onto Q), type 6 (bridge onto Q's edge), type 7 (a chain to Q, relax level >= 1); returns
-    the new count."""
-    P, FN, FANG = S.P, S.FN, S.FANG
-    r1 = FN[n, NEXT]
-    r2 = FN[r1, NEXT]
-    l1 = FN[n, PREV]
-    l2 = FN[l1, PREV]
-    v0 = FN[n, V]
-    x0, y0 = P[v0, 0], P[v0, 1]
-    xr, yr = P[FN[r1, V], 0], P[FN[r1, V], 1]
-    xl, yl = P[FN[l1, V], 0], P[FN[l1, V], 1]
-    th = FANG[n]
+    # fronts meeting: snaps onto existing front vertices, bridges, splits
     R = 1.9 * L
     m = grid_query(S, x0 - R, y0 - R, x0 + R, y0 + R, buf)
     for i in range(m):
@@ -430,12 +375,8 @@ def _meeting_rows(S, n, PR, k, q, nodes, fin, ht, L, urx, ury, relax, buf):
             ratio = dq / (kk * L)
             s = 0.5 * min(ratio, 1.0 / ratio)
             k = _put(PR, k, T_CONNECT, s, qx, qy, 0.0, 0.0, qn, kk)
-    return k
 
-
-@njit(cache=True)
-def _sort_rows(PR, k):
-    """The first k rows best first (insertion sort: a few dozen rows)."""
+    # best first (insertion sort: a few dozen rows)
     for i in range(1, k):
         j = i
         while j > 0 and PR[j, COL_SCORE] > PR[j - 1, COL_SCORE]:
@@ -444,9 +385,10 @@ def _sort_rows(PR, k):
                 PR[j, c] = PR[j - 1, c]
                 PR[j - 1, c] = t
             j -= 1
+    return k
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def propose(S, n, PR, buf, relax, W, X):
     """The rules' propose kernel of the engine protocol (no arrays of its own)."""
     return rules_propose(S, n, PR, buf, relax)
