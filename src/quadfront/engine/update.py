@@ -3,6 +3,10 @@
 ``apply_update`` changes the front by one update type (``protocol.T_*``) and records the
 quad; a split of one loop into two or a merge of two (types 5-7) relabels the smaller part
 (``_split_fix``, ``_merge_fix``), and a loop left with two edges is dropped.
+
+The per-type functions, ``apply`` and ``try_close`` are ``inline="always"``: compiled
+separately, each re-optimised the heap and grid code it calls, and the cold first mesh took
+a fifth longer (docs/internals.md, "Measured").
 """
 from __future__ import annotations
 
