@@ -213,13 +213,19 @@ def test_tiny_rl_run_with_decision_rows(tmp_path, opts):
 
 def _rl_explore():
     import importlib.util
+    import sys
     from pathlib import Path
 
+    if "rl_explore" in sys.modules:
+        return sys.modules["rl_explore"]
     spec = importlib.util.spec_from_file_location(
         "rl_explore", Path(__file__).resolve().parents[1] / "experiments" / "rl_explore.py")
     rl_explore = importlib.util.module_from_spec(spec)
+    # importable by name, as a script's __main__ is: numba's disk cache of the kernels it
+    # registers records their module and imports it when it loads them in a new process
+    sys.modules.setdefault("rl_explore", rl_explore)
     spec.loader.exec_module(rl_explore)
-    return rl_explore
+    return sys.modules["rl_explore"]
 
 
 def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before():
