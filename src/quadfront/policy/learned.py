@@ -118,7 +118,7 @@ def seed_noise(seed):
     np.random.seed(seed)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def accept_probabilities(S, n, buf, W, X):
     """pi_a's (reject, accept) probabilities for front node n, a view into X's outputs;
     the state vector of n is left in X[0] for the other networks."""
@@ -130,7 +130,7 @@ def accept_probabilities(S, n, buf, W, X):
     return o2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def type_probabilities(W, X):
     """pi_b's probabilities of types 1-4 for the state in X[0], a view into X's outputs."""
     x, h, u, out = X[0], X[1], X[2], X[3]
@@ -289,7 +289,7 @@ def record(S, n, X, kind, label, PR, i):
     RN[0] = k + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def propose(S, n, PR, buf, relax, W, X):
     """The learned propose kernel: ``net_propose``, pi_a's verdict at relax 0 logged."""
     cnt = net_propose(S, n, PR, buf, relax, W, X)
@@ -298,7 +298,7 @@ def propose(S, n, PR, buf, relax, W, X):
     return cnt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def commit(S, n, PR, best, W, X):
     """The accepted row: counted as ``rules_fallback`` when the rules proposed it, else logged."""
     if PR[best, COL_SRC] == SRC_RULES:
