@@ -1,5 +1,5 @@
 """The advancing-front engine's capacities: the front grid's entry store grows and the run
-resumes (engine.advance, front.grow_grid)."""
+resumes (engine.advance, front.grow_grid); the loop's callback hook."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import quadfront as qf
-from quadfront import front
+import quadfront.engine.advance as engine_advance
+from quadfront.engine import front
 
 
 @pytest.mark.parametrize("name,policy", [("square_hole", "rules"), ("gear", "rules"),
@@ -18,22 +19,22 @@ def test_a_full_grid_grows_and_the_run_resumes_to_the_same_mesh(monkeypatch, nam
     it and resumes, and the mesh is the one an ample store gives, bit for bit."""
     full = qf.mesh(qf.examples.path(name), policy=policy)
     assert full.validate() == []
-    make, grow = front.new_front_state, front.grow_grid
+    make, grow = front.new_front, front.grow_grid
     grown = []
 
     def small(*args, **kwargs):
         S = make(*args, **kwargs)
-        GE = S[9]
-        S = S[:9] + (np.zeros((max(64, GE.shape[0] // 16), GE.shape[1]), GE.dtype),) + S[10:]
+        GE = S.GE
+        S = S._replace(GE=np.zeros((max(64, GE.shape[0] // 16), GE.shape[1]), GE.dtype))
         front.grid_compact(S)      # consistent with the small store, or full at once
         return S
 
     def counted(S):
-        grown.append(S[9].shape[0])
+        grown.append(S.GE.shape[0])
         return grow(S)
 
-    monkeypatch.setattr(front, "new_front_state", small)
-    monkeypatch.setattr(front, "grow_grid", counted)
+    monkeypatch.setattr(engine_advance.F, "new_front", small)
+    monkeypatch.setattr(engine_advance.F, "grow_grid", counted)
     m = qf.mesh(qf.examples.path(name), policy=policy)
     assert grown
     assert m.validate() == []
@@ -54,3 +55,27 @@ def test_a_densely_traced_outline_is_meshed_by_the_front_not_the_step_bound():
     assert m.validate() == []
     assert m.info["fallbacks"].get("step_bound", 0) == 0
     assert m.quality()["sj_mean"] > 0.9
+
+
+def test_the_callback_sees_the_front_as_it_advances_and_changes_nothing(monkeypatch):
+    """mesh(callback=...) reaches the advancing loop of each region: it pauses every
+    CALLBACK_EVERY steps and at the end, with the named front and the step count."""
+    from quadfront.engine.protocol import C_NQ, Front
+
+    path = qf.examples.path("two_regions")
+    plain = qf.mesh(path, policy="sl")
+    seen = []
+
+    def callback(S, step):
+        assert isinstance(S, Front)
+        seen.append((step, int(S.C[C_NQ])))
+
+    monkeypatch.setattr(engine_advance, "CALLBACK_EVERY", 50)
+    m = qf.mesh(path, policy="sl", callback=callback)
+    assert np.array_equal(m.quads, plain.quads) and np.array_equal(m.points, plain.points)
+    assert m.info == {**plain.info, "time_s": m.info["time_s"]}
+    steps = [s for s, _ in seen]
+    assert len(seen) > 4 and steps[0] == 50 and steps[1] == 100
+    # two regions: the steps rise within each and restart for the second
+    assert sum(b < a for a, b in zip(steps, steps[1:])) == 1
+    assert sum(s for s, b in zip(steps, steps[1:] + [0]) if b < s) == m.info["steps"]

@@ -10,8 +10,11 @@ import quadfront
 from quadfront import topology
 from quadfront.engine import closure, splits
 from quadfront.improve import repatch
+from quadfront.policy import get as get_policy
 from quadfront.quality import per_quad_scaled_jacobian
 from quadfront.validate import check
+
+RULES = get_policy("rules").bind()
 
 
 def _quads_of(points, loops, res):
@@ -115,7 +118,7 @@ def test_improve_worst_removes_a_triangle_like_boundary_quad():
     pts, quads = _flat_boundary_pair()
     fixed = np.ones(len(pts), bool)
     region = np.zeros(len(quads), np.int32)
-    p2, q2, r2, done = repatch.improve_worst(pts, quads, region, fixed)
+    p2, q2, r2, done = repatch.improve_worst(pts, quads, region, fixed, RULES)
     assert done >= 1 and len(r2) == len(q2)
     assert check(p2, q2, Polygon(pts)) == []
     assert per_quad_scaled_jacobian(p2, q2).min() >= 0.3
@@ -160,7 +163,7 @@ def test_repatch_never_re_advances_a_long_hole(monkeypatch):
 
     monkeypatch.setattr(repatch, "advance_patch", advance_patch)
     assert 2 * n + 2 > repatch.REPATCH_MAX_LOOP
-    assert repatch._repatch(pts, quads, np.arange(n), fixed, len(pts)) is None
+    assert repatch._repatch(pts, quads, np.arange(n), fixed, len(pts), RULES) is None
     assert not calls
 
 
@@ -206,8 +209,8 @@ def test_improve_worst_by_squareness_re_advances_a_flat_strip():
     region = np.zeros(len(quads), np.int32)
     assert per_quad_scaled_jacobian(pts, quads).min() > 0.7
     assert per_quad_rs(pts, quads).min() < 0.2
-    assert repatch.improve_worst(pts, quads, region, fixed)[3] == 0
-    p2, q2, r2, done = repatch.improve_worst(pts, quads, region, fixed, key="rs")
+    assert repatch.improve_worst(pts, quads, region, fixed, RULES)[3] == 0
+    p2, q2, r2, done = repatch.improve_worst(pts, quads, region, fixed, RULES, key="rs")
     assert done == 1 and len(r2) == len(q2)
     used = np.unique(q2)
     assert check(p2[used], np.searchsorted(used, q2), box(0, 0, n - 1, n - 1)) == []
@@ -273,7 +276,7 @@ def test_cheap_close_remaining_closes_a_dart_and_refuses_what_needs_a_last_resor
     pts[10] = (1.35, 1.35)
     counts: dict = {}
     p2, q2, _ = closure.close_remaining(pts, quads, [np.array([5, 6, 10, 9])], boundary,
-                                         1.0, counts, cheap=True)
+                                         1.0, counts, policy=None, cheap=True)
     assert counts == {"untangle_close": 1}
     assert check(p2, q2, Polygon([(0, 0), (3, 0), (3, 3), (0, 3)])) == []
     # a 3 x 1 hole (eight edges) in a 5 x 3 block of cells: no hexagon, no own quad, so
@@ -285,7 +288,7 @@ def test_cheap_close_remaining_closes_a_dart_and_refuses_what_needs_a_last_resor
     hole = np.array([7, 8, 9, 10, 16, 15, 14, 13])
     with pytest.raises(MeshingError):
         closure.close_remaining(pts, quads, [hole], np.ones(24, np.int64), 1.0, {},
-                                cheap=True)
+                                policy=None, cheap=True)
 
 
 def test_window_holds_the_quads_within_the_rings():

@@ -10,15 +10,12 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = "quadfront"
 MAX_LINES = 600
-#: Edges of a circle another change removes (learn/replay.py imports learn/data.py's TeacherMesh
-#: and _parallel, data imports replay's replay_files): left out of the graph until it lands.
-#: Empty this at the merge; the tests below then hold for every edge.
-KNOWN_CIRCLE_EDGES = {("quadfront.learn.replay", "quadfront.learn.data")}
+#: Edges of a known circle left out of the graph (none: every edge counts).
+KNOWN_CIRCLE_EDGES: set[tuple[str, str]] = set()
 
 
 def _modules() -> dict[str, Path]:
@@ -153,7 +150,7 @@ def test_the_graph_sees_relative_absolute_and_function_level_imports() -> None:
     assert "quadfront.topology" in graph["quadfront.quality"]          # from .topology import
     assert "quadfront.domain" in graph["quadfront.bench.suites"]       # from quadfront.domain
     assert "quadfront.meshing" in graph["quadfront.bench.runner"]      # inside a function
-    assert "quadfront.front" in graph["quadfront.learn.replay"]        # from .. import front
+    assert "quadfront.engine.front" in graph["quadfront.learn.replay"]  # from ..engine import front
 
 
 def test_no_import_circle_between_modules() -> None:
@@ -172,9 +169,6 @@ def test_cycle_finder_names_the_circle() -> None:
     assert _cycles({"a": {"b"}, "b": set()}) == []
 
 
-@pytest.mark.xfail(strict=False, reason="still over 600 lines while they are being split: "
-                   "seeding.py, engine.py, fallback.py, layers.py, smoothing.py, "
-                   "learn/train_rl.py")
 def test_no_source_file_over_600_lines() -> None:
     big = {str(p.relative_to(SRC / PACKAGE)): n for p in sorted((SRC / PACKAGE).rglob("*.py"))
            if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_LINES}

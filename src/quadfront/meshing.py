@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,34 +15,31 @@ from . import quality as _quality
 from .errors import MeshingError, OptionError, SizeError
 from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
+from .policy import Bound, Names
+from .policy import get as get_policy
 from .seeding import Seeds, seed
 
-POLICIES = ("rules", "sl", "rl")
+POLICIES = Names()
+"""The registered policy names (``quadfront.policy.register``), a live view."""
 DEFAULT_POLICY = "rules"
+REPATCH_POLICY = "rules"
+"""The policy that re-advances the loops the front leaves and the patches the pipeline
+re-meshes (``engine.closure``, ``improve.repatch``), whatever policy meshed the region."""
 _WEIGHTS: dict = {}
 
 
-def policy_weights(policy: str, weights: Any = None):
-    """The engine's weight arrays for ``policy`` (None for the rules), loaded once.
+def policy_weights(policy: str, weights: Any = None) -> Bound:
+    """The policy ``policy`` bound to its weights (``quadfront.policy.Bound``), loaded once.
 
-    ``weights`` overrides the shipped file: a path to a weights ``.npz``, a
-    ``PolicyWeights``, or the engine tuple itself (``PolicyWeights.arrays(noise)``,
-    as the RL episodes pass it).
+    ``weights`` overrides the shipped file of a learned policy: a path to a weights ``.npz``,
+    a ``PolicyWeights``, the engine tuple itself (``PolicyWeights.arrays(noise)``, as the RL
+    episodes pass it) or a ``policy.learned.Recording`` of them; a policy without weights
+    ignores it.
     """
-    if policy == "rules":
-        return None
     if weights is not None:
-        from .policy.net import PolicyWeights, load_weights
-
-        if isinstance(weights, tuple):
-            return weights
-        if isinstance(weights, PolicyWeights):
-            return weights.arrays()
-        return load_weights(weights).arrays()
+        return get_policy(policy).bind(weights)
     if policy not in _WEIGHTS:
-        from .policy.net import load_weights
-
-        _WEIGHTS[policy] = load_weights(policy=policy).arrays()
+        _WEIGHTS[policy] = get_policy(policy).bind()
     return _WEIGHTS[policy]
 
 
@@ -122,17 +120,11 @@ def _check_options(size, policy, max_elements):
     return size
 
 
-def engine_frame(bounds) -> tuple[np.ndarray, float]:
-    """(center, scale) of the engine's coordinates: ``(x - center) / scale``, the domain's
-    bounding box centred at 0 with its larger side 1."""
-    xmin, ymin, xmax, ymax = bounds
-    return np.array([0.5 * (xmin + xmax), 0.5 * (ymin + ymax)]), max(xmax - xmin, ymax - ymin)
-
-
-def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY, seed_value: int = 0,
+def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
-         bl_on: str = "holes", weights: Any = None, cleanup: bool = True) -> Mesh:
+         bl_on: str = "holes", weights: Any = None, cleanup: bool = True,
+         callback: Callable[[Any, int], None] | None = None) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -140,26 +132,29 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     (default: 0.05 times the larger side of the bounding box). ``boundary_layers`` N > 0 adds N
     layers (first height ``bl_thickness``, default size / 10, growing by ``bl_growth``) along
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
-    ``weights`` (a learned policy only) replaces the shipped weights: a ``.npz`` path or a
-    ``PolicyWeights``. ``cleanup`` runs the topological clean-up of extraordinary points
-    (``quadfront.improve.cleanup``) after smoothing; ``smooth=False`` skips it too.
+    ``policy`` is a registered name (``quadfront.POLICIES``). ``weights`` (a learned policy
+    only) replaces the shipped weights: a ``.npz`` path or a ``PolicyWeights``. ``cleanup`` runs
+    the topological clean-up of extraordinary points (``quadfront.improve.cleanup``) after smoothing;
+    ``smooth=False`` skips it too. ``callback(front, step)`` is called by the advancing loop of
+    each region every ``engine.advance.CALLBACK_EVERY`` steps and at its end (``front`` the
+    ``engine.protocol.Front``, read-only; e.g. progress); the mesh does not depend on it.
     """
     from .improve import pipeline
 
     size = _check_options(size, policy, max_elements)
-    weights = policy_weights(policy, weights)
+    bound = policy_weights(policy, weights)
     check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()
     size = _element_size(size, dom.bounds)
     seeds = seed(dom, size, max_elements=max_elements)
-    center, scale = engine_frame(dom.bounds)
+    center, scale = _domain.unit_frame(dom.bounds)
     fallbacks: dict[str, int] = {}
     types: dict[str, int] = {}
-    points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, size, weights,
-                                                       fallbacks, types)
+    points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, size, bound,
+                                                       fallbacks, types, callback)
     pm = pipeline.PipelineMesh(points, quads, region, parent_edge, seeds.points, center, scale,
-                               fallbacks)
+                               fallbacks, policy_weights(REPATCH_POLICY))
     pm.compact()
     if smooth and len(pm.quads):
         pipeline.run(pm, cleanup=cleanup)
@@ -181,7 +176,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             # the guard's last word on a learned policy: its whole mesh is refused and the
             # rules policy meshes the domain instead (counted; seen only at the float limit,
             # e.g. a domain 1e-6 across at an offset of 1e7)
-            m = mesh(domain, size, policy="rules", seed_value=seed_value, smooth=smooth,
+            m = mesh(domain, size, policy="rules", smooth=smooth,
                      max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
                      bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
                      cleanup=cleanup)
@@ -203,7 +198,7 @@ def _element_size(size, bounds) -> float:
     return size
 
 
-def _mesh_regions(seeds, center, scale, size, weights, fallbacks, types):
+def _mesh_regions(seeds, center, scale, size, bound, fallbacks, types, callback=None):
     """Every region of the seeds meshed by the engine and the closures, in domain
     coordinates: (points (seeds first), quads, region per quad, parent_edge: split boundary
     edge -> its seed edge). ``fallbacks`` and ``types`` are counted into."""
@@ -220,7 +215,7 @@ def _mesh_regions(seeds, center, scale, size, weights, fallbacks, types):
                      for lp in loops for a, b in zip(lp, np.roll(lp, -1)))
         splits: dict[tuple[int, int], int] = {}
         newp, quads = _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared,
-                                   splits, weights)
+                                   splits, bound, callback)
         for (a, b), k in splits.items():
             mid = n_total + k
             parent_edge[(min(a, mid), max(a, mid))] = (min(a, b), max(a, b))
@@ -269,9 +264,10 @@ def _refused(m: Mesh, policy: str, reasons: list[str]) -> None:
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
-                 edge_splits=None, weights=None):
-    """Run the engine on one region; returns (new points (normalised), quads on local ids)."""
-    from .engine import advance
+                 edge_splits=None, policy=None, callback=None):
+    """Run the engine on one region with the bound ``policy`` (None: the rules); returns
+    (new points (normalised), quads on local ids)."""
+    from .engine.advance import advance
 
     ids = np.unique(np.concatenate(loops))
     local = {int(g): i for i, g in enumerate(ids)}
@@ -284,7 +280,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     cell = 2.0 * med
     boundary = np.ones(len(P), np.int64)
     res = advance(P, lp_local, boundary, expected_quads=expected, cell=cell, seed_size=sz,
-                  max_size=size_n, weights=weights)
+                  max_size=size_n, policy=policy or policy_weights("rules"), callback=callback)
     for k, v in res.fallbacks.items():
         fallbacks[k] = fallbacks.get(k, 0) + v
     for k, v in res.type_counts.items():
@@ -296,7 +292,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
             points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n,
-                                               fallbacks)
+                                               fallbacks, policy=policy_weights(REPATCH_POLICY))
             fallbacks["loops_closed_by_last_resort"] = \
                 fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
         except MeshingError:

@@ -31,9 +31,10 @@ __all__ = ["advance_patch", "close_remaining", "hexagon_split", "loop_sizes", "m
 
 
 def advance_patch(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
-                  sizes: np.ndarray, max_size: float, size_cells: int | None = None
+                  sizes: np.ndarray, max_size: float, policy, size_cells: int | None = None
                   ) -> EngineResult:
-    """The advancing loop (rules policy) on a hole left by removed quads, from a fresh start.
+    """The advancing loop with the bound ``policy`` on a hole left by removed quads, from a
+    fresh start.
 
     Normalised coordinates; ``sizes`` are the seed sizes of the loop vertices (``loop_sizes``).
     ``size_cells`` bounds the size-field grid (None: the engine's default, as for a region's
@@ -43,14 +44,14 @@ def advance_patch(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndar
     cell = 2.0 * float(np.median(sizes[np.concatenate(loops)]))
     extra = {} if size_cells is None else {"size_cells": size_cells}
     return advance(points, loops, boundary, expected_quads=e, cell=cell,
-                   seed_size=np.maximum(sizes, 1e-12), max_size=max_size, **extra)
+                   seed_size=np.maximum(sizes, 1e-12), max_size=max_size, policy=policy, **extra)
 
 
-def close_remaining(points, quads, remaining, boundary, max_size, counts, depth=0,
+def close_remaining(points, quads, remaining, boundary, max_size, counts, *, policy, depth=0,
                     cheap=False, size_cells=None):
     """Close every remaining loop; returns (points, quads, boundary). Raises MeshingError if
-    impossible. ``counts`` (closure name -> count) is updated; ``size_cells`` goes to every
-    re-advance (``advance_patch``).
+    impossible. ``counts`` (closure name -> count) is updated; every re-advance
+    (``advance_patch``) runs the bound ``policy`` with ``size_cells``.
 
     ``cheap``: only the closures of a loop by itself that leave good quads (``_close_small``
     with ``good_only``: hexagon split, own quad, hexagon merge); a loop they cannot close
@@ -77,7 +78,7 @@ def close_remaining(points, quads, remaining, boundary, max_size, counts, depth=
             sizes = loop_sizes(points, loops)
             keep = np.ones(len(quads), bool)
             keep[sel] = False
-            res = advance_patch(points, loops, boundary, sizes, max_size, size_cells)
+            res = advance_patch(points, loops, boundary, sizes, max_size, policy, size_cells)
             newp = res.points[len(points):]
             p2 = np.vstack([points, newp])
             b2 = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
@@ -86,7 +87,8 @@ def close_remaining(points, quads, remaining, boundary, max_size, counts, depth=
             if res.remaining:
                 try:
                     p2, q2, b2 = close_remaining(p2, q2, res.remaining, b2, max_size, counts,
-                                                 depth + 1, size_cells=size_cells)
+                                                 policy=policy, depth=depth + 1,
+                                                 size_cells=size_cells)
                 except MeshingError:
                     ok = False
             if ok:

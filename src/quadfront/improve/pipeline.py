@@ -19,13 +19,14 @@ normalised coordinates. Each step that changes the mesh counts itself in ``fallb
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .cleanup import reduce_eps
 from ..optimize import optimize_worst
-from .repatch import improve_worst
 from ..smoothing import smooth
+from .cleanup import reduce_eps
+from .repatch import improve_worst
 
 __all__ = ["PipelineMesh", "compact", "run"]
 
@@ -61,6 +62,7 @@ class PipelineMesh:
     center: np.ndarray         # the engine frame: normalised = (x - center) / scale
     scale: float
     fallbacks: dict
+    policy: Any                # bound policy of the re-meshed patches (``improve_worst``)
     cleanup_edits: dict = field(default_factory=dict)
     rs_raised: int = 0
 
@@ -104,7 +106,7 @@ def smooth_and_repatch(m: PipelineMesh) -> None:
     patched = 0
     for _pass in range(REPATCH_PASSES):
         pn, m.quads, m.region, done = improve_worst(m.normalised(), m.quads, m.region, m.fixed(),
-                                                    threshold=SJ_REPATCH)
+                                                    m.policy, threshold=SJ_REPATCH)
         if not done:
             break
         patched += done
@@ -143,7 +145,7 @@ def repatch_squareness(m: PipelineMesh) -> None:
     """The quads still far from square (a flat strip where a coarse edge meets fine quads):
     their patch re-advanced, kept when its worst R^s is better, then R^s raised again."""
     pn, m.quads, m.region, squared = improve_worst(m.normalised(), m.quads, m.region, m.fixed(),
-                                                   threshold=RS_REPATCH, key="rs")
+                                                   m.policy, threshold=RS_REPATCH, key="rs")
     if squared:
         m.fallbacks["squareness_repatch"] = squared
         m.add_points(pn)

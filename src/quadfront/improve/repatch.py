@@ -54,7 +54,7 @@ LADDER_FLAT = math.radians(150.0)
 
 
 def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fixed: np.ndarray,
-                  *, threshold: float = 0.3, max_patches: int = 2000, rings: int = 3,
+                  policy, *, threshold: float = 0.3, max_patches: int = 2000, rings: int = 3,
                   key: str = "sj"):
     """Re-mesh the patch around each quad whose scaled Jacobian is below ``threshold``.
 
@@ -78,7 +78,7 @@ def improve_worst(points: np.ndarray, quads: np.ndarray, region: np.ndarray, fix
     min(the old patch's, 0.3); not for quads a fixed corner keeps
     below the threshold, and for at most ``RS_PATCHES`` + 1 per 1000 quads.
     """
-    rp = _Repatcher(points, quads, region, fixed, threshold, key == "rs")
+    rp = _Repatcher(points, quads, region, fixed, threshold, key == "rs", policy)
     bad = rp.worst(max_patches)
     if not len(bad):
         return points, quads, region, 0
@@ -100,8 +100,9 @@ class _Repatcher:
     """One ``improve_worst`` pass: the mesh, its vertex -> quads index, the quads replaced or
     touched so far, the budgets of larger and relaxed patches, and the replacements."""
 
-    def __init__(self, points, quads, region, fixed, threshold, rs_key):
+    def __init__(self, points, quads, region, fixed, threshold, rs_key, policy):
         self.points, self.quads, self.region, self.fixed = points, quads, region, fixed
+        self.policy = policy
         self.threshold, self.rs_key = threshold, rs_key
         self.sj = per_quad_scaled_jacobian(points, quads)
         self.score = per_quad_rs(points, quads) if rs_key else self.sj
@@ -206,7 +207,8 @@ class _Repatcher:
             if _ring:
                 self.budget -= len(patch)
             verts = {int(v) for v in quads[patch].ravel()}
-            cand = _repatch(points, quads, patch, self.fixed, self.n, self.rs_key or relax_sj)
+            cand = _repatch(points, quads, patch, self.fixed, self.n, self.policy,
+                            self.rs_key or relax_sj)
             if cand is None:
                 continue
             if self.rs_key:
@@ -245,8 +247,9 @@ class _Repatcher:
         return points, quads, region, self.replaced
 
 
-def _repatch(points, quads, patch, fixed, n, relaxed=False):
-    """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance.
+def _repatch(points, quads, patch, fixed, n, policy, relaxed=False):
+    """Best re-mesh of the hole the quads ``patch`` leave: hexagon split or fresh advance
+    (with the bound ``policy``).
 
     ``relaxed``: the loops the fresh advance leaves are closed by their cheap closures
     (``close_remaining(cheap=True)``: hexagon split, own quad, hexagon merge; a candidate
@@ -271,7 +274,7 @@ def _repatch(points, quads, patch, fixed, n, relaxed=False):
     sizes = loop_sizes(points, [loop])
     try:
         res = advance_patch(points, [loop], fixed.astype(np.int64), sizes,
-                            float(sizes[loop].max()), PATCH_SIZE_CELLS)
+                            float(sizes[loop].max()), policy, PATCH_SIZE_CELLS)
     except Exception:  # a patch that cannot be re-advanced keeps its quads
         res = None
     done = None                        # (points, quads) of the hole, closed
@@ -286,7 +289,7 @@ def _repatch(points, quads, patch, fixed, n, relaxed=False):
         bnd[:n] = 1
         try:
             done = close_remaining(res.points, res.quads, res.remaining, bnd,
-                                   float(sizes[loop].max()), {}, cheap=True,
+                                   float(sizes[loop].max()), {}, policy=policy, cheap=True,
                                    size_cells=PATCH_SIZE_CELLS)[:2]
         except MeshingError:
             pass

@@ -316,7 +316,7 @@ def _single_loop(edges: list[tuple[int, int]]) -> np.ndarray | None:
 
 
 def _mesh_annulus(xy: np.ndarray, loops: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The advancing front (rules policy) on the annulus between a band and the rest of the
+    """The advancing front (the rules policy) on the annulus between a band and the rest of the
     mesh: ``loops`` (the outer CCW, the band's CW) are ids into ``xy`` covering all of it;
     returns the new points and the quads on ids into ``xy`` followed by them.
 
@@ -324,10 +324,13 @@ def _mesh_annulus(xy: np.ndarray, loops: list[np.ndarray]) -> tuple[np.ndarray, 
     shared curves: the loop closures, else the whole annulus split into quads by
     `engine.splits.region_split`; `MeshingError` when neither works.
     """
-    from ..engine import advance
-    from ..errors import MeshingError
+    from ..engine.advance import advance
     from ..engine.closure import close_remaining
     from ..engine.splits import region_split
+    from ..errors import MeshingError
+    from ..policy import get
+
+    rules = get("rules").bind()
 
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     center, scale = 0.5 * (lo + hi), float(max(hi - lo))
@@ -342,12 +345,13 @@ def _mesh_annulus(xy: np.ndarray, loops: list[np.ndarray]) -> tuple[np.ndarray, 
     expected = int(abs(area) / max(med, 1e-12) ** 2 * 1.5) + len(P)
     boundary = np.ones(len(P), np.int64)
     res = advance(P, loops, boundary, expected_quads=expected, cell=2.0 * med,
-                  seed_size=sizes, max_size=size)
+                  seed_size=sizes, max_size=size, policy=rules)
     points, quads = res.points, res.quads
     if res.remaining:
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
-            points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size, {})
+            points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size, {},
+                                               policy=rules)
         except MeshingError:
             whole = region_split(P, loops)
             if whole is None:
