@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadfront.arclength import cyclic_envelope, integral_inverse_size, thin
 from quadfront.domain import Domain
 from quadfront.errors import DomainError, SizeError
 from quadfront.geometry import polygon_area
@@ -447,7 +448,7 @@ class _Boundary:
         # ring to ring, so sweep again until nothing changes beyond the envelope's rounding.
         sharing = len(self.gv) > len(self.s_v)
         for _ in range(_GRADATION_SWEEPS):
-            env, noise = _cyclic_envelope(self.s_v[self.gv], t, ring_len, self.ring_of,
+            env, noise = cyclic_envelope(self.s_v[self.gv], t, ring_len, self.ring_of,
                                           self.start, self.count, GRADATION)
             new = self.s_v.copy()
             np.minimum.at(new, self.gv, env)
@@ -470,7 +471,7 @@ class _Boundary:
         g = SPATIAL_GRADATION
         for _ in range(2):
             s = self.s_v[self.gv]
-            keep = _thin(self.seglen, s, self.start, self.count)
+            keep = thin(self.seglen, s, self.start, self.count)
             idx = np.flatnonzero(keep)
             if len(idx) > 2_000_000:
                 return
@@ -501,7 +502,7 @@ class _Boundary:
         s0 = self.s_v[self.gv_ext]
         s1 = np.roll(s0, -1)
         self.s0, self.ds = s0, s1 - s0
-        self.phi = _integral_inverse_size(self.seglen_ext, s0, s1)
+        self.phi = integral_inverse_size(self.seglen_ext, s0, s1)
         self.phi_before = np.cumsum(self.phi) - self.phi
         o = self.owner
         self.chain_phi = self.phi_before[self.ce[o]] - self.phi_before[self.cs[o]]
@@ -587,53 +588,3 @@ class _Boundary:
             boundary_tag.update(dict.fromkeys(zip(lo[m].tolist(), hi[m].tolist()), name))
         return Seeds(points=points, loops=loops, corner=corner, size=size,
                      boundary_tag=boundary_tag)
-
-
-def _thin(seglen: np.ndarray, s: np.ndarray, start: np.ndarray, count: np.ndarray
-          ) -> np.ndarray:
-    """Ring vertices about half their size apart along each ring (every ring's first vertex
-    and every vertex after a gap of at least s / 2 since the last kept one)."""
-    keep = np.zeros(len(s), dtype=bool)
-    for a, n in zip(start.tolist(), count.tolist()):
-        acc = np.inf
-        for i in range(a, a + n):
-            if acc >= 0.5 * s[i]:
-                keep[i] = True
-                acc = 0.0
-            acc += seglen[i]
-    return keep
-
-
-def _integral_inverse_size(length: np.ndarray, s0: np.ndarray, s1: np.ndarray) -> np.ndarray:
-    """Integral of 1/s over segments where s runs linearly from s0 to s1: length / logmean."""
-    ratio = s1 / s0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        logmean = np.where(np.abs(ratio - 1) > 1e-9, (s1 - s0) / np.log(ratio), 0.5 * (s0 + s1))
-    return length / logmean
-
-
-def _cyclic_envelope(s: np.ndarray, t: np.ndarray, ring_len: np.ndarray, ring_of: np.ndarray,
-                     start: np.ndarray, count: np.ndarray, g: float) -> tuple[np.ndarray, float]:
-    """min_j s_j + g * d(i, j) over each ring, d the cyclic arc-length distance; and a bound
-    on its rounding error.
-
-    Each ring is tripled (t - L, t, t + L) so the two running minima of s - g t and s + g t see
-    both ways round; a per-ring offset larger than any in-ring range keeps the running minima
-    from leaking from one ring into the next.
-    """
-    m, nr = len(s), len(count)
-    local = np.arange(m) - start[ring_of]
-    pos = 3 * start[ring_of] + local + np.arange(3)[:, None] * count[ring_of]
-    t3 = np.empty(3 * m)
-    s3 = np.empty(3 * m)
-    r3 = np.empty(3 * m)
-    for k in range(3):
-        t3[pos[k]] = t + (k - 1) * ring_len[ring_of]
-        s3[pos[k]] = s
-        r3[pos[k]] = ring_of
-    big = 2 * (s.max() + 3 * g * ring_len.max())
-    fwd = np.minimum.accumulate(s3 - g * t3 + big * (nr - r3)) - big * (nr - r3) + g * t3
-    bwd = np.minimum.accumulate((s3 + g * t3 + big * r3)[::-1])[::-1] - big * r3 - g * t3
-    noise = 64 * np.finfo(float).eps * (big * (nr + 1) + 2 * g * ring_len.max())
-    # The exact envelope lies between min(s) and s; clipping keeps rounding from leaving it.
-    return np.clip(np.minimum(fwd, bwd)[pos[1]], s.min(), s), float(noise)

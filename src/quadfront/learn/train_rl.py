@@ -42,6 +42,7 @@ import numpy as np
 
 from ..policy import net as policy_net
 from .data import _parse, default_cache, family_of, make_domain
+from .rl_rows import Store, credited_rows, decision_rows, replay_entry
 
 #: salt of the validation domains' seed (never the training domains')
 VAL_SALT = 7919
@@ -190,146 +191,6 @@ def episode(job: tuple, policy: str = "sl", extra: tuple = ()) -> dict:
         if record and record[0]:
             out["rows"] = decision_rows(log.rows(), unit_frame(dom.bounds))
     return out
-
-
-def decision_rows(decisions: Sequence[np.ndarray],
-                  frame: tuple[np.ndarray, float] = (np.zeros(2), 1.0)) -> dict[str, np.ndarray]:
-    """Rows for pi_a .. pi_d from the learned policy's decision log (``learned.Recording``).
-
-    ``p_a`` .. ``p_d`` are the reference vertices, mapped out of the engine's coordinates by
-    ``frame`` (``domain.unit_frame``) into the domain's.
-    """
-    from ..policy.state import STATE_DIM
-
-    r = np.concatenate(decisions) if decisions else np.zeros((0, 8 + STATE_DIM))
-    x = r[:, 8:].astype(np.float32)
-    p = r[:, 6:8] * frame[1] + frame[0]
-    label = r[:, 1].astype(np.int8)
-    a, b = r[:, 0] == 0, r[:, 0] == 1
-    c, d = b & (label == 0), b & (label == 3)
-    return {"x_a": x[a], "y_a": label[a], "p_a": p[a], "x_b": x[b], "y_b": label[b], "p_b": p[b],
-            "x_c": x[c], "y_c": r[c, 2:4].astype(np.float32), "p_c": p[c],
-            "x_d": x[d], "y_d": r[d, 2:6].astype(np.float32), "p_d": p[d]}
-
-
-def local_reward(points: np.ndarray, quads: np.ndarray, xy: np.ndarray,
-                 radius: float) -> np.ndarray:
-    """The rewards of eqs. 11-12 restricted to a disc about each point of ``xy``.
-
-    Mean squareness R^s of the quads whose centroid is within ``radius``, times one minus
-    the EP fraction of the interior vertices within it; NaN where no quad is that close.
-    """
-    from ..quality import per_quad_rs
-    from ..topology import boundary_vertex_mask, valence
-
-    rs = per_quad_rs(points, quads)
-    cen = points[quads].mean(axis=1)
-    val = valence(quads, len(points))
-    inner = (val > 0) & ~boundary_vertex_mask(quads, len(points))
-    vp, vep = points[inner], (val[inner] != 4).astype(float)
-    out = np.full(len(xy), np.nan)
-    r2 = radius * radius
-    for i in range(0, len(xy), 256):
-        q = xy[i:i + 256]
-        near_q = ((q[:, None, :] - cen[None]) ** 2).sum(-1) < r2
-        near_v = ((q[:, None, :] - vp[None]) ** 2).sum(-1) < r2
-        nq, nv = near_q.sum(1), near_v.sum(1)
-        mean_rs = (near_q * rs).sum(1) / np.maximum(nq, 1)
-        ep = (near_v * vep).sum(1) / np.maximum(nv, 1)
-        out[i:i + 256] = np.where(nq > 0, mean_rs * (1.0 - ep), np.nan)
-    return out
-
-
-def credited_rows(rec: dict, base: dict, radius: float, margin: float) -> dict[str, np.ndarray]:
-    """The decisions of episode ``rec`` whose neighbourhood in its final mesh scores better
-    (``local_reward`` above ``margin`` more) than the same place in ``base``'s mesh (the
-    noise-free mesh of the same networks): ``--credit local``."""
-    m, b, rows = rec["mesh"], base["mesh"], rec["rows"]
-    out = {}
-    for k in ("a", "b", "c", "d"):
-        p = rows[f"p_{k}"]
-        adv = local_reward(m["points"], m["quads"], p, radius) \
-            - local_reward(b["points"], b["quads"], p, radius)
-        keep = np.nan_to_num(adv, nan=-1.0) > margin
-        for f in ("x", "y", "p"):
-            out[f"{f}_{k}"] = rows[f"{f}_{k}"][keep]
-    return out
-
-
-def replay_entry(job: tuple) -> dict[str, np.ndarray]:
-    """Rows for pi_a .. pi_d from a kept mesh (its ``mesh`` arrays), with a quality floor."""
-    from .teacher import TeacherMesh
-    from .replay import replay_mesh
-
-    entry, floor = job
-    t = TeacherMesh(info={}, **entry["mesh"])
-    rows, _ = replay_mesh(t, floor)
-    return rows
-
-
-# ---------------------------------------------------------------- the store
-
-
-class Store:
-    """Per domain, the ``k`` best meshes by R_fin that beat the domain's best when made."""
-
-    def __init__(self, k: int) -> None:
-        self.k = k
-        self.best: dict[int, float] = {}       # best R_fin so far per domain (the baseline first)
-        self.entries: dict[int, list[dict]] = {}
-
-    def offer(self, rec: dict) -> bool:
-        d = rec["dom"]
-        if not rec.get("valid") or rec["r_fin"] <= self.best.get(d, -np.inf):
-            return False
-        self.best[d] = rec["r_fin"]
-        lst = self.entries.setdefault(d, [])
-        lst.append(rec)
-        lst.sort(key=lambda e: -e["r_fin"])
-        del lst[self.k:]
-        return True
-
-    def all(self) -> list[dict]:
-        return [e for d in sorted(self.entries) for e in self.entries[d]]
-
-    def save(self, folder: Path) -> None:
-        from .teacher import TeacherMesh
-
-        tmp = folder.with_name(folder.name + ".tmp")
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
-        index = {"k": self.k, "best": {str(d): v for d, v in self.best.items()}, "entries": []}
-        for i, e in enumerate(self.all()):
-            TeacherMesh(info={}, **e["mesh"]).save(tmp / f"{i:05d}.npz")
-            if "rows" in e:
-                np.savez(tmp / f"{i:05d}-rows.npz", **e["rows"])
-            index["entries"].append({key: v for key, v in e.items() if key not in ("mesh", "rows")}
-                                    | {"file": f"{i:05d}.npz"})
-        (tmp / "index.json").write_text(json.dumps(index))
-        shutil.rmtree(folder, ignore_errors=True)
-        tmp.rename(folder)
-
-    @classmethod
-    def load(cls, folder: Path) -> Store:
-        from .teacher import TeacherMesh
-
-        index = json.loads((folder / "index.json").read_text())
-        s = cls(index["k"])
-        s.best = {int(d): v for d, v in index["best"].items()}
-        for e in index["entries"]:
-            rows = folder / e["file"].replace(".npz", "-rows.npz")
-            if rows.exists():
-                with np.load(rows) as z:
-                    e["rows"] = {k: z[k] for k in z.files}
-            t = TeacherMesh.load(folder / e.pop("file"))
-            e["mesh"] = {"points": t.points, "quads": t.quads, "region": t.region,
-                         "n_seeds": t.n_seeds, "loops": t.loops, "seed_size": t.seed_size,
-                         "size": t.size}
-            s.entries.setdefault(e["dom"], []).append(e)
-        return s
-
-
-# ---------------------------------------------------------------- the loop
 
 
 def usable(rec: dict, args: Args) -> bool:
@@ -499,34 +360,7 @@ def run(args: Args) -> dict:
     state: dict = {}
     base: dict[int, dict] = {}          # --credit local: the current networks' noise-free meshes
     try:
-        if args.resume and state_file.exists() and cur.exists():
-            state = json.loads(state_file.read_text())
-            store = Store.load(ck / "store")
-            print(f"resuming {ck}: {state['round']} rounds done")
-        else:
-            shutil.copyfile(sl_path, cur)
-            tr, va = evaluate(cur)
-            keep = [usable(r, args) for r in tr]
-            vkeep = [usable(r, args) for r in va]
-            base.update({r["dom"]: r for r, k in zip(tr, keep, strict=True) if k})
-            va = [r for r, k in zip(va, vkeep, strict=True) if k]
-            store = Store(args.top_k)
-            for r, k in zip(tr, keep, strict=True):
-                if k:
-                    store.best[r["dom"]] = r["r_fin"]   # the SL mesh is the bar to beat
-            hist0 = {"round": 0, "train": _summary([r for r, k in zip(tr, keep, strict=True) if k]),
-                     "val": _summary(va),
-                     "store_r_fin": float(np.mean(list(store.best.values()))), "kept": 0,
-                     "episodes": 0, "time_s": time.perf_counter() - t_start}
-            state = {"round": 0, "domains": [d for d, k in enumerate(keep) if k],
-                     "val_domains": [d for d, k in enumerate(vkeep) if k],
-                     "history": [hist0], "best_val": None, "best_round": 0,
-                     "sl_val": hist0["val"]["r_fin"],
-                     "args": asdict(args), "sl": str(sl_path)}
-            shutil.copyfile(cur, best_file)
-            store.save(ck / "store")
-            state_file.write_text(json.dumps(state))
-            _print_round(hist0)
+        state, store = _start(args, evaluate, cur, sl_path, ck, base, t_start)
         doms = state["domains"]
         print(f"training domains: {len(doms)} of {args.domains} "
               f"(families {sorted({train_specs[d][0] for d in doms})}); validation: "
@@ -541,29 +375,8 @@ def run(args: Args) -> dict:
                     for d in doms for _ in range(args.episodes)]
             recs = run_jobs(jobs, f"round {rnd} episodes")
             kept = sum(store.offer(r) for r in recs)
-            entries = store.all() if args.credit == "mesh" else []
-            for e in entries:
-                if "rows" in e:             # --rows decisions: the episode's own
-                    rows_cache[id(e)] = e["rows"]
-            todo = [e for e in entries if id(e) not in rows_cache]
-            jobs_r = [(e, args.floor) for e in todo]
-            for e, rows in zip(todo, pool.map(replay_entry, jobs_r, chunksize=1), strict=True):
-                rows_cache[id(e)] = rows
-            live = {id(e) for e in entries}
-            for key in [k for k in rows_cache if k not in live]:
-                del rows_cache[key]
-            if args.credit == "local":
-                if not base:                # resumed: the current networks' noise-free meshes
-                    base.update({r["dom"]: r for r in run_jobs(
-                        [(str(cur), d, train_specs[d], 0, None) for d in doms], "eval")
-                        if r.get("valid")})
-                parts = [credited_rows(r, base[r["dom"]], args.radius * r["mesh"]["size"],
-                                       args.margin)
-                         for r in recs if r.get("valid") and r["dom"] in base]
-            else:
-                parts = [rows_cache[id(e)] for e in entries]
-            merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} \
-                if parts else {}
+            merged = _round_rows(args, recs, store, rows_cache, base, pool, run_jobs, cur,
+                                 train_specs, doms)
             layers = policy_net.load_weights(cur).layers()
             if merged and sl_rows is not None:
                 merged = mix_rows(merged, sl_rows, args.sl_mix,
@@ -596,6 +409,78 @@ def run(args: Args) -> dict:
                 break
     finally:
         pool.shutdown(cancel_futures=True)
+    _export(args, state, ck, best_file, out)
+    return state
+
+
+def _start(args: Args, evaluate, cur: Path, sl_path: Path, ck: Path, base: dict,
+           t_start: float) -> tuple[dict, Store]:
+    """The run's state and store: resumed from the checkpoint ``ck``, or round 0 (the SL
+    networks evaluated, their meshes the bar each domain's store must beat)."""
+    state_file, best_file = ck / "state.json", ck / "best.npz"
+    if args.resume and state_file.exists() and cur.exists():
+        state = json.loads(state_file.read_text())
+        store = Store.load(ck / "store")
+        print(f"resuming {ck}: {state['round']} rounds done")
+    else:
+        shutil.copyfile(sl_path, cur)
+        tr, va = evaluate(cur)
+        keep = [usable(r, args) for r in tr]
+        vkeep = [usable(r, args) for r in va]
+        base.update({r["dom"]: r for r, k in zip(tr, keep, strict=True) if k})
+        va = [r for r, k in zip(va, vkeep, strict=True) if k]
+        store = Store(args.top_k)
+        for r, k in zip(tr, keep, strict=True):
+            if k:
+                store.best[r["dom"]] = r["r_fin"]   # the SL mesh is the bar to beat
+        hist0 = {"round": 0, "train": _summary([r for r, k in zip(tr, keep, strict=True) if k]),
+                 "val": _summary(va),
+                 "store_r_fin": float(np.mean(list(store.best.values()))), "kept": 0,
+                 "episodes": 0, "time_s": time.perf_counter() - t_start}
+        state = {"round": 0, "domains": [d for d, k in enumerate(keep) if k],
+                 "val_domains": [d for d, k in enumerate(vkeep) if k],
+                 "history": [hist0], "best_val": None, "best_round": 0,
+                 "sl_val": hist0["val"]["r_fin"],
+                 "args": asdict(args), "sl": str(sl_path)}
+        shutil.copyfile(cur, best_file)
+        store.save(ck / "store")
+        state_file.write_text(json.dumps(state))
+        _print_round(hist0)
+    return state, store
+
+
+def _round_rows(args: Args, recs: list, store: Store, rows_cache: dict, base: dict, pool,
+                run_jobs, cur: Path, train_specs: list, doms: list) -> dict:
+    """The rows a round fine-tunes on: the kept meshes' (replayed, or their own decisions
+    with ``--rows decisions``), or the episodes' credited decisions (``--credit local``)."""
+    entries = store.all() if args.credit == "mesh" else []
+    for e in entries:
+        if "rows" in e:             # --rows decisions: the episode's own
+            rows_cache[id(e)] = e["rows"]
+    todo = [e for e in entries if id(e) not in rows_cache]
+    jobs_r = [(e, args.floor) for e in todo]
+    for e, rows in zip(todo, pool.map(replay_entry, jobs_r, chunksize=1), strict=True):
+        rows_cache[id(e)] = rows
+    live = {id(e) for e in entries}
+    for key in [k for k in rows_cache if k not in live]:
+        del rows_cache[key]
+    if args.credit == "local":
+        if not base:                # resumed: the current networks' noise-free meshes
+            base.update({r["dom"]: r for r in run_jobs(
+                [(str(cur), d, train_specs[d], 0, None) for d in doms], "eval")
+                if r.get("valid")})
+        parts = [credited_rows(r, base[r["dom"]], args.radius * r["mesh"]["size"],
+                               args.margin)
+                 for r in recs if r.get("valid") and r["dom"] in base]
+    else:
+        parts = [rows_cache[id(e)] for e in entries]
+    merged = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]} \
+        if parts else {}
+    return merged
+
+
+def _export(args: Args, state: dict, ck: Path, best_file: Path, out: Path) -> None:
+    """The best round's weights to ``out`` with the run's history, and the plot."""
     plot = Path(args.plot) if args.plot else ck / "rl-rounds.png"
     _plot(state["history"], plot)
     w = policy_net.load_weights(best_file)
@@ -611,7 +496,6 @@ def run(args: Args) -> dict:
                f"best fine-tuned round {state['best_round']}: validation R_fin {best:.4f} vs "
                f"SL {sl_val:.4f} ({'beats' if best > sl_val else 'does not beat'} SL)")
     print(f"weights: {out} ({verdict}); plot: {plot}; checkpoint: {ck}")
-    return state
 
 
 def _print_round(h: dict) -> None:
