@@ -78,6 +78,25 @@ def test_mesh_summary_is_one_line(capsys, tmp_path: Path) -> None:
     assert err == ""
 
 
+def test_mesh_progress_counts_every_region_and_changes_nothing(capsys, tmp_path: Path) -> None:
+    """--progress reports, through the loop's callback, the quads the front made in all
+    regions (the last report is their sum: the type counts of the JSON); same mesh without."""
+    a, b = tmp_path / "a.vtu", tmp_path / "b.vtu"
+    code, out, err = run(capsys, "mesh", "two_regions", "--size", "0.05", "-o", a, "--json",
+                         "--progress")
+    assert code == 0, err
+    reports = re.findall(r"advancing front: (\d+) quads", err)
+    assert len(reports) >= 2
+    steps = json.loads(out)["type_counts"]
+    front_quads = sum(v for k, v in steps.items() if k not in ("split",))
+    assert int(reports[-1]) == front_quads
+    assert [int(r) for r in reports] == sorted(int(r) for r in reports)
+    assert main(["mesh", "two_regions", "--size", "0.05", "-o", str(b)]) == 0
+    capsys.readouterr()
+    (pa, qa, _), (pb, qb, _) = io.read(a), io.read(b)
+    assert np.array_equal(pa, pb) and np.array_equal(qa, qb)
+
+
 def test_mesh_json_has_the_contract_keys(capsys) -> None:
     code, stdout, err = run(capsys, "mesh", "two_regions", "--json")
     assert code == 0, err

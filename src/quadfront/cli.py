@@ -116,6 +116,8 @@ def _parser() -> _Parser:
     p.add_argument("--plot", metavar="PNG", help="also draw the mesh into this PNG file")
     p.add_argument("--color", choices=_COLORS, help="colour the faces of the plot")
     p.add_argument("--json", action="store_true", help="print one JSON object instead")
+    p.add_argument("--progress", action="store_true",
+                   help="report the advancing front's quads on stderr as it goes")
     p.add_argument("--no-smooth", action="store_true", help="skip the final smoothing")
     p.add_argument("--no-cleanup", action="store_true",
                    help="skip the topological clean-up of extraordinary points")
@@ -167,6 +169,24 @@ def _number(text: str) -> float:
 # --- commands ----------------------------------------------------------------------------------
 
 
+def _progress():
+    """``callback(front, step)`` for ``--progress``: the quads the front has made, on one
+    stderr line (each region's loop calls it every few hundred steps and at its end)."""
+    from quadfront.engine.protocol import C_NQ
+
+    finished: dict[int, int] = {}            # each region's front (its quad array) -> quads
+    held = []                                # those arrays, so no id is reused
+
+    def report(front, step: int) -> None:
+        if id(front.Q) not in finished:
+            held.append(front.Q)
+        finished[id(front.Q)] = int(front.C[C_NQ])
+        print(f"\radvancing front: {sum(finished.values())} quads", end="", file=sys.stderr,
+              flush=True)
+
+    return report
+
+
 def _cmd_mesh(args: argparse.Namespace) -> int:
     from quadfront.io import check_extension
     from quadfront.meshing import mesh
@@ -182,7 +202,10 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
              smooth=not args.no_smooth, cleanup=not args.no_cleanup,
              max_elements=args.max_elements,
              boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
-             bl_growth=args.bl_growth, bl_on=args.bl_on)
+             bl_growth=args.bl_growth, bl_on=args.bl_on,
+             callback=_progress() if args.progress else None)
+    if args.progress:
+        print(file=sys.stderr)
 
     written: list[Path] = []
     try:
