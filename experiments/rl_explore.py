@@ -33,7 +33,7 @@ decision changed (the ``counterfactual`` policy this script registers: the learn
 public pieces, with candidate ``index`` at relax level 0 decided otherwise: a candidate pi_a
 accepted is rejected, or the reverse, or pi_b's second most probable type goes first) and the
 rest decided by the networks as usual. It prints, per kind of change, how often the mesh changed and how often
-it came out better (R_fin, EP fraction, and ``train_rl.local_reward`` within 2 element sizes
+it came out better (R_fin, EP fraction, and ``rl_rows.local_reward`` within 2 element sizes
 of the changed vertex); then whether "better" can be predicted from the state the networks
 see: the ROC AUC of a small classifier trained on the other domains' decisions (five folds by
 domain; 0.5 is chance). A policy can only learn the part of a decision's worth its state
@@ -55,7 +55,7 @@ import multiprocessing as mp
 import numpy as np
 from numba import njit
 
-from quadfront.learn import train_rl
+from quadfront.learn import rl_rows, train_rl
 from quadfront.learn.data import family_of
 from quadfront.policy import learned, net, register
 
@@ -246,9 +246,9 @@ def heldout(a, noise: tuple, rng: np.random.Generator) -> None:
           f"{100 * r[:, 4].mean():.0f} %")
 
 
-def _summary(recs: list[dict]) -> tuple[float, float, float]:
+def summary(recs: list[dict]) -> tuple[float, float, float]:
     """Mean EP fraction, scaled Jacobian and R_fin of the valid records (held-out records
-    carry no fallback counts, so not ``train_rl._summary``)."""
+    carry no fallback counts, so not ``train_rl.summary``)."""
     ok = [r for r in recs if r.get("valid")]
     return (float(np.mean([r["ep_frac"] for r in ok])), float(np.mean([r["sj_mean"] for r in ok])),
             float(np.mean([r["r_fin"] for r in ok])))
@@ -296,7 +296,7 @@ def shift(a) -> None:
             h = list(ex.map(_heldout_episode, [(n, path, 0, None) for n in names], chunksize=1))
             v = list(ex.map(train_rl.episode, [(path, d, vspecs[d], 0, None) for d in vdoms],
                             chunksize=1))
-            return _summary(h), _summary(v)
+            return summary(h), summary(v)
 
         h0, v0 = measure(a.weights)
         print(f"SL: held-out EP {100 * h0[0]:.2f} % SJ {h0[1]:.3f} R_fin {h0[2]:.3f}; validation "
@@ -336,7 +336,7 @@ def null(a) -> None:
         h = list(ex.map(_heldout_episode, [(n, path, 0, None) for n in names], chunksize=1))
         v = list(ex.map(train_rl.episode, [(path, d, vspecs[d], 0, None) for d in vdoms],
                         chunksize=1))
-        return _summary(h), _summary(v)
+        return summary(h), summary(v)
 
     res = []
     with tempfile.TemporaryDirectory() as tmp, \
@@ -395,8 +395,8 @@ def counterfactual(a, specs: list, rng: np.random.Generator) -> None:
         if not r.get("valid"):
             continue
         p, h = b["rows"]["p_a"][k:k + 1], 2.0 * b["mesh"]["size"]
-        loc = (train_rl.local_reward(r["mesh"]["points"], r["mesh"]["quads"], p, h)
-               - train_rl.local_reward(b["mesh"]["points"], b["mesh"]["quads"], p, h))[0]
+        loc = (rl_rows.local_reward(r["mesh"]["points"], r["mesh"]["quads"], p, h)
+               - rl_rows.local_reward(b["mesh"]["points"], b["mesh"]["quads"], p, h))[0]
         rp, bp = r["mesh"]["points"], b["mesh"]["points"]
         changed = not (np.array_equal(r["mesh"]["quads"], b["mesh"]["quads"])
                        and rp.shape == bp.shape and np.allclose(rp, bp))
@@ -463,7 +463,7 @@ def fit(doms: list[int], best_of: dict, base: list[dict], specs: list, a) -> Non
     for d in doms:
         if d not in best_of:
             raise SystemExit(f"domain {d} is not a usable training domain")
-        for k, v in train_rl.replay_entry((best_of[d], train_rl.Args.floor)).items():
+        for k, v in rl_rows.replay_entry((best_of[d], train_rl.Args.floor)).items():
             parts.setdefault(k, []).append(v)
     rows = {k: np.concatenate(v) for k, v in parts.items()}
     alphas = None

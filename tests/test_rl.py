@@ -6,7 +6,8 @@ import pytest
 
 import quadfront as qf
 from quadfront.learn.data import family_of, make_domain
-from quadfront.learn.train_rl import Store, episode
+from quadfront.learn.rl_rows import Store
+from quadfront.learn.train_rl import episode
 from quadfront.policy.net import default_path, load_weights
 from quadfront.policy.learned import Recording, seed_noise
 
@@ -84,7 +85,7 @@ def test_tiny_rl_run_writes_weights_plot_and_resumes(tmp_path):
 
 
 def test_recorded_decisions_are_the_networks_own_and_do_not_change_the_mesh():
-    from quadfront.learn.train_rl import decision_rows
+    from quadfront.learn.rl_rows import decision_rows
     from quadfront.policy.net import mlp_forward, softmax_inplace
 
     dom, size = _domain()
@@ -135,7 +136,7 @@ def test_store_keeps_decision_rows_across_a_checkpoint(tmp_path):
 
 
 def test_greedy_exploration_changes_only_close_calls():
-    from quadfront.learn.train_rl import decision_rows
+    from quadfront.learn.rl_rows import decision_rows
 
     dom, size = _domain()
     w = load_weights(policy="sl")
@@ -156,7 +157,7 @@ def test_greedy_exploration_changes_only_close_calls():
 
 
 def test_local_reward_sees_an_ep_and_a_bad_quad_only_nearby():
-    from quadfront.learn.train_rl import local_reward
+    from quadfront.learn.rl_rows import local_reward
 
     # a 6 x 6 grid of unit squares: every interior vertex regular, every quad square
     n = 7
@@ -174,7 +175,7 @@ def test_local_reward_sees_an_ep_and_a_bad_quad_only_nearby():
 
 
 def test_local_credit_keeps_decisions_where_the_episode_beat_the_base_mesh():
-    from quadfront.learn.train_rl import credited_rows, local_reward
+    from quadfront.learn.rl_rows import credited_rows, local_reward
 
     spec = (family_of(1, 0), 1, 0)
     w = str(default_path("sl"))

@@ -207,7 +207,8 @@ def sl_alphas(sl_rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {k: class_weights(sl_rows[f"y_{k}"], n) for k, n in (("a", 2), ("b", 4))}
 
 
-def _summary(recs: Sequence[dict]) -> dict:
+def summary(recs: Sequence[dict]) -> dict:
+    """Counts and means of a set of episode records: valid meshes, R_fin, EP fraction, SJ."""
     ok = [r for r in recs if r.get("valid")]
     return {"valid": len(ok), "n": len(recs), "crashes": sum(bool(r.get("crash")) for r in recs),
             "r_fin": float(np.mean([r["r_fin"] for r in ok])) if ok else None,
@@ -389,10 +390,10 @@ def run(args: Args) -> dict:
                 counts = {}
             tr, va = evaluate(cur)
             base = {r["dom"]: r for r in tr if r.get("valid")}
-            h = {"round": rnd, "train": _summary([r for r in tr if r["dom"] in doms]),
-                 "val": _summary(va), "store_r_fin": float(np.mean(list(store.best.values()))),
+            h = {"round": rnd, "train": summary([r for r in tr if r["dom"] in doms]),
+                 "val": summary(va), "store_r_fin": float(np.mean(list(store.best.values()))),
                  "kept": kept, "episodes": len(recs),
-                 "episode_summary": _summary(recs), "rows": counts,
+                 "episode_summary": summary(recs), "rows": counts,
                  "time_s": time.perf_counter() - t0}
             state["history"].append(h)
             state["round"] = rnd
@@ -433,8 +434,8 @@ def _start(args: Args, evaluate, cur: Path, sl_path: Path, ck: Path, base: dict,
         for r, k in zip(tr, keep, strict=True):
             if k:
                 store.best[r["dom"]] = r["r_fin"]   # the SL mesh is the bar to beat
-        hist0 = {"round": 0, "train": _summary([r for r, k in zip(tr, keep, strict=True) if k]),
-                 "val": _summary(va),
+        hist0 = {"round": 0, "train": summary([r for r, k in zip(tr, keep, strict=True) if k]),
+                 "val": summary(va),
                  "store_r_fin": float(np.mean(list(store.best.values()))), "kept": 0,
                  "episodes": 0, "time_s": time.perf_counter() - t_start}
         state = {"round": 0, "domains": [d for d, k in enumerate(keep) if k],
