@@ -130,33 +130,13 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
             onfront[[v0, vr, vl, vr2]] -= 1
             progressed = True
             continue
-        t = 0
-        if b == vl:
-            if a == vr2:
-                t = 2
-            elif a == vl2:
-                t = 3
-            elif onfront[a] == 0 and bflag[a] == 0:
-                t = 1
-        elif onfront[a] == 0 and onfront[b] == 0 and bflag[a] == 0 and bflag[b] == 0 and a != b:
-            t = 4
+        t = _teacher_type(a, b, vl, vr2, vl2, onfront, bflag)
         state_vector(S, n, x, buf)
-        rows.x["a"].append(x.copy())
-        rows.y["a"].append(1 if t else 0)
+        _add_rows(rows, S, n, x, t, a, b, P, sj[qi] >= floor)
         if t == 0:
             n_rej += 1
             heap_push(S, REJECT_KEY + FANG[n], n, stamp)
             continue
-        if sj[qi] >= floor:
-            rows.x["b"].append(x.copy())
-            rows.y["b"].append(t - 1)
-            if t == 1:
-                rows.x["c"].append(x.copy())
-                rows.y["c"].append(encode_vertex(S, n, P[a, 0], P[a, 1]))
-            elif t == 4:
-                rows.x["d"].append(x.copy())
-                rows.y["d"].append(encode_vertex(S, n, P[a, 0], P[a, 1])
-                                   + encode_vertex(S, n, P[b, 0], P[b, 1]))
         before = [m for m in dict.fromkeys((l2, l1, n, r1, r2)) if FN[m, ALIVE] == 1]
         verts_before = [int(FN[m, V]) for m in before]
         apply_update(S, n, t, a if t in (1, 4) else -1, b if t == 4 else -1, -1, 0)
@@ -174,6 +154,42 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
     stats = {"quads": int(len(quads)), "replayed": int(used.sum()), "stuck": bool(stuck),
              "rejected": n_rej}
     return rows.arrays(), stats
+
+
+def _teacher_type(a: int, b: int, vl: int, vr2: int, vl2: int, onfront: np.ndarray,
+                  bflag: np.ndarray) -> int:
+    """The update type (1-4) that makes the teacher quad on the edge P0-P1r, whose two other
+    corners are ``a`` (after P1r) and ``b``; 0 when no type makes it from this front."""
+    if b == vl:
+        if a == vr2:
+            return 2
+        if a == vl2:
+            return 3
+        if onfront[a] == 0 and bflag[a] == 0:
+            return 1
+        return 0
+    if onfront[a] == 0 and onfront[b] == 0 and bflag[a] == 0 and bflag[b] == 0 and a != b:
+        return 4
+    return 0
+
+
+def _add_rows(rows: "_Rows", S, n: int, x: np.ndarray, t: int, a: int, b: int, P: np.ndarray,
+              good: bool) -> None:
+    """The rows of one replayed step: pi_a's (accept iff a type makes the teacher quad) and,
+    for a ``good`` teacher quad, pi_b's type and pi_c / pi_d's new vertices."""
+    rows.x["a"].append(x.copy())
+    rows.y["a"].append(1 if t else 0)
+    if t == 0 or not good:
+        return
+    rows.x["b"].append(x.copy())
+    rows.y["b"].append(t - 1)
+    if t == 1:
+        rows.x["c"].append(x.copy())
+        rows.y["c"].append(encode_vertex(S, n, P[a, 0], P[a, 1]))
+    elif t == 4:
+        rows.x["d"].append(x.copy())
+        rows.y["d"].append(encode_vertex(S, n, P[a, 0], P[a, 1])
+                           + encode_vertex(S, n, P[b, 0], P[b, 1]))
 
 
 def replay_teacher(path: str | Path, floor: float = 0.0) -> tuple[dict[str, np.ndarray], dict]:
