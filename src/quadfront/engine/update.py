@@ -203,22 +203,8 @@ def _type_right(S, n):
 
 @njit(cache=True, inline="always")
 def _type_left(S, n):
-    """Type 3: the quad (P2l, P1l, P0, P1r) closes P1l and P0."""
-    FN, LP = S.FN, S.LP
-    r1 = FN[n, NEXT]
-    l1 = FN[n, PREV]
-    loop = FN[n, LOOP]
-    l2 = FN[l1, PREV]
-    add_quad(S, FN[l2, V], FN[l1, V], FN[n, V], FN[r1, V])
-    kill_node(S, l1)
-    kill_node(S, n)
-    FN[l2, NEXT] = r1
-    FN[r1, PREV] = l2
-    LP[loop, L_COUNT] -= 2
-    LP[loop, L_HEAD] = l2
-    touch_edge(S, l2)
-    touch_edge(S, r1)
-    _check_small(S, loop)
+    """Type 3: the quad (P2l, P1l, P0, P1r) closes P1l and P0: type 2 at P1l."""
+    _type_right(S, S.FN[n, PREV])
 
 
 @njit(cache=True, inline="always")
