@@ -15,16 +15,13 @@ from . import quality as _quality
 from .errors import MeshingError, OptionError, SizeError
 from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
-from .policy import Bound, Names
+from .policy import REPATCH_POLICY, Bound, Names
 from .policy import get as get_policy
 from .seeding import Seeds, seed
 
 POLICIES = Names()
 """The registered policy names (``quadfront.policy.register``), a live view."""
 DEFAULT_POLICY = "rules"
-REPATCH_POLICY = "rules"
-"""The policy that re-advances the loops the front leaves and the patches the pipeline
-re-meshes (``engine.closure``, ``improve.repatch``), whatever policy meshed the region."""
 _WEIGHTS: dict = {}
 
 

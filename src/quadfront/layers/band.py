@@ -316,7 +316,7 @@ def _single_loop(edges: list[tuple[int, int]]) -> np.ndarray | None:
 
 
 def _mesh_annulus(xy: np.ndarray, loops: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The advancing front (the rules policy) on the annulus between a band and the rest of the
+    """The advancing front (``policy.REPATCH_POLICY``) on the annulus between a band and the rest of the
     mesh: ``loops`` (the outer CCW, the band's CW) are ids into ``xy`` covering all of it;
     returns the new points and the quads on ids into ``xy`` followed by them.
 
@@ -328,9 +328,9 @@ def _mesh_annulus(xy: np.ndarray, loops: list[np.ndarray]) -> tuple[np.ndarray, 
     from ..engine.closure import close_remaining
     from ..engine.splits import region_split
     from ..errors import MeshingError
-    from ..policy import get
+    from ..policy import REPATCH_POLICY, get
 
-    rules = get("rules").bind()
+    repatch = get(REPATCH_POLICY).bind()
 
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     center, scale = 0.5 * (lo + hi), float(max(hi - lo))
@@ -345,13 +345,13 @@ def _mesh_annulus(xy: np.ndarray, loops: list[np.ndarray]) -> tuple[np.ndarray, 
     expected = int(abs(area) / max(med, 1e-12) ** 2 * 1.5) + len(P)
     boundary = np.ones(len(P), np.int64)
     res = advance(P, loops, boundary, expected_quads=expected, cell=2.0 * med,
-                  seed_size=sizes, max_size=size, policy=rules)
+                  seed_size=sizes, max_size=size, policy=repatch)
     points, quads = res.points, res.quads
     if res.remaining:
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
             points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size, {},
-                                               policy=rules)
+                                               policy=repatch)
         except MeshingError:
             whole = region_split(P, loops)
             if whole is None:

@@ -11,4 +11,9 @@ from quadfront.policy.registry import Bound, Names, Policy, get, names, no_commi
 from quadfront.policy import rules as _rules  # noqa: E402,F401,I001  (registers "rules")
 from quadfront.policy import learned as _learned  # noqa: E402,F401  (registers "sl", "rl")
 
-__all__ = ["Bound", "Names", "Policy", "get", "names", "no_commit", "register"]
+REPATCH_POLICY = "rules"
+"""The policy that re-advances the loops the front leaves and the patches the pipeline and the
+layers re-mesh (``engine.closure``, ``improve.repatch``, ``layers.band``), whatever policy
+meshed the region."""
+
+__all__ = ["REPATCH_POLICY", "Bound", "Names", "Policy", "get", "names", "no_commit", "register"]
