@@ -316,8 +316,8 @@ def _single_loop(edges: list[tuple[int, int]]) -> np.ndarray | None:
 
 
 def _mesh_annulus(xy: np.ndarray, loops: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The advancing front (``policy.REPATCH_POLICY``) on the annulus between a band and the rest of the
-    mesh: ``loops`` (the outer CCW, the band's CW) are ids into ``xy`` covering all of it;
+    """The advancing front (``policy.REPATCH_POLICY``) on the annulus between a band and the
+    rest of the mesh: ``loops`` (the outer CCW, the band's CW) are ids into ``xy`` covering all of it;
     returns the new points and the quads on ids into ``xy`` followed by them.
 
     Loops the front leaves open are closed as `meshing.mesh` closes them on a region with
