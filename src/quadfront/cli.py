@@ -121,6 +121,12 @@ def _parser() -> _Parser:
     p.add_argument("--no-smooth", action="store_true", help="skip the final smoothing")
     p.add_argument("--no-cleanup", action="store_true",
                    help="skip the topological clean-up of extraordinary points")
+    p.add_argument("--boundary-tolerance", metavar="T", default="0.05h",
+                   help="how far the mesh boundary may run from the input boundary: a distance "
+                        "in domain units, or a number followed by h, times the local element "
+                        "size (default: 0.05h)")
+    p.add_argument("--keep-vertices", action="store_true",
+                   help="make every input vertex a mesh vertex")
     p.add_argument("--max-elements", metavar="N", type=int, default=5_000_000,
                    help="refuse sizes that would give more quads than this (default: 5000000)")
     p.add_argument("--boundary-layers", metavar="N", type=int, default=0,
@@ -139,6 +145,10 @@ def _parser() -> _Parser:
     p.add_argument("mesh_file", metavar="MESH", help="mesh file (.vtu, .msh, .inp, ...)")
     p.add_argument("--domain", metavar="DOMAIN",
                    help="check the mesh against this domain (file or example name)")
+    p.add_argument("--boundary-tolerance", metavar="T", default="0.05h",
+                   help="with --domain: how far the mesh boundary may run from the domain's "
+                        "(domain units, or a number followed by h: times the local element "
+                        "size; default: 0.05h)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead")
     p.set_defaults(func=_cmd_quality)
 
@@ -201,6 +211,7 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     m = mesh(src, args.size, policy=args.policy,
              smooth=not args.no_smooth, cleanup=not args.no_cleanup,
              max_elements=args.max_elements,
+             boundary_tolerance=args.boundary_tolerance, keep_vertices=args.keep_vertices,
              boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
              bl_growth=args.bl_growth, bl_on=args.bl_on,
              callback=_progress() if args.progress else None)
@@ -228,7 +239,8 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
         from quadfront.quality import format_summary
 
         line = (f"{format_summary(rep)}; {n_fallbacks} guard fallbacks in "
-                f"{rep.get('steps', 0)} steps")
+                f"{rep.get('steps', 0)} steps; boundary within "
+                f"{rep['boundary_distance'] / rep['size']:.3g} h of the input")
         if rep.get("layers"):
             line += (f"; {rep['layers']} layers, first height {rep['layer_first_height']:.3g}, "
                      f"growth {rep['layer_growth']:.3g}, {rep['layer_eps_added']} EPs added, "
@@ -242,10 +254,6 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-CHORD_RTOL = 0.1
-CHORD_AREA_RTOL = 5e-3
-
-
 def _cmd_quality(args: argparse.Namespace) -> int:
     from quadfront.io import read
     from quadfront.quality import format_summary, report
@@ -255,18 +263,12 @@ def _cmd_quality(args: argparse.Namespace) -> int:
     reasons: list[str] | None = None
     if args.domain:
         from quadfront.domain import load
-        from quadfront.validate import CHORD_ARC_RATIO, check
+        from quadfront.validate import boundary_distance, check
 
         dom = load(_domain_source(args.domain))
-        reasons = check(points, quads, dom)
-        if reasons:
-            # curved input boundaries are approximated by chords between seeds
-            chordal = check(points, quads, dom, chord_rtol=CHORD_RTOL, area_rtol=CHORD_AREA_RTOL)
-            if not chordal:
-                reasons = []
-                rep["boundary"] = (f"chords of the curved domain boundary (midpoints within "
-                                   f"{CHORD_RTOL:g} of their edge length, or spanning at most "
-                                   f"{CHORD_ARC_RATIO:g} times it of the boundary)")
+        reasons = check(points, quads, dom, boundary_tolerance=args.boundary_tolerance)
+        rep["boundary_tolerance"] = args.boundary_tolerance
+        rep["boundary_distance"] = boundary_distance(points, quads, dom)
 
     if args.json:
         extra = {} if reasons is None else {"valid": not reasons, "reasons": reasons}
@@ -274,6 +276,8 @@ def _cmd_quality(args: argparse.Namespace) -> int:
     else:
         print(format_summary(rep))
         if reasons is not None:
+            print(f"boundary: Hausdorff distance {rep['boundary_distance']:.3g} to the domain's "
+                  f"(tolerance {rep['boundary_tolerance']})")
             if reasons:
                 print(f"INVALID ({len(reasons)} problems):")
                 for reason in reasons:

@@ -13,11 +13,13 @@ import numpy as np
 from . import domain as _domain
 from . import quality as _quality
 from .errors import MeshingError, OptionError, SizeError
+from .fidelity import Tolerance, input_segments, project
 from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
 from .policy import REPATCH_POLICY, Bound, Names
 from .policy import get as get_policy
 from .seeding import Seeds, seed
+from .validate import boundary_distance
 
 POLICIES = Names()
 """The registered policy names (``quadfront.policy.register``), a live view."""
@@ -64,12 +66,15 @@ class Mesh:
         return rep
 
     def validate(self) -> list[str]:
-        """Reasons the mesh breaks an invariant (empty when valid), against the seeded domain."""
+        """Reasons the mesh breaks an invariant (empty when valid), against the input domain:
+        its boundary within the boundary tolerance of the domain's (``quadfront.fidelity``),
+        every kept input vertex a mesh vertex."""
         from .validate import check
 
         corners = self.seeds.points[self.seeds.corner] if self.seeds is not None else None
-        target = seeded_domain(self.seeds) if self.seeds is not None else self.domain
-        return check(self.points, self.quads, target, corners=corners)
+        target = self.domain if self.domain is not None else seeded_domain(self.seeds)
+        return check(self.points, self.quads, target, corners=corners,
+                     boundary_tolerance=self.info.get("boundary_tolerance"))
 
     def to_meshio(self):
         from .io import to_meshio
@@ -121,7 +126,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
          bl_on: str = "holes", weights: Any = None, cleanup: bool = True,
-         callback: Callable[[Any, int], None] | None = None) -> Mesh:
+         callback: Callable[[Any, int], None] | None = None,
+         boundary_tolerance: Any = None, keep_vertices: bool = False) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -135,6 +141,9 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     ``smooth=False`` skips it too. ``callback(front, step)`` is called by the advancing loop of
     each region every ``engine.advance.CALLBACK_EVERY`` steps and at its end (``front`` the
     ``engine.protocol.Front``, read-only; e.g. progress); the mesh does not depend on it.
+    ``boundary_tolerance``: how far the mesh boundary may run from the input boundary
+    (``"0.05h"``, the default: 0.05 times the local element size; a number: domain units);
+    ``keep_vertices`` makes every input vertex a mesh vertex.
     """
     from .improve import pipeline
 
@@ -144,12 +153,18 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     dom = _domain.load(domain)
     t0 = time.perf_counter()
     size = _element_size(size, dom.bounds)
-    seeds = seed(dom, size, max_elements=max_elements)
+    tolerance = Tolerance.parse(boundary_tolerance)
+    seeds = seed(dom, size, max_elements=max_elements, boundary_tolerance=tolerance,
+                 keep_vertices=keep_vertices)
     center, scale = _domain.unit_frame(dom.bounds)
     fallbacks: dict[str, int] = {}
     types: dict[str, int] = {}
     points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, size, bound,
                                                        fallbacks, types, callback)
+    segments = input_segments(dom)
+    if parent_edge:  # split seed edges: their new vertex goes onto the input boundary
+        mids = np.unique([max(e) for e in parent_edge])
+        points[mids] = project(points[mids], segments)
     pm = pipeline.PipelineMesh(points, quads, region, parent_edge, seeds.points, center, scale,
                                fallbacks, policy_weights(REPATCH_POLICY))
     pm.compact()
@@ -161,8 +176,11 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     if boundary_layers:
         points, quads, region, bedges, btags, layer_info = add_layers_to_mesh(
             points, quads, region, bedges, btags, boundary_layers,
-            bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on)
+            bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on,
+            on_boundary=lambda xy: project(xy, segments))
     info = _info(policy, size, time.perf_counter() - t0, fallbacks, types, pm)
+    info["boundary_tolerance"] = str(tolerance)
+    info["boundary_distance"] = boundary_distance(points, quads, dom)
     if layer_info is not None:
         info.update(layer_info)
     m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
@@ -176,7 +194,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             m = mesh(domain, size, policy="rules", smooth=smooth,
                      max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
                      bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
-                     cleanup=cleanup)
+                     cleanup=cleanup, boundary_tolerance=tolerance,
+                     keep_vertices=keep_vertices)
             _refused(m, policy, reasons)
         elif reasons:
             raise MeshingError("engine produced an invalid mesh (please report): "

@@ -34,13 +34,13 @@ and the fronts met there in slivers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
 import numpy as np
 
 from quadfront.arclength import cyclic_envelope, integral_inverse_size, thin
 from quadfront.domain import Domain
 from quadfront.errors import DomainError, SizeError
+from quadfront.fidelity import PIN_ROUNDS, Tolerance
+from quadfront.placement import Seeds, off_tolerance, place
 from quadfront.geometry import polygon_area
 
 CORNER_TURN = math.pi / 6
@@ -86,26 +86,14 @@ _GRADATION_SWEEPS = 50
 _ROUNDING_PASSES = 8
 
 
-@dataclass
-class Seeds:
-    """Boundary seeds of a domain and the front loops of every region made from them."""
-
-    points: np.ndarray
-    """(n, 2) float64, every boundary seed once (seeds of shared curves appear once)."""
-    loops: list[list[np.ndarray]]
-    """loops[r][0]: region r's exterior as CCW seed ids; loops[r][1:]: its holes, CW."""
-    corner: np.ndarray
-    """(n,) bool: an input vertex kept exactly (turn > 30 deg, or a junction of curves)."""
-    size: np.ndarray
-    """(n,) float64: the local seed size s(i) of eq. 1 (after bounds, gradation, rounding)."""
-    boundary_tag: dict[tuple[int, int], str]
-    """(min id, max id) of each boundary edge -> "outer", "hole" or "shared"."""
-
-
-def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
+def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
+         boundary_tolerance: object = None, keep_vertices: bool = False) -> Seeds:
     """Seed the boundary of ``domain`` with approximate size ``size`` (paper §3.1, eq. 1).
 
-    ``size`` is ``s_a`` in domain units. Raises SizeError for a size that is not a positive
+    ``size`` is ``s_a`` in domain units. Every seed edge stays within ``boundary_tolerance``
+    (``fidelity.Tolerance``; default 0.05 times the local seed size) of the input boundary it
+    cuts across: the input vertex farthest from an edge beyond it becomes a seed, round after
+    round (``fidelity.pin_steps``). ``keep_vertices`` makes every input vertex a seed. Raises SizeError for a size that is not a positive
     finite number or that would give more than ``max_elements`` quads, DomainError for rings
     that cannot be seeded (too few points, zero area, an edge used by more than two rings).
     """
@@ -117,6 +105,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
                     for _, _, ring in rings)
     _check_count(s_a, area / s_a**2 + perimeter / s_a, max_elements)
 
+    tolerance = Tolerance.parse(boundary_tolerance)
     seeds = None
     for corner_turn in (CORNER_TURN, 0.0):
         b = _Boundary(rings, corner_turn)
@@ -127,8 +116,19 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000) -> Seeds:
         b.bound_across_rings()
         b.count_edges()
         b.match_rounding()
-        _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
-        seeds = b.place(len(domain.regions))
+        pins = np.full(len(b.xy), keep_vertices)
+        for _ in range(PIN_ROUNDS):
+            _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
+            seeds = place(b, len(domain.regions), pins)
+            off = off_tolerance(b, tolerance)
+            if not len(off):
+                break
+            pins[off] = True
+        else:
+            # still off after the rounds: keep every input vertex of the chains
+            seeds = place(b, len(domain.regions), np.ones(len(b.xy), dtype=bool))
+            off_tolerance(b, tolerance)
+        seeds.deviation = b.deviation
         if _simple(seeds):
             break
         # Seeds cut across an input vertex that turns by less than the corner angle and the
@@ -530,61 +530,3 @@ class _Boundary:
             np.minimum.at(self.s_v, v, self.s_v[v] * factor[refined][rep])
             self.grade()
             self.count_edges()
-
-    def place(self, n_regions: int) -> Seeds:
-        """Seeds at equal steps of integral 1/s on each owner chain; loops of every ring."""
-        o, n = self.owner, self.chain_edges
-        # Break seeds (corners, junctions, starts of closed curves) first, by global vertex id.
-        bgv = np.unique(self.gv_ext[self.cs])
-        nb = len(bgv)
-        inner = n - 1
-        off = np.cumsum(inner) - inner
-        c = np.repeat(np.arange(len(o)), inner)
-        j = np.arange(inner.sum()) - off[c] + 1
-        scale = self.chain_phi / n
-        tau = self.phi_before[self.cs[o]][c] + scale[c] * j
-        phi_end = self.phi_before + self.phi
-        q = np.searchsorted(phi_end, tau, side="left")
-        q = np.clip(q, self.cs[o][c], self.ce[o][c] - 1)
-        local_phi = np.clip(tau - self.phi_before[q], 0.0, self.phi[q])
-        length, s0, ds = self.seglen_ext[q], self.s0[q], self.ds[q]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            f = np.where(np.abs(ds) > 1e-12 * s0,
-                         s0 * np.expm1(local_phi * ds / length) / ds, local_phi * s0 / length)
-        f = np.clip(np.nan_to_num(f), 0.0, 1.0)
-        a = self.xy[self.gv_ext[q]]
-        b = self.xy[self.gv_ext[q + 1]]
-        inner_xy = a + f[:, None] * (b - a)
-        inner_size = (s0 + f * ds) * (self.chain_phi / n)[c]
-
-        points = np.concatenate((self.xy[bgv], inner_xy))
-        corner = np.concatenate((self.corner_v[bgv], np.zeros(len(inner_xy), dtype=bool)))
-        size = np.concatenate((self.s_v[bgv], inner_size))
-
-        # Loops: each chain occurrence contributes its start seed and the owner's interior
-        # seeds, forwards or backwards.
-        ch = self.chain
-        n_occ = n[ch]
-        rep = np.repeat(np.arange(len(ch)), n_occ)
-        k = np.arange(n_occ.sum()) - np.repeat(np.cumsum(n_occ) - n_occ, n_occ)
-        start_id = np.searchsorted(bgv, self.gv_ext[self.cs])
-        interior = nb + off[ch][rep] + np.where(self.forward[rep], k - 1, n_occ[rep] - 1 - k)
-        ids = np.where(k == 0, start_id[rep], interior).astype(np.int64)
-        ring = self.ring_of_ext[self.cs][rep]
-        shared = self.shared[ch][rep]
-        tag = np.where(shared, 2, np.where(self.ring_index[ring] == 0, 0, 1))
-        first = np.concatenate(([0], np.flatnonzero(np.diff(ring)) + 1))
-        last = np.concatenate((first[1:], [len(ids)])) - 1
-        nxt = np.arange(1, len(ids) + 1)
-        nxt[last] = first
-        lo, hi = np.minimum(ids, ids[nxt]), np.maximum(ids, ids[nxt])
-
-        loops: list[list[np.ndarray]] = [[] for _ in range(n_regions)]
-        for r, loop in enumerate(np.split(ids, first[1:])):
-            loops[self.region[r]].append(loop)
-        boundary_tag: dict[tuple[int, int], str] = {}
-        for value, name in enumerate(("outer", "hole", "shared")):
-            m = tag == value
-            boundary_tag.update(dict.fromkeys(zip(lo[m].tolist(), hi[m].tolist()), name))
-        return Seeds(points=points, loops=loops, corner=corner, size=size,
-                     boundary_tag=boundary_tag)

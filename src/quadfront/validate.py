@@ -15,11 +15,13 @@ import numpy as np
 import shapely
 
 from .errors import MeshingError
+from .fidelity import Tolerance, domain_segments, hausdorff
 from .geometry import cell_areas, polygon_area
 from .quality import _corner_sj, _corners, _max4, _min4
 from .topology import edge_keys
 
-__all__ = ["AREA_RTOL", "CORNER_TURN_DEG", "DEFAULT_TOL", "assert_valid", "check", "is_valid"]
+__all__ = ["AREA_RTOL", "CORNER_TURN_DEG", "DEFAULT_TOL", "assert_valid", "boundary_distance",
+           "check", "is_valid"]
 
 #: Relative tolerance: minimum scaled Jacobian of a corner, and distances as a fraction of the
 #: bounding-box diagonal.
@@ -40,7 +42,7 @@ def check(
     corners: np.ndarray | None = None,
     tol: float | None = None,
     area_rtol: float = AREA_RTOL,
-    chord_rtol: float | None = None,
+    boundary_tolerance: Any = None,
 ) -> list[str]:
     """Why the mesh breaks the invariants, one human line per problem; empty when valid.
 
@@ -49,16 +51,17 @@ def check(
     at most 2 quads, in opposite directions; no hanging, coincident or unused vertices); no
     overlap (no vertex inside another quad, no two edges crossing). With ``domain`` (a
     `quadfront.domain.Domain`, a shapely polygon, or anything `quadfront.domain.load` reads):
-    the areas agree within ``area_rtol``, and every mesh boundary vertex and boundary-edge
-    midpoint lies on the domain boundary (shared curves between regions are interior).
+    every mesh boundary vertex lies on the domain boundary (shared curves between regions are
+    interior).
     ``corners`` ``(k, 2)`` must be mesh vertices; by default, with a domain, every domain vertex
     where the boundary turns by more than `CORNER_TURN_DEG` degrees.
 
-    ``chord_rtol`` accepts a mesh whose boundary edges are chords of a curved (densely
-    sampled) domain boundary: each boundary-edge midpoint may then lie up to
-    ``chord_rtol`` times the edge's length from the domain boundary, or the edge may be the
-    chord of a short arc of one ring (``CHORD_ARC_RATIO``); vertices must still lie on it and
-    the corners stay mesh vertices. Pair it with a matching ``area_rtol``.
+    Boundary fidelity (``quadfront.fidelity``): the Hausdorff distance between the mesh
+    boundary and the domain boundary stays within ``boundary_tolerance`` (default ``"0.05h"``:
+    0.05 times the local element size, the longest mesh boundary edge at the place; a number:
+    domain units), measured on both boundaries densified; the area then agrees within
+    ``area_rtol`` plus the band that distance allows along the boundary. `boundary_distance`
+    gives the distance itself.
     """
     tol = DEFAULT_TOL if tol is None else float(tol)
     pts, qs, reasons = _structure(points, quads)
@@ -89,9 +92,11 @@ def check(
     if regions is not None:
         local_regions = [(frame.to_local(ext), [frame.to_local(h) for h in holes])
                          for ext, holes in regions]
-        reasons += _area(area, local_regions, frame, area_rtol)
-        reasons += _on_domain_boundary(pts, p, edges[counts == 1], local_regions, frame,
-                                       chord_rtol)
+        bedges = edges[counts == 1]
+        fid, band = _fidelity(pts, p, bedges, local_regions, frame,
+                              Tolerance.parse(boundary_tolerance))
+        reasons += _area(area, local_regions, frame, area_rtol, band)
+        reasons += _on_domain_boundary(pts, p, bedges, local_regions, frame) + fid
         if corners is None:
             corners = np.concatenate([_turning_vertices(r) for ext, holes in regions
                                       for r in (ext, *holes)])
@@ -439,12 +444,14 @@ def _crossings(pts: np.ndarray, p: np.ndarray, edges: np.ndarray, eps: float) ->
     return _capped((line(h) for h in hit), hit.size, "crossing edge pairs")
 
 
-def _area(area: np.ndarray, regions: list, frame: _Frame, rtol: float) -> list[str]:
-    """The mesh covers exactly the domain's area."""
+def _area(area: np.ndarray, regions: list, frame: _Frame, rtol: float, band: float = 0.0
+          ) -> list[str]:
+    """The mesh covers the domain's area (within ``band``, local units, where chords of the
+    boundary are allowed)."""
     target = sum(abs(polygon_area(ext)) - sum(abs(polygon_area(h)) for h in holes)
                  for ext, holes in regions)
     got = float(area.sum())
-    if abs(got - target) <= rtol * abs(target):
+    if abs(got - target) <= rtol * abs(target) + band:
         return []
     s2 = frame.scale**2
     rel = abs(got - target) / abs(target) if target else float("inf")
@@ -452,81 +459,83 @@ def _area(area: np.ndarray, regions: list, frame: _Frame, rtol: float) -> list[s
             f"(relative difference {rel:.3g})")]
 
 
-def _domain_boundary(regions: list) -> np.ndarray:
-    """Segments ``(k, 2, 2)`` of the domain boundary; curves shared by two regions cancel."""
-    segs = np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], axis=1)
-                           for ext, holes in regions for r in (ext, *holes)])
-    flip = (segs[:, 0, 0] > segs[:, 1, 0]) | (
-        (segs[:, 0, 0] == segs[:, 1, 0]) & (segs[:, 0, 1] > segs[:, 1, 1]))
-    canon = np.where(flip[:, None, None], segs[:, ::-1], segs).reshape(-1, 4)
-    rows, counts = np.unique(canon, axis=0, return_counts=True)
-    return rows[counts == 1].reshape(-1, 2, 2)
-
-
 def _on_domain_boundary(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regions: list,
-                        frame: _Frame, chord_rtol: float | None = None) -> list[str]:
-    """Every mesh boundary vertex and boundary-edge midpoint lies on the domain boundary."""
-    tree = shapely.STRtree(shapely.linestrings(_domain_boundary(regions)))
-
-    def off(xy: np.ndarray) -> np.ndarray:
-        hit = np.zeros(len(xy), dtype=bool)
-        if len(xy):
-            hit[tree.query(shapely.points(xy), predicate="dwithin", distance=frame.eps)[0]] = True
-        return np.flatnonzero(~hit)
-
-    def distance(xy: np.ndarray) -> float:
-        _, d = tree.query_nearest(shapely.points(xy), return_distance=True)
-        return float(d[0]) * frame.scale
-
+                        frame: _Frame) -> list[str]:
+    """Every mesh boundary vertex lies on the domain boundary."""
+    tree = shapely.STRtree(shapely.linestrings(domain_segments(regions)))
     bv = np.unique(bedges)
-    bad_v = bv[off(p[bv])]
-    reasons = _capped(
+    hit = np.zeros(len(bv), dtype=bool)
+    if len(bv):
+        hit[tree.query(shapely.points(p[bv]), predicate="dwithin", distance=frame.eps)[0]] = True
+    bad_v = bv[~hit]
+    dist = np.zeros(0)
+    if len(bad_v):
+        _, dist = tree.query_nearest(shapely.points(p[bad_v]), return_distance=True,
+                                     all_matches=False)
+    return _capped(
         (f"boundary vertex {v} at {_xy(pts[v])} is off the domain boundary "
-         f"(distance {distance(p[v]):.3g})" for v in bad_v),
+         f"(distance {dist[k] * frame.scale:.3g})" for k, v in enumerate(bad_v)),
         bad_v.size, "boundary vertices off the domain boundary",
     )
-    mid = 0.5 * (p[bedges[:, 0]] + p[bedges[:, 1]])
-    if chord_rtol is None or not len(mid):
-        bad_e = off(mid)
-    else:
-        _, dmid = tree.query_nearest(shapely.points(mid), return_distance=True, all_matches=False)
-        length = np.hypot(*(p[bedges[:, 1]] - p[bedges[:, 0]]).T)
-        bad_e = np.flatnonzero(dmid > np.maximum(frame.eps, chord_rtol * length))
-        if len(bad_e):
-            bad_e = bad_e[~_short_arc_chords(p, bedges[bad_e], regions, length[bad_e])]
-    reasons += _capped(
-        (f"boundary edge {bedges[e, 0]}-{bedges[e, 1]} leaves the domain boundary: its midpoint "
-         f"{_xy(0.5 * (pts[bedges[e, 0]] + pts[bedges[e, 1]]))} is "
-         f"{distance(mid[e]):.3g} away" for e in bad_e),
-        bad_e.size, "boundary edges off the domain boundary",
-    )
-    return reasons
 
 
-CHORD_ARC_RATIO = 1.1
-"""With ``chord_rtol``, a boundary edge whose midpoint is farther from the domain boundary is
-still a chord when its ends lie on one ring and the shorter way between them along the ring is
-at most this times the edge's length: the edge skips a few input vertices that do not turn the
-boundary enough to be kept (a noisy trace's zigzag, arc / chord up to about 1.06), where the
-midpoint rule alone misreads their bumps as the edge leaving the boundary. An edge cutting off
-a notch or a lobe has a much longer arc (a right-angled notch 1.41)."""
+def _fidelity(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regions: list,
+              frame: _Frame, tolerance: Tolerance) -> tuple[list[str], float]:
+    """The mesh boundary and the domain boundary stay within the tolerance of each other, both
+    densified (`fidelity.hausdorff`'s samples); reasons, and the area the tolerance allows
+    between them (local units: the sum of each edge's length times its tolerance)."""
+    dom = domain_segments(regions)
+    if not len(bedges) or not len(dom):
+        return [], 0.0
+    seg = np.stack([p[bedges[:, 0]], p[bedges[:, 1]]], axis=1)
+    length = np.hypot(*(seg[:, 1] - seg[:, 0]).T)
+    vmax = np.zeros(len(p))
+    np.maximum.at(vmax, bedges.ravel(), np.repeat(length, 2))
+    local = np.maximum(vmax[bedges[:, 0]], vmax[bedges[:, 1]])
+    tol = np.maximum(tolerance.at(local * frame.scale) / frame.scale, frame.eps)
+    t = np.linspace(0.0, 1.0, FIDELITY_SAMPLES + 2)
+    mesh_tree = shapely.STRtree(shapely.linestrings(seg))
+    dom_tree = shapely.STRtree(shapely.linestrings(dom))
+    out: list[str] = []
+    for src, tree, mesh_side in ((seg, dom_tree, True), (dom, mesh_tree, False)):
+        xy = (src[:, None, 0] + t[None, :, None] * (src[:, None, 1] - src[:, None, 0]))
+        xy = xy.reshape(-1, 2)
+        near, d = tree.query_nearest(shapely.points(xy), return_distance=True,
+                                     all_matches=False)
+        near = near[1]
+        owner = np.repeat(np.arange(len(src)), len(t))
+        allowed = tol[owner] if mesh_side else tol[near]
+        bad = np.flatnonzero(d > allowed * (1 + 1e-9))
+        if mesh_side:
+            bad = np.unique(owner[bad])
+            out += _capped(
+                (f"boundary edge {bedges[e, 0]}-{bedges[e, 1]} runs "
+                 f"{d[owner == e].max() * frame.scale:.3g} from the domain boundary "
+                 f"(tolerance {tol[e] * frame.scale:.3g})" for e in bad),
+                bad.size, "boundary edges off the domain boundary")
+        else:
+            out += _capped(
+                (f"domain boundary point {_xy(xy[k] * frame.scale + frame.center)} is "
+                 f"{d[k] * frame.scale:.3g} from the mesh boundary (tolerance "
+                 f"{allowed[k] * frame.scale:.3g})" for k in bad),
+                bad.size, "domain boundary points off the mesh boundary")
+    return out, float((tol * length).sum())
 
 
-def _short_arc_chords(p: np.ndarray, bedges: np.ndarray, regions: list,
-                      length: np.ndarray) -> np.ndarray:
-    """(k,) edges that are chords of a short arc of one ring (``CHORD_ARC_RATIO``)."""
-    rings = [shapely.LineString(np.vstack([r, r[:1]])) for ext, holes in regions
-             for r in (ext, *holes)]
-    tree = shapely.STRtree(rings)
-    ends = [shapely.points(p[bedges[:, k]]) for k in (0, 1)]
-    ia, ib = (tree.query_nearest(e, all_matches=False)[1] for e in ends)
-    geoms = np.array(rings, dtype=object)
-    sa = shapely.line_locate_point(geoms[ia], ends[0])
-    sb = shapely.line_locate_point(geoms[ia], ends[1])
-    d = np.abs(sa - sb)
-    arc = np.minimum(d, shapely.length(geoms[ia]) - d)
-    return (ia == ib) & (arc <= CHORD_ARC_RATIO * length)
+def boundary_distance(points: np.ndarray, quads: np.ndarray, domain: Any) -> float:
+    """Hausdorff distance (domain units) between the mesh boundary and the domain boundary,
+    both densified as `check` measures them."""
+    from .topology import boundary_edges
 
+    pts = np.asarray(points, dtype=np.float64)
+    regions = _regions(domain)
+    be = boundary_edges(np.asarray(quads, dtype=np.int64))
+    a, b = hausdorff(pts[be], domain_segments(regions), FIDELITY_SAMPLES)
+    return max(a, b)
+
+
+FIDELITY_SAMPLES = 3
+"""Interior samples per segment where `check` measures the boundary's Hausdorff distance."""
 
 def _turning_vertices(ring: np.ndarray) -> np.ndarray:
     """Vertices of an open ring where the boundary turns by more than `CORNER_TURN_DEG`."""

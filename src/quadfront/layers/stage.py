@@ -34,12 +34,13 @@ def check_layer_options(n: Any, thickness: Any, growth: Any, on: Any) -> None:
 
 def add_layers_to_mesh(points: np.ndarray, quads: np.ndarray, region: np.ndarray,
                        bedges: np.ndarray, btags: np.ndarray, n: int, thickness: float,
-                       growth: float, on: str
+                       growth: float, on: str, on_boundary: Any = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                   dict[str, Any]]:
     """Boundary layers (paper §3.1, Fig. 7) on a finished mesh, along its boundary edges
     ``bedges`` tagged (``btags``) as ``on`` asks; returns the new points, quads, region,
-    boundary edges and tags, and the layer fields of the mesh's ``info``."""
+    boundary edges and tags, and the layer fields of the mesh's ``info``. ``on_boundary`` maps
+    new boundary vertices onto the input boundary (``(j, 2) -> (j, 2)``)."""
     sel = np.isin(btags, LAYER_TARGETS[on])
     if not sel.any():
         raise OptionError(f"the domain has no '{on}' boundary to put layers on")
@@ -51,7 +52,7 @@ def add_layers_to_mesh(points: np.ndarray, quads: np.ndarray, region: np.ndarray
     if room.new_id is not None:
         bedges = room.new_id[bedges]
     res = add_layers(points, quads, bedges[sel], n_layers=n, thickness=thickness, growth=growth,
-                     region=region)
+                     region=region, boundary_on_curve=on_boundary)
     nb_all, tags_all = _tagged_boundary(res.quads, res.edge_splits, bedges, btags)
     # the split leaves some interior quads next to a thinned stack distorted (a vertex of the
     # old mesh now flat between a stack and its neighbours): a max-min pass on the vertices

@@ -1,0 +1,157 @@
+"""Boundary fidelity: how far the mesh boundary may run from the input boundary, and keeping it
+there.
+
+The rule (one for the seeder, the validator and the quality report): every mesh boundary
+vertex lies on the input boundary, and the Hausdorff distance between the mesh boundary and
+the input boundary is at most the *boundary tolerance*: by default ``0.05h``, 0.05 times the
+local element size (the length of the mesh boundary edge there); a plain number is an
+absolute distance in domain units.
+
+The seeder places seeds on the input boundary by arc length; a seed edge is the chord of the
+input boundary between its two seeds and skips the input vertices in between. ``pin_steps``
+moves the seeds of a chain so that chosen input vertices (*pins*) become seeds themselves,
+keeping the chain's edge count; the seeder pins, each round, the input vertex farthest from
+each chord that deviates by more than the tolerance (``chord_deviation``), until none does.
+``project`` puts a point of a seed edge back onto the input boundary (boundary splits of the
+engine and of the boundary layers put new vertices there).
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["DEFAULT_TOLERANCE", "Tolerance", "chord_deviation", "domain_segments",
+           "hausdorff", "input_segments", "pin_steps", "project"]
+
+DEFAULT_TOLERANCE = "0.05h"
+"""The default boundary tolerance: 0.05 times the local element size."""
+
+PIN_ROUNDS = 24
+"""Pinning rounds of the seeder before it keeps every input vertex of the chords still off."""
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """A boundary tolerance: ``value`` times the local element size, or ``value`` domain units."""
+
+    value: float
+    relative: bool
+
+    @classmethod
+    def parse(cls, spec: object = None) -> Tolerance:
+        """``"0.05h"`` (relative to the local element size), a number or ``"0.3"`` (absolute);
+        None gives the default. Raises OptionError otherwise."""
+        from .errors import OptionError
+
+        if spec is None:
+            spec = DEFAULT_TOLERANCE
+        if isinstance(spec, Tolerance):
+            return spec
+        relative = False
+        text = spec
+        if isinstance(spec, str):
+            m = re.fullmatch(r"\s*([-+0-9.eE]+)\s*(h?)\s*", spec)
+            if m is None:
+                raise OptionError(f"boundary tolerance must be a number (domain units) or a "
+                                  f"number followed by h (times the element size), got {spec!r}")
+            text, relative = m.group(1), bool(m.group(2))
+        try:
+            value = float(text)
+        except (TypeError, ValueError):
+            raise OptionError(f"boundary tolerance must be a number, got {spec!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise OptionError(f"boundary tolerance must be positive, got {spec!r}")
+        return cls(value=value, relative=relative)
+
+    def at(self, local_size: np.ndarray | float) -> np.ndarray:
+        """The tolerance (domain units) where the local element size is ``local_size``."""
+        s = np.asarray(local_size, dtype=np.float64)
+        return self.value * s if self.relative else np.full(s.shape, self.value)
+
+    def __str__(self) -> str:
+        return f"{self.value:g}h" if self.relative else f"{self.value:g}"
+
+
+def chord_deviation(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k,) distance of each point ``p[i]`` to the segment ``a[i] b[i]``."""
+    ab = b - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    return np.linalg.norm(a + t[:, None] * ab - p, axis=1)
+
+
+def pin_steps(phi_a: float, phi_b: float, phi_pins: np.ndarray, n: int
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Seed positions (in integral of 1/s) 1..n-1 of a chain from ``phi_a`` to ``phi_b`` with
+    ``n`` edges that put a seed exactly on each pin (increasing ``phi_pins``, fewer than n);
+    and the seed index of each pin.
+
+    Each pin takes the nearest free index to where it falls; between pins (and the chain's
+    ends) the seeds are evenly spaced in the integral, so a pin shifts its neighbours by at most
+    half a spacing, spread over the interval.
+    """
+    m = len(phi_pins)
+    ideal = np.rint((phi_pins - phi_a) / (phi_b - phi_a) * n).astype(np.int64)
+    k = np.arange(m)
+    idx = np.clip(ideal, k + 1, n - m + k)
+    idx = np.maximum.accumulate(idx - k) + k
+    steps = np.interp(np.arange(1, n), np.concatenate(([0], idx, [n])),
+                      np.concatenate(([phi_a], phi_pins, [phi_b])))
+    return steps, idx
+
+
+def hausdorff(a_segs: np.ndarray, b_segs: np.ndarray, samples: int = 4
+              ) -> tuple[float, float]:
+    """Hausdorff distance between two sets of segments ``(k, 2, 2)``, densified: each segment's
+    ends and ``samples`` interior points are measured against the other set. Returns
+    (max over a of the distance to b, max over b of the distance to a)."""
+    import shapely
+
+    def one_way(src: np.ndarray, dst: np.ndarray) -> float:
+        if not len(src) or not len(dst):
+            return 0.0 if not len(src) else math.inf
+        t = np.linspace(0.0, 1.0, samples + 2)
+        pts = (src[:, None, 0] + t[None, :, None] * (src[:, None, 1] - src[:, None, 0]))
+        tree = shapely.STRtree(shapely.linestrings(dst))
+        _, d = tree.query_nearest(shapely.points(pts.reshape(-1, 2)), return_distance=True,
+                                  all_matches=False)
+        return float(d.max())
+
+    return one_way(a_segs, b_segs), one_way(b_segs, a_segs)
+
+
+def project(xy: np.ndarray, segs: np.ndarray) -> np.ndarray:
+    """(k, 2) nearest points to ``xy`` on the segments ``segs`` ``(m, 2, 2)``."""
+    import shapely
+
+    if not len(xy):
+        return xy.copy()
+    tree = shapely.STRtree(shapely.linestrings(segs))
+    near = tree.query_nearest(shapely.points(xy), all_matches=False)[1]
+    a, b = segs[near, 0], segs[near, 1]
+    ab = b - a
+    ll = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", xy - a, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    return a + t[:, None] * ab
+
+
+def domain_segments(regions: list) -> np.ndarray:
+    """Segments ``(k, 2, 2)`` of the boundary of ``regions`` (``(exterior, holes)`` coordinate
+    arrays, open rings); curves shared by two regions cancel."""
+    segs = np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], axis=1)
+                           for ext, holes in regions for r in (ext, *holes)])
+    flip = (segs[:, 0, 0] > segs[:, 1, 0]) | (
+        (segs[:, 0, 0] == segs[:, 1, 0]) & (segs[:, 0, 1] > segs[:, 1, 1]))
+    canon = np.where(flip[:, None, None], segs[:, ::-1], segs).reshape(-1, 4)
+    rows, counts = np.unique(canon, axis=0, return_counts=True)
+    return rows[counts == 1].reshape(-1, 2, 2)
+
+
+def input_segments(domain: object) -> np.ndarray:
+    """``domain_segments`` of a ``quadfront.domain.Domain``."""
+    return domain_segments([(np.asarray(r.exterior, dtype=np.float64),
+                             [np.asarray(h, dtype=np.float64) for h in r.holes])
+                            for r in domain.regions])
