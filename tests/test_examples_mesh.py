@@ -6,7 +6,8 @@ import pytest
 
 import quadfront
 from quadfront import examples, validate
-from quadfront.cli import CHORD_AREA_RTOL, CHORD_RTOL
+from quadfront.seeding import MIN_SIZE_DIVISOR
+from quadfront.validate import boundary_distance
 
 # examples whose boundary is straight segments: the mesh boundary is the domain's exactly
 POLYGONAL = {"l_shape", "two_regions"}
@@ -30,13 +31,16 @@ def test_example_meshes_and_validates(name: str, policy: str, record_property,
     assert m.validate() == []
     assert validate.check(m.points, m.quads) == []
     domain = quadfront.load(examples.path(name))
+    # the default boundary tolerance: within 0.05 times the local element size (never counted
+    # below the seeder's size floor)
+    assert validate.check(m.points, m.quads, domain,
+                          min_size=m.info["size"] / MIN_SIZE_DIVISOR) == []
+    distance = boundary_distance(m.points, m.quads, domain)
     if name in POLYGONAL:
-        assert validate.check(m.points, m.quads, domain) == []
+        assert distance < 1e-9 * m.info["size"]
     else:
-        # curved boundaries: the mesh's boundary edges are chords between the seeds (the
-        # tolerance `quadfront quality --domain` accepts)
-        assert validate.check(m.points, m.quads, domain, chord_rtol=CHORD_RTOL,
-                              area_rtol=CHORD_AREA_RTOL) == []
+        # curved boundaries: the mesh's boundary edges are chords between the seeds
+        assert 0 < distance <= 0.05 * m.info["size"]
     assert m.quality()["sj_worst"] > 0
     assert set(m.region.tolist()) == set(range(len(m.domain.regions)))
     if policy != "rules":

@@ -151,7 +151,8 @@ def test_boundary_vertex_off_domain() -> None:
     reasons = validate.check(pts, quads, domain(rect(0, 0, 2, 2)))
     assert reasons_with(reasons, "boundary vertex 1 at (1, -0.1) is off the domain boundary "
                                  "(distance 0.1)")
-    assert reasons_with(reasons, "mesh area 4.1 differs")
+    assert reasons_with(reasons, "boundary edge 0-1 runs 0.1 from the domain boundary")
+    assert reasons_with(reasons, "domain boundary point (1, 0) is 0.0995 from the mesh boundary")
 
 
 def test_boundary_edge_cutting_a_domain_corner() -> None:
@@ -159,8 +160,16 @@ def test_boundary_edge_cutting_a_domain_corner() -> None:
     dom = domain(np.array([[0, 0], [1, -0.05], [2, 0], [2, 2], [0, 2]]))
     pts, quads = grid(1, 1, h=2.0)
     reasons = validate.check(pts, quads, dom)
-    assert reasons_with(reasons, "boundary edge 0-1 leaves the domain boundary: its midpoint "
-                                 "(1, 0) is 0.0499 away")
+    # (the edge's tolerance: 0.05 x the longest boundary edge there, 2)
+    assert reasons_with(reasons, "domain boundary point (1, -0.05) is 0.05 from the mesh "
+                                 "boundary (tolerance 0.1)") == []
+    reasons = validate.check(pts, quads, dom, boundary_tolerance="0.02h")
+    assert reasons_with(reasons, "domain boundary point (1, -0.05) is 0.05 from the mesh "
+                                 "boundary (tolerance 0.04)")
+    assert reasons_with(reasons, "boundary edge 0-1 runs 0.0499 from the domain boundary")
+    assert validate.check(pts, quads, dom, boundary_tolerance=0.06) == []
+    assert reasons_with(validate.check(pts, quads, dom, boundary_tolerance=0.04),
+                        "boundary edge 0-1 runs 0.0499 from the domain boundary (tolerance 0.04)")
     assert not reasons_with(reasons, "boundary vertex")
     assert not reasons_with(reasons, "corner")                   # turn < 30 degrees
 
@@ -227,7 +236,7 @@ def test_two_regions_shared_curve() -> None:
     # the shared curve is not mesh boundary: a mesh of the left region alone is short
     reasons = validate.check(pts, quads[:1], dom)
     assert reasons_with(reasons, "mesh area 1 differs from the domain area 2")
-    assert reasons_with(reasons, "boundary edge 1-4 leaves the domain boundary")
+    assert reasons_with(reasons, "boundary edge 1-4 runs 0.5 from the domain boundary")
 
 
 @pytest.mark.parametrize(("scale", "offset"), [(1e-6, 0.0), (1.0, 1e7), (1e-6, 3.0), (1e4, -1e6)])
@@ -250,7 +259,7 @@ def test_scaled_and_offset_copies(scale: float, offset: float) -> None:
     off[2] = [2.0, -0.01]
     got = validate.check(off * scale + offset, quads, domain(rect(0, 0, 5, 4) * scale + offset))
     assert reasons_with(got, "boundary vertex 2 at")
-    assert reasons_with(got, "mesh area")
+    assert len(got) == 1                   # 0.01 off: within the boundary tolerance (0.05h)
     assert validate.check(pts, quads, dom) == []
 
 
@@ -276,21 +285,26 @@ def test_large_mesh() -> None:
 
 
 
-def test_chordal_check_accepts_chords_of_a_traced_zigzag_and_refuses_a_cut_notch():
+def test_boundary_tolerance_accepts_chords_of_a_traced_zigzag_and_refuses_a_cut_notch():
     """A 10 x 1 strip of 0.1 quads. Its domain's top is traced with a vertex every 0.05, the
     ones between mesh vertices 0.012 above and below by turns (each turns the boundary by 27
-    degrees, less than a corner's 30, and the area is unchanged): the mesh edges' midpoints are
-    0.0117 = 0.117 x their length from the trace, which the midpoint rule alone refused (a
-    noisy traced outline meshed by quadfront was reported invalid). A 0.1-wide, 0.05-deep
-    notch that a mesh edge cuts across stays refused."""
+    degrees, less than a corner's 30, and the area is unchanged): the mesh edges run 0.012
+    from the trace, 0.12 x their length, beyond the default tolerance (0.05 x the local
+    element size) and within a tolerance of 0.015 domain units or 0.15h. A 0.1-wide,
+    0.05-deep notch that a mesh edge cuts across is refused at those tolerances."""
     pts, qs = grid(100, 10, 0.1)
     xs = np.linspace(10.0, 0.0, 201)
     k = np.arange(201)
     ys = 1.0 + np.where(k % 2 == 1, 0.012 * np.where(k % 4 == 1, 1.0, -1.0), 0.0)
     zigzag = Domain.from_rings(np.vstack([[0.0, 0.0], [10.0, 0.0], np.column_stack([xs, ys])]))
-    assert any("leaves the domain boundary" in r for r in validate.check(pts, qs, zigzag))
-    assert validate.check(pts, qs, zigzag, chord_rtol=0.1, area_rtol=5e-3) == []
+    assert any("runs 0.0117 from the domain boundary (tolerance 0.005)" in r
+               for r in validate.check(pts, qs, zigzag))
+    assert validate.check(pts, qs, zigzag, boundary_tolerance=0.015) == []
+    assert validate.check(pts, qs, zigzag, boundary_tolerance="0.15h") == []
+    assert validate.boundary_distance(pts, qs, zigzag) == pytest.approx(0.012, rel=1e-6)
     notch = Domain.from_rings(np.array([[0, 0], [10, 0], [10, 1], [5.1, 1], [5.1, 0.95],
                                         [5.0, 0.95], [5.0, 1], [0, 1]], dtype=float))
-    cut = validate.check(pts, qs, notch, chord_rtol=0.1, area_rtol=5e-3)
-    assert any("leaves the domain boundary" in r for r in cut)
+    for tol in (0.015, "0.15h"):
+        cut = validate.check(pts, qs, notch, boundary_tolerance=tol)
+        assert any("domain boundary point (5, 0.95) is 0.05 from the mesh boundary" in r
+                   for r in cut)

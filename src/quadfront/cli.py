@@ -263,10 +263,18 @@ def _cmd_quality(args: argparse.Namespace) -> int:
     reasons: list[str] | None = None
     if args.domain:
         from quadfront.domain import load
+        import numpy as np
+
+        from quadfront.seeding import MIN_SIZE_DIVISOR
         from quadfront.validate import boundary_distance, check
 
         dom = load(_domain_source(args.domain))
-        reasons = check(points, quads, dom, boundary_tolerance=args.boundary_tolerance)
+        # the local element size never counts below the seeder's floor, 1/8 of the typical
+        # element size (the median edge length stands for the size asked)
+        e = points[quads] - points[np.roll(quads, -1, axis=1)]
+        floor = float(np.median(np.hypot(e[..., 0], e[..., 1]))) / MIN_SIZE_DIVISOR
+        reasons = check(points, quads, dom, boundary_tolerance=args.boundary_tolerance,
+                        min_size=floor)
         rep["boundary_tolerance"] = args.boundary_tolerance
         rep["boundary_distance"] = boundary_distance(points, quads, dom)
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["DEFAULT_TOLERANCE", "Tolerance", "chord_deviation", "domain_segments",
-           "hausdorff", "input_segments", "pin_steps", "project"]
+           "hausdorff", "input_segments", "pin_count", "pin_steps", "project"]
 
 DEFAULT_TOLERANCE = "0.05h"
 """The default boundary tolerance: 0.05 times the local element size."""
@@ -101,6 +101,29 @@ def pin_steps(phi_a: float, phi_b: float, phi_pins: np.ndarray, n: int
     steps = np.interp(np.arange(1, n), np.concatenate(([0], idx, [n])),
                       np.concatenate(([phi_a], phi_pins, [phi_b])))
     return steps, idx
+
+
+PIN_RATIO = 1.5
+"""A pinned chain takes 2 or 4 more edges when that keeps neighbouring spacings within this
+ratio of each other where its count alone would not."""
+
+
+def pin_count(phi_a: float, phi_b: float, phi_pins: np.ndarray, n: int) -> int:
+    """The even edge count, n, n + 2 or n + 4, of a chain with pins whose spacings
+    (``pin_steps``) vary least from neighbour to neighbour: the first within `PIN_RATIO`."""
+    best, best_ratio = n, math.inf
+    for cand in (n, n + 2, n + 4):
+        steps, _ = pin_steps(phi_a, phi_b, phi_pins, cand)
+        h = np.diff(np.concatenate(([phi_a], steps, [phi_b])))
+        if (h <= 0).any():
+            continue
+        r = h[1:] / h[:-1]
+        ratio = float(np.maximum(r, 1 / r).max()) if len(r) else 1.0
+        if ratio <= PIN_RATIO:
+            return cand
+        if ratio < best_ratio:
+            best, best_ratio = cand, ratio
+    return best
 
 
 def hausdorff(a_segs: np.ndarray, b_segs: np.ndarray, samples: int = 4

@@ -18,7 +18,7 @@ from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
 from .policy import REPATCH_POLICY, Bound, Names
 from .policy import get as get_policy
-from .seeding import Seeds, seed
+from .seeding import MIN_SIZE_DIVISOR, Seeds, seed
 from .validate import boundary_distance
 
 POLICIES = Names()
@@ -73,8 +73,9 @@ class Mesh:
 
         corners = self.seeds.points[self.seeds.corner] if self.seeds is not None else None
         target = self.domain if self.domain is not None else seeded_domain(self.seeds)
+        floor = self.info.get("size", 0.0) / MIN_SIZE_DIVISOR
         return check(self.points, self.quads, target, corners=corners,
-                     boundary_tolerance=self.info.get("boundary_tolerance"))
+                     boundary_tolerance=self.info.get("boundary_tolerance"), min_size=floor)
 
     def to_meshio(self):
         from .io import to_meshio

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadfront.fidelity import Tolerance, chord_deviation, pin_steps
+from quadfront.fidelity import Tolerance, chord_deviation, pin_count, pin_steps
 
 __all__ = ["Seeds", "off_tolerance", "place"]
 
@@ -24,8 +24,8 @@ class Seeds:
     loops: list[list[np.ndarray]]
     """loops[r][0]: region r's exterior as CCW seed ids; loops[r][1:]: its holes, CW."""
     corner: np.ndarray
-    """(n,) bool: an input vertex kept exactly (turn > 30 deg, a junction of curves, or pinned
-    to keep the boundary within its tolerance)."""
+    """(n,) bool: an input vertex kept as a chain break (turn > 30 deg, or a junction of
+    curves); pinned input vertices are seeds too, inside their chain."""
     size: np.ndarray
     """(n,) float64: the local seed size s(i) of eq. 1 (after bounds, gradation, rounding)."""
     boundary_tag: dict[tuple[int, int], str]
@@ -77,9 +77,10 @@ def _chords(b) -> tuple[np.ndarray, ...]:
     return pos, before, ids, xy, size
 
 
-def off_tolerance(b, tolerance: Tolerance) -> np.ndarray:
+def off_tolerance(b, tolerance: Tolerance, min_size: float = 0.0) -> np.ndarray:
     """Global ids of the input vertices to pin: of each seed edge farther than the
-    tolerance (at the edge's length) from an input vertex it skips, the farthest such vertex."""
+    tolerance (at the edge's length, or ``min_size`` if longer) from an input vertex it skips,
+    the farthest such vertex."""
     pos, before, _, xy, _ = _chords(b)
     if not len(pos):
         b.deviation = 0.0
@@ -87,7 +88,10 @@ def off_tolerance(b, tolerance: Tolerance) -> np.ndarray:
     d = chord_deviation(b.xy[b.gv_ext[pos]], xy[before], xy[before + 1])
     b.deviation = float(d.max())
     chord = np.linalg.norm(xy[before + 1] - xy[before], axis=1)
-    bad = d > tolerance.at(chord)
+    # coordinates carry half an ulp of their magnitude: no pin for less than that (as the
+    # validator's frame)
+    rounding = 4.0 * np.finfo(np.float64).eps * float(np.abs(b.xy).max())
+    bad = d > np.maximum(tolerance.at(np.maximum(chord, min_size)), rounding)
     if not bad.any():
         return np.zeros(0, np.int64)
     pos, before, d = pos[bad], before[bad], d[bad]
@@ -105,6 +109,12 @@ def place(b, n_regions: int, pins: np.ndarray | None = None) -> Seeds:
         m = np.bincount(pinned_chain, minlength=len(o))
         need = m + 1 + (m + 1) % 2
         b.chain_edges = np.maximum(b.chain_edges, need)
+        cut = np.flatnonzero(np.diff(pinned_chain)) + 1
+        groups = zip(np.split(pinned_at, cut), pinned_chain[np.r_[0, cut]].tolist()) \
+            if len(pinned_at) else ()
+        for at, k in groups:
+            b.chain_edges[k] = pin_count(b.phi_before[b.cs[o[k]]], b.phi_before[b.ce[o[k]]],
+                                         b.phi_before[at], int(b.chain_edges[k]))
     n = b.chain_edges
     # Break seeds (corners, junctions, starts of closed curves) first, by global vertex id.
     bgv = np.unique(b.gv_ext[b.cs])
@@ -144,9 +154,7 @@ def place(b, n_regions: int, pins: np.ndarray | None = None) -> Seeds:
     b._placed = (bgv, off, c, inner_xy, inner_size, inner_u)
 
     points = np.concatenate((b.xy[bgv], inner_xy))
-    inner_corner = np.zeros(len(inner_xy), dtype=bool)
-    inner_corner[snap] = True
-    corner = np.concatenate((b.corner_v[bgv], inner_corner))
+    corner = np.concatenate((b.corner_v[bgv], np.zeros(len(inner_xy), dtype=bool)))
     size = np.concatenate((b.s_v[bgv], inner_size))
 
     # Loops: each chain occurrence contributes its start seed and the owner's interior

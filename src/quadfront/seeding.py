@@ -91,8 +91,8 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
     """Seed the boundary of ``domain`` with approximate size ``size`` (paper §3.1, eq. 1).
 
     ``size`` is ``s_a`` in domain units. Every seed edge stays within ``boundary_tolerance``
-    (``fidelity.Tolerance``; default 0.05 times the local seed size) of the input boundary it
-    cuts across: the input vertex farthest from an edge beyond it becomes a seed, round after
+    (``fidelity.Tolerance``; default 0.05 times the local element size: the edge's length, at
+    least the size floor s_a / MIN_SIZE_DIVISOR) of the input boundary it cuts across: the input vertex farthest from an edge beyond it becomes a seed, round after
     round (``fidelity.pin_steps``). ``keep_vertices`` makes every input vertex a seed. Raises SizeError for a size that is not a positive
     finite number or that would give more than ``max_elements`` quads, DomainError for rings
     that cannot be seeded (too few points, zero area, an edge used by more than two rings).
@@ -120,14 +120,14 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
         for _ in range(PIN_ROUNDS):
             _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
             seeds = place(b, len(domain.regions), pins)
-            off = off_tolerance(b, tolerance)
+            off = off_tolerance(b, tolerance, s_a / MIN_SIZE_DIVISOR)
             if not len(off):
                 break
             pins[off] = True
         else:
             # still off after the rounds: keep every input vertex of the chains
             seeds = place(b, len(domain.regions), np.ones(len(b.xy), dtype=bool))
-            off_tolerance(b, tolerance)
+            off_tolerance(b, tolerance, s_a / MIN_SIZE_DIVISOR)
         seeds.deviation = b.deviation
         if _simple(seeds):
             break

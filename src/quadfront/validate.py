@@ -43,6 +43,7 @@ def check(
     tol: float | None = None,
     area_rtol: float = AREA_RTOL,
     boundary_tolerance: Any = None,
+    min_size: float = 0.0,
 ) -> list[str]:
     """Why the mesh breaks the invariants, one human line per problem; empty when valid.
 
@@ -58,8 +59,8 @@ def check(
 
     Boundary fidelity (``quadfront.fidelity``): the Hausdorff distance between the mesh
     boundary and the domain boundary stays within ``boundary_tolerance`` (default ``"0.05h"``:
-    0.05 times the local element size, the longest mesh boundary edge at the place; a number:
-    domain units), measured on both boundaries densified; the area then agrees within
+    0.05 times the local element size, the longest mesh boundary edge at the place but at least
+    ``min_size``; a number: domain units), measured on both boundaries densified; the area then agrees within
     ``area_rtol`` plus the band that distance allows along the boundary. `boundary_distance`
     gives the distance itself.
     """
@@ -94,7 +95,7 @@ def check(
                          for ext, holes in regions]
         bedges = edges[counts == 1]
         fid, band = _fidelity(pts, p, bedges, local_regions, frame,
-                              Tolerance.parse(boundary_tolerance))
+                              Tolerance.parse(boundary_tolerance), min_size)
         reasons += _area(area, local_regions, frame, area_rtol, band)
         reasons += _on_domain_boundary(pts, p, bedges, local_regions, frame) + fid
         if corners is None:
@@ -480,7 +481,8 @@ def _on_domain_boundary(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regi
 
 
 def _fidelity(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regions: list,
-              frame: _Frame, tolerance: Tolerance) -> tuple[list[str], float]:
+              frame: _Frame, tolerance: Tolerance, min_size: float = 0.0
+              ) -> tuple[list[str], float]:
     """The mesh boundary and the domain boundary stay within the tolerance of each other, both
     densified (`fidelity.hausdorff`'s samples); reasons, and the area the tolerance allows
     between them (local units: the sum of each edge's length times its tolerance)."""
@@ -491,7 +493,8 @@ def _fidelity(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regions: list,
     length = np.hypot(*(seg[:, 1] - seg[:, 0]).T)
     vmax = np.zeros(len(p))
     np.maximum.at(vmax, bedges.ravel(), np.repeat(length, 2))
-    local = np.maximum(vmax[bedges[:, 0]], vmax[bedges[:, 1]])
+    local = np.maximum(np.maximum(vmax[bedges[:, 0]], vmax[bedges[:, 1]]),
+                       min_size / frame.scale)
     tol = np.maximum(tolerance.at(local * frame.scale) / frame.scale, frame.eps)
     t = np.linspace(0.0, 1.0, FIDELITY_SAMPLES + 2)
     mesh_tree = shapely.STRtree(shapely.linestrings(seg))
