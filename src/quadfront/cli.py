@@ -149,6 +149,10 @@ def _parser() -> _Parser:
                    help="with --domain: how far the mesh boundary may run from the domain's "
                         "(domain units, or a number followed by h: times the local element "
                         "size; default: 0.05h)")
+    p.add_argument("--size", metavar="H", type=_number,
+                   help="with --domain: the size the mesh was made with (the local element size "
+                        "counts as at least H/8, as when meshing; default: the longest boundary "
+                        "edge)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead")
     p.set_defaults(func=_cmd_quality)
 
@@ -266,13 +270,18 @@ def _cmd_quality(args: argparse.Namespace) -> int:
         import numpy as np
 
         from quadfront.seeding import MIN_SIZE_DIVISOR
+        from quadfront.topology import boundary_edges
         from quadfront.validate import boundary_distance, check
 
         dom = load(_domain_source(args.domain))
-        # the local element size never counts below the seeder's floor, 1/8 of the typical
-        # element size (the median edge length stands for the size asked)
-        e = points[quads] - points[np.roll(quads, -1, axis=1)]
-        floor = float(np.median(np.hypot(e[..., 0], e[..., 1]))) / MIN_SIZE_DIVISOR
+        # the local element size never counts below the seeder's floor, 1/8 of the size asked
+        # (--size; by default the longest boundary edge stands for it)
+        if args.size is not None:
+            floor = args.size / MIN_SIZE_DIVISOR
+        else:
+            be = boundary_edges(np.asarray(quads, dtype=np.int64))
+            e = points[be[:, 1]] - points[be[:, 0]]
+            floor = float(np.hypot(e[:, 0], e[:, 1]).max(initial=0.0)) / MIN_SIZE_DIVISOR
         reasons = check(points, quads, dom, boundary_tolerance=args.boundary_tolerance,
                         min_size=floor)
         rep["boundary_tolerance"] = args.boundary_tolerance

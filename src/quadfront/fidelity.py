@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["DEFAULT_TOLERANCE", "Tolerance", "chord_deviation", "domain_segments",
-           "hausdorff", "input_segments", "pin_count", "pin_steps", "project"]
+           "hausdorff", "input_segments", "pin_count", "pin_steps", "project",
+           "zigzag_vertices"]
 
 DEFAULT_TOLERANCE = "0.05h"
 """The default boundary tolerance: 0.05 times the local element size."""
@@ -144,6 +145,34 @@ def hausdorff(a_segs: np.ndarray, b_segs: np.ndarray, samples: int = 4
         return float(d.max())
 
     return one_way(a_segs, b_segs), one_way(b_segs, a_segs)
+
+
+def zigzag_vertices(rings: list[tuple[int, int, np.ndarray]], tol: float) -> np.ndarray:
+    """(n,) bool over the rings' vertices (concatenated): those a Douglas-Peucker
+    simplification within ``tol`` drops (topology kept): a noisy trace's zigzags, which the
+    seeder then treats as neither corners nor curvature. Rings that touch another ring keep
+    every vertex (both sides of a shared curve must seed alike)."""
+    import shapely
+
+    coords = [ring for _, _, ring in rings]
+    drop = [np.zeros(len(c), dtype=bool) for c in coords]
+    allxy = np.concatenate(coords) + 0.0
+    owner = np.repeat(np.arange(len(coords)), [len(c) for c in coords])
+    _, inv, cnt = np.unique(allxy.view(np.complex128).reshape(-1), return_inverse=True,
+                            return_counts=True)
+    shared = np.zeros(len(coords), dtype=bool)
+    shared[owner[cnt[inv.reshape(-1)] > 1]] = True
+    for i, ring in enumerate(coords):
+        if shared[i] or len(ring) < 4:
+            continue
+        simple = np.asarray(shapely.simplify(shapely.LinearRing(ring), tol,
+                                             preserve_topology=True).coords)[:-1]
+        if len(simple) < 3:
+            continue
+        kept = np.isin((ring + 0.0).view(np.complex128).reshape(-1),
+                       (simple + 0.0).view(np.complex128).reshape(-1))
+        drop[i] = ~kept
+    return np.concatenate(drop)
 
 
 def project(xy: np.ndarray, segs: np.ndarray) -> np.ndarray:

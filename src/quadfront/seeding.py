@@ -39,7 +39,7 @@ import numpy as np
 from quadfront.arclength import cyclic_envelope, integral_inverse_size, thin
 from quadfront.domain import Domain
 from quadfront.errors import DomainError, SizeError
-from quadfront.fidelity import PIN_ROUNDS, Tolerance
+from quadfront.fidelity import DEFAULT_TOLERANCE, PIN_ROUNDS, Tolerance, zigzag_vertices
 from quadfront.placement import Seeds, off_tolerance, place
 from quadfront.geometry import polygon_area
 
@@ -106,9 +106,12 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
     _check_count(s_a, area / s_a**2 + perimeter / s_a, max_elements)
 
     tolerance = Tolerance.parse(boundary_tolerance)
+    zigzag = None
+    if str(tolerance) != DEFAULT_TOLERANCE and not keep_vertices:
+        zigzag = zigzag_vertices(rings, float(tolerance.at(s_a / MIN_SIZE_DIVISOR)))
     seeds = None
     for corner_turn in (CORNER_TURN, 0.0):
-        b = _Boundary(rings, corner_turn)
+        b = _Boundary(rings, corner_turn, zigzag if corner_turn else None)
         b.size_function(s_a)
         b.chains()
         b.cap_short_chains()
@@ -134,6 +137,19 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
         # Seeds cut across an input vertex that turns by less than the corner angle and the
         # chord met another part of the boundary (a sliver): keep every input vertex.
     return seeds
+
+
+def _kept_neighbours(prv: np.ndarray, nxt: np.ndarray, start: np.ndarray, counts: np.ndarray,
+                     drop: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Each ring vertex's neighbours among the vertices ``drop`` keeps (all when None)."""
+    if drop is None or not drop.any():
+        return prv, nxt
+    prv, nxt = prv.copy(), nxt.copy()
+    for a, n in zip(start.tolist(), counts.tolist()):
+        kept = a + np.flatnonzero(~drop[a:a + n])
+        if len(kept) >= 3:
+            prv[kept], nxt[kept] = np.roll(kept, 1), np.roll(kept, -1)
+    return prv, nxt
 
 
 def _simple(seeds: Seeds) -> bool:
@@ -243,7 +259,7 @@ class _Boundary:
     """All rings concatenated, with global vertex ids, chains and sizes; one seeding pass."""
 
     def __init__(self, rings: list[tuple[int, int, np.ndarray]],
-                 corner_turn: float = CORNER_TURN) -> None:
+                 corner_turn: float = CORNER_TURN, zigzag: np.ndarray | None = None) -> None:
         self.region = np.array([r for r, _, _ in rings])
         self.ring_index = np.array([j for _, j, _ in rings])
         counts = np.array([len(ring) for _, _, ring in rings])
@@ -289,8 +305,11 @@ class _Boundary:
                               f"along the edge near {self._at(i)}")
         self.other[p], self.other[q] = self.ring_of[q], self.ring_of[p]
 
-        u = xy - xy[self.prv]
-        w = xy[self.nxt] - xy
+        # zigzag (a tolerance of the user's own): vertices a noisy trace's zigzags leave within
+        # the tolerance turn by nothing, the others turn towards the next kept vertex
+        prv, nxt = _kept_neighbours(self.prv, self.nxt, self.start, counts, zigzag)
+        u = xy - xy[prv]
+        w = xy[nxt] - xy
         cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
         dot = np.einsum("ij,ij->i", u, w)
         self.turn = np.arctan2(np.abs(cross), dot)
@@ -298,7 +317,9 @@ class _Boundary:
         with np.errstate(divide="ignore", invalid="ignore"):
             rho = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1) * chord / (2 * np.abs(cross))
         self.rho = np.where((cross == 0) | (self.turn > corner_turn), np.inf, rho)
-        self.seglen = np.linalg.norm(w, axis=1)
+        if zigzag is not None:
+            self.turn[zigzag], self.rho[zigzag] = 0.0, np.inf
+        self.seglen = np.linalg.norm(xy[self.nxt] - xy, axis=1)
 
         # A junction: the rings along the edge before and after differ, or another ring (or
         # this one again) touches the vertex without running along it.

@@ -15,7 +15,7 @@ import numpy as np
 import shapely
 
 from .errors import MeshingError
-from .fidelity import Tolerance, domain_segments, hausdorff
+from .fidelity import DEFAULT_TOLERANCE, Tolerance, domain_segments, hausdorff
 from .geometry import cell_areas, polygon_area
 from .quality import _corner_sj, _corners, _max4, _min4
 from .topology import edge_keys
@@ -54,8 +54,9 @@ def check(
     `quadfront.domain.Domain`, a shapely polygon, or anything `quadfront.domain.load` reads):
     every mesh boundary vertex lies on the domain boundary (shared curves between regions are
     interior).
-    ``corners`` ``(k, 2)`` must be mesh vertices; by default, with a domain, every domain vertex
-    where the boundary turns by more than `CORNER_TURN_DEG` degrees.
+    ``corners`` ``(k, 2)`` must be mesh vertices; by default, with a domain and the default
+    boundary tolerance, every domain vertex where the boundary turns by more than
+    `CORNER_TURN_DEG` degrees (a tolerance of the user's own lets a noisy trace's zigzags go).
 
     Boundary fidelity (``quadfront.fidelity``): the Hausdorff distance between the mesh
     boundary and the domain boundary stays within ``boundary_tolerance`` (default ``"0.05h"``:
@@ -98,7 +99,7 @@ def check(
                               Tolerance.parse(boundary_tolerance), min_size)
         reasons += _area(area, local_regions, frame, area_rtol, band)
         reasons += _on_domain_boundary(pts, p, bedges, local_regions, frame) + fid
-        if corners is None:
+        if corners is None and str(Tolerance.parse(boundary_tolerance)) == DEFAULT_TOLERANCE:
             corners = np.concatenate([_turning_vertices(r) for ext, holes in regions
                                       for r in (ext, *holes)])
             what = "domain corner"
@@ -517,6 +518,8 @@ def _fidelity(pts: np.ndarray, p: np.ndarray, bedges: np.ndarray, regions: list,
                  f"(tolerance {tol[e] * frame.scale:.3g})" for e in bad),
                 bad.size, "boundary edges off the domain boundary")
         else:
+            _, first = np.unique(xy[bad], axis=0, return_index=True)
+            bad = bad[np.sort(first)]  # a vertex ends one segment and starts the next
             out += _capped(
                 (f"domain boundary point {_xy(xy[k] * frame.scale + frame.center)} is "
                  f"{d[k] * frame.scale:.3g} from the mesh boundary (tolerance "
