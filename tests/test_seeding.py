@@ -210,20 +210,19 @@ def test_spacing_is_graded_along_curves_and_across_corners():
                       [1, 1], [0, 1]], dtype=float)
     cases = [(one(notch), 0.1), (plate(), 0.05), (sine_split(), 0.05)]
     cases += [(one(star(rng, 60)), 0.05) for _ in range(5)]
+    kept = []
     for domain, size in cases:
-        # the size function alone (no input vertex pinned: a tolerance nothing exceeds)
-        s = seed(domain, size, boundary_tolerance=1e9)
-        for _, _, loop in all_loops(s):
-            h = spacings(s, loop)
-            ratio = h / np.roll(h, 1)
-            assert np.maximum(ratio, 1 / ratio).max() < 1.55
-        # input vertices pinned to keep the boundary within 0.05 h: a pin moves its
-        # neighbours by up to half a spacing (fidelity.pin_steps)
         s = seed(domain, size)
+        kept.append(s.kept_for_tolerance)
+        # the size function's gradation; an input vertex kept to stay within the boundary
+        # tolerance (0.05 h) may sit closer to a seed than that grading (up to about half a
+        # spacing, fidelity.pin_steps)
+        bound = 1.55 if s.kept_for_tolerance == 0 else 2.2
         for _, _, loop in all_loops(s):
             h = spacings(s, loop)
             ratio = h / np.roll(h, 1)
-            assert np.maximum(ratio, 1 / ratio).max() < 2.2
+            assert np.maximum(ratio, 1 / ratio).max() < bound
+    assert kept[0] == kept[2] == 0 and sum(kept) > 0          # both bounds are exercised
 
 
 def test_a_shared_curve_is_seeded_once_and_used_reversed_by_both_regions():

@@ -32,6 +32,8 @@ class Seeds:
     """(min id, max id) of each boundary edge -> "outer", "hole" or "shared"."""
     deviation: float = 0.0
     """Largest distance of a skipped input vertex from its seed edge (domain units)."""
+    kept_for_tolerance: int = 0
+    """Input vertices kept (as corners or seeds) to stay within the boundary tolerance."""
 
 
 def _pins(b, pins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -45,6 +45,11 @@ from quadfront.geometry import polygon_area
 
 CORNER_TURN = math.pi / 6
 """An input vertex turning the boundary by more than this (30 degrees) is kept as a seed."""
+DENSE_TRACE = 0.5
+"""An input vertex the boundary tolerance keeps becomes a corner when both its edges are at
+least this times the local seed size long (a coarse outline's real corner), otherwise a seed
+inside its chain (``fidelity.pin_steps``; a densely traced curve, where corners would cut the
+chains into many short ones, each of an even count)."""
 ELEMENTS_PER_TURN = 16
 """Edges per full turn of the boundary where curvature limits the size (k = 2 pi / this)."""
 MIN_SIZE_DIVISOR = 8.0
@@ -92,10 +97,15 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
 
     ``size`` is ``s_a`` in domain units. Every seed edge stays within ``boundary_tolerance``
     (``fidelity.Tolerance``; default 0.05 times the local element size: the edge's length, at
-    least the size floor s_a / MIN_SIZE_DIVISOR) of the input boundary it cuts across: the input vertex farthest from an edge beyond it becomes a seed, round after
-    round (``fidelity.pin_steps``). ``keep_vertices`` makes every input vertex a seed. Raises SizeError for a size that is not a positive
-    finite number or that would give more than ``max_elements`` quads, DomainError for rings
-    that cannot be seeded (too few points, zero area, an edge used by more than two rings).
+    least the size floor s_a / MIN_SIZE_DIVISOR) of the input boundary it cuts across: the
+    input vertex farthest from an edge beyond it becomes a corner, round after round.
+    ``keep_vertices`` makes every input vertex a seed (``fidelity.pin_steps``, inside the
+    chains, whose counts stay even). A tolerance of the user's own first lets the zigzags of a
+    noisy trace go (``fidelity.zigzag_vertices``).
+
+    Raises SizeError for a size that is not a positive finite number or that would give more
+    than ``max_elements`` quads, DomainError for rings that cannot be seeded (too few points,
+    zero area, an edge used by more than two rings).
     """
     s_a = _check_size(size)
     rings = _merge_close(_rings(domain), MERGE_FRACTION * s_a / MIN_SIZE_DIVISOR)
@@ -110,33 +120,51 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
     if str(tolerance) != DEFAULT_TOLERANCE and not keep_vertices:
         zigzag = zigzag_vertices(rings, float(tolerance.at(s_a / MIN_SIZE_DIVISOR)))
     seeds = None
+    floor = s_a / MIN_SIZE_DIVISOR
     for corner_turn in (CORNER_TURN, 0.0):
-        b = _Boundary(rings, corner_turn, zigzag if corner_turn else None)
-        b.size_function(s_a)
-        b.chains()
-        b.cap_short_chains()
-        b.grade()
-        b.bound_across_rings()
-        b.count_edges()
-        b.match_rounding()
-        pins = np.full(len(b.xy), keep_vertices)
+        kept = np.zeros(0, np.int64)
+        pins = None
         for _ in range(PIN_ROUNDS):
+            b = _Boundary(rings, corner_turn, zigzag if corner_turn else None, kept)
+            if pins is None:
+                pins = np.full(len(b.xy), keep_vertices)
+            b.size_function(s_a)
+            b.chains()
+            b.cap_short_chains()
+            b.grade()
+            b.bound_across_rings()
+            b.count_edges()
+            b.match_rounding()
             _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
             seeds = place(b, len(domain.regions), pins)
-            off = off_tolerance(b, tolerance, s_a / MIN_SIZE_DIVISOR)
+            off = off_tolerance(b, tolerance, floor)
             if not len(off):
                 break
-            pins[off] = True
+            # the input vertex farthest from each chord beyond the tolerance is kept: as a
+            # corner of a coarse outline (sizes, chains and counts are made again around it),
+            # as a seed inside its chain on a densely traced one
+            coarse = _coarse_vertices(b)[off]
+            kept = np.union1d(kept, off[coarse])
+            pins[off[~coarse]] = True
         else:
-            # still off after the rounds: keep every input vertex of the chains
+            # still off after the rounds: every input vertex of the chains is a seed
             seeds = place(b, len(domain.regions), np.ones(len(b.xy), dtype=bool))
-            off_tolerance(b, tolerance, s_a / MIN_SIZE_DIVISOR)
+            off_tolerance(b, tolerance, floor)
         seeds.deviation = b.deviation
+        seeds.kept_for_tolerance = len(kept) + int(pins.sum()) * (not keep_vertices)
         if _simple(seeds):
             break
         # Seeds cut across an input vertex that turns by less than the corner angle and the
         # chord met another part of the boundary (a sliver): keep every input vertex.
     return seeds
+
+
+def _coarse_vertices(b: _Boundary) -> np.ndarray:
+    """(global vertices,) bool: both edges at the vertex at least DENSE_TRACE x its size."""
+    short = np.minimum(b.seglen, b.seglen[b.prv]) < DENSE_TRACE * b.s_v[b.gv]
+    coarse = np.ones(len(b.xy), dtype=bool)
+    coarse[b.gv[short]] = False
+    return coarse
 
 
 def _kept_neighbours(prv: np.ndarray, nxt: np.ndarray, start: np.ndarray, counts: np.ndarray,
@@ -259,7 +287,8 @@ class _Boundary:
     """All rings concatenated, with global vertex ids, chains and sizes; one seeding pass."""
 
     def __init__(self, rings: list[tuple[int, int, np.ndarray]],
-                 corner_turn: float = CORNER_TURN, zigzag: np.ndarray | None = None) -> None:
+                 corner_turn: float = CORNER_TURN, zigzag: np.ndarray | None = None,
+                 kept: np.ndarray | None = None) -> None:
         self.region = np.array([r for r, _, _ in rings])
         self.ring_index = np.array([j for _, j, _ in rings])
         counts = np.array([len(ring) for _, _, ring in rings])
@@ -330,6 +359,8 @@ class _Boundary:
         self.junction_v[self.gv[junction]] = True
         self.corner_v = np.zeros(nv, dtype=bool)
         self.corner_v[self.gv[(self.turn > corner_turn) | junction]] = True
+        if kept is not None:
+            self.corner_v[kept] = True
 
     def _at(self, p: int) -> str:
         x, y = self.xy[self.gv[p]]
