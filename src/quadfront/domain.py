@@ -30,7 +30,8 @@ from shapely.errors import GEOSException
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from quadfront._shared_curves import node_across_regions, shared_mask, snap_across_regions
+from quadfront._shared_curves import node_across_regions, snap_across_regions
+from quadfront._touching import check_touches, node_rings, repeated_mask
 from quadfront._sources import Raw, parse
 from quadfront.errors import DomainError
 from quadfront.geometry import polygon_area
@@ -389,12 +390,15 @@ def _build(raw: Raw) -> Domain:
             )
         rings[n] = a
 
-    keep: list[np.ndarray | None] = [None] * len(rings)
     if len(raw) > 1:
         rings = snap_across_regions(rings, owner, snap_tol)
         rings = node_across_regions(rings, owner, snap_tol)
-        rings = [_drop_duplicates(a, 0.0) for a in rings]
-        keep = list(shared_mask(rings, owner))
+    # rings touching each other or themselves (OGC-valid at single points) meet at a vertex
+    # of both, bitwise the same; such vertices (and those of shared curves) are kept
+    rings = snap_across_regions(rings, np.arange(len(rings)), snap_tol)
+    rings = node_rings(rings, snap_tol)
+    rings = [_drop_duplicates(a, 0.0) for a in rings]
+    keep: list[np.ndarray | None] = list(repeated_mask(rings))
 
     for n, a in enumerate(rings):
         a = _drop_collinear(a, keep[n])
@@ -451,12 +455,13 @@ def _validate(
     )
     ring_polys = shapely.polygons(linear)
     valid = shapely.is_valid(ring_polys)
-    if not valid.all():
-        n = int(np.argmin(valid))
+    for n in np.flatnonzero(~valid).tolist():
         reason = shapely.is_valid_reason(ring_polys[n])
         where = _location(reason, rings[n][0])
         if reason.startswith("Ring Self-intersection"):
-            raise DomainError(f"{names[n]} touches itself near {where}")
+            _check_self_touch(rings[n], linear[n], names[n])
+            ring_polys[n] = shapely.make_valid(ring_polys[n])
+            continue
         if reason.startswith("Self-intersection"):
             raise DomainError(f"{names[n]} crosses itself near {where}")
         raise DomainError(f"{names[n]} is invalid ({reason.split('[')[0]}) near {where}")
@@ -479,7 +484,9 @@ def _validate(
             for a, b in zip(hi.tolist(), hj.tolist()):
                 if a < b:
                     _check_hole_pair(holes[a], holes[b], rings, ring_polys, linear, names)
-        region_polys.append(Polygon(rings[shell], [rings[h] for h in holes]))
+        check_touches([rings[k] for k in idx], [names[k] for k in idx])
+        poly = Polygon(rings[shell], [rings[h] for h in holes])
+        region_polys.append(poly if shapely.is_valid(poly) else shapely.make_valid(poly))
 
     if len(region_polys) < 2:
         return
@@ -513,12 +520,15 @@ def _check_hole_in_shell(
     linear: np.ndarray,
     names: list[str],
 ) -> None:
-    """Raise for a hole that meets its region's exterior or is not inside it."""
+    """Raise for a hole that is not inside its region's exterior (touching it at points is
+    valid)."""
     inter = shapely.intersection(linear[shell], linear[h])
     if not inter.is_empty:
         where = _first_point(inter, rings[h][0])
         if shapely.covers(ring_polys[shell], ring_polys[h]):
-            raise DomainError(f"{names[h]} touches the exterior near {where}")
+            if shapely.get_dimensions(inter) == 0:
+                return  # touching at points: valid
+            raise DomainError(f"{names[h]} touches the exterior along a segment near {where}")
         if shapely.relate(ring_polys[shell], ring_polys[h])[0] == "2":
             raise DomainError(f"{names[h]} crosses the exterior near {where}")
         raise DomainError(f"{names[h]} lies outside the exterior, touching it near {where}")
@@ -533,12 +543,28 @@ def _check_hole_pair(
     linear: np.ndarray,
     names: list[str],
 ) -> None:
-    """Raise for two holes of one region whose closures intersect."""
+    """Raise for two holes of one region whose interiors overlap or that touch along a
+    segment (touching at points is valid)."""
     short_a, short_b = names[na].split(" of ")[0], names[nb].split(" of ")[0]
     inter = shapely.intersection(linear[na], linear[nb])
     if not inter.is_empty:
-        verb = "touches" if shapely.touches(ring_polys[na], ring_polys[nb]) else "overlaps"
-        raise DomainError(f"{names[nb]} {verb} {short_a} near {_first_point(inter, rings[nb][0])}")
+        where = _first_point(inter, rings[nb][0])
+        if shapely.relate(ring_polys[na], ring_polys[nb])[0] != "F":
+            raise DomainError(f"{names[nb]} overlaps {short_a} near {where}")
+        if shapely.get_dimensions(inter) == 0:
+            return  # touching at points: valid
+        raise DomainError(f"{names[nb]} touches {short_a} along a segment near {where}")
     if shapely.contains(ring_polys[na], ring_polys[nb]):
         raise DomainError(f"{names[nb]} lies inside {short_a} near {_fmt(rings[nb][0])}")
     raise DomainError(f"{names[na]} lies inside {short_b} near {_fmt(rings[na][0])}")
+
+
+def _check_self_touch(ring: np.ndarray, line: BaseGeometry, name: str) -> None:
+    """Raise unless the ring only touches itself at vertices (visited twice, passes not
+    crossing there) and crosses itself nowhere else."""
+    check_touches([ring], [name])
+    noded = shapely.get_coordinates(shapely.node(line))
+    extra = ~np.isin(noded.view(np.complex128).ravel(),
+                     np.ascontiguousarray(ring + 0.0).view(np.complex128).ravel())
+    if extra.any():
+        raise DomainError(f"{name} crosses itself near {_fmt(noded[int(np.argmax(extra))])}")

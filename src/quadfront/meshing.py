@@ -17,6 +17,8 @@ from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
 from .policy import REPATCH_POLICY, Bound, Names
 from .policy import get as get_policy
+from ._touching import chord_edges
+from ._touching import split as split_touching
 from .seeding import Seeds, seed
 
 POLICIES = Names()
@@ -144,7 +146,9 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     dom = _domain.load(domain)
     t0 = time.perf_counter()
     size = _element_size(size, dom.bounds)
-    seeds = seed(dom, size, max_elements=max_elements)
+    # a region whose boundary passes a point twice is meshed as simple pieces sharing chords
+    pieces, piece_region = split_touching(dom, size)
+    seeds = seed(pieces, size, max_elements=max_elements)
     center, scale = _domain.unit_frame(dom.bounds)
     fallbacks: dict[str, int] = {}
     types: dict[str, int] = {}
@@ -155,8 +159,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     pm.compact()
     if smooth and len(pm.quads):
         pipeline.run(pm, cleanup=cleanup)
-    points, quads, region = pm.points, pm.quads, pm.region
-    bedges, btags = _boundary(quads, seeds, pm.parent_edge)
+    points, quads, region = pm.points, pm.quads, piece_region[pm.region]
+    bedges, btags = _boundary(quads, seeds, pm.parent_edge, chord_edges(seeds.loops, piece_region))
     layer_info = None
     if boundary_layers:
         points, quads, region, bedges, btags, layer_info = add_layers_to_mesh(
@@ -314,7 +318,9 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     return points[len(P):], out
 
 
-def _boundary(quads, seeds, parent_edge):
+def _boundary(quads, seeds, parent_edge, internal=frozenset()):
+    """Boundary edges and their tags, plus the shared curves between regions (``internal``
+    seed edges, the chords between pieces of one region, are not listed)."""
     from .topology import boundary_edges
 
     be = boundary_edges(quads)
@@ -323,7 +329,7 @@ def _boundary(quads, seeds, parent_edge):
         e = (min(a, b), max(a, b))
         return seeds.boundary_tag.get(parent_edge.get(e, e), "outer")
     tags = np.array([tag(int(a), int(b)) for a, b in be], dtype=object)
-    shared = [k for k, v in seeds.boundary_tag.items() if v == "shared"]
+    shared = [k for k, v in seeds.boundary_tag.items() if v == "shared" and k not in internal]
     if shared:
         se = np.array(shared, np.int64)
         be = np.vstack([be, se])

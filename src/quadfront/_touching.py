@@ -1,0 +1,419 @@
+"""Touching rings: regions whose boundary passes a point twice, checked and cut into pieces.
+
+OGC-valid input may have a hole touching the exterior or another hole at a point, and a ring
+may touch itself at a point (an inverted hole, or two lobes meeting at a point). `domain.load`
+nodes such touches (`node_rings`: the touching point becomes a vertex of every ring through
+it, bitwise the same) and checks them (`check_touches`: the rings meet there without
+crossing). `split` cuts every region whose boundary passes a point twice into pieces whose
+boundaries are simple (polygons with holes, as the engine wants) with straight chords inside
+the region; the pieces share the chords (bitwise identical vertices), so they mesh
+conformally as separate regions, and the touching point is one vertex of the pieces around it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+
+from quadfront.errors import DomainError
+
+__all__ = ["check_touches", "chord_edges", "node_rings", "repeated_mask", "split"]
+
+CHORD_CLEARANCE = 1.5
+"""Chords keep this many element sizes from the touching point when the region allows it."""
+_MAX_CANDIDATES = 400
+_MAX_CHORDS = 10_000
+
+
+def _keys(xy: np.ndarray) -> np.ndarray:
+    """One complex number per point: equal exactly when the coordinates are bitwise equal."""
+    return np.ascontiguousarray(np.asarray(xy, np.float64) + 0.0).view(np.complex128).reshape(-1)
+
+
+def node_rings(rings: list[np.ndarray], tol: float) -> list[np.ndarray]:
+    """Insert every vertex lying within ``tol`` inside an edge (of any ring, its own included)
+    into that edge, with the vertex's exact coordinates."""
+    sizes = np.array([len(r) for r in rings])
+    pts = np.concatenate(rings)
+    ends = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
+    e_ring = np.repeat(np.arange(len(rings)), sizes)
+    e_local = np.concatenate([np.arange(n) for n in sizes])
+    lines = shapely.linestrings(np.stack([pts, ends], axis=1))
+    vi, ei = shapely.STRtree(lines).query(shapely.points(pts), predicate="dwithin", distance=tol)
+    if len(vi) == 0:
+        return rings
+    p, a, b = pts[vi], pts[ei], ends[ei]
+    ab = b - a
+    t = ((p - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), np.finfo(float).tiny)
+    inside = (np.hypot(*(p - a).T) > tol) & (np.hypot(*(p - b).T) > tol) & (t > 0) & (t < 1)
+    vi, ei, t = vi[inside], ei[inside], t[inside]
+    if len(vi) == 0:
+        return rings
+    out = list(rings)
+    for k in np.unique(e_ring[ei]).tolist():
+        m = e_ring[ei] == k
+        new_pts, keys = pts[vi[m]], e_local[ei[m]] + t[m]
+        _, first = np.unique(np.column_stack([keys, new_pts]), axis=0, return_index=True)
+        new_pts, keys = new_pts[first], keys[first]
+        all_pts = np.concatenate([rings[k], new_pts])
+        all_keys = np.concatenate([np.arange(len(rings[k]), dtype=np.float64), keys])
+        out[k] = all_pts[np.argsort(all_keys, kind="stable")]
+    return out
+
+
+def repeated_mask(rings: list[np.ndarray]) -> list[np.ndarray]:
+    """Per ring, True where the exact coordinate occurs more than once over all rings."""
+    keys = _keys(np.concatenate(rings))
+    _, inv, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    rep = counts[inv.reshape(-1)] > 1
+    return np.split(rep, np.cumsum([len(r) for r in rings])[:-1])
+
+
+def _fmt(p: np.ndarray) -> str:
+    return f"({float(p[0]):.10g}, {float(p[1]):.10g})"
+
+
+def check_touches(rings: list[np.ndarray], names: list[str]) -> None:
+    """Raise DomainError where the rings of one region (stored orientation: the region on the
+    left of every edge) meet at a vertex without touching: the boundary crosses itself there,
+    or two edges run along each other.
+
+    Around a point where the boundary passes several times, the edges leaving and arriving
+    must alternate (every wedge between two consecutive edges is either all region or all
+    outside); two arriving (or leaving) edges in a row mean the passes cross or nest.
+    """
+    sizes = [len(r) for r in rings]
+    xy = np.concatenate(rings)
+    ring_of = np.repeat(np.arange(len(rings)), sizes)
+    keys = _keys(xy)
+    _, inv, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    multi = np.flatnonzero(counts[inv] > 1)
+    if not len(multi):
+        return
+    start = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    local = np.arange(len(xy)) - start[ring_of]
+    nxt = start[ring_of] + (local + 1) % np.array(sizes)[ring_of]
+    prv = start[ring_of] + (local - 1) % np.array(sizes)[ring_of]
+    order = multi[np.argsort(inv[multi], kind="stable")]
+    groups = np.split(order, np.flatnonzero(np.diff(inv[order])) + 1)
+    for g in groups:
+        p = xy[g[0]]
+        rays = np.concatenate([xy[nxt[g]] - p, xy[prv[g]] - p])
+        kind = np.concatenate([np.ones(len(g), int), np.zeros(len(g), int)])  # 1 leaves
+        owner = np.concatenate([ring_of[g], ring_of[g]])
+        ang = np.arctan2(rays[:, 1], rays[:, 0])
+        srt = np.argsort(ang, kind="stable")
+        ang, kind, owner = ang[srt], kind[srt], owner[srt]
+        tie = np.flatnonzero(np.diff(np.append(ang, ang[0] + 2 * math.pi)) <= 0)
+        bad = np.flatnonzero(kind == np.roll(kind, -1))
+        if len(tie) or len(bad):
+            i = int(tie[0] if len(tie) else bad[0])
+            a, b = int(owner[i]), int(owner[(i + 1) % len(owner)])
+            a, b = max(a, b), min(a, b)
+            what = "runs along" if len(tie) else "crosses"
+            if a == b:
+                raise DomainError(f"{names[a]} {what} itself near {_fmt(p)}")
+            raise DomainError(f"{names[a]} {what} {names[b].split(' of ')[0]} near {_fmt(p)}")
+
+
+# --------------------------------------------------------------------------- pieces
+
+
+class _Graph:
+    """The boundary of one region (its rings, region on the left) and the chords, as half-edges
+    on vertices identified by exact coordinates; faces traced with the region on the left."""
+
+    def __init__(self, rings: list[np.ndarray]) -> None:
+        xy = np.concatenate(rings)
+        uniq, first, inv = np.unique(_keys(xy), return_index=True, return_inverse=True)
+        self.xy = xy[first]
+        self.index = {k: i for i, k in enumerate(uniq.tolist())}
+        inv = inv.reshape(-1)
+        self.out: dict[int, list[int]] = {}
+        self.chords: set[frozenset] = set()
+        start = 0
+        for r in rings:
+            ids = inv[start:start + len(r)].tolist()
+            start += len(r)
+            for a, b in zip(ids, ids[1:] + ids[:1]):
+                self.out.setdefault(a, []).append(b)
+
+    def vertex(self, p: np.ndarray) -> int:
+        k = _keys(p[None]).tolist()[0]
+        if k not in self.index:
+            self.index[k] = len(self.xy)
+            self.xy = np.vstack([self.xy, p[None]])
+        return self.index[k]
+
+    def junction(self, v: int) -> bool:
+        return len(self.out.get(v, ())) != 1
+
+    def free(self, a: int, b: int, shared: set) -> bool:
+        """Whether a chord may end inside edge a-b (not a chord, not shared with a region)."""
+        if frozenset((a, b)) in self.chords:
+            return False
+        return frozenset(_keys(self.xy[[a, b]]).tolist()) not in shared
+
+    def insert(self, a: int, b: int, v: int) -> None:
+        """Split the boundary edge a -> b at vertex v."""
+        self.out[a][self.out[a].index(b)] = v
+        self.out.setdefault(v, []).append(b)
+
+    def chord(self, a: int, b: int) -> None:
+        self.out.setdefault(a, []).append(b)
+        self.out.setdefault(b, []).append(a)
+        self.chords.add(frozenset((a, b)))
+
+    def cycles(self) -> list[list[int]]:
+        """Every face boundary (vertex ids), with the region on the left."""
+        into: dict[int, list[int]] = {}
+        for a, outs in self.out.items():
+            for b in outs:
+                into.setdefault(b, []).append(a)
+        nxt: dict[tuple[int, int], tuple[int, int]] = {}
+        for v, outs in self.out.items():
+            if len(outs) == 1:
+                for u in into[v]:
+                    nxt[(u, v)] = (v, outs[0])
+                continue
+            d = self.xy[outs] - self.xy[v]
+            ang = np.arctan2(d[:, 1], d[:, 0])
+            srt = np.argsort(ang, kind="stable")
+            angs = ang[srt]
+            for u in into[v]:
+                du = self.xy[u] - self.xy[v]
+                # the first leaving edge clockwise from the arriving edge's ray
+                k = int(np.searchsorted(angs, math.atan2(du[1], du[0]), side="left")) - 1
+                nxt[(u, v)] = (v, outs[int(srt[k % len(srt)])])
+        seen: set[tuple[int, int]] = set()
+        out = []
+        for h in nxt:
+            if h in seen:
+                continue
+            cyc = []
+            while h not in seen:
+                seen.add(h)
+                cyc.append(h[0])
+                h = nxt[h]
+            out.append(cyc)
+        return out
+
+
+def _signed_area(xy: np.ndarray) -> float:
+    c = xy - xy.mean(axis=0)
+    return 0.5 * float(np.sum(c[:, 0] * np.roll(c[:, 1], -1) - np.roll(c[:, 0], -1) * c[:, 1]))
+
+
+def _pinch(cyc: list[int]) -> tuple[int, int, int] | None:
+    """(position i, position j, vertex) of the first vertex the cycle visits twice."""
+    seen: dict[int, int] = {}
+    for j, v in enumerate(cyc):
+        if v in seen:
+            return seen[v], j, v
+        seen[v] = j
+    return None
+
+
+def split(domain, size: float):
+    """``(pieces, owner)``: ``domain`` with every region whose boundary passes a point twice cut
+    into pieces with simple boundaries, and the original region of each piece.
+
+    ``size`` is the element size (domain units): chords keep `CHORD_CLEARANCE` sizes from the
+    touching point where the region allows it. A region without such a point is its own piece.
+    """
+    from quadfront.domain import Domain, Region
+
+    pieces: list = []
+    owner: list[int] = []
+    shared = _edges_in_two_regions(domain)
+    for r, region in enumerate(domain.regions):
+        rings = list(region.rings)
+        if not any(m.any() for m in repeated_mask(rings)):
+            pieces.append(region)
+            owner.append(r)
+            continue
+        for ext, holes in _cut(rings, size, shared):
+            pieces.append(Region(ext, tuple(holes)))
+            owner.append(r)
+    return Domain(tuple(pieces)), np.array(owner, np.int64)
+
+
+def _edge_set(rings: list[np.ndarray]) -> set:
+    out = set()
+    for r in rings:
+        k = _keys(r).tolist()
+        out.update(frozenset(e) for e in zip(k, k[1:] + k[:1]))
+    return out
+
+
+def _edges_in_two_regions(domain) -> set:
+    """Undirected edges (pairs of exact coordinates) that appear in two or more regions."""
+    if len(domain.regions) < 2:
+        return set()
+    count: dict = {}
+    for region in domain.regions:
+        for e in _edge_set(list(region.rings)):
+            count[e] = count.get(e, 0) + 1
+    return {e for e, c in count.items() if c > 1}
+
+
+def _cut(rings: list[np.ndarray], size: float, shared: set):
+    """The pieces of one region: [(exterior, [holes])], simple rings, chords shared exactly."""
+    g = _Graph(rings)
+    boundary = shapely.multilinestrings([shapely.linestrings(np.vstack([r, r[:1]])) for r in rings])
+    region_geom = shapely.make_valid(shapely.Polygon(rings[0], rings[1:]))
+    shapely.prepare(region_geom)
+    chords: list = []
+    for _ in range(_MAX_CHORDS):
+        pinched = [(c, p) for c in g.cycles() if (p := _pinch(c)) is not None]
+        if not pinched:
+            break
+        cyc, (i, j, v) = pinched[0]
+        sub_a = cyc[i:j] + [v]            # from the touching point round to it
+        sub_b = cyc[j:] + cyc[:i] + [v]
+        ch = _best_chord(g, sub_a, sub_b, v, size, boundary, chords, region_geom, shared)
+        if ch is None:
+            raise DomainError(f"the region touching itself near {_fmt(g.xy[v])} cannot be cut "
+                              "into simple pieces by a straight chord")
+        va, vb = (_endpoint(g, p, e) for p, e in ch)
+        g.chord(va, vb)
+        chords.append(shapely.linestrings([g.xy[va], g.xy[vb]]))
+    cycles = g.cycles()
+    shells = [c for c in cycles if _signed_area(g.xy[c]) > 0]
+    holes = [c for c in cycles if _signed_area(g.xy[c]) <= 0]
+    shell_polys = [shapely.Polygon(g.xy[c]) for c in shells]
+    out = [(g.xy[c], []) for c in shells]
+    for h in holes:
+        inner = shapely.Polygon(g.xy[h]).representative_point()
+        inside = [k for k, sp in enumerate(shell_polys) if sp.contains(inner)]
+        out[min(inside, key=lambda k: shell_polys[k].area)][1].append(g.xy[h])
+    return out
+
+
+def _endpoint(g: _Graph, p: np.ndarray, edge: tuple[int, int] | None) -> int:
+    """The vertex id of chord end ``p``: an existing vertex, or a new one inside ``edge``."""
+    v = g.vertex(p)
+    if edge is not None and v not in edge:
+        g.insert(edge[0], edge[1], v)
+    return v
+
+
+def _best_chord(g, sub_a, sub_b, v, size, boundary, chords, region_geom, shared):
+    """The chord across the touching point ``v``, from the path ``sub_a`` to ``sub_b`` (both
+    from ``v`` round to ``v``): ((point, edge), (point, edge)), edge None at a vertex; short,
+    square to the boundary, clear of ``v``, inside the region and crossing nothing."""
+    options = []
+    for src, dst in ((sub_a, sub_b), (sub_b, sub_a)):
+        options += _candidates(g, src, dst, v, size, shared)
+    if not options:
+        return None
+    options.sort(key=lambda o: o[0])
+    obstacles = shapely.union_all([boundary, *chords]) if chords else boundary
+    shapely.prepare(obstacles)
+    span = max(float(np.ptp(g.xy[:, 0])), float(np.ptp(g.xy[:, 1])))
+    tol = 1e-9 * span
+    for _, (pa, ea), (pb, eb) in options[:200]:
+        if not shapely.contains(region_geom, shapely.points(0.5 * (pa + pb))):
+            continue
+        hit = shapely.intersection(shapely.linestrings([pa, pb]), obstacles)
+        if shapely.get_dimensions(hit) > 0:
+            continue
+        pts = shapely.get_coordinates(hit)
+        if any(min(np.hypot(*(q - pa)), np.hypot(*(q - pb))) > tol for q in pts):
+            continue
+        return (pa, ea), (pb, eb)
+    return None
+
+
+def _candidates(g, src, dst, v, size, shared):
+    """Chords from points of the path ``src`` to their nearest points on ``dst``, as
+    (score, (point, edge), (point, edge)); the score favours short chords square to the
+    boundary, clear of the touching point ``v`` by `CHORD_CLEARANCE` sizes if possible."""
+    p = g.xy[v]
+    src_xy, dst_xy = g.xy[src], g.xy[dst]
+    pts, ends, tangents = [], [], []
+    for k in range(len(src) - 1):
+        a, b = src_xy[k], src_xy[k + 1]
+        if k > 0 and not g.junction(src[k]):
+            pts.append(a)
+            ends.append(None)
+            tangents.append((a - src_xy[k - 1], b - a))
+        if g.free(src[k], src[k + 1], shared):
+            n = int(min(np.hypot(*(b - a)) / size, 50))
+            for t in np.arange(1, n + 1) / (n + 1):
+                pts.append(a + t * (b - a))
+                ends.append((src[k], src[k + 1]))
+                tangents.append((b - a,))
+    if not pts:
+        return []
+    pts = np.array(pts)
+    if len(pts) > _MAX_CANDIDATES:
+        pick = np.linspace(0, len(pts) - 1, _MAX_CANDIDATES).round().astype(int)
+        pts, ends, tangents = pts[pick], [ends[i] for i in pick], [tangents[i] for i in pick]
+    for clear in (CHORD_CLEARANCE * size, 0.25 * size, 0.0):
+        far = np.flatnonzero(np.hypot(*(pts - p).T) > clear)
+        target = shapely.linestrings(dst_xy)
+        if clear > 0:
+            target = shapely.difference(target, shapely.buffer(shapely.points(p), clear))
+        if shapely.is_empty(target) or not len(far):
+            continue
+        lines = shapely.shortest_line(shapely.points(pts[far]), target)
+        near = shapely.get_coordinates(lines).reshape(-1, 2, 2)[:, 1]
+        out = []
+        for i, b in zip(far.tolist(), near):
+            end = _on_path(g, b, dst, dst_xy, shared, size)
+            if end is None:
+                continue
+            b, e_b, tan_b = end
+            d = b - pts[i]
+            length = float(np.hypot(*d))
+            if length == 0:
+                continue
+            sq = _squareness(tangents[i], d) * _squareness(tan_b, d)
+            out.append((length / max(sq, 0.05), (pts[i], ends[i]), (b, e_b)))
+        if out:
+            return out
+    return []
+
+
+def _on_path(g, b, path, path_xy, shared, size):
+    """The chord end ``b`` on ``path``: (point, edge or None, tangents), snapped to a vertex
+    within 0.1 size (or when its edge may not be split); None if that vertex is a junction."""
+    d = np.hypot(*(path_xy - b).T)
+    k = int(np.argmin(d))
+    a, c = path_xy[:-1], path_xy[1:]
+    ab = c - a
+    t = np.clip(((b - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-300), 0, 1)
+    e = int(np.argmin(np.hypot(*(a + t[:, None] * ab - b).T)))
+    if d[k] > 0.1 * size and g.free(path[e], path[e + 1], shared) and 0 < t[e] < 1:
+        return b, (path[e], path[e + 1]), (ab[e],)
+    if g.junction(path[k]) or k in (0, len(path) - 1):
+        return None
+    return path_xy[k].copy(), None, (path_xy[k] - path_xy[k - 1], path_xy[k + 1] - path_xy[k])
+
+
+def _squareness(tangents, d) -> float:
+    """The smallest |sin| of the angle between the chord direction ``d`` and the boundary
+    ``tangents`` at its end."""
+    dn = d / (np.hypot(*d) or 1.0)
+    s = 1.0
+    for t in tangents:
+        tn = t / (np.hypot(*t) or 1.0)
+        s = min(s, abs(float(tn[0] * dn[1] - tn[1] * dn[0])))
+    return s
+
+
+def chord_edges(loops: list[list[np.ndarray]], owner: np.ndarray) -> set[tuple[int, int]]:
+    """Seed edges ``(min id, max id)`` that two pieces of one region share (on their chords)."""
+    seen: dict[tuple[int, int], int] = {}
+    out = set()
+    for piece, rings in enumerate(loops):
+        for lp in rings:
+            for a, b in zip(lp.tolist(), np.roll(lp, -1).tolist()):
+                e = (min(a, b), max(a, b))
+                if e in seen and owner[seen[e]] == owner[piece] and seen[e] != piece:
+                    out.add(e)
+                seen.setdefault(e, piece)
+    return out
