@@ -196,19 +196,18 @@ BOWTIE = [(0, 0), (1, 1), (1, 0), (0, 1)]
     "src, match",
     [
         (BOWTIE, r"ring 0 \(exterior\) of region 0 crosses itself near \(0\.5, 0\.5\)"),
+        # touching rings are valid (tests/test_touching.py); crossing or nesting passes are not
+        (
+            [(0, 0), (0.5, 0.5), (1, 1), (1, 0), (0.5, 0.5), (0, 1)],
+            r"ring 0 \(exterior\) of region 0 crosses itself near \(0\.5, 0\.5\)",
+        ),
+        (
+            [SQUARE, [(1, 0.2), (0.5, 0.2), (0.5, 0.6), (1, 0.6)]],
+            r"ring 1 \(hole 0\) of region 0 touches the exterior along a segment near \(1, 0\.2\)",
+        ),
         (
             [SQUARE, [(0.2, 0.2), (0.8, 0.8), (0.8, 0.2), (0.2, 0.8)]],
             r"ring 1 \(hole 0\) of region 0 crosses itself near \(0\.5, 0\.5\)",
-        ),
-        # figure eight through one vertex: the ring touches itself
-        (
-            [(0, 0), (2, 0), (1, 1), (2, 2), (0, 2), (1, 1)],
-            r"ring 0 \(exterior\) of region 0 touches itself near \(1, 1\)",
-        ),
-        # a vertex lying on another edge of the same ring
-        (
-            [(0, 0), (2, 0), (2, 2), (1, 0), (0, 2)],
-            r"ring 0 \(exterior\) of region 0 touches itself near \(1, 0\)",
         ),
         (
             [SQUARE, [(0.5, 0.5), (1.5, 0.5), (1.5, 0.6)]],
@@ -219,20 +218,12 @@ BOWTIE = [(0, 0), (1, 1), (1, 0), (0, 1)]
             r"ring 1 \(hole 0\) of region 0 lies outside the exterior near \(2, 2\)",
         ),
         (
-            [SQUARE, [(0, 0), (0.5, 0.1), (0.5, 0.5)]],
-            r"ring 1 \(hole 0\) of region 0 touches the exterior near \(0, 0\)",
-        ),
-        (
             [SQUARE, [(0.1, 0.1), (0.5, 0.1), (0.5, 0.5)], [(0.2, 0.15), (0.6, 0.15), (0.6, 0.6)]],
             r"ring 2 \(hole 1\) of region 0 overlaps ring 1 \(hole 0\) near",
         ),
         (
             [SQUARE, [(0.1, 0.1), (0.9, 0.1), (0.9, 0.9)], [(0.5, 0.2), (0.8, 0.2), (0.8, 0.5)]],
             r"ring 2 \(hole 1\) of region 0 lies inside ring 1 \(hole 0\)",
-        ),
-        (
-            [SQUARE, [(0.1, 0.1), (0.5, 0.1), (0.5, 0.5)], [(0.5, 0.5), (0.8, 0.5), (0.8, 0.8)]],
-            r"ring 2 \(hole 1\) of region 0 touches ring 1 \(hole 0\) near \(0\.5, 0\.5\)",
         ),
         (
             [(0, 0), (1, 0), (float("nan"), 1)],

@@ -1,0 +1,186 @@
+"""Touching rings (OGC-valid at single points): accepted, meshed validly, the point one vertex.
+
+A hole touching the exterior or another hole at a point, a ring touching itself (an inverted
+hole, two lobes meeting at a point) and MultiPolygon parts meeting at a corner are valid input;
+crossing, nesting or running along each other is not, and is refused in one line naming the
+ring and the point.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import MultiPolygon, Polygon, box
+
+import quadfront
+from quadfront import DomainError
+from quadfront._touching import split
+from quadfront.cli import main
+from quadfront.geometry import cell_areas
+from quadfront.validate import assert_valid
+
+SQUARE = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+NOTCH = box(0, 0, 1, 1).difference(Polygon([(1, 0.5), (0.6, 0.4), (0.6, 0.6)]))
+
+# name -> (domain, element size, touching points, number of user regions)
+CASES = {
+    # a hole touching the exterior at one point (what shapely's difference makes of a notch)
+    "notch": (NOTCH, 0.1, [(1.0, 0.5)], 1),
+    # two holes touching each other at a point
+    "two_holes": (Polygon([(0, 0), (3, 0), (3, 2), (0, 2)],
+                          [[(0.5, 0.5), (1.5, 1), (0.5, 1.5)], [(1.5, 1), (2.5, 0.5), (2.5, 1.5)]]),
+                  0.15, [(1.5, 1.0)], 1),
+    # a hole touching the exterior at a corner of the exterior (wedges of 11 and 45 degrees)
+    "hole_at_corner": ([SQUARE, [(0, 0), (0.5, 0.1), (0.5, 0.5)]], 0.08, [(0.0, 0.0)], 1),
+    # a hole touching the exterior at a vertex of both, not at the end of an edge of the hole
+    "hole_vertex_on_edge": ([SQUARE, [(1, 0.3), (0.5, 0.2), (0.4, 0.5), (0.6, 0.7)]], 0.08,
+                            [(1.0, 0.3)], 1),
+    # an inverted hole: the exterior ring visits (2, 4) twice (GEOS calls it a ring
+    # self-intersection; the ESRI model and quadfront accept it)
+    "inverted_hole": ([(0, 0), (4, 0), (4, 4), (2, 4), (3, 2), (1, 2), (2, 4), (0, 4)], 0.3,
+                      [(2.0, 4.0)], 1),
+    # the same domain in OGC form: a hole touching the exterior at (2, 4)
+    "inverted_hole_ogc": ([[(0, 0), (4, 0), (4, 4), (0, 4)], [(2, 4), (3, 2), (1, 2)]], 0.3,
+                          [(2.0, 4.0)], 1),
+    # an exterior ring through one point twice: two lobes meeting at (1, 1)
+    "figure_eight": ([(0, 0), (2, 0), (1, 1), (2, 2), (0, 2), (1, 1)], 0.15, [(1.0, 1.0)], 1),
+    # a vertex of the exterior lying on another of its edges
+    "vertex_on_own_edge": ([(0, 0), (2, 0), (2, 2), (1, 0), (0, 2)], 0.15, [(1.0, 0.0)], 1),
+    # MultiPolygon parts meeting at a corner
+    "squares_at_corner": (MultiPolygon([box(0, 0, 1, 1), box(1, 1, 2, 2)]), 0.1, [(1.0, 1.0)], 2),
+    # a hole touching the exterior at two points: the interior falls in two parts
+    "hole_touching_twice": ([SQUARE, [(1, 0.3), (0.2, 0.5), (1, 0.7), (0.6, 0.5)]], 0.08,
+                            [(1.0, 0.3), (1.0, 0.7)], 1),
+}
+
+
+def _check(m: quadfront.Mesh, src, touching, n_regions: int) -> None:
+    dom = quadfront.load(src)
+    assert_valid(m.points, m.quads, dom)
+    for p in touching:
+        at = np.hypot(*(m.points - np.asarray(p)).T)
+        assert int((at == 0.0).sum()) == 1, f"{p} is {int((at == 0).sum())} mesh vertices"
+        assert int((at < 1e-9).sum()) == 1
+        assert np.isin(np.flatnonzero(at == 0.0)[0], m.quads).all()
+    area = float(cell_areas(m.points, m.quads).sum())
+    assert area == pytest.approx(dom.area, rel=5e-3)
+    assert sorted(np.unique(m.region).tolist()) == list(range(n_regions))
+    if n_regions == 1:
+        assert "shared" not in set(m.boundary_tag.tolist())  # the chords are internal
+    else:
+        for r in range(n_regions):  # each part covers its own region
+            part = float(cell_areas(m.points, m.quads[m.region == r]).sum())
+            assert part == pytest.approx(dom.regions[r].area, rel=5e-3)
+
+
+@pytest.mark.parametrize("policy", ["rules", "sl", "rl"])
+@pytest.mark.parametrize("name", list(CASES))
+def test_touching_domains_mesh_validly(name: str, policy: str) -> None:
+    src, size, touching, n_regions = CASES[name]
+    m = quadfront.mesh(src, size, policy=policy)
+    _check(m, src, touching, n_regions)
+    assert m.quality()["sj_worst"] > 0.1
+
+
+def test_touching_is_checked_in_any_frame() -> None:
+    """The same notch 1e-6 across and 1e7 across, far from the origin: the same topology."""
+    ring_sets = [[np.asarray(NOTCH.exterior.coords)[:-1]],
+                 [np.asarray(h.coords)[:-1] for h in NOTCH.interiors]]
+    for scale, offset in ((1e-6, 0.0), (1e7, 3e7)):
+        rings = [r * scale + offset for group in ring_sets for r in group]
+        m = quadfront.mesh(rings, 0.1 * scale)
+        _check(m, rings, [(1.0 * scale + offset, 0.5 * scale + offset)], 1)
+
+
+def test_pieces_share_the_chords_exactly() -> None:
+    dom = quadfront.load(NOTCH)
+    pieces, owner = split(dom, 0.1)
+    assert len(pieces.regions) == 2 and owner.tolist() == [0, 0]
+    polys = [r.to_shapely() for r in pieces.regions]
+    assert all(p.is_valid for p in polys)
+    assert sum(p.area for p in polys) == pytest.approx(dom.area, rel=1e-12)
+    common = shapely.intersection(polys[0].boundary, polys[1].boundary)
+    chord = [g for g in shapely.get_parts(shapely.line_merge(common)) if g.geom_type == "LineString"]
+    assert len(chord) == 1
+    a, b = np.asarray(chord[0].coords)[[0, -1]]
+    keys = [set(map(tuple, np.asarray(r.exterior).tolist())) for r in pieces.regions]
+    assert all(tuple(a) in k and tuple(b) in k for k in keys)  # bitwise in both pieces
+    assert all((1.0, 0.5) in k for k in keys)  # the touching point is a corner of both
+    # clear of the touching point by more than an element size
+    assert shapely.distance(chord[0], shapely.Point(1, 0.5)) > 0.1
+
+
+def test_a_domain_without_touches_is_its_own_piece() -> None:
+    dom = quadfront.load([SQUARE, [(0.2, 0.2), (0.4, 0.2), (0.3, 0.4)]])
+    pieces, owner = split(dom, 0.1)
+    assert pieces.regions == dom.regions and owner.tolist() == [0]
+
+
+BAD = [
+    ([SQUARE, [(0.5, 0.5), (1.5, 0.5), (1.5, 0.6)]],
+     r"^ring 1 \(hole 0\) of region 0 crosses the exterior near \(1, 0\.55\)$"),
+    ([SQUARE, [(1, 0.2), (0.5, 0.2), (0.5, 0.6), (1, 0.6)]],
+     r"^ring 1 \(hole 0\) of region 0 touches the exterior along a segment near \(1, 0\.2\)$"),
+    ([SQUARE, [(0.1, 0.1), (0.5, 0.1), (0.5, 0.5), (0.1, 0.5)],
+      [(0.5, 0.2), (0.8, 0.2), (0.8, 0.4), (0.5, 0.4)]],
+     r"^ring 2 \(hole 1\) of region 0 touches ring 1 \(hole 0\) along a segment near \(0\.5, 0\.4\)$"),
+    ([(0, 0), (1, 1), (1, 0), (0, 1)],
+     r"^ring 0 \(exterior\) of region 0 crosses itself near \(0\.5, 0\.5\)$"),
+    # a bow-tie whose crossing is a vertex: the two passes cross there
+    ([(0, 0), (0.5, 0.5), (1, 1), (1, 0), (0.5, 0.5), (0, 1)],
+     r"^ring 0 \(exterior\) of region 0 crosses itself near \(0\.5, 0\.5\)$"),
+    # an inner loop of the same orientation as the exterior: the region would count twice
+    ([(0, 0), (4, 0), (4, 4), (2, 4), (1, 2), (3, 2), (2, 4), (0, 4)],
+     r"^ring 0 \(exterior\) of region 0 crosses itself near \(2, 4\)$"),
+    # a self-touching ring that also crosses itself elsewhere
+    ([(0, 0), (4, 0), (4, 4), (2, 4), (3, 2), (1, 2), (2, 4), (0, 4), (0, 3), (-1, 2), (2, 2.5),
+      (0, 1)], r"^ring 0 \(exterior\) of region 0 crosses itself near \(1\.33333"),
+    ([SQUARE, [(1, 0.5), (1.5, 0.5), (1.5, 1.5), (1, 1.5)]],
+     r"^ring 1 \(hole 0\) of region 0 lies outside the exterior, touching it near \(1, 0\.5\)$"),
+]
+
+
+@pytest.mark.parametrize("src, match", BAD)
+def test_invalid_touching_input_is_refused(src, match) -> None:
+    with pytest.raises(DomainError, match=match):
+        quadfront.load(src)
+
+
+def test_shapely_agrees_on_what_is_valid() -> None:
+    """The OGC-valid cases above are valid for shapely; the refused ones are not."""
+    for name in ("notch", "two_holes", "hole_at_corner", "inverted_hole_ogc", "squares_at_corner"):
+        src = CASES[name][0]
+        geom = src if isinstance(src, shapely.Geometry) else Polygon(src[0], src[1:])
+        assert geom.is_valid, name
+    for src, _ in BAD[:3]:
+        assert not Polygon(src[0], src[1:]).is_valid
+
+
+def test_cli_meshes_the_notch(tmp_path: Path, capsys) -> None:
+    path = tmp_path / "notch.geojson"
+    path.write_text(json.dumps(shapely.geometry.mapping(NOTCH)))
+    out = tmp_path / "out.msh"
+    code = main(["mesh", str(path), "--size", "0.1", "-o", str(out)])
+    stdout, err = capsys.readouterr()
+    assert code == 0, err
+    assert out.stat().st_size > 0 and len(stdout.strip().splitlines()) == 1
+    from quadfront import io
+
+    pts, quads, region = io.read(out)[:3]
+    assert_valid(pts, quads, NOTCH)
+
+
+def test_cli_refuses_a_hole_crossing_the_shell(tmp_path: Path, capsys) -> None:
+    path = tmp_path / "bad.geojson"
+    bad = {"type": "Polygon", "coordinates": [SQUARE + SQUARE[:1],
+                                              [(0.5, 0.5), (1.5, 0.5), (1.5, 0.6), (0.5, 0.5)]]}
+    path.write_text(json.dumps(bad))
+    out = tmp_path / "out.msh"
+    code = main(["mesh", str(path), "--size", "0.1", "-o", str(out)])
+    _, err = capsys.readouterr()
+    assert code == 2 and not out.exists()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "ring 1 (hole 0) of region 0 crosses the exterior near (1, 0.55)" in lines[0]
