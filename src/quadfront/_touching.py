@@ -18,7 +18,7 @@ import shapely
 
 from quadfront.errors import DomainError
 
-__all__ = ["check_touches", "chord_edges", "node_rings", "repeated_mask", "split"]
+__all__ = ["check_touches", "chord_edges", "node_rings", "node_touches", "repeated_mask", "split"]
 
 CHORD_CLEARANCE = 1.5
 """Chords keep this many element sizes from the touching point when the region allows it."""
@@ -59,6 +59,33 @@ def node_rings(rings: list[np.ndarray], tol: float) -> list[np.ndarray]:
         all_pts = np.concatenate([rings[k], new_pts])
         all_keys = np.concatenate([np.arange(len(rings[k]), dtype=np.float64), keys])
         out[k] = all_pts[np.argsort(all_keys, kind="stable")]
+    return out
+
+
+def node_touches(rings: list[np.ndarray], owner: np.ndarray, tol: float) -> list[np.ndarray]:
+    """The rings with every touch within ``tol`` (a ring touching itself, a hole touching the
+    exterior or another hole of its region) made a vertex of every ring through it, bitwise
+    the same: vertices of different rings closer than ``tol`` snapped to one, vertices lying
+    inside an edge inserted into it. Only rings that GEOS finds invalid or within ``tol`` of
+    another ring of their region are searched, so clean input costs a few GEOS predicates."""
+    from quadfront._shared_curves import snap_across_regions
+
+    lines = shapely.linearrings(np.concatenate(rings),
+                                indices=np.repeat(np.arange(len(rings)), [len(r) for r in rings]))
+    involved = ~shapely.is_valid(shapely.polygons(lines))
+    tree = shapely.STRtree(lines)
+    a, b = tree.query(lines, predicate="dwithin", distance=tol)
+    near = (a < b) & (owner[a] == owner[b])
+    involved[a[near]] = True
+    involved[b[near]] = True
+    idx = np.flatnonzero(involved)
+    if not len(idx):
+        return rings
+    sub = snap_across_regions([rings[k] for k in idx], np.arange(len(idx)), tol)
+    sub = node_rings(sub, tol)
+    out = list(rings)
+    for k, r in zip(idx.tolist(), sub):
+        out[k] = r
     return out
 
 
@@ -223,8 +250,6 @@ def split(domain, size: float):
     ``size`` is the element size (domain units): chords keep `CHORD_CLEARANCE` sizes from the
     touching point where the region allows it. A region without such a point is its own piece.
     """
-    from quadfront.domain import Domain, Region
-
     pieces: list = []
     owner: list[int] = []
     shared = _edges_in_two_regions(domain)
@@ -235,9 +260,9 @@ def split(domain, size: float):
             owner.append(r)
             continue
         for ext, holes in _cut(rings, size, shared):
-            pieces.append(Region(ext, tuple(holes)))
+            pieces.append(type(region)(ext, tuple(holes)))
             owner.append(r)
-    return Domain(tuple(pieces)), np.array(owner, np.int64)
+    return type(domain)(tuple(pieces)), np.array(owner, np.int64)
 
 
 def _edge_set(rings: list[np.ndarray]) -> set:

@@ -31,7 +31,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from quadfront._shared_curves import node_across_regions, snap_across_regions
-from quadfront._touching import check_touches, node_rings, repeated_mask
+from quadfront._touching import check_touches, node_touches, repeated_mask
 from quadfront._sources import Raw, parse
 from quadfront.errors import DomainError
 from quadfront.geometry import polygon_area
@@ -395,8 +395,7 @@ def _build(raw: Raw) -> Domain:
         rings = node_across_regions(rings, owner, snap_tol)
     # rings touching each other or themselves (OGC-valid at single points) meet at a vertex
     # of both, bitwise the same; such vertices (and those of shared curves) are kept
-    rings = snap_across_regions(rings, np.arange(len(rings)), snap_tol)
-    rings = node_rings(rings, snap_tol)
+    rings = node_touches(rings, owner, snap_tol)
     rings = [_drop_duplicates(a, 0.0) for a in rings]
     keep: list[np.ndarray | None] = list(repeated_mask(rings))
 
