@@ -311,9 +311,11 @@ def _cut(rings: list[np.ndarray], size: float, shared: set):
     shell_polys = [shapely.Polygon(g.xy[c]) for c in shells]
     out = [(g.xy[c], []) for c in shells]
     for h in holes:
-        inner = shapely.Polygon(g.xy[h]).representative_point()
-        inside = [k for k, sp in enumerate(shell_polys) if sp.contains(inner)]
-        out[min(inside, key=lambda k: shell_polys[k].area)][1].append(g.xy[h])
+        # the smallest face around the whole hole (a ring of touching holes may enclose an
+        # island, a face of its own inside the hole's outline)
+        hole = shapely.Polygon(g.xy[h])
+        around = [k for k, sp in enumerate(shell_polys) if shapely.covers(sp, hole)]
+        out[min(around, key=lambda k: shell_polys[k].area)][1].append(g.xy[h])
     return out
 
 
@@ -354,8 +356,9 @@ def _best_chord(g, sub_a, sub_b, v, size, boundary, chords, region_geom, shared)
 
 def _candidates(g, src, dst, v, size, shared):
     """Chords from points of the path ``src`` to their nearest points on ``dst``, as
-    (score, (point, edge), (point, edge)); the score favours short chords square to the
-    boundary, clear of the touching point ``v`` by `CHORD_CLEARANCE` sizes if possible."""
+    (score, (point, edge), (point, edge)); the score favours chords clear of the touching
+    point ``v`` (by `CHORD_CLEARANCE` sizes, else a quarter size), then short ones square to
+    the boundary."""
     p = g.xy[v]
     src_xy, dst_xy = g.xy[src], g.xy[dst]
     pts, ends, tangents = [], [], []
@@ -377,7 +380,8 @@ def _candidates(g, src, dst, v, size, shared):
     if len(pts) > _MAX_CANDIDATES:
         pick = np.linspace(0, len(pts) - 1, _MAX_CANDIDATES).round().astype(int)
         pts, ends, tangents = pts[pick], [ends[i] for i in pick], [tangents[i] for i in pick]
-    for clear in (CHORD_CLEARANCE * size, 0.25 * size, 0.0):
+    out = []
+    for level, clear in enumerate((CHORD_CLEARANCE * size, 0.25 * size, 0.0)):
         far = np.flatnonzero(np.hypot(*(pts - p).T) > clear)
         target = shapely.linestrings(dst_xy)
         if clear > 0:
@@ -386,7 +390,6 @@ def _candidates(g, src, dst, v, size, shared):
             continue
         lines = shapely.shortest_line(shapely.points(pts[far]), target)
         near = shapely.get_coordinates(lines).reshape(-1, 2, 2)[:, 1]
-        out = []
         for i, b in zip(far.tolist(), near):
             end = _on_path(g, b, dst, dst_xy, shared, size)
             if end is None:
@@ -397,10 +400,9 @@ def _candidates(g, src, dst, v, size, shared):
             if length == 0:
                 continue
             sq = _squareness(tangents[i], d) * _squareness(tan_b, d)
-            out.append((length / max(sq, 0.05), (pts[i], ends[i]), (b, e_b)))
-        if out:
-            return out
-    return []
+            # a chord closer to the touching point ranks after every clearer one
+            out.append(((level, length / max(sq, 0.05)), (pts[i], ends[i]), (b, e_b)))
+    return out
 
 
 def _on_path(g, b, path, path_xy, shared, size):
