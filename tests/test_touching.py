@@ -54,6 +54,12 @@ CASES = {
     # a hole touching the exterior at two points: the interior falls in two parts
     "hole_touching_twice": ([SQUARE, [(1, 0.3), (0.2, 0.5), (1, 0.7), (0.6, 0.5)]], 0.08,
                             [(1.0, 0.3), (1.0, 0.7)], 1),
+    # four holes touching in a ring round an island (OGC calls the interior disconnected;
+    # each part is meshed)
+    "ring_of_holes": ([[(0, 0), (5, 0), (5, 5), (0, 5)], [(1, 2), (1, 3), (2, 3), (2, 2)],
+                       [(2, 1), (2, 2), (3, 2), (3, 1)], [(3, 2), (3, 3), (4, 3), (4, 2)],
+                       [(2, 3), (2, 4), (3, 4), (3, 3)]], 0.3,
+                      [(2.0, 2.0), (3.0, 2.0), (2.0, 3.0), (3.0, 3.0)], 1),
 }
 
 
@@ -184,3 +190,22 @@ def test_cli_refuses_a_hole_crossing_the_shell(tmp_path: Path, capsys) -> None:
     assert code == 2 and not out.exists()
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "ring 1 (hole 0) of region 0 crosses the exterior near (1, 0.55)" in lines[0]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_unions_of_grid_cells(seed: int) -> None:
+    """Cells of a random grid merged by shapely: parts and holes touching at corners."""
+    rng = np.random.default_rng(seed)
+    n = 7
+    cells = rng.random((n, n)) < 0.6
+    geom = shapely.union_all([box(i, j, i + 1, j + 1) for i in range(n) for j in range(n)
+                              if cells[i, j]])
+    size = [0.35, 0.5, 0.9][seed % 3]
+    dom = quadfront.load(geom)
+    m = quadfront.mesh(geom, size)
+    assert_valid(m.points, m.quads, dom)
+    assert float(cell_areas(m.points, m.quads).sum()) == pytest.approx(dom.area, rel=5e-3)
+    pts = np.concatenate([np.asarray(r) for reg in dom.regions for r in reg.rings])
+    corners, count = np.unique(pts, axis=0, return_counts=True)
+    for p in corners[count > 1]:  # every point where the boundary passes twice: one vertex
+        assert int((np.hypot(*(m.points - p).T) == 0).sum()) == 1
