@@ -60,6 +60,13 @@ CASES = {
                        [(2, 1), (2, 2), (3, 2), (3, 1)], [(3, 2), (3, 3), (4, 3), (4, 2)],
                        [(2, 3), (2, 4), (3, 4), (3, 3)]], 0.3,
                       [(2.0, 2.0), (3.0, 2.0), (2.0, 3.0), (3.0, 3.0)], 1),
+    # a hole touching the exterior at (5, 4) and another hole at (4, 4), beside a second part:
+    # the second chord ends inside an edge the first one split
+    "touch_chain": (shapely.from_wkt(
+        "MULTIPOLYGON (((1 1, 1 5, 0 5, 0 9, 3 9, 3 8, 4 8, 4 6, 7 6, 7 7, 6 7, 6 9, 9 9, 9 5,"
+        " 5 5, 5 4, 8 4, 8 3, 6 3, 6 2, 5 2, 5 0, 3 0, 3 2, 2 2, 2 0, 0 0, 0 1, 1 1),"
+        " (4 4, 4 3, 5 3, 5 4, 4 4), (4 5, 3 5, 3 6, 2 6, 2 4, 4 4, 4 5)),"
+        " ((6 2, 9 2, 9 0, 7 0, 7 1, 6 1, 6 2)))"), 0.2, [(4.0, 4.0), (5.0, 4.0)], 2),
 }
 
 
@@ -209,3 +216,16 @@ def test_unions_of_grid_cells(seed: int) -> None:
     corners, count = np.unique(pts, axis=0, return_counts=True)
     for p in corners[count > 1]:  # every point where the boundary passes twice: one vertex
         assert int((np.hypot(*(m.points - p).T) == 0).sum()) == 1
+
+
+def test_boundary_tags_follow_the_user_rings() -> None:
+    """The notch's hole edges stay "hole" although the pieces' exteriors run along them."""
+    m = quadfront.mesh(NOTCH, 0.1)
+    hole = shapely.LineString([(1, 0.5), (0.6, 0.4), (0.6, 0.6), (1, 0.5)])
+    shell = box(0, 0, 1, 1).exterior
+    for tag, ring in (("hole", hole), ("outer", shell)):
+        e = m.boundary_edges[m.boundary_tag == tag]
+        assert len(e) > 0
+        mid = shapely.points(m.points[e].mean(axis=1))
+        assert shapely.distance(mid, ring).max() < 1e-12
+    assert set(m.boundary_tag.tolist()) == {"hole", "outer"}  # no chord is listed

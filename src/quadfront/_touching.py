@@ -16,9 +16,9 @@ import math
 import numpy as np
 import shapely
 
-from quadfront.errors import DomainError
+from quadfront.errors import DomainError, MeshingError
 
-__all__ = ["check_touches", "chord_edges", "node_rings", "node_touches", "repeated_mask", "split"]
+__all__ = ["boundary_tags", "check_touches", "chord_edges", "node_rings", "node_touches", "repeated_mask", "split"]
 
 CHORD_CLEARANCE = 1.5
 """Chords keep this many element sizes from the touching point when the region allows it."""
@@ -150,7 +150,8 @@ def check_touches(rings: list[np.ndarray], names: list[str]) -> None:
 
 class _Graph:
     """The boundary of one region (its rings, region on the left) and the chords, as half-edges
-    on vertices identified by exact coordinates; faces traced with the region on the left."""
+    on vertices identified by exact coordinates; the faces traced with the region on the left
+    (``faces``: face id -> its cycle of vertex ids), updated where a chord changes them."""
 
     def __init__(self, rings: list[np.ndarray]) -> None:
         xy = np.concatenate(rings)
@@ -159,13 +160,53 @@ class _Graph:
         self.index = {k: i for i, k in enumerate(uniq.tolist())}
         inv = inv.reshape(-1)
         self.out: dict[int, list[int]] = {}
+        self.into: dict[int, list[int]] = {}
         self.chords: set[frozenset] = set()
         start = 0
         for r in rings:
             ids = inv[start:start + len(r)].tolist()
             start += len(r)
             for a, b in zip(ids, ids[1:] + ids[:1]):
-                self.out.setdefault(a, []).append(b)
+                self._add(a, b)
+        self.nxt: dict[tuple[int, int], tuple[int, int]] = {}
+        for v in list(self.out):
+            self._turns(v)
+        self.faces: dict[int, list[int]] = {}
+        self._n_faces = 0
+        self._trace(list(self.nxt))
+
+    def _add(self, a: int, b: int) -> None:
+        self.out.setdefault(a, []).append(b)
+        self.into.setdefault(b, []).append(a)
+
+    def _turns(self, v: int) -> None:
+        """nxt of every half-edge into v: the first leaving edge clockwise from its ray."""
+        outs = self.out[v]
+        if len(outs) == 1:
+            for u in self.into[v]:
+                self.nxt[(u, v)] = (v, outs[0])
+            return
+        d = self.xy[outs] - self.xy[v]
+        ang = np.arctan2(d[:, 1], d[:, 0])
+        srt = np.argsort(ang, kind="stable")
+        angs = ang[srt]
+        for u in self.into[v]:
+            du = self.xy[u] - self.xy[v]
+            k = int(np.searchsorted(angs, math.atan2(du[1], du[0]), side="left")) - 1
+            self.nxt[(u, v)] = (v, outs[int(srt[k % len(srt)])])
+
+    def _trace(self, starts) -> None:
+        seen: set[tuple[int, int]] = set()
+        for h in starts:
+            if h in seen or h not in self.nxt:
+                continue
+            cyc = []
+            while h not in seen:
+                seen.add(h)
+                cyc.append(h[0])
+                h = self.nxt[h]
+            self.faces[self._n_faces] = cyc
+            self._n_faces += 1
 
     def vertex(self, p: np.ndarray) -> int:
         k = _keys(p[None]).tolist()[0]
@@ -183,49 +224,34 @@ class _Graph:
             return False
         return frozenset(_keys(self.xy[[a, b]]).tolist()) not in shared
 
-    def insert(self, a: int, b: int, v: int) -> None:
-        """Split the boundary edge a -> b at vertex v."""
-        self.out[a][self.out[a].index(b)] = v
-        self.out.setdefault(v, []).append(b)
-
-    def chord(self, a: int, b: int) -> None:
-        self.out.setdefault(a, []).append(b)
-        self.out.setdefault(b, []).append(a)
-        self.chords.add(frozenset((a, b)))
-
-    def cycles(self) -> list[list[int]]:
-        """Every face boundary (vertex ids), with the region on the left."""
-        into: dict[int, list[int]] = {}
-        for a, outs in self.out.items():
-            for b in outs:
-                into.setdefault(b, []).append(a)
-        nxt: dict[tuple[int, int], tuple[int, int]] = {}
-        for v, outs in self.out.items():
-            if len(outs) == 1:
-                for u in into[v]:
-                    nxt[(u, v)] = (v, outs[0])
-                continue
-            d = self.xy[outs] - self.xy[v]
-            ang = np.arctan2(d[:, 1], d[:, 0])
-            srt = np.argsort(ang, kind="stable")
-            angs = ang[srt]
-            for u in into[v]:
-                du = self.xy[u] - self.xy[v]
-                # the first leaving edge clockwise from the arriving edge's ray
-                k = int(np.searchsorted(angs, math.atan2(du[1], du[0]), side="left")) - 1
-                nxt[(u, v)] = (v, outs[int(srt[k % len(srt)])])
-        seen: set[tuple[int, int]] = set()
-        out = []
-        for h in nxt:
-            if h in seen:
-                continue
-            cyc = []
-            while h not in seen:
-                seen.add(h)
-                cyc.append(h[0])
-                h = nxt[h]
-            out.append(cyc)
-        return out
+    def add_chord(self, face: int, ends) -> tuple[int, int]:
+        """Add the chord ``ends`` ((point, boundary edge or None) twice) inside ``face``, the
+        new vertices inserted into their edges; retrace that face. Returns the chord's ids."""
+        touched, ids, halves = set(), [], []
+        for p, edge in ends:
+            v = self.vertex(p)
+            if edge is not None and v not in edge:
+                a, b = edge
+                self.out[a][self.out[a].index(b)] = v
+                self.into[b][self.into[b].index(a)] = v
+                self.out.setdefault(v, []).append(b)
+                self.into.setdefault(v, []).append(a)
+                self.nxt.pop((a, b), None)
+                touched.update((a, b))
+                halves += [(a, v), (v, b)]
+            touched.add(v)
+            ids.append(v)
+        va, vb = ids
+        self._add(va, vb)
+        self._add(vb, va)
+        self.chords.add(frozenset((va, vb)))
+        for v in touched:
+            self._turns(v)
+        cyc = self.faces.pop(face)
+        # only this face changes: its half-edges (split ones by their halves) and the chord's
+        starts = [(a, b) for a, b in zip(cyc, cyc[1:] + cyc[:1])] + halves + [(va, vb), (vb, va)]
+        self._trace(starts)
+        return va, vb
 
 
 def _signed_area(xy: np.ndarray) -> float:
@@ -291,21 +317,26 @@ def _cut(rings: list[np.ndarray], size: float, shared: set):
     region_geom = shapely.make_valid(shapely.Polygon(rings[0], rings[1:]))
     shapely.prepare(region_geom)
     chords: list = []
+    todo = list(g.faces)
     for _ in range(_MAX_CHORDS):
-        pinched = [(c, p) for c in g.cycles() if (p := _pinch(c)) is not None]
-        if not pinched:
+        while todo and (todo[-1] not in g.faces or _pinch(g.faces[todo[-1]]) is None):
+            todo.pop()
+        if not todo:
             break
-        cyc, (i, j, v) = pinched[0]
+        face = todo[-1]
+        cyc = g.faces[face]
+        i, j, v = _pinch(cyc)
         sub_a = cyc[i:j] + [v]            # from the touching point round to it
         sub_b = cyc[j:] + cyc[:i] + [v]
         ch = _best_chord(g, sub_a, sub_b, v, size, boundary, chords, region_geom, shared)
         if ch is None:
             raise DomainError(f"the region touching itself near {_fmt(g.xy[v])} cannot be cut "
                               "into simple pieces by a straight chord")
-        va, vb = (_endpoint(g, p, e) for p, e in ch)
-        g.chord(va, vb)
+        before = set(g.faces)
+        va, vb = g.add_chord(face, ch)
+        todo += [f for f in g.faces if f not in before]
         chords.append(shapely.linestrings([g.xy[va], g.xy[vb]]))
-    cycles = g.cycles()
+    cycles = list(g.faces.values())
     shells = [c for c in cycles if _signed_area(g.xy[c]) > 0]
     holes = [c for c in cycles if _signed_area(g.xy[c]) <= 0]
     shell_polys = [shapely.Polygon(g.xy[c]) for c in shells]
@@ -316,15 +347,13 @@ def _cut(rings: list[np.ndarray], size: float, shared: set):
         hole = shapely.Polygon(g.xy[h])
         around = [k for k, sp in enumerate(shell_polys) if shapely.covers(sp, hole)]
         out[min(around, key=lambda k: shell_polys[k].area)][1].append(g.xy[h])
+    polys = [shapely.Polygon(e, h) for e, h in out]
+    area = sum(_signed_area(r) for r in rings)
+    if not all(shapely.is_valid(polys)) or not math.isclose(
+            sum(p.area for p in polys), area, rel_tol=1e-9):
+        raise MeshingError(f"the pieces of a region touching itself near {_fmt(g.xy[0])} are "
+                           "not a partition of it (please report)")
     return out
-
-
-def _endpoint(g: _Graph, p: np.ndarray, edge: tuple[int, int] | None) -> int:
-    """The vertex id of chord end ``p``: an existing vertex, or a new one inside ``edge``."""
-    v = g.vertex(p)
-    if edge is not None and v not in edge:
-        g.insert(edge[0], edge[1], v)
-    return v
 
 
 def _best_chord(g, sub_a, sub_b, v, size, boundary, chords, region_geom, shared):
@@ -381,6 +410,8 @@ def _candidates(g, src, dst, v, size, shared):
         pick = np.linspace(0, len(pts) - 1, _MAX_CANDIDATES).round().astype(int)
         pts, ends, tangents = pts[pick], [ends[i] for i in pick], [tangents[i] for i in pick]
     out = []
+    seg_tree = shapely.STRtree(shapely.linestrings(np.stack([dst_xy[:-1], dst_xy[1:]], axis=1)))
+    vertex_tree = shapely.STRtree(shapely.points(dst_xy))
     for level, clear in enumerate((CHORD_CLEARANCE * size, 0.25 * size, 0.0)):
         far = np.flatnonzero(np.hypot(*(pts - p).T) > clear)
         target = shapely.linestrings(dst_xy)
@@ -390,8 +421,8 @@ def _candidates(g, src, dst, v, size, shared):
             continue
         lines = shapely.shortest_line(shapely.points(pts[far]), target)
         near = shapely.get_coordinates(lines).reshape(-1, 2, 2)[:, 1]
-        for i, b in zip(far.tolist(), near):
-            end = _on_path(g, b, dst, dst_xy, shared, size)
+        for i, end in zip(far.tolist(), _on_path(g, near, dst, dst_xy, shared, size, seg_tree,
+                                                 vertex_tree)):
             if end is None:
                 continue
             b, e_b, tan_b = end
@@ -405,20 +436,33 @@ def _candidates(g, src, dst, v, size, shared):
     return out
 
 
-def _on_path(g, b, path, path_xy, shared, size):
-    """The chord end ``b`` on ``path``: (point, edge or None, tangents), snapped to a vertex
-    within 0.1 size (or when its edge may not be split); None if that vertex is a junction."""
-    d = np.hypot(*(path_xy - b).T)
-    k = int(np.argmin(d))
-    a, c = path_xy[:-1], path_xy[1:]
+def _on_path(g, near, path, path_xy, shared, size, seg_tree, vertex_tree):
+    """Per chord end in ``near`` on ``path``: (point, edge or None, tangents), snapped to a
+    vertex within 0.1 size (or when its edge may not be split); None if that vertex is a
+    junction."""
+    pts = shapely.points(near)
+    (i_e, e_idx) = seg_tree.query_nearest(pts, all_matches=False)
+    (i_v, k_idx), dist = vertex_tree.query_nearest(pts, all_matches=False, return_distance=True)
+    edge = np.empty(len(near), np.int64)
+    edge[i_e] = e_idx
+    vert = np.empty(len(near), np.int64)
+    vert[i_v] = k_idx
+    dv = np.empty(len(near))
+    dv[i_v] = dist
+    a, c = path_xy[edge], path_xy[edge + 1]
     ab = c - a
-    t = np.clip(((b - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-300), 0, 1)
-    e = int(np.argmin(np.hypot(*(a + t[:, None] * ab - b).T)))
-    if d[k] > 0.1 * size and g.free(path[e], path[e + 1], shared) and 0 < t[e] < 1:
-        return b, (path[e], path[e + 1]), (ab[e],)
-    if g.junction(path[k]) or k in (0, len(path) - 1):
-        return None
-    return path_xy[k].copy(), None, (path_xy[k] - path_xy[k - 1], path_xy[k + 1] - path_xy[k])
+    t = ((near - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-300)
+    out = []
+    for n in range(len(near)):
+        e, k = int(edge[n]), int(vert[n])
+        if dv[n] > 0.1 * size and 0 < t[n] < 1 and g.free(path[e], path[e + 1], shared):
+            out.append((near[n], (path[e], path[e + 1]), (ab[n],)))
+        elif g.junction(path[k]) or k in (0, len(path) - 1):
+            out.append(None)
+        else:
+            out.append((path_xy[k].copy(), None,
+                        (path_xy[k] - path_xy[k - 1], path_xy[k + 1] - path_xy[k])))
+    return out
 
 
 def _squareness(tangents, d) -> float:
@@ -443,4 +487,30 @@ def chord_edges(loops: list[list[np.ndarray]], owner: np.ndarray) -> set[tuple[i
                 if e in seen and owner[seen[e]] == owner[piece] and seen[e] != piece:
                     out.add(e)
                 seen.setdefault(e, piece)
+    return out
+
+
+def boundary_tags(tags: dict, loops: list[list[np.ndarray]], points: np.ndarray, domain,
+                  owner: np.ndarray) -> dict:
+    """The seeds' edge tags with the boundary edges of cut regions tagged by the user's rings:
+    a piece's exterior runs along the region's holes too, and those edges stay "hole"."""
+    cut = np.flatnonzero(np.bincount(owner) > 1)
+    if not len(cut):
+        return tags
+    lines, is_hole = [], []
+    for r in cut.tolist():
+        for k, ring in enumerate(domain.regions[r].rings):
+            lines.append(shapely.linestrings(np.vstack([ring, ring[:1]])))
+            is_hole.append(k > 0)
+    edges = sorted({(min(a, b), max(a, b)) for piece in np.flatnonzero(np.isin(owner, cut))
+                    for lp in loops[piece] for a, b in zip(lp.tolist(), np.roll(lp, -1).tolist())
+                    if tags.get((min(a, b), max(a, b))) in ("outer", "hole")})
+    if not edges:
+        return tags
+    e = np.array(edges)
+    mid = shapely.points(0.5 * (points[e[:, 0]] + points[e[:, 1]]))
+    i, k = shapely.STRtree(lines).query_nearest(mid, all_matches=False)
+    out = dict(tags)
+    for n, ring in zip(i.tolist(), k.tolist()):
+        out[edges[n]] = "hole" if is_hole[ring] else "outer"
     return out

@@ -17,7 +17,7 @@ from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
 from .policy import REPATCH_POLICY, Bound, Names
 from .policy import get as get_policy
-from ._touching import chord_edges
+from ._touching import boundary_tags, chord_edges
 from ._touching import split as split_touching
 from .seeding import Seeds, seed
 
@@ -149,6 +149,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     # a region whose boundary passes a point twice is meshed as simple pieces sharing chords
     pieces, piece_region = split_touching(dom, size)
     seeds = seed(pieces, size, max_elements=max_elements)
+    seeds.boundary_tag = boundary_tags(seeds.boundary_tag, seeds.loops, seeds.points, dom,
+                                       piece_region)
     center, scale = _domain.unit_frame(dom.bounds)
     fallbacks: dict[str, int] = {}
     types: dict[str, int] = {}
