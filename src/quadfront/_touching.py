@@ -278,13 +278,15 @@ def split(domain, size: float):
     """
     pieces: list = []
     owner: list[int] = []
-    shared = _edges_in_two_regions(domain)
+    shared = None
     for r, region in enumerate(domain.regions):
         rings = list(region.rings)
         if not any(m.any() for m in repeated_mask(rings)):
             pieces.append(region)
             owner.append(r)
             continue
+        if shared is None:
+            shared = _edges_in_two_regions(domain)
         for ext, holes in _cut(rings, size, shared):
             pieces.append(type(region)(ext, tuple(holes)))
             owner.append(r)
@@ -430,9 +432,11 @@ def _candidates(g, src, dst, v, size, shared):
             length = float(np.hypot(*d))
             if length == 0:
                 continue
-            sq = _squareness(tangents[i], d) * _squareness(tan_b, d)
-            # a chord closer to the touching point ranks after every clearer one
-            out.append(((level, length / max(sq, 0.05)), (pts[i], ends[i]), (b, e_b)))
+            sq = _squareness(tangents[i], d) * _squareness(tan_b, -d)
+            # a chord closer to the touching point ranks after every clearer one; then one
+            # element across (length ~ size: a much shorter chord forces small elements)
+            cost = (length / size + size / length) / max(sq, 0.05)
+            out.append(((level, cost), (pts[i], ends[i]), (b, e_b)))
     return out
 
 
@@ -466,14 +470,16 @@ def _on_path(g, near, path, path_xy, shared, size, seg_tree, vertex_tree):
 
 
 def _squareness(tangents, d) -> float:
-    """The smallest |sin| of the angle between the chord direction ``d`` and the boundary
-    ``tangents`` at its end."""
-    dn = d / (np.hypot(*d) or 1.0)
-    s = 1.0
-    for t in tangents:
-        tn = t / (np.hypot(*t) or 1.0)
-        s = min(s, abs(float(tn[0] * dn[1] - tn[1] * dn[0])))
-    return s
+    """How square the chord leaving the boundary in direction ``d`` (into the region) meets
+    it: the smaller of the two angles it makes with the boundary there, over 90 degrees,
+    capped at 1. ``tangents``: the edge's direction, or the directions of the edges into and
+    out of the vertex (region on the left)."""
+    out_ray = tangents[-1]
+    in_ray = -tangents[0]
+    a_d = math.atan2(d[1], d[0])
+    first = (a_d - math.atan2(out_ray[1], out_ray[0])) % (2 * math.pi)
+    second = (math.atan2(in_ray[1], in_ray[0]) - a_d) % (2 * math.pi)
+    return min(first, second, 0.5 * math.pi) / (0.5 * math.pi)
 
 
 def chord_edges(loops: list[list[np.ndarray]], owner: np.ndarray) -> set[tuple[int, int]]:
