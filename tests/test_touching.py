@@ -229,3 +229,14 @@ def test_boundary_tags_follow_the_user_rings() -> None:
         mid = shapely.points(m.points[e].mean(axis=1))
         assert shapely.distance(mid, ring).max() < 1e-12
     assert set(m.boundary_tag.tolist()) == {"hole", "outer"}  # no chord is listed
+
+
+def test_a_chord_across_the_wedge_when_no_other_fits(monkeypatch) -> None:
+    """With no chord to the far side, the last resort cuts across a wedge at the touching
+    point; the mesh is still valid."""
+    from quadfront import _touching
+
+    monkeypatch.setattr(_touching, "_candidates", lambda *a, **k: [])
+    for name in ("notch", "two_holes", "inverted_hole", "touch_chain"):
+        src, size, touching, n_regions = CASES[name]
+        _check(quadfront.mesh(src, size), src, touching, n_regions)

@@ -330,7 +330,8 @@ def _cut(rings: list[np.ndarray], size: float, shared: set):
         i, j, v = _pinch(cyc)
         sub_a = cyc[i:j] + [v]            # from the touching point round to it
         sub_b = cyc[j:] + cyc[:i] + [v]
-        ch = _best_chord(g, sub_a, sub_b, v, size, boundary, chords, region_geom, shared)
+        ch = _best_chord(g, sub_a, sub_b, v, size, boundary, np.array(chords, dtype=object),
+                         region_geom, shared)
         if ch is None:
             raise DomainError(f"the region touching itself near {_fmt(g.xy[v])} cannot be cut "
                               "into simple pieces by a straight chord")
@@ -360,28 +361,49 @@ def _cut(rings: list[np.ndarray], size: float, shared: set):
 
 def _best_chord(g, sub_a, sub_b, v, size, boundary, chords, region_geom, shared):
     """The chord across the touching point ``v``, from the path ``sub_a`` to ``sub_b`` (both
-    from ``v`` round to ``v``): ((point, edge), (point, edge)), edge None at a vertex; short,
-    square to the boundary, clear of ``v``, inside the region and crossing nothing."""
+    from ``v`` round to ``v``): ((point, edge), (point, edge)), edge None at a vertex; clear
+    of ``v``, about one size long, square to the boundary, inside the region and crossing
+    nothing. Failing every such chord, a short one across a wedge at ``v`` (always exists)."""
     options = []
     for src, dst in ((sub_a, sub_b), (sub_b, sub_a)):
         options += _candidates(g, src, dst, v, size, shared)
-    if not options:
-        return None
     options.sort(key=lambda o: o[0])
-    obstacles = shapely.union_all([boundary, *chords]) if chords else boundary
-    shapely.prepare(obstacles)
+    chord_tree = shapely.STRtree(chords) if len(chords) else None
     span = max(float(np.ptp(g.xy[:, 0])), float(np.ptp(g.xy[:, 1])))
     tol = 1e-9 * span
-    for _, (pa, ea), (pb, eb) in options[:200]:
+
+    def clear(pa, pb) -> bool:
         if not shapely.contains(region_geom, shapely.points(0.5 * (pa + pb))):
+            return False
+        seg = shapely.linestrings([pa, pb])
+        hits = [shapely.intersection(seg, boundary)]
+        if chord_tree is not None:
+            hits += [shapely.intersection(seg, chords[k]) for k in chord_tree.query(seg)]
+        for hit in hits:
+            if shapely.get_dimensions(hit) > 0:
+                return False
+            for q in shapely.get_coordinates(hit):
+                if min(np.hypot(*(q - pa)), np.hypot(*(q - pb))) > tol:
+                    return False
+        return True
+
+    for _, (pa, ea), (pb, eb) in options[:200]:
+        if clear(pa, pb):
+            return (pa, ea), (pb, eb)
+    # across a wedge at v: from the edge arriving at v on one path to the edge leaving on the
+    # other, ever closer to v
+    for into, away in ((sub_a[-2], sub_b[1]), (sub_b[-2], sub_a[1])):
+        e_in, e_out = (into, v), (v, away)
+        if not (g.free(*e_in, shared) and g.free(*e_out, shared)):
             continue
-        hit = shapely.intersection(shapely.linestrings([pa, pb]), obstacles)
-        if shapely.get_dimensions(hit) > 0:
-            continue
-        pts = shapely.get_coordinates(hit)
-        if any(min(np.hypot(*(q - pa)), np.hypot(*(q - pb))) > tol for q in pts):
-            continue
-        return (pa, ea), (pb, eb)
+        p, u, w = g.xy[v], g.xy[into] - g.xy[v], g.xy[away] - g.xy[v]
+        d = min(size, 0.5 * float(np.hypot(*u)), 0.5 * float(np.hypot(*w)))
+        for _ in range(30):
+            pa = p + u * (d / np.hypot(*u))
+            pb = p + w * (d / np.hypot(*w))
+            if clear(pa, pb):
+                return (pa, e_in), (pb, e_out)
+            d *= 0.5
     return None
 
 
