@@ -8,6 +8,7 @@ ring and the point.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +71,27 @@ CASES = {
 }
 
 
+def _wedges(dom: quadfront.Domain, p: np.ndarray) -> list[float]:
+    """The angles (degrees) of the region's wedges at ``p`` (rings stored region on the left)."""
+    rays = []
+    for _, _, ring in dom.rings():
+        for k in np.flatnonzero((ring == p).all(axis=1)).tolist():
+            for q, leaves in ((ring[(k + 1) % len(ring)], True), (ring[k - 1], False)):
+                rays.append((math.atan2(q[1] - p[1], q[0] - p[0]), leaves))
+    rays.sort()
+    return [math.degrees((rays[(i + 1) % len(rays)][0] - a) % (2 * math.pi))
+            for i, (a, leaves) in enumerate(rays) if leaves]
+
+
+def _corners_at(m: quadfront.Mesh, v: int) -> list[float]:
+    out = []
+    for q in m.quads[(m.quads == v).any(axis=1)]:
+        k = int(np.flatnonzero(q == v)[0])
+        a, b = m.points[q[(k + 1) % 4]] - m.points[v], m.points[q[k - 1]] - m.points[v]
+        out.append(math.degrees(math.atan2(a[0] * b[1] - a[1] * b[0], a @ b)))
+    return out
+
+
 def _check(m: quadfront.Mesh, src, touching, n_regions: int) -> None:
     dom = quadfront.load(src)
     assert_valid(m.points, m.quads, dom)
@@ -77,7 +99,11 @@ def _check(m: quadfront.Mesh, src, touching, n_regions: int) -> None:
         at = np.hypot(*(m.points - np.asarray(p)).T)
         assert int((at == 0.0).sum()) == 1, f"{p} is {int((at == 0).sum())} mesh vertices"
         assert int((at < 1e-9).sum()) == 1
-        assert np.isin(np.flatnonzero(at == 0.0)[0], m.quads).all()
+        # the quads there are as good as the wedges allow: no wedge is cut into slivers
+        wedges = _wedges(dom, np.asarray(p, float))
+        assert len(wedges) >= 2
+        corners = _corners_at(m, int(np.flatnonzero(at == 0.0)[0]))
+        assert min(corners) >= 0.9 * min(min(wedges), 45.0), (wedges, corners)
     area = float(cell_areas(m.points, m.quads).sum())
     assert area == pytest.approx(dom.area, rel=5e-3)
     assert sorted(np.unique(m.region).tolist()) == list(range(n_regions))
