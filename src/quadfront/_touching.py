@@ -2,12 +2,13 @@
 
 OGC-valid input may have a hole touching the exterior or another hole at a point, and a ring
 may touch itself at a point (an inverted hole, or two lobes meeting at a point). `domain.load`
-nodes such touches (`node_rings`: the touching point becomes a vertex of every ring through
+nodes such touches (`node_touches`: the touching point becomes a vertex of every ring through
 it, bitwise the same) and checks them (`check_touches`: the rings meet there without
 crossing). `split` cuts every region whose boundary passes a point twice into pieces whose
 boundaries are simple (polygons with holes, as the engine wants) with straight chords inside
 the region; the pieces share the chords (bitwise identical vertices), so they mesh
 conformally as separate regions, and the touching point is one vertex of the pieces around it.
+`boundary_tags` and `chord_edges` map the pieces' seeds back to the user's rings and regions.
 """
 from __future__ import annotations
 
@@ -18,7 +19,15 @@ import shapely
 
 from quadfront.errors import DomainError, MeshingError
 
-__all__ = ["boundary_tags", "check_touches", "chord_edges", "node_rings", "node_touches", "repeated_mask", "split"]
+__all__ = [
+    "boundary_tags",
+    "check_touches",
+    "chord_edges",
+    "node_rings",
+    "node_touches",
+    "repeated_mask",
+    "split",
+]
 
 CHORD_CLEARANCE = 1.5
 """Chords keep this many element sizes from the touching point when the region allows it."""
@@ -315,7 +324,8 @@ def _edges_in_two_regions(domain) -> set:
 def _cut(rings: list[np.ndarray], size: float, shared: set):
     """The pieces of one region: [(exterior, [holes])], simple rings, chords shared exactly."""
     g = _Graph(rings)
-    boundary = shapely.multilinestrings([shapely.linestrings(np.vstack([r, r[:1]])) for r in rings])
+    boundary = shapely.multilinestrings(
+        [shapely.linestrings(np.vstack([r, r[:1]])) for r in rings])
     region_geom = shapely.make_valid(shapely.Polygon(rings[0], rings[1:]))
     shapely.prepare(region_geom)
     chords: list = []
