@@ -1,7 +1,8 @@
 """Domain sources read into labelled raw rings, for `quadfront.domain.load` to clean and check.
 
-A source is a path (GeoJSON or WKT, other extensions sniffed), a GeoJSON dict or string, WKT
-text, a shapely geometry, or coordinate lists. Every polygon becomes one region, named
+A source is a path (GeoJSON or WKT, other extensions sniffed; DXF and SVG drawings by
+extension, read by `quadfront.drawings`), a GeoJSON dict or string, WKT text, a shapely
+geometry, or coordinate lists. Every polygon becomes one region, named
 "region i" (with the feature it came from when the numbering differs); its rings are not
 checked here.
 """
@@ -80,6 +81,10 @@ def _parse_file(path: Path) -> Raw:
             raise DomainError(f"file not found: {path}")
         if path.is_dir():
             raise DomainError(f"is a directory, not a domain file: {path}")
+        if path.suffix.lower() in (".dxf", ".svg"):  # drawings: their own parsers read the bytes
+            from quadfront import drawings
+
+            return drawings.read(path)
         data = path.read_bytes()
     except OSError as exc:
         raise DomainError(f"cannot read {path}: {exc.strerror or exc}") from None

@@ -12,6 +12,7 @@ import math
 import os
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line ``argv`` (default: ``sys.argv[1:]``); return the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = os.environ.get("QUADFRONT_DEBUG", "") not in ("", "0")
+    shown, warnings.showwarning = warnings.showwarning, _show_warning
     try:
         return _run(argv)
     except SystemExit as exc:  # --help, --version, and forwarded runners that exit
@@ -74,6 +76,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         return _fail(f"internal error: {type(exc).__name__}: {_one_line(exc)} "
                      "(a bug; QUADFRONT_DEBUG=1 shows the traceback)", EXIT_INTERNAL)
+    finally:
+        warnings.showwarning = shown
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one ``warning:`` line on stderr (e.g. what a drawing held but was not read)."""
+    print(f"warning: {_one_line(message)}", file=sys.stderr if file is None else file)
 
 
 def _run(argv: list[str]) -> int:
@@ -103,8 +112,8 @@ def _parser() -> _Parser:
     p = sub.add_parser("mesh", help="mesh a domain", allow_abbrev=False,
                        description="Mesh a planar domain with all quads; print a one-line summary.")
     p.add_argument("domain", metavar="DOMAIN",
-                   help="GeoJSON or WKT file, inline WKT/GeoJSON text, or the name of a shipped "
-                        "example (see 'quadfront examples')")
+                   help="GeoJSON, WKT, DXF or SVG file, inline WKT/GeoJSON text, or the name of "
+                        "a shipped example (see 'quadfront examples')")
     p.add_argument("-o", "--output", metavar="OUT",
                    help="mesh file to write, format by extension (.vtu, .vtk, .msh, .xdmf, "
                         ".inp, ...); default: write nothing, only report")
@@ -223,6 +232,7 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
                               sum(int(v) for v in rep.get("fallbacks", {}).values())))
     if args.json:
         _print_json({"domain": args.domain, "output": _str(out), "plot": _str(png),
+                     "units": getattr(m.domain, "units", None),
                      **rep, "fallbacks_total": n_fallbacks})
     else:
         from quadfront.quality import format_summary
@@ -236,6 +246,8 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
                      f"{rep['aspect_worst']:.3g}")
             for w in rep.get("layer_warning_text", [])[:3]:
                 print(f"warning: {w}", file=sys.stderr)
+        if getattr(m.domain, "units", None):
+            line += f"; drawing units {m.domain.units}"
         if written:
             line += "; wrote " + ", ".join(str(p) for p in written)
         print(line)

@@ -121,11 +121,13 @@ class Domain:
 
     Build it with `load`, which cleans and validates; the constructor only stores.
     `frame` is set on a domain made by `normalized()`: the `(center, scale)` that maps it
-    back to the domain it was made from (see `denormalize`).
+    back to the domain it was made from (see `denormalize`). `units` is the length unit a
+    drawing declares (DXF ``$INSUNITS``, e.g. "millimeters"; "px" for SVG), else None.
     """
 
     regions: tuple[Region, ...]
     frame: tuple[np.ndarray, float] | None = field(default=None, repr=False)
+    units: str | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "regions", tuple(self.regions))
@@ -241,7 +243,8 @@ def min_corner_angle(domain: Domain) -> float:
 def load(src: DomainLike) -> Domain:
     """Read, clean and validate a domain.
 
-    src: a path (.geojson/.json GeoJSON, .wkt WKT; other extensions are sniffed), a GeoJSON
+    src: a path (.geojson/.json GeoJSON, .wkt WKT, .dxf / .svg drawings through the optional
+    extra quadfront[cad]; other extensions are sniffed), a GeoJSON
     dict (Polygon, MultiPolygon, GeometryCollection, Feature, FeatureCollection: every
     polygon is one region), a WKT or GeoJSON string, a shapely Polygon / MultiPolygon /
     GeometryCollection, a Domain (returned as is), or coordinates: a list of (x, y) (one
@@ -250,7 +253,10 @@ def load(src: DomainLike) -> Domain:
     """
     if isinstance(src, Domain):
         return src
-    return _build(parse(src))
+    raw = parse(src)
+    dom = _build(raw)
+    units = getattr(raw, "units", None)  # a drawing's declared units (quadfront.drawings)
+    return dom if units is None else Domain(dom.regions, units=units)
 
 
 # --------------------------------------------------------------------------- cleaning

@@ -1,0 +1,201 @@
+"""SVG drawings (through svgelements) read into conformal regions.
+
+Read: <path>, <rect> (rounded corners too), <circle>, <ellipse>, <polygon>, and <polyline>
+when its last point is its first, with every transform (and <use>) applied. Lines, Bezier
+curves and elliptic arcs are flattened into chords within the flattening tolerance
+(`quadfront.drawings`: ``FLATTEN_RTOL`` times the drawing's diagonal): Beziers by halving
+until their control points are within it of the chord, arcs on a grid of parameter steps
+sized by the larger radius. The y axis is flipped (y up, ``height - y``), so the mesh looks
+like the drawing; coordinates are in px (svgelements resolves the viewBox and units).
+
+A filled shape's subpaths make its area by its ``fill-rule``: ``nonzero`` (the default: a
+subpath turning the other way inside another one is a hole) or ``evenodd`` (every nested
+subpath toggles). Shapes with ``fill="none"`` are outlines: together they nest like the loops
+of a DXF drawing (even depth filled, odd depth a hole). Shapes painted later lie on top:
+where they overlap earlier ones they keep the common area and the earlier ones take it as a
+hole, so overlapping shapes become conformal regions; a white shape drawn over others cuts
+them (the page shows through) and is no region itself. Stroke widths are ignored. Elements
+not read (<text>, <image>, <line>, open polylines, open outline subpaths, ...) are named in
+one `quadfront.drawings.DrawingWarning`.
+"""
+from __future__ import annotations
+
+import math
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quadfront import drawings as dr
+from quadfront.errors import DomainError
+
+__all__ = ["read_svg"]
+
+_SILENT = ("SVG", "Group", "Use", "Title", "Desc", "Pattern", "ClipPath", "Marker", "Mask",
+           "Defs", "Style", "Metadata")
+_WHITE = ("#ffffff", "#fff")
+
+
+def read_svg(path: Path, tolerance: float | None = None) -> dr.Drawing:
+    svgelements = dr.require("svgelements", ".svg")
+    try:
+        svg = svgelements.SVG.parse(str(path), reify=True)
+    except OSError as exc:
+        raise DomainError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except Exception as exc:  # noqa: BLE001 (the XML parser's errors: one line, no traceback)
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise DomainError(f"malformed SVG in {path}: {first}") from None
+    skipped: Counter = Counter()
+    shapes = _shapes(svg, svgelements, skipped)
+    if not shapes:
+        dr.warn_skipped(str(path), skipped)
+        raise DomainError(f"{path} holds no shape to mesh (path, rect, circle, ellipse, "
+                          "polygon or closed polyline)")
+    boxes = np.array([s[1].bbox() for s in shapes if s[1].bbox() is not None], dtype=np.float64)
+    if not len(boxes) or not np.isfinite(boxes).all():
+        raise DomainError(f"{path} holds no shape with an extent")
+    lo, hi = boxes[:, :2].min(axis=0), boxes[:, 2:].max(axis=0)
+    flat_tol, _ = dr.tolerances(lo, hi, tolerance)
+    height = _height(svg, hi)
+
+    items, outlines, open_outlines = [], [], 0
+    area_tol = dr.SLIVER_RTOL * float(np.prod(hi - lo) or np.hypot(*(hi - lo)) ** 2)
+    for label, shape, filled in shapes:
+        loops, n_open = _loops(svgelements, shape, flat_tol, height, close_open=filled)
+        if not filled:
+            outlines += loops
+            open_outlines += n_open
+            continue
+        rule = str(shape.values.get("fill-rule", "nonzero")).strip().lower()
+        faces = dr.filled_faces(loops, "evenodd" if rule == "evenodd" else "nonzero")
+        white = str(shape.fill.hex).lower() in _WHITE
+        items += [(label, f, white) for f in faces if f.area > area_tol]
+    if outlines:
+        polys = dr.faces([np.vstack([a, a[:1]]) for a in outlines])
+        depth = dr.nesting_depth(polys)
+        items = [("outlines", f, False) for f, d in zip(polys, depth.tolist())
+                 if d % 2 == 0 and f.area > area_tol] + items
+    if open_outlines:
+        skipped["open outline subpaths"] += open_outlines
+    regions = dr.resolve_overlaps(_erasers(items)[::-1], area_tol)
+    dr.warn_skipped(str(path), skipped)
+    return dr.to_drawing(regions[::-1], "px", str(path))
+
+
+def _shapes(svg: Any, se: Any, skipped: Counter) -> list[tuple[str, Any, bool]]:
+    """(label, shape, filled) of the shapes read, in painting order; the rest counted."""
+    out = []
+    counts: Counter = Counter()
+    for e in svg.elements():
+        kind = type(e).__name__
+        if kind in _SILENT or not isinstance(e, se.SVGElement):
+            continue
+        if not isinstance(e, se.Shape) or isinstance(e, se.SimpleLine):
+            skipped[f"<{_tag(e)}>"] += 1
+            continue
+        if isinstance(e, se.Polyline) and not isinstance(e, se.Polygon):
+            pts = list(e.points)
+            if len(pts) < 3 or pts[0] != pts[-1]:
+                skipped["open <polyline>"] += 1
+                continue
+        if str(e.values.get("visibility", "visible")) == "hidden" or \
+                str(e.values.get("display", "inline")) == "none":
+            skipped[f"hidden <{_tag(e)}>"] += 1
+            continue
+        tag = _tag(e)
+        counts[tag] += 1
+        label = f"<{tag}> {e.id}" if getattr(e, "id", None) else f"<{tag}> {counts[tag] - 1}"
+        filled = e.fill is not None and e.fill.value is not None and \
+            float(e.values.get("fill-opacity", 1.0) or 0.0) > 0.0
+        out.append((label, e, filled))
+    return out
+
+
+def _tag(e: Any) -> str:
+    name = type(e).__name__
+    return {"SimpleLine": "line", "Polyline": "polyline", "Polygon": "polygon",
+            "Rect": "rect", "Circle": "circle", "Ellipse": "ellipse", "Path": "path",
+            "Text": "text", "Image": "image"}.get(name, name.lower())
+
+
+def _height(svg: Any, hi: np.ndarray) -> float:
+    """The y about which the drawing is flipped: the viewport's height, else the drawing's."""
+    h = getattr(svg, "height", None)
+    try:
+        h = float(h)
+    except (TypeError, ValueError):
+        h = None
+    return h if h is not None and math.isfinite(h) and h > 0 else float(hi[1])
+
+
+def _loops(se: Any, shape: Any, tol: float, height: float, close_open: bool
+           ) -> tuple[list[np.ndarray], int]:
+    """The shape's subpaths as open (n, 2) rings (y flipped), and the count of open ones."""
+    loops: list[np.ndarray] = []
+    n_open = 0
+    current: list[np.ndarray] = []
+    closed = False
+
+    def finish() -> None:
+        nonlocal n_open
+        if len(current) >= 3:
+            ring = np.array(current)
+            if closed or close_open:
+                if np.array_equal(ring[0], ring[-1]):
+                    ring = ring[:-1]
+                if len(ring) >= 3:
+                    loops.append(ring)
+            else:
+                n_open += 1
+        elif current and not closed and len(current) == 2:
+            n_open += 1
+
+    for seg in se.Path(shape).segments():
+        if isinstance(seg, se.Move):
+            finish()
+            current, closed = [_xy(seg.end)], False
+            continue
+        if not current:
+            current = [_xy(seg.start)]
+        if isinstance(seg, se.Close):
+            closed = True
+            continue
+        current += _segment_points(se, seg, tol)
+    finish()
+    return [np.column_stack([r[:, 0], height - r[:, 1]]) for r in loops], n_open
+
+
+def _xy(p: Any) -> np.ndarray:
+    return np.array([float(p[0]), float(p[1])])
+
+
+def _segment_points(se: Any, seg: Any, tol: float) -> list[np.ndarray]:
+    """Points after the segment's start, within ``tol`` of it."""
+    if isinstance(seg, se.CubicBezier):
+        ctrl = np.array([_xy(seg.start), _xy(seg.control1), _xy(seg.control2), _xy(seg.end)])
+        return dr.cubic_points(ctrl, tol)
+    if isinstance(seg, se.QuadraticBezier):
+        p0, c, p1 = _xy(seg.start), _xy(seg.control), _xy(seg.end)
+        ctrl = np.array([p0, p0 + 2.0 / 3.0 * (c - p0), p1 + 2.0 / 3.0 * (c - p1), p1])
+        return dr.cubic_points(ctrl, tol)
+    if isinstance(seg, se.Arc):
+        r = max(abs(float(seg.rx or 0.0)), abs(float(seg.ry or 0.0)))
+        sweep = abs(float(seg.sweep or 0.0))
+        if r == 0.0 or sweep == 0.0:
+            return [_xy(seg.end)]
+        n = max(1, math.ceil(sweep / (2.0 * math.pi) * dr.circle_divisions(r, tol)))
+        pts = np.asarray(seg.npoint(np.linspace(0.0, 1.0, n + 1)[1:]), dtype=np.float64)
+        pts[-1] = _xy(seg.end)
+        return list(pts)
+    return [_xy(seg.end)]  # Line (and any other straight segment)
+
+
+def _erasers(items: list[tuple[str, Any, bool]]) -> list[tuple[str, Any, bool]]:
+    """``(label, face, shown)`` in painting order: a white face over painted ones only cuts."""
+    out = []
+    for i, (label, face, white) in enumerate(items):
+        below = [f for _, f, w in items[:i] if not w]
+        cuts = white and any(face.intersects(f) and face.intersection(f).area > 0 for f in below)
+        out.append((label, face, not cuts))
+    return out
