@@ -24,7 +24,7 @@ from typing import Any, Callable
 import numpy as np
 import shapely
 
-from quadfront import drawings as dr
+from quadfront import drawings_common as dr
 from quadfront.errors import DomainError
 
 __all__ = ["read_dxf"]
@@ -193,14 +193,14 @@ def _add_ellipse(e: Any, layer: str, pieces: list[_Piece]) -> None:
     ct = e.construction_tool()
     t0 = float(ct.start_param)
     sweep = (float(ct.end_param) - t0) % _TWO_PI or _TWO_PI
-    major = float(np.hypot(*ct.major_axis[:2]))
+    major = float(ct.major_axis.magnitude)
 
     def flat(tol: float) -> np.ndarray:
         ts = dr.grid_angles(t0, sweep, dr.circle_divisions(major, tol))
         inner = [(v[0], v[1]) for v in ct.vertices(ts.tolist())] if len(ts) else []
-        return np.array([p0[:2], *inner, p1[:2]], dtype=np.float64)
+        return np.array([p0, *inner, p1], dtype=np.float64)
 
-    p0, p1 = (tuple(v) for v in ct.vertices([t0, t0 + sweep]))
+    p0, p1 = ((v[0], v[1]) for v in ct.vertices([t0, t0 + sweep]))
     pieces.append(_Piece(layer, "curve", p0, p1, flat=flat))
 
 

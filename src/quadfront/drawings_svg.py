@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from quadfront import drawings as dr
+from quadfront import drawings_common as dr
 from quadfront.errors import DomainError
 
 __all__ = ["read_svg"]
@@ -68,7 +68,7 @@ def read_svg(path: Path, tolerance: float | None = None) -> dr.Drawing:
             open_outlines += n_open
             continue
         rule = str(shape.values.get("fill-rule", "nonzero")).strip().lower()
-        faces = dr.filled_faces(loops, "evenodd" if rule == "evenodd" else "nonzero")
+        faces = dr.filled_area(loops, "evenodd" if rule == "evenodd" else "nonzero")
         white = str(shape.fill.hex).lower() in _WHITE
         items += [(label, f, white) for f in faces if f.area > area_tol]
     if outlines:
