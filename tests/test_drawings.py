@@ -164,6 +164,30 @@ def test_dxf_spline_ellipse_and_nesting(tmp_path: Path) -> None:
     mesh_valid(tmp_path / "s.dxf", 1.0)
 
 
+def test_dxf_blocks_and_closed_splines(tmp_path: Path) -> None:
+    """Block references are exploded (a circle under a non-uniform scale is an ellipse); a
+    closed (unclamped) spline is read over its defined parameter range."""
+    from ezdxf.math import closed_uniform_bspline
+
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    doc.blocks.new("HOLE").add_circle((0, 0), 1)
+    msp.add_lwpolyline([(0, 0), (30, 0), (30, 10), (0, 10)], close=True)
+    msp.add_blockref("HOLE", (5, 5))
+    msp.add_blockref("HOLE", (15, 5), dxfattribs={"xscale": 2, "yscale": 1})
+    frame = [(21, 3), (27, 3), (27, 7), (21, 7)]
+    msp.add_spline().apply_construction_tool(closed_uniform_bspline(frame))
+    doc.saveas(tmp_path / "b.dxf")
+    dom = load_quiet(tmp_path / "b.dxf")
+    assert len(dom.regions) == 1 and len(dom.regions[0].holes) == 3
+    spline_hole = max(dom.regions[0].holes, key=lambda h: h[:, 0].mean())
+    x0, y0, x1, y1 = (*spline_hole.min(axis=0), *spline_hole.max(axis=0))
+    assert 21 < x0 < x1 < 27 and 3 < y0 < y1 < 7  # inside its control frame
+    ellipse = sorted(dom.regions[0].holes, key=lambda h: h[:, 0].mean())[1]
+    assert np.abs(((ellipse[:, 0] - 15) / 2) ** 2 + (ellipse[:, 1] - 5) ** 2 - 1).max() < 1e-9
+    mesh_valid(tmp_path / "b.dxf", 0.8)
+
+
 def shared_dxf(path: Path) -> Path:
     """[0, 4] x [0, 3] split at y = 1.5 by an ARC and a SPLINE drawn on both layers (the upper
     layer draws the spline the other way round, with one more knot: other control points)."""
@@ -299,6 +323,37 @@ def test_svg_transform_beziers_and_arcs(tmp_path: Path) -> None:
     on_arc = ext[np.abs(d - 40) < 1e-6]
     assert len(on_arc) > 10
     mesh_valid(tmp_path / "d.svg", 12.0)
+
+
+def test_svg_arc_under_a_skew_stays_on_its_ellipse(tmp_path: Path) -> None:
+    """A half circle under matrix(2 0.5 0 1 0 0): every vertex maps back onto the circle."""
+    body = '<path transform="matrix(2 0.5 0 1 0 0)" d="M10 10 h20 a10 10 0 0 1 0 20 h-20 z"/>'
+    dom = load_quiet(write(tmp_path, svg(body, height=100)))
+    exact = 2 * (400 + math.pi * 50)  # the transform doubles areas
+    tol = flat_tol(dom)
+    assert abs(dom.area - exact) <= tol * 2 * 2 * math.pi * 10
+    ext = dom.regions[0].exterior
+    local = np.column_stack([ext[:, 0] / 2, (100 - ext[:, 1]) - ext[:, 0] / 4])  # undo it
+    d = np.hypot(local[:, 0] - 30, local[:, 1] - 20)
+    on_arc = local[:, 0] > 30 + 1e-9
+    assert on_arc.sum() > 10 and np.abs(d[on_arc] - 10).max() < 1e-9
+    mesh_valid(tmp_path / "d.svg", 4.0)
+
+
+def test_svg_outlines_nest_like_a_drawing(tmp_path: Path) -> None:
+    """Shapes with fill="none" are outlines: a rectangle, a circle in it (a hole) and a circle
+    in that (an island); width in mm, so coordinates are px (96 per inch)."""
+    text = ('<svg xmlns="http://www.w3.org/2000/svg" width="100mm" height="50mm" '
+            'viewBox="0 0 100 50"><rect width="100" height="50" style="fill:none;stroke:red"/>'
+            '<circle cx="30" cy="25" r="10" fill="none" stroke="black"/>'
+            '<circle cx="30" cy="25" r="4" fill="none"/></svg>')
+    dom = load_quiet(write(tmp_path, text))
+    px = 96 / 25.4
+    assert dom.bounds[2] == pytest.approx(100 * px) and dom.bounds[3] == pytest.approx(50 * px)
+    assert sorted(len(r.holes) for r in dom.regions) == [0, 1]
+    exact = (5000 - 100 * math.pi + 16 * math.pi) * px**2
+    assert abs(dom.area - exact) <= flat_tol(dom) * 2 * math.pi * 14 * px
+    mesh_valid(tmp_path / "d.svg", 8.0)
 
 
 CIRCLE = {1: "a 8 8 0 1 1 16 0 a 8 8 0 1 1 -16 0", 0: "a 8 8 0 1 0 16 0 a 8 8 0 1 0 -16 0"}

@@ -64,7 +64,7 @@ def tolerances(lo: np.ndarray, hi: np.ndarray, tolerance: float | None) -> tuple
 
 
 def circle_divisions(radius: float, tol: float) -> int:
-    """Chords per full turn of a circle of ``radius`` deviating at most ``tol`` (a multiple of 4)."""
+    """Chords per turn of a circle of ``radius`` deviating at most ``tol`` (a multiple of 4)."""
     if radius <= tol:
         return 8
     step = 2.0 * math.acos(1.0 - tol / radius)

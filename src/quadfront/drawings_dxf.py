@@ -206,12 +206,43 @@ def _add_ellipse(e: Any, layer: str, pieces: list[_Piece]) -> None:
 
 def _add_spline(e: Any, layer: str, pieces: list[_Piece]) -> None:
     bs = e.construction_tool()
-    p0, p1 = bs.point(0.0), bs.point(bs.max_t)
+    knots = list(bs.knots())
+    # the curve is defined between knots[degree] and knots[-degree - 1] (an unclamped, e.g.
+    # closed, spline's knot vector reaches beyond the curve)
+    t0, t1 = float(knots[bs.degree]), float(knots[len(knots) - bs.degree - 1])
+    spans = sorted({float(k) for k in knots if t0 <= k <= t1})
+    p0, p1 = bs.point(t0), bs.point(t1)
 
     def flat(tol: float) -> np.ndarray:
-        return np.array([(v[0], v[1]) for v in bs.flattening(tol, segments=8)], dtype=np.float64)
+        return _spline_points(bs, spans, tol)
 
     pieces.append(_Piece(layer, "curve", p0, p1, flat=flat))
+
+
+def _spline_points(bs: Any, spans: list[float], tol: float) -> np.ndarray:
+    """Points of the B-spline ``bs`` over its knot ``spans``: each span in 8 steps, each step
+    halved until the curve's midpoint and quarter points lie within ``tol`` of the chord."""
+    ts = np.concatenate([np.linspace(a, b, 9)[:-1] for a, b in zip(spans[:-1], spans[1:])]
+                        + [[spans[-1]]])
+
+    def at(t: np.ndarray) -> np.ndarray:
+        return np.array([(v[0], v[1]) for v in bs.points(t.tolist())], dtype=np.float64)
+
+    pts = at(ts)
+    for _ in range(20):
+        a, b = pts[:-1], pts[1:]
+        probes = [at(ts[:-1] + f * np.diff(ts)) for f in (0.25, 0.5, 0.75)]
+        chord = b - a
+        length = np.maximum(np.hypot(*chord.T), np.finfo(np.float64).tiny)
+        dev = np.max([np.abs(chord[:, 0] * (q[:, 1] - a[:, 1]) - chord[:, 1] * (q[:, 0] - a[:, 0]))
+                      / length for q in probes], axis=0)
+        split = dev > tol
+        if not split.any():
+            break
+        mids = ts[:-1][split] + 0.5 * np.diff(ts)[split]
+        ts = np.sort(np.concatenate([ts, mids]))
+        pts = at(ts)
+    return pts
 
 
 # --- from pieces to regions -------------------------------------------------------------------

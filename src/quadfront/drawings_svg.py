@@ -40,7 +40,9 @@ _WHITE = ("#ffffff", "#fff")
 def read_svg(path: Path, tolerance: float | None = None) -> dr.Drawing:
     svgelements = dr.require("svgelements", ".svg")
     try:
-        svg = svgelements.SVG.parse(str(path), reify=True)
+        # not reified: svgelements' reified arcs leave their ellipse under a skew, so every
+        # point is mapped by the element's transform here (arcs sampled before, Beziers after)
+        svg = svgelements.SVG.parse(str(path), reify=False)
     except OSError as exc:
         raise DomainError(f"cannot read {path}: {exc.strerror or exc}") from None
     except Exception as exc:  # noqa: BLE001 (the XML parser's errors: one line, no traceback)
@@ -151,17 +153,30 @@ def _loops(se: Any, shape: Any, tol: float, height: float, close_open: bool
         elif current and not closed and len(current) == 2:
             n_open += 1
 
-    for seg in se.Path(shape).segments():
+    m = shape.transform
+    lin = np.array([[m.a, m.c], [m.b, m.d]], dtype=np.float64)
+    shift = np.array([m.e, m.f], dtype=np.float64)
+    stretch = float(np.linalg.norm(lin, 2)) or 1.0
+
+    def g(p: Any) -> np.ndarray:
+        return lin @ _xy(p) + shift
+
+    for seg in se.Path(shape).segments(transformed=False):
         if isinstance(seg, se.Move):
             finish()
-            current, closed = [_xy(seg.end)], False
+            current, closed = [g(seg.end)], False
             continue
         if not current:
-            current = [_xy(seg.start)]
+            current = [g(seg.start)]
         if isinstance(seg, se.Close):
             closed = True
             continue
-        current += _segment_points(se, seg, tol)
+        if isinstance(seg, se.Arc):
+            local = _arc_points(seg, tol / stretch)
+            current += list(local @ lin.T + shift)
+            current[-1] = g(seg.end)
+        else:
+            current += _segment_points(se, seg, g, tol)
     finish()
     return [np.column_stack([r[:, 0], height - r[:, 1]]) for r in loops], n_open
 
@@ -170,25 +185,27 @@ def _xy(p: Any) -> np.ndarray:
     return np.array([float(p[0]), float(p[1])])
 
 
-def _segment_points(se: Any, seg: Any, tol: float) -> list[np.ndarray]:
-    """Points after the segment's start, within ``tol`` of it."""
+def _segment_points(se: Any, seg: Any, g: Any, tol: float) -> list[np.ndarray]:
+    """Points after the start of a line or Bezier (control points mapped by ``g``), within
+    ``tol`` of it (Beziers are affine-invariant: flattened where they are drawn)."""
     if isinstance(seg, se.CubicBezier):
-        ctrl = np.array([_xy(seg.start), _xy(seg.control1), _xy(seg.control2), _xy(seg.end)])
+        ctrl = np.array([g(seg.start), g(seg.control1), g(seg.control2), g(seg.end)])
         return dr.cubic_points(ctrl, tol)
     if isinstance(seg, se.QuadraticBezier):
-        p0, c, p1 = _xy(seg.start), _xy(seg.control), _xy(seg.end)
+        p0, c, p1 = g(seg.start), g(seg.control), g(seg.end)
         ctrl = np.array([p0, p0 + 2.0 / 3.0 * (c - p0), p1 + 2.0 / 3.0 * (c - p1), p1])
         return dr.cubic_points(ctrl, tol)
-    if isinstance(seg, se.Arc):
-        r = max(abs(float(seg.rx or 0.0)), abs(float(seg.ry or 0.0)))
-        sweep = abs(float(seg.sweep or 0.0))
-        if r == 0.0 or sweep == 0.0:
-            return [_xy(seg.end)]
-        n = max(1, math.ceil(sweep / (2.0 * math.pi) * dr.circle_divisions(r, tol)))
-        pts = np.asarray(seg.npoint(np.linspace(0.0, 1.0, n + 1)[1:]), dtype=np.float64)
-        pts[-1] = _xy(seg.end)
-        return list(pts)
-    return [_xy(seg.end)]  # Line (and any other straight segment)
+    return [g(seg.end)]  # Line (and any other straight segment)
+
+
+def _arc_points(seg: Any, tol: float) -> np.ndarray:
+    """Points after the start of an elliptic arc, in its own coordinates, within ``tol``."""
+    r = max(abs(float(seg.rx or 0.0)), abs(float(seg.ry or 0.0)))
+    sweep = abs(float(seg.sweep or 0.0))
+    if r == 0.0 or sweep == 0.0 or seg.start == seg.end and sweep < 1e-12:
+        return np.array([_xy(seg.end)])
+    n = max(1, math.ceil(sweep / (2.0 * math.pi) * dr.circle_divisions(r, tol)))
+    return np.asarray(seg.npoint(np.linspace(0.0, 1.0, n + 1)[1:]), dtype=np.float64)
 
 
 def _erasers(items: list[tuple[str, Any, bool]]) -> list[tuple[str, Any, bool]]:
