@@ -178,13 +178,21 @@ def resolve_overlaps(items: list[tuple[str, Polygon, bool]], area_tol: float
     it (their boundary then runs along the first one's, vertex for vertex). Items with
     ``shown`` False only cut (an eraser); they are not regions themselves.
     """
-    on_top: list[Polygon] = []
+    polys = np.array([poly for _, poly, _ in items], dtype=object)
+    hits = [[] for _ in items]
+    if len(items) > 1:
+        ii, jj = shapely.STRtree(polys).query(polys, predicate="intersects")
+        for i, j in zip(ii.tolist(), jj.tolist()):
+            if j < i:
+                hits[i].append(j)
     out: list[tuple[str, Polygon]] = []
-    for label, poly, shown in items:
+    for i, (label, poly, shown) in enumerate(items):
+        if not shown:
+            continue
         geom: BaseGeometry = poly
-        for top in on_top:
-            if (geom.is_empty or not geom.intersects(top)
-                    or shapely.relate(geom, top)[0] != "2"):
+        for j in sorted(hits[i]):
+            top = polys[j]
+            if geom.is_empty or shapely.relate(geom, top)[0] != "2":
                 continue
             try:
                 geom = geom.difference(top)
@@ -192,10 +200,8 @@ def resolve_overlaps(items: list[tuple[str, Polygon, bool]], area_tol: float
                 geom = shapely.difference(geom, top, grid_size=area_tol ** 0.5)
         parts = [g for g in shapely.get_parts(geom) if isinstance(g, Polygon)
                  and g.area > area_tol]
-        on_top.append(poly)
-        if shown:
-            out += [(label if len(parts) == 1 else f"{label}, part {k}", g)
-                    for k, g in enumerate(parts)]
+        out += [(label if len(parts) == 1 else f"{label}, part {k}", g)
+                for k, g in enumerate(parts)]
     return out
 
 

@@ -71,7 +71,9 @@ def read_dxf(path: Path, tolerance: float | None = None) -> dr.Drawing:
         dr.warn_skipped(str(path), skipped)
         raise DomainError(f"{path} holds no curve to mesh (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, "
                           "LWPOLYLINE or POLYLINE in the model space)")
-    regions, open_ends = _regions(pieces, tolerance)
+    regions, open_ends, n_short = _regions(pieces, tolerance)
+    if n_short:
+        skipped["curves shorter than the join tolerance"] += n_short
     extra = []
     if open_ends:
         where = dr.fmt(open_ends[0][1])
@@ -350,7 +352,7 @@ def _same_turn(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _regions(pieces: list[_Piece], tolerance: float | None
-             ) -> tuple[list[tuple[str, Any]], list[tuple[str, np.ndarray]]]:
+             ) -> tuple[list[tuple[str, Any]], list[tuple[str, np.ndarray]], int]:
     lo, hi = _bounds(pieces)
     flat_tol, join_tol = dr.tolerances(lo, hi, tolerance)
     ends = np.array([p.p0 for p in pieces] + [p.p1 for p in pieces])
@@ -359,9 +361,10 @@ def _regions(pieces: list[_Piece], tolerance: float | None
     n = len(pieces)
     for k, p in enumerate(pieces):
         p.n0, p.n1 = int(ids[k]), int(ids[n + k])
-    pieces = [p for p in pieces if p.n0 != p.n1 or p.kind != "line"]
-    pieces = [p for p in pieces if not (p.n0 == p.n1 and p.kind == "arc"
-                                        and abs(p.arc[3]) < math.pi)]
+    kept = [p for p in pieces if not (p.n0 == p.n1 and (p.kind == "line" or p.kind == "arc"
+                                                        and abs(p.arc[3]) < math.pi))]
+    n_short = len(pieces) - len(kept)
+    pieces = kept
     _flatten(pieces, nodes, flat_tol, join_tol)
     _dedupe(pieces, flat_tol)
 
@@ -379,4 +382,4 @@ def _regions(pieces: list[_Piece], tolerance: float | None
         items += [(f"layer {layer}", f, True) for f, d in zip(polys, depth.tolist())
                   if d % 2 == 0 and f.area > area_tol]
     items.sort(key=lambda item: item[1].area)   # the smaller face keeps a common area
-    return dr.resolve_overlaps(items, area_tol), open_ends
+    return dr.resolve_overlaps(items, area_tol), open_ends, n_short

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 
 from quadfront import drawings_common as dr
 from quadfront.errors import DomainError
@@ -210,9 +211,13 @@ def _arc_points(seg: Any, tol: float) -> np.ndarray:
 
 def _erasers(items: list[tuple[str, Any, bool]]) -> list[tuple[str, Any, bool]]:
     """``(label, face, shown)`` in painting order: a white face over painted ones only cuts."""
-    out = []
-    for i, (label, face, white) in enumerate(items):
-        below = [f for _, f, w in items[:i] if not w]
-        cuts = white and any(face.intersects(f) and face.intersection(f).area > 0 for f in below)
-        out.append((label, face, not cuts))
-    return out
+    shown = [True] * len(items)
+    whites = [i for i, (_, _, white) in enumerate(items) if white]
+    if whites:
+        faces = np.array([f for _, f, _ in items], dtype=object)
+        tree = shapely.STRtree(faces)
+        for i in whites:
+            below = [j for j in tree.query(faces[i], predicate="intersects").tolist()
+                     if j < i and not items[j][2]]
+            shown[i] = not any(shapely.relate(faces[i], faces[j])[0] == "2" for j in below)
+    return [(label, face, keep) for (label, face, _), keep in zip(items, shown)]
