@@ -222,6 +222,26 @@ def test_dxf_layers_sharing_curves_are_conformal(tmp_path: Path) -> None:
     assert set(m.region.tolist()) == {0, 1}
 
 
+def test_dxf_layers_nest_holes_and_islands(tmp_path: Path) -> None:
+    """The outline on one layer, its holes on another, an island in a hole on a third: the
+    layers nest like loops (an overlap is a hole), and the island is a region."""
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (40, 0), (40, 20), (0, 20)], close=True,
+                       dxfattribs={"layer": "OUTLINE"})
+    for x in (10, 30):
+        msp.add_circle((x, 10), 6, dxfattribs={"layer": "HOLES"})
+    msp.add_circle((30, 10), 3, dxfattribs={"layer": "ISLAND"})
+    doc.saveas(tmp_path / "n.dxf")
+    dom = load_quiet(tmp_path / "n.dxf")
+    assert sorted(len(r.holes) for r in dom.regions) == [0, 2]
+    island = min(dom.regions, key=lambda r: r.area)
+    tol = flat_tol(dom)
+    assert abs(island.area - 9 * math.pi) <= tol * 6 * math.pi
+    assert abs(dom.area - (800 - 72 * math.pi + 9 * math.pi)) <= tol * 30 * math.pi
+    mesh_valid(tmp_path / "n.dxf", 1.5)
+
+
 def test_dxf_bracket_example_has_a_conformal_bushing() -> None:
     path = examples.path("bracket.dxf")
     assert path.is_file() and "bracket.dxf" in examples.drawings()

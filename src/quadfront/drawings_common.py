@@ -205,6 +205,48 @@ def resolve_overlaps(items: list[tuple[str, Polygon, bool]], area_tol: float
     return out
 
 
+def even_odd_layers(items: list[tuple[str, Polygon, Any]], area_tol: float
+                    ) -> list[tuple[str, Polygon]]:
+    """Regions from ``(label, face, group)`` items: the groups' faces nest as loops do.
+
+    A point is filled when the faces of an odd number of groups cover it (covered twice: a
+    hole), and belongs to the smallest face covering it. Faces that only meet along curves
+    stay whole (conformal regions), and so does a face that fills a hole of another group.
+    """
+    polys = np.array([poly for _, poly, _ in items], dtype=object)
+    areas = shapely.area(polys)
+    over: list[list[int]] = [[] for _ in items]
+    if len(items) > 1:
+        ii, jj = shapely.STRtree(polys).query(polys, predicate="intersects")
+        for i, j in zip(ii.tolist(), jj.tolist()):
+            if items[i][2] != items[j][2] and shapely.relate(polys[i], polys[j])[0] == "2":
+                over[i].append(j)
+    out: list[tuple[str, Polygon]] = []
+    for i, (label, poly, _) in enumerate(items):
+        geom: BaseGeometry = poly
+        inner = [j for j in over[i] if (areas[j], j) < (areas[i], i)]
+        outer = [j for j in over[i] if (areas[j], j) > (areas[i], i)]
+        if inner:   # a smaller face owns what it covers
+            geom = _overlay(shapely.difference, geom, shapely.union_all(polys[inner]), area_tol)
+        if outer and not geom.is_empty:   # covered by an odd number of larger faces: a hole
+            odd = polys[outer[0]]
+            for j in outer[1:]:
+                odd = _overlay(shapely.symmetric_difference, odd, polys[j], area_tol)
+            geom = _overlay(shapely.difference, geom, odd, area_tol)
+        parts = [g for g in shapely.get_parts(geom) if isinstance(g, Polygon)
+                 and g.area > area_tol]
+        out += [(label if len(parts) == 1 else f"{label}, part {k}", g)
+                for k, g in enumerate(parts)]
+    return out
+
+
+def _overlay(op: Any, a: BaseGeometry, b: BaseGeometry, area_tol: float) -> BaseGeometry:
+    try:
+        return op(a, b)
+    except shapely.errors.GEOSException:   # robustness failure: overlay on a fine grid
+        return op(a, b, grid_size=area_tol ** 0.5)
+
+
 def to_drawing(regions: list[tuple[str, Polygon]], units: str | None, where: str) -> Drawing:
     """The `Drawing` of ``(origin, polygon)`` regions, labelled as `quadfront._sources` does."""
     if not regions:

@@ -7,10 +7,11 @@ become one vertex, so chains of curves close into loops whatever their order or 
 
 On each layer the curves cut the plane into faces; a face is filled when an even number of
 the other faces' outlines enclose it (nesting by containment: an outer loop is a region, the
-loops inside it its holes, an island inside a hole a new region). Layers make conformal
-regions: a curve drawn on two layers is flattened once, so both sides carry the same
-vertices; where the faces of two layers overlap, the smaller face keeps the common area and
-the larger one gets it as a hole. ``$INSUNITS`` is reported as the drawing's units. Entities
+loops inside it its holes, an island inside a hole a new region). Layers nest the same way:
+where filled faces of two layers overlap, the common area is a hole (so holes may be drawn
+on a layer of their own). Faces of different layers that meet along a curve, or one of which
+fills a hole of the other, are conformal regions: a curve drawn on two layers is flattened
+once, so both sides carry the same vertices. ``$INSUNITS`` is reported as the drawing's units. Entities
 not read (TEXT, HATCH, DIMENSION, tilted arcs, curve ends that close no loop, ...) are
 named in one `quadfront.drawings.DrawingWarning`.
 """
@@ -379,7 +380,6 @@ def _regions(pieces: list[_Piece], tolerance: float | None
         open_ends += [(layer, nodes[v]) for v, d in degree.items() if d == 1]
         polys = dr.faces([p.points for p in group])
         depth = dr.nesting_depth(polys)
-        items += [(f"layer {layer}", f, True) for f, d in zip(polys, depth.tolist())
+        items += [(f"layer {layer}", f, layer) for f, d in zip(polys, depth.tolist())
                   if d % 2 == 0 and f.area > area_tol]
-    items.sort(key=lambda item: item[1].area)   # the smaller face keeps a common area
-    return dr.resolve_overlaps(items, area_tol), open_ends, n_short
+    return dr.even_odd_layers(items, area_tol), open_ends, n_short
