@@ -242,6 +242,33 @@ def test_dxf_layers_nest_holes_and_islands(tmp_path: Path) -> None:
     mesh_valid(tmp_path / "n.dxf", 1.5)
 
 
+def test_dxf_curves_split_differently_on_two_layers(tmp_path: Path) -> None:
+    """A half circle drawn whole on one layer and in two arcs (split at 70 degrees) on the
+    other; a third layer's corner meets the middle of a side: every side gets the split
+    points, so the regions tile the area."""
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    low, high = {"layer": "LOW"}, {"layer": "HIGH"}
+    # LOW: y <= 10 below the arc bulging up from (0, 10) to (20, 10), centre (10, 10)
+    msp.add_lwpolyline([(20, 10), (20, 0), (0, 0), (0, 10)], dxfattribs=low)
+    msp.add_arc((10, 10), 10, 0, 180, dxfattribs=low)
+    # HIGH: above it up to y = 30, its arc in two pieces; RIGHT's corner (20, 20) on its side
+    msp.add_arc((10, 10), 10, 0, 70, dxfattribs=high)
+    msp.add_arc((10, 10), 10, 70, 180, dxfattribs=high)
+    msp.add_lwpolyline([(0, 10), (0, 30), (20, 30), (20, 10)], dxfattribs=high)
+    # (its corner 3e-8 off the side: within the join tolerance, beyond the snapping of load)
+    msp.add_lwpolyline([(20, 0), (35, 0), (35, 20), (20 - 3e-8, 20)], close=True,
+                       dxfattribs={"layer": "RIGHT"})
+    doc.saveas(tmp_path / "split.dxf")
+    dom = load_quiet(tmp_path / "split.dxf")
+    assert len(dom.regions) == 3
+    assert dom.area == pytest.approx(20 * 30 + 15 * 20, rel=1e-9)
+    split = (10 + 10 * math.cos(math.radians(70)), 10 + 10 * math.sin(math.radians(70)))
+    for r in dom.regions[:2]:
+        assert np.hypot(*(r.exterior - split).T).min() < 1e-9
+    mesh_valid(tmp_path / "split.dxf", 1.5)
+
+
 def test_dxf_bracket_example_has_a_conformal_bushing() -> None:
     path = examples.path("bracket.dxf")
     assert path.is_file() and "bracket.dxf" in examples.drawings()
@@ -417,6 +444,21 @@ def test_svg_shapes_on_top_are_conformal_regions_and_white_cuts(tmp_path: Path) 
     hole = min(rect.holes, key=lambda h: np.hypot(*(h.mean(axis=0) - (20, 20))))
     assert set(map(tuple, hole.tolist())) == set(map(tuple, disc.exterior.tolist()))
     mesh_valid(tmp_path / "d.svg", 4.0)
+
+
+def test_svg_shapes_sharing_an_arc_and_a_bezier_are_conformal(tmp_path: Path) -> None:
+    """Three paths under a rotation: the arc and the cubic between them are drawn once each
+    way round; both sides get the same vertices, so the regions tile the 70 x 60 box."""
+    body = ('<g transform="rotate(17 35 30)">'
+            '<path d="M 0 0 L 40 0 C 50 10 30 20 40 30 A 20 20 0 0 0 0 30 Z"/>'
+            '<path d="M 0 30 A 20 20 0 0 1 40 30 L 70 30 L 70 60 L 0 60 Z" fill="blue"/>'
+            '<path d="M 40 30 C 30 20 50 10 40 0 L 70 0 L 70 30 Z" fill="green"/></g>')
+    dom = load_quiet(write(tmp_path, svg(body, height=100)))
+    assert len(dom.regions) == 3
+    assert dom.area == pytest.approx(70 * 60, rel=1e-12)
+    rings = [set(map(tuple, r.exterior.tolist())) for r in dom.regions]
+    assert len(rings[0] & rings[1]) > 10 and len(rings[0] & rings[2]) > 5
+    mesh_valid(tmp_path / "d.svg", 3.0)
 
 
 def test_svg_unread_elements_are_named_in_one_warning(tmp_path: Path) -> None:

@@ -192,7 +192,7 @@ def resolve_overlaps(items: list[tuple[str, Polygon, bool]], area_tol: float
         geom: BaseGeometry = poly
         for j in sorted(hits[i]):
             top = polys[j]
-            if geom.is_empty or shapely.relate(geom, top)[0] != "2":
+            if geom.is_empty or not _overlap(geom, top, area_tol):
                 continue
             try:
                 geom = geom.difference(top)
@@ -219,7 +219,7 @@ def even_odd_layers(items: list[tuple[str, Polygon, Any]], area_tol: float
     if len(items) > 1:
         ii, jj = shapely.STRtree(polys).query(polys, predicate="intersects")
         for i, j in zip(ii.tolist(), jj.tolist()):
-            if items[i][2] != items[j][2] and shapely.relate(polys[i], polys[j])[0] == "2":
+            if items[i][2] != items[j][2] and _overlap(polys[i], polys[j], area_tol):
                 over[i].append(j)
     out: list[tuple[str, Polygon]] = []
     for i, (label, poly, _) in enumerate(items):
@@ -238,6 +238,14 @@ def even_odd_layers(items: list[tuple[str, Polygon, Any]], area_tol: float
         out += [(label if len(parts) == 1 else f"{label}, part {k}", g)
                 for k, g in enumerate(parts)]
     return out
+
+
+def _overlap(a: BaseGeometry, b: BaseGeometry, area_tol: float) -> bool:
+    """True when the interiors of ``a`` and ``b`` share more than ``area_tol`` of area (less
+    is round-off between two drawings of one curve, left to the snapping of shared curves)."""
+    if shapely.relate(a, b)[0] != "2":
+        return False
+    return _overlay(shapely.intersection, a, b, area_tol).area > area_tol
 
 
 def _overlay(op: Any, a: BaseGeometry, b: BaseGeometry, area_tol: float) -> BaseGeometry:

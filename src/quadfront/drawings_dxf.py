@@ -294,26 +294,76 @@ def _flatten(pieces: list[_Piece], nodes: np.ndarray, flat_tol: float, join_tol:
         for p, k in zip(arcs, ids.tolist()):
             cx, cy, r, sweep = data[k][0], data[k][1], data[k][2], p.arc[3]
             p.arc = (float(cx), float(cy), float(r), sweep)
+    ends = sorted({p.n0 for p in pieces} | {p.n1 for p in pieces})
+    end_pts = nodes[ends]
+    tree = shapely.STRtree(shapely.points(end_pts))
     for p in pieces:
         a, b = nodes[p.n0], nodes[p.n1]
         if p.kind == "line":
-            p.points = np.array([a, b])
+            p.points = _split_line(a, b, (p.n0, p.n1), ends, end_pts, tree, join_tol)
         elif p.kind == "arc":
-            cx, cy, r, sweep = p.arc
-            a0 = math.atan2(a[1] - cy, a[0] - cx)
-            a1 = math.atan2(b[1] - cy, b[0] - cx)
-            if p.n0 == p.n1 and abs(sweep) > math.pi:
-                s = math.copysign(_TWO_PI, sweep)
-            else:
-                d = a1 - a0
-                s = min((d + k * _TWO_PI for k in (-2, -1, 0, 1, 2)), key=lambda v: abs(v - sweep))
-            ang = dr.grid_angles(a0, s, dr.circle_divisions(r, flat_tol))
-            inner = np.column_stack([cx + r * np.cos(ang), cy + r * np.sin(ang)])
-            p.points = np.vstack([a, inner, b])
+            p.points = _arc_points(p, a, b, ends, end_pts, tree, flat_tol, join_tol)
         else:
             pts = p.flat(flat_tol)
             pts[0], pts[-1] = a, b
             p.points = pts
+
+
+def _split_line(a: np.ndarray, b: np.ndarray, own: tuple[int, int], ends: list[int],
+                end_pts: np.ndarray, tree: Any, join_tol: float) -> np.ndarray:
+    """The line from ``a`` to ``b`` through the curve ends lying on it (T-junctions)."""
+    near = tree.query(shapely.linestrings([a, b]), predicate="dwithin", distance=join_tol)
+    ab = b - a
+    length2 = float(ab @ ab)
+    inner = []
+    for k in near.tolist():
+        if ends[k] in own:
+            continue
+        t = float((end_pts[k] - a) @ ab) / length2
+        q = end_pts[k]
+        if 0.0 < t < 1.0 and min(np.hypot(*(q - a)), np.hypot(*(q - b))) > join_tol:
+            inner.append((t, k))
+    if not inner:
+        return np.array([a, b])
+    return np.array([a, *(end_pts[k] for _, k in sorted(inner)), b])
+
+
+def _arc_points(p: _Piece, a: np.ndarray, b: np.ndarray, ends: list[int], end_pts: np.ndarray,
+                tree: Any, flat_tol: float, join_tol: float) -> np.ndarray:
+    """The arc from ``a`` to ``b``: its circle's grid angles and the curve ends lying on it
+    (where the same circle is split on another layer), with no grid angle within a quarter
+    step of an end, as on the split side."""
+    cx, cy, r, sweep = p.arc
+    a0 = math.atan2(a[1] - cy, a[0] - cx)
+    a1 = math.atan2(b[1] - cy, b[0] - cx)
+    if p.n0 == p.n1 and abs(sweep) > math.pi:
+        s = math.copysign(_TWO_PI, sweep)
+    else:
+        d = a1 - a0
+        s = min((d + k * _TWO_PI for k in (-2, -1, 0, 1, 2)), key=lambda v: abs(v - sweep))
+    n = dr.circle_divisions(r, flat_tol)
+    step = _TWO_PI / n
+    ang = dr.grid_angles(a0, s, n)
+    sign = 1.0 if s > 0 else -1.0
+    u_grid = (ang - a0) * sign
+    pad = r + 2 * join_tol
+    extra = []
+    for k in tree.query(shapely.box(cx - pad, cy - pad, cx + pad, cy + pad)).tolist():
+        if ends[k] in (p.n0, p.n1):
+            continue
+        q = end_pts[k]
+        if abs(math.hypot(q[0] - cx, q[1] - cy) - r) > join_tol:
+            continue
+        u = ((math.atan2(q[1] - cy, q[0] - cx) - a0) * sign) % _TWO_PI
+        if join_tol / r < u < abs(s) - join_tol / r:
+            extra.append((u, q))
+    pts = np.column_stack([cx + r * np.cos(ang), cy + r * np.sin(ang)])
+    if extra:
+        u_extra = np.array([u for u, _ in extra])
+        keep = (np.abs(u_grid[:, None] - u_extra[None, :]) > 0.25 * step).all(axis=1)
+        order = np.argsort(np.concatenate([u_grid[keep], u_extra]), kind="stable")
+        pts = np.vstack([pts[keep], [q for _, q in extra]])[order]
+    return np.vstack([a, pts, b])
 
 
 def _dedupe(pieces: list[_Piece], flat_tol: float) -> None:

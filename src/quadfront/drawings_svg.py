@@ -200,13 +200,24 @@ def _segment_points(se: Any, seg: Any, g: Any, tol: float) -> list[np.ndarray]:
 
 
 def _arc_points(seg: Any, tol: float) -> np.ndarray:
-    """Points after the start of an elliptic arc, in its own coordinates, within ``tol``."""
-    r = max(abs(float(seg.rx or 0.0)), abs(float(seg.ry or 0.0)))
-    sweep = abs(float(seg.sweep or 0.0))
-    if r == 0.0 or sweep == 0.0 or seg.start == seg.end and sweep < 1e-12:
-        return np.array([_xy(seg.end)])
-    n = max(1, math.ceil(sweep / (2.0 * math.pi) * dr.circle_divisions(r, tol)))
-    return np.asarray(seg.npoint(np.linspace(0.0, 1.0, n + 1)[1:]), dtype=np.float64)
+    """Points after the start of an elliptic arc, in its own coordinates, within ``tol``.
+
+    Sampled at the parameters ``2 pi k / N`` of its ellipse (``N`` from the larger radius),
+    so an arc drawn the other way round, or in pieces, by a neighbouring shape gets the same
+    vertices.
+    """
+    rx, ry = abs(float(seg.rx or 0.0)), abs(float(seg.ry or 0.0))
+    sweep = float(seg.sweep or 0.0)
+    end = _xy(seg.end)
+    if min(rx, ry) == 0.0 or abs(sweep) < 1e-12:
+        return np.array([end])
+    t = dr.grid_angles(float(seg.get_start_t()), sweep, dr.circle_divisions(max(rx, ry), tol))
+    rot = float(seg.get_rotation())
+    c = _xy(seg.center)
+    cos_r, sin_r = math.cos(rot), math.sin(rot)
+    x = c[0] + rx * np.cos(t) * cos_r - ry * np.sin(t) * sin_r
+    y = c[1] + rx * np.cos(t) * sin_r + ry * np.sin(t) * cos_r
+    return np.vstack([np.column_stack([x, y]), end])
 
 
 def _erasers(items: list[tuple[str, Any, bool]]) -> list[tuple[str, Any, bool]]:
