@@ -285,6 +285,21 @@ def test_dxf_bracket_example_has_a_conformal_bushing() -> None:
     mesh_valid(path, 5.0)
 
 
+def test_flattening_tolerance_can_be_given(tmp_path: Path) -> None:
+    path = plate_dxf(tmp_path / "plate.dxf", text=False)
+    fine, coarse = (drawings.read(path, tolerance=t) for t in (1e-3, 0.1))
+    assert coarse.units == "millimeters"
+    a, b = quadfront.load(fine), quadfront.load(coarse)
+    assert b.n_vertices < a.n_vertices
+    for dom, tol in ((a, 1e-3), (b, 0.1)):
+        assert abs(dom.area - PLATE_AREA) <= tol * PLATE_CURVES
+        ring_vertices_on_circle(dom.regions[0].holes[0], dom.regions[0].holes[0].mean(axis=0)
+                                .round(6), 8.0, tol)
+    mesh_valid(coarse, 5.0)
+    with pytest.raises(DomainError, match="tolerance"):
+        drawings.read(path, tolerance=0.0)
+
+
 def test_dxf_open_chains_and_unread_entities_are_named(tmp_path: Path) -> None:
     doc = ezdxf.new()
     msp = doc.modelspace()

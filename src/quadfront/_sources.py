@@ -20,6 +20,7 @@ from shapely.errors import GEOSException
 from shapely.geometry import GeometryCollection, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
+from quadfront.drawings_common import Drawing
 from quadfront.errors import DomainError
 
 _WKT_RE = re.compile(
@@ -32,6 +33,8 @@ Raw = list[tuple[str, list[Any]]]  # (label, [exterior, hole, ...]) per region; 
 
 
 def parse(src: Any) -> Raw:
+    if isinstance(src, Drawing):  # read already, e.g. by quadfront.drawings.read(path, tolerance)
+        return src
     if isinstance(src, BaseGeometry):
         return _label(_polygons_from_shapely(src))
     if isinstance(src, dict):

@@ -6,7 +6,9 @@ rings as `quadfront._sources` returns them, plus the drawing's units.
 
 Curves are flattened into chords whose deviation from the drawn curve stays below the
 flattening tolerance: ``FLATTEN_RTOL`` times the diagonal of the drawing's bounding box unless
-the caller passes ``tolerance`` (in drawing units). Circular arcs are sampled on one grid of
+the caller passes ``tolerance`` (in drawing units):
+``quadfront.mesh(quadfront.drawings.read("part.dxf", tolerance=0.01), size=0.5)`` (a
+`Drawing` is a domain source like a path). Circular arcs are sampled on one grid of
 angles per circle (``2 pi k / N``, ``N`` from the radius and the tolerance), so two drawings
 of the same arc, or of pieces of it, give bitwise identical vertices and shared curves stay
 conformal. How loops become regions and holes is described in `quadfront.drawings_dxf` and
