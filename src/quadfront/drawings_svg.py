@@ -35,6 +35,9 @@ __all__ = ["read_svg"]
 
 _SILENT = ("SVG", "Group", "Use", "Title", "Desc", "Pattern", "ClipPath", "Marker", "Mask",
            "Defs", "Style", "Metadata")
+_SILENT_TAGS = ("switch", "symbol", "marker", "metadata", "defs", "style", "title", "desc",
+                "a", "lineargradient", "radialgradient", "stop", "filter", "clippath", "mask",
+                "pattern", "script")
 _WHITE = ("#ffffff", "#fff")
 
 
@@ -93,6 +96,11 @@ def _shapes(svg: Any, se: Any, skipped: Counter) -> list[tuple[str, Any, bool]]:
     for e in svg.elements():
         kind = type(e).__name__
         if kind in _SILENT or not isinstance(e, se.SVGElement):
+            continue
+        if type(e) is se.SVGElement:   # a tag svgelements does not model
+            tag = str(e.values.get("tag", ""))
+            if not tag.startswith("{") and tag.lower() not in _SILENT_TAGS:
+                skipped[f"<{tag}>"] += 1   # (editors' own namespaced tags are not drawings)
             continue
         if not isinstance(e, se.Shape) or isinstance(e, se.SimpleLine):
             skipped[f"<{_tag(e)}>"] += 1
