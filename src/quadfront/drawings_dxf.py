@@ -65,14 +65,17 @@ def read_dxf(path: Path, tolerance: float | None = None) -> dr.Drawing:
     for entity, layer in _entities(doc.modelspace(), None, skipped):
         try:
             _read_entity(entity, layer, pieces, skipped)
-        except (ValueError, ZeroDivisionError, ArithmeticError):
+        except Exception:  # noqa: BLE001 (a broken entity is skipped and named, not fatal)
             skipped[f"unreadable {entity.dxftype()}"] += 1
     units = _units(doc)
     if not pieces:
         dr.warn_skipped(str(path), skipped)
         raise DomainError(f"{path} holds no curve to mesh (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, "
                           "LWPOLYLINE or POLYLINE in the model space)")
-    regions, open_ends, n_short = _regions(pieces, tolerance)
+    try:
+        regions, open_ends, n_short = _regions(pieces, tolerance)
+    except shapely.errors.GEOSException as exc:
+        raise DomainError(f"cannot make regions of the curves in {path}: {exc}") from None
     if n_short:
         skipped["curves shorter than the join tolerance"] += n_short
     extra = []

@@ -65,10 +65,21 @@ def read_svg(path: Path, tolerance: float | None = None) -> dr.Drawing:
     flat_tol, _ = dr.tolerances(lo, hi, tolerance)
     height = _height(svg, hi)
 
-    items, outlines, open_outlines = [], [], 0
     area_tol = dr.SLIVER_RTOL * float(np.prod(hi - lo) or np.hypot(*(hi - lo)) ** 2)
+    try:
+        regions = _regions(svgelements, shapes, flat_tol, height, area_tol, skipped)
+    except shapely.errors.GEOSException as exc:
+        raise DomainError(f"cannot make regions of the shapes in {path}: {exc}") from None
+    dr.warn_skipped(str(path), skipped)
+    return dr.to_drawing(regions, "px", str(path))
+
+
+def _regions(se: Any, shapes: list[tuple[str, Any, bool]], flat_tol: float, height: float,
+             area_tol: float, skipped: Counter) -> list[tuple[str, Any]]:
+    """The conformal regions of the shapes, in painting order (see the module doc)."""
+    items, outlines, open_outlines = [], [], 0
     for label, shape, filled in shapes:
-        loops, n_open = _loops(svgelements, shape, flat_tol, height, close_open=filled)
+        loops, n_open = _loops(se, shape, flat_tol, height, close_open=filled)
         if not filled:
             outlines += loops
             open_outlines += n_open
@@ -84,9 +95,7 @@ def read_svg(path: Path, tolerance: float | None = None) -> dr.Drawing:
                  if d % 2 == 0 and f.area > area_tol] + items
     if open_outlines:
         skipped["open outline subpaths"] += open_outlines
-    regions = dr.resolve_overlaps(_erasers(items)[::-1], area_tol)
-    dr.warn_skipped(str(path), skipped)
-    return dr.to_drawing(regions[::-1], "px", str(path))
+    return dr.resolve_overlaps(_erasers(items)[::-1], area_tol)[::-1]
 
 
 def _shapes(svg: Any, se: Any, skipped: Counter) -> list[tuple[str, Any, bool]]:
