@@ -232,6 +232,9 @@ def test_dxf_layers_nest_holes_and_islands(tmp_path: Path) -> None:
     for x in (10, 30):
         msp.add_circle((x, 10), 6, dxfattribs={"layer": "HOLES"})
     msp.add_circle((30, 10), 3, dxfattribs={"layer": "ISLAND"})
+    # the outline drawn again on another layer counts once
+    msp.add_lwpolyline([(0, 0), (40, 0), (40, 20), (0, 20)], close=True,
+                       dxfattribs={"layer": "BORDER"})
     doc.saveas(tmp_path / "n.dxf")
     dom = load_quiet(tmp_path / "n.dxf")
     assert sorted(len(r.holes) for r in dom.regions) == [0, 2]

@@ -211,18 +211,26 @@ def even_odd_layers(items: list[tuple[str, Polygon, Any]], area_tol: float
 
     A point is filled when the faces of an odd number of groups cover it (covered twice: a
     hole), and belongs to the smallest face covering it. Faces that only meet along curves
-    stay whole (conformal regions), and so does a face that fills a hole of another group.
+    stay whole (conformal regions), and so does a face that fills a hole of another group. A
+    face drawn again on another group (the same area, up to ``area_tol``) counts once.
     """
     polys = np.array([poly for _, poly, _ in items], dtype=object)
     areas = shapely.area(polys)
     over: list[list[int]] = [[] for _ in items]
+    copy = np.zeros(len(items), dtype=bool)
     if len(items) > 1:
         ii, jj = shapely.STRtree(polys).query(polys, predicate="intersects")
         for i, j in zip(ii.tolist(), jj.tolist()):
             if items[i][2] != items[j][2] and _overlap(polys[i], polys[j], area_tol):
+                if i < j and not copy[i] and _overlay(shapely.symmetric_difference, polys[i],
+                                                      polys[j], area_tol).area <= area_tol:
+                    copy[j] = True
                 over[i].append(j)
+        over = [[j for j in js if not copy[j]] for js in over]
     out: list[tuple[str, Polygon]] = []
     for i, (label, poly, _) in enumerate(items):
+        if copy[i]:
+            continue
         geom: BaseGeometry = poly
         inner = [j for j in over[i] if (areas[j], j) < (areas[i], i)]
         outer = [j for j in over[i] if (areas[j], j) > (areas[i], i)]

@@ -9,7 +9,7 @@ On each layer the curves cut the plane into faces; a face is filled when an even
 the other faces' outlines enclose it (nesting by containment: an outer loop is a region, the
 loops inside it its holes, an island inside a hole a new region). Layers nest the same way:
 where filled faces of two layers overlap, the common area is a hole (so holes may be drawn
-on a layer of their own). Faces of different layers that meet along a curve, or one of which
+on a layer of their own; a face drawn again on another layer counts once). Faces of different layers that meet along a curve, or one of which
 fills a hole of the other, are conformal regions: a curve drawn on two layers is flattened
 once, so both sides carry the same vertices. ``$INSUNITS`` is reported as the drawing's units. Entities
 not read (TEXT, HATCH, DIMENSION, tilted arcs, curve ends that close no loop, ...) are
