@@ -52,11 +52,12 @@ def require(module: str, ext: str) -> Any:
 # --- tolerances and sampling ------------------------------------------------------------------
 
 
-def tolerances(lo: np.ndarray, hi: np.ndarray, tolerance: float | None) -> tuple[float, float]:
+def tolerances(lo: np.ndarray, hi: np.ndarray, tolerance: float | None, where: str
+               ) -> tuple[float, float]:
     """``(flatten, join)`` tolerances of a drawing whose bounding box is ``lo``..``hi``."""
     diag = float(np.hypot(*(np.asarray(hi) - np.asarray(lo))))
     if not math.isfinite(diag) or diag <= 0:
-        raise DomainError("the drawing has no extent: all its curves are in one point")
+        raise DomainError(f"{where} has no extent: all its curves are in one point")
     flat = FLATTEN_RTOL * diag if tolerance is None else float(tolerance)
     scale = float(np.abs(np.concatenate([lo, hi])).max())
     join = max(JOIN_RTOL * diag, 64 * np.finfo(np.float64).eps * scale)

@@ -73,7 +73,7 @@ def read_dxf(path: Path, tolerance: float | None = None) -> dr.Drawing:
         raise DomainError(f"{path} holds no curve to mesh (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, "
                           "LWPOLYLINE or POLYLINE in the model space)")
     try:
-        regions, open_ends, n_short = _regions(pieces, tolerance)
+        regions, open_ends, n_short = _regions(pieces, tolerance, str(path))
     except shapely.errors.GEOSException as exc:
         raise DomainError(f"cannot make regions of the curves in {path}: {exc}") from None
     if n_short:
@@ -405,10 +405,10 @@ def _same_turn(a: np.ndarray, b: np.ndarray) -> bool:
     return (signed(a) > 0) == (signed(b) > 0)
 
 
-def _regions(pieces: list[_Piece], tolerance: float | None
+def _regions(pieces: list[_Piece], tolerance: float | None, where: str
              ) -> tuple[list[tuple[str, Any]], list[tuple[str, np.ndarray]], int]:
     lo, hi = _bounds(pieces)
-    flat_tol, join_tol = dr.tolerances(lo, hi, tolerance)
+    flat_tol, join_tol = dr.tolerances(lo, hi, tolerance, where)
     ends = np.array([p.p0 for p in pieces] + [p.p1 for p in pieces])
     ids = _clusters(ends, join_tol)
     nodes = ends  # a cluster's vertex is its first member's coordinate

@@ -62,7 +62,7 @@ def read_svg(path: Path, tolerance: float | None = None) -> dr.Drawing:
     if not len(boxes) or not np.isfinite(boxes).all():
         raise DomainError(f"{path} holds no shape with an extent")
     lo, hi = boxes[:, :2].min(axis=0), boxes[:, 2:].max(axis=0)
-    flat_tol, _ = dr.tolerances(lo, hi, tolerance)
+    flat_tol, _ = dr.tolerances(lo, hi, tolerance, str(path))
     height = _height(svg, hi)
 
     area_tol = dr.SLIVER_RTOL * float(np.prod(hi - lo) or np.hypot(*(hi - lo)) ** 2)
