@@ -1,7 +1,8 @@
 """Domain sources read into labelled raw rings, for `quadfront.domain.load` to clean and check.
 
-A source is a path (GeoJSON or WKT, other extensions sniffed), a GeoJSON dict or string, WKT
-text, a shapely geometry, or coordinate lists. Every polygon becomes one region, named
+A source is a path (GeoJSON or WKT, other extensions sniffed; DXF and SVG drawings by
+extension, read by `quadfront.drawings`), a GeoJSON dict or string, WKT text, a shapely
+geometry, or coordinate lists. Every polygon becomes one region, named
 "region i" (with the feature it came from when the numbering differs); its rings are not
 checked here.
 """
@@ -19,6 +20,7 @@ from shapely.errors import GEOSException
 from shapely.geometry import GeometryCollection, MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
+from quadfront.drawings_common import Drawing
 from quadfront.errors import DomainError
 
 _WKT_RE = re.compile(
@@ -31,6 +33,8 @@ Raw = list[tuple[str, list[Any]]]  # (label, [exterior, hole, ...]) per region; 
 
 
 def parse(src: Any) -> Raw:
+    if isinstance(src, Drawing):  # read already, e.g. by quadfront.drawings.read(path, tolerance)
+        return src
     if isinstance(src, BaseGeometry):
         return _label(_polygons_from_shapely(src))
     if isinstance(src, dict):
@@ -80,6 +84,10 @@ def _parse_file(path: Path) -> Raw:
             raise DomainError(f"file not found: {path}")
         if path.is_dir():
             raise DomainError(f"is a directory, not a domain file: {path}")
+        if path.suffix.lower() in (".dxf", ".svg"):  # drawings: their own parsers read the bytes
+            from quadfront import drawings
+
+            return drawings.read(path)
         data = path.read_bytes()
     except OSError as exc:
         raise DomainError(f"cannot read {path}: {exc.strerror or exc}") from None
