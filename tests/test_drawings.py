@@ -13,9 +13,10 @@ import pytest
 
 import quadfront
 from quadfront import drawings, examples, validate
-from quadfront.cli import CHORD_AREA_RTOL, CHORD_RTOL, main
+from quadfront.cli import main
 from quadfront.drawings import DrawingWarning
 from quadfront.errors import DomainError
+from quadfront.seeding import MIN_SIZE_DIVISOR
 
 ezdxf = pytest.importorskip("ezdxf")
 pytest.importorskip("svgelements")
@@ -42,8 +43,10 @@ def mesh_valid(src, size: float) -> quadfront.Mesh:
         m = quadfront.mesh(src, size)
     assert len(m.quads) > 0
     assert m.validate() == []
-    assert validate.check(m.points, m.quads, dom, chord_rtol=CHORD_RTOL,
-                          area_rtol=CHORD_AREA_RTOL) == []
+    # the boundary within the default tolerance of the drawing (0.05 times the local element
+    # size, never counted below the seeder's size floor)
+    assert validate.check(m.points, m.quads, dom, min_size=size / MIN_SIZE_DIVISOR) == []
+    assert validate.boundary_distance(m.points, m.quads, dom) <= 0.05 * size
     assert set(m.region.tolist()) == set(range(len(dom.regions)))
     return m
 

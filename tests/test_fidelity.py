@@ -121,10 +121,15 @@ def test_tolerance_parsing() -> None:
 
 
 def test_pins_land_on_seed_indices_in_order() -> None:
-    steps, idx = pin_steps(0.0, 10.0, np.array([0.2, 0.3, 5.5, 9.9]), 10)
-    assert list(idx) == sorted(set(idx.tolist())) and 1 <= idx[0] and idx[-1] <= 9
-    assert np.all(np.diff(np.r_[0.0, steps, 10.0]) > 0)
-    np.testing.assert_array_equal(steps[idx - 1], [0.2, 0.3, 5.5, 9.9])
+    pins = np.array([0.2, 0.3, 5.5, 9.9])
+    steps, idx = pin_steps(0.0, 10.0, pins)
+    n = len(steps) + 1
+    assert n % 2 == 0 and list(idx) == sorted(set(idx.tolist())) and 1 <= idx[0] < idx[-1] < n
+    h = np.diff(np.r_[0.0, steps, 10.0])
+    assert np.all(h > 0)
+    np.testing.assert_array_equal(steps[idx - 1], pins)
+    # between pins, the spacing the size function asks (one unit), rounded per gap
+    assert np.all(np.abs(h[idx[1]:idx[3]] - 1.0) <= 0.1 + 1e-12)
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:

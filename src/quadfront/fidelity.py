@@ -8,10 +8,10 @@ local element size (the length of the mesh boundary edge there); a plain number 
 absolute distance in domain units.
 
 The seeder places seeds on the input boundary by arc length; a seed edge is the chord of the
-input boundary between its two seeds and skips the input vertices in between. ``pin_steps``
-moves the seeds of a chain so that chosen input vertices (*pins*) become seeds themselves,
-keeping the chain's edge count; the seeder pins, each round, the input vertex farthest from
-each chord that deviates by more than the tolerance (``chord_deviation``), until none does.
+input boundary between its two seeds and skips the input vertices in between. The seeder
+keeps, each round, the input vertex farthest from each chord that deviates by more than the
+tolerance (``chord_deviation``), until none does: as a corner of a coarse outline, or as a
+*pin* of a densely traced one (``pin_steps`` lays the chain's seeds through its pins).
 ``project`` puts a point of a seed edge back onto the input boundary (boundary splits of the
 engine and of the boundary layers put new vertices there).
 """
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["DEFAULT_TOLERANCE", "Tolerance", "chord_deviation", "domain_segments",
-           "hausdorff", "input_segments", "pin_count", "pin_steps", "project",
+           "hausdorff", "input_segments", "pin_steps", "project",
            "zigzag_vertices"]
 
 DEFAULT_TOLERANCE = "0.05h"
@@ -84,47 +84,25 @@ def chord_deviation(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(a + t[:, None] * ab - p, axis=1)
 
 
-def pin_steps(phi_a: float, phi_b: float, phi_pins: np.ndarray, n: int
+def pin_steps(phi_a: float, phi_b: float, phi_pins: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
-    """Seed positions (in integral of 1/s) 1..n-1 of a chain from ``phi_a`` to ``phi_b`` with
-    ``n`` edges that put a seed exactly on each pin (increasing ``phi_pins``, fewer than n);
-    and the seed index of each pin.
+    """Seed positions (in the integral of 1/s) of a chain from ``phi_a`` to ``phi_b`` through
+    the pins (increasing ``phi_pins`` strictly inside), and the seed index of each pin.
 
-    Each pin takes the nearest free index to where it falls; between pins (and the chain's
-    ends) the seeds are evenly spaced in the integral, so a pin shifts its neighbours by at most
-    half a spacing, spread over the interval.
+    The pins cut the chain into gaps; each gap gets its own rounded number of edges (at least
+    one) evenly spaced in the integral, and the chain's total is made even by one more edge in
+    the gap whose edges are longest: the spacing between pins is what the size function asks,
+    as between corners, without making each gap even.
     """
-    m = len(phi_pins)
-    ideal = np.rint((phi_pins - phi_a) / (phi_b - phi_a) * n).astype(np.int64)
-    k = np.arange(m)
-    idx = np.clip(ideal, k + 1, n - m + k)
-    idx = np.maximum.accumulate(idx - k) + k
-    steps = np.interp(np.arange(1, n), np.concatenate(([0], idx, [n])),
-                      np.concatenate(([phi_a], phi_pins, [phi_b])))
-    return steps, idx
-
-
-PIN_RATIO = 1.5
-"""A pinned chain takes 2 or 4 more edges when that keeps neighbouring spacings within this
-ratio of each other where its count alone would not."""
-
-
-def pin_count(phi_a: float, phi_b: float, phi_pins: np.ndarray, n: int) -> int:
-    """The even edge count, n, n + 2 or n + 4, of a chain with pins whose spacings
-    (``pin_steps``) vary least from neighbour to neighbour: the first within `PIN_RATIO`."""
-    best, best_ratio = n, math.inf
-    for cand in (n, n + 2, n + 4):
-        steps, _ = pin_steps(phi_a, phi_b, phi_pins, cand)
-        h = np.diff(np.concatenate(([phi_a], steps, [phi_b])))
-        if (h <= 0).any():
-            continue
-        r = h[1:] / h[:-1]
-        ratio = float(np.maximum(r, 1 / r).max()) if len(r) else 1.0
-        if ratio <= PIN_RATIO:
-            return cand
-        if ratio < best_ratio:
-            best, best_ratio = cand, ratio
-    return best
+    knots = np.concatenate(([phi_a], phi_pins, [phi_b]))
+    gap = np.diff(knots)
+    k = np.maximum(np.rint(gap), 1).astype(np.int64)
+    if k.sum() % 2:
+        k[int(np.argmax(gap / k))] += 1
+    idx = np.cumsum(k)
+    n = int(idx[-1])
+    steps = np.interp(np.arange(1, n), np.concatenate(([0], idx)), knots)
+    return steps, idx[:-1]
 
 
 def hausdorff(a_segs: np.ndarray, b_segs: np.ndarray, samples: int = 4

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadfront.fidelity import Tolerance, chord_deviation, pin_count, pin_steps
+from quadfront.fidelity import Tolerance, chord_deviation, pin_steps
 
 __all__ = ["Seeds", "off_tolerance", "place"]
 
@@ -106,17 +106,15 @@ def place(b, n_regions: int, pins: np.ndarray | None = None) -> Seeds:
     """Seeds at equal steps of integral 1/s on each owner chain (through the pinned input
     vertices, ``fidelity.pin_steps``); loops of every ring."""
     o = b.owner
+    layouts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     if pins is not None:
         pinned_at, pinned_chain = _pins(b, pins)
-        m = np.bincount(pinned_chain, minlength=len(o))
-        need = m + 1 + (m + 1) % 2
-        b.chain_edges = np.maximum(b.chain_edges, need)
         cut = np.flatnonzero(np.diff(pinned_chain)) + 1
-        groups = zip(np.split(pinned_at, cut), pinned_chain[np.r_[0, cut]].tolist()) \
-            if len(pinned_at) else ()
-        for at, k in groups:
-            b.chain_edges[k] = pin_count(b.phi_before[b.cs[o[k]]], b.phi_before[b.ce[o[k]]],
-                                         b.phi_before[at], int(b.chain_edges[k]))
+        for at, k in (zip(np.split(pinned_at, cut), pinned_chain[np.r_[0, cut]].tolist())
+                      if len(pinned_at) else ()):
+            layouts[k] = pin_steps(b.phi_before[b.cs[o[k]]], b.phi_before[b.ce[o[k]]],
+                                   b.phi_before[at])
+            b.chain_edges[k] = len(layouts[k][0]) + 1
     n = b.chain_edges
     # Break seeds (corners, junctions, starts of closed curves) first, by global vertex id.
     bgv = np.unique(b.gv_ext[b.cs])
@@ -128,12 +126,9 @@ def place(b, n_regions: int, pins: np.ndarray | None = None) -> Seeds:
     scale = b.chain_phi / n
     tau = b.phi_before[b.cs[o]][c] + scale[c] * j
     snap = snap_at = np.zeros(0, np.int64)
-    if pins is not None and len(pinned_at):
+    if layouts:
         snaps = []
-        cut = np.flatnonzero(np.diff(pinned_chain)) + 1
-        for at, k in zip(np.split(pinned_at, cut), pinned_chain[np.r_[0, cut]].tolist()):
-            steps, idx = pin_steps(b.phi_before[b.cs[o[k]]], b.phi_before[b.ce[o[k]]],
-                                   b.phi_before[at], int(n[k]))
+        for k, (steps, idx) in layouts.items():
             tau[off[k]: off[k] + n[k] - 1] = steps
             snaps.append(off[k] + idx - 1)
         snap, snap_at = np.concatenate(snaps), pinned_at

@@ -86,6 +86,7 @@ ln(100) / GRADATION ~ 13 extra elements each way along the boundary and as many 
 the domain (a ~1e-6 edge next to s_a = 0.03 needs five orders of magnitude: minutes of
 fallbacks). A real feature of 1 % of the finest element is not meshable as a feature anyway."""
 _MERGE_ROUNDS = 64
+_ARC_MARGIN = 0.95
 
 _GRADATION_SWEEPS = 50
 _ROUNDING_PASSES = 8
@@ -128,7 +129,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
             b = _Boundary(rings, corner_turn, zigzag if corner_turn else None, kept)
             if pins is None:
                 pins = np.full(len(b.xy), keep_vertices)
-            b.size_function(s_a)
+            b.size_function(s_a, tolerance)
             b.chains()
             b.cap_short_chains()
             b.grade()
@@ -366,8 +367,14 @@ class _Boundary:
         x, y = self.xy[self.gv[p]]
         return f"({x:.6g}, {y:.6g})"
 
-    def size_function(self, s_a: float) -> None:
+    def size_function(self, s_a: float, tolerance: Tolerance | None = None) -> None:
         """Eq. 1 with k = 2 pi / ELEMENTS_PER_TURN, bounded to [s_a / 8, s_a], per vertex.
+
+        On a sampled curve (both input edges at a vertex shorter than DENSE_TRACE x its size)
+        the boundary tolerance bounds k too: an edge of length c across an arc of radius rho
+        runs c^2 / (8 rho) from it, so a tolerance of t times the element size asks for
+        k <= 8 t and one of t domain units for s <= sqrt(8 rho t), each with the margin of the
+        edge count's rounding (COARSEN).
 
         Narrow parts also bound the size: a vertex whose distance to another part of the
         boundary (across the domain, not its own neighbourhood) is ``d`` gets at most
@@ -375,6 +382,17 @@ class _Boundary:
         """
         k = 2 * math.pi / ELEMENTS_PER_TURN
         s = k * self.rho
+        if tolerance is not None:
+            # on a sampled curve (input edges shorter than the seeds), where rho is the curve's
+            if tolerance.relative:
+                fine = min(k, _ARC_MARGIN * 8 * tolerance.value / COARSEN) * self.rho
+            else:
+                fine = _ARC_MARGIN * np.sqrt(8 * self.rho * tolerance.value) / COARSEN
+            sampled = np.maximum(self.seglen, self.seglen[self.prv]) < DENSE_TRACE * np.minimum(
+                s, s_a)
+            # (not where the coordinates' rounding is within 1e4 of the size: rho is noise)
+            sampled &= s_a > 4e4 * np.finfo(np.float64).eps * float(np.abs(self.xy).max())
+            s = np.where(sampled, np.minimum(s, fine), s)
         if LFS_FACTOR > 0:
             s = np.minimum(s, LFS_FACTOR * self.feature_size(s_a))
         s = np.clip(s, s_a / MIN_SIZE_DIVISOR, s_a)
