@@ -12,7 +12,7 @@ import numpy as np
 
 from quadfront.fidelity import Tolerance, chord_deviation, pin_steps
 
-__all__ = ["Seeds", "off_tolerance", "place"]
+__all__ = ["Seeds", "coarse_vertices", "off_tolerance", "place"]
 
 
 @dataclass
@@ -181,3 +181,11 @@ def place(b, n_regions: int, pins: np.ndarray | None = None) -> Seeds:
         boundary_tag.update(dict.fromkeys(zip(lo[m].tolist(), hi[m].tolist()), name))
     return Seeds(points=points, loops=loops, corner=corner, size=size,
                  boundary_tag=boundary_tag)
+
+
+def coarse_vertices(b, ratio: float) -> np.ndarray:
+    """(global vertices,) bool: both edges at the vertex at least ``ratio`` x its size."""
+    short = np.minimum(b.seglen, b.seglen[b.prv]) < ratio * b.s_v[b.gv]
+    coarse = np.ones(len(b.xy), dtype=bool)
+    coarse[b.gv[short]] = False
+    return coarse

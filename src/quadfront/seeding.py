@@ -40,7 +40,7 @@ from quadfront.arclength import cyclic_envelope, integral_inverse_size, thin
 from quadfront.domain import Domain
 from quadfront.errors import DomainError, SizeError
 from quadfront.fidelity import DEFAULT_TOLERANCE, PIN_ROUNDS, Tolerance, zigzag_vertices
-from quadfront.placement import Seeds, off_tolerance, place
+from quadfront.placement import Seeds, coarse_vertices, off_tolerance, place
 from quadfront.geometry import polygon_area
 
 CORNER_TURN = math.pi / 6
@@ -144,7 +144,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
             # the input vertex farthest from each chord beyond the tolerance is kept: as a
             # corner of a coarse outline (sizes, chains and counts are made again around it),
             # as a seed inside its chain on a densely traced one
-            coarse = _coarse_vertices(b)[off]
+            coarse = coarse_vertices(b, DENSE_TRACE)[off]
             kept = np.union1d(kept, off[coarse])
             pins[off[~coarse]] = True
         else:
@@ -158,14 +158,6 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
         # Seeds cut across an input vertex that turns by less than the corner angle and the
         # chord met another part of the boundary (a sliver): keep every input vertex.
     return seeds
-
-
-def _coarse_vertices(b: _Boundary) -> np.ndarray:
-    """(global vertices,) bool: both edges at the vertex at least DENSE_TRACE x its size."""
-    short = np.minimum(b.seglen, b.seglen[b.prv]) < DENSE_TRACE * b.s_v[b.gv]
-    coarse = np.ones(len(b.xy), dtype=bool)
-    coarse[b.gv[short]] = False
-    return coarse
 
 
 def _kept_neighbours(prv: np.ndarray, nxt: np.ndarray, start: np.ndarray, counts: np.ndarray,
