@@ -181,7 +181,7 @@ def _polygons_from_geojson(obj: dict) -> list[tuple[str | None, list[Any]]]:
     kind = obj.get("type")
     if kind == "FeatureCollection":
         features = obj.get("features")
-        if not isinstance(features, list):
+        if not isinstance(features, (list, tuple)):
             raise DomainError("GeoJSON FeatureCollection has no 'features' list")
         if not features:
             raise DomainError("GeoJSON FeatureCollection is empty: no features")
@@ -220,7 +220,7 @@ def _polygons_of_geometry(geom: Any, where: str) -> list[list[Any]]:
         raise DomainError(f"{where} is a {kind}; a domain needs Polygon or MultiPolygon geometry")
     if kind == "GeometryCollection":
         members = geom.get("geometries")
-        if not isinstance(members, list):
+        if not isinstance(members, (list, tuple)):
             raise DomainError(f"{where}: GeometryCollection has no 'geometries' list")
         if not members:
             raise DomainError(f"{where} is an empty GeometryCollection")
@@ -231,13 +231,13 @@ def _polygons_of_geometry(geom: Any, where: str) -> list[list[Any]]:
     if kind not in ("Polygon", "MultiPolygon"):
         raise DomainError(f"{where} has unknown GeoJSON type {kind!r}")
     coords = geom.get("coordinates")
-    if not isinstance(coords, list):
+    if not isinstance(coords, (list, tuple)):  # tuples: shapely.geometry.mapping's output
         raise DomainError(f"{where}: {kind} has no 'coordinates' list")
     if not coords:
         raise DomainError(f"{where} is an empty {kind}")
     polys = [coords] if kind == "Polygon" else coords
     for p, rings in enumerate(polys):
-        if not isinstance(rings, list) or not rings:
+        if not isinstance(rings, (list, tuple)) or not rings:
             raise DomainError(f"{where}: polygon {p} of the {kind} is empty")
     return polys
 
