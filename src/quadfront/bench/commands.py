@@ -4,6 +4,7 @@
                             [--gmsh | --gmsh-seeds] [--limit N] [--only NAMES]
     quadfront bench speed [--quads 100000] [--policy rules] [--repeat 1]
     quadfront bench startup
+    quadfront bench fuzz [--n 300] [--seed 1] [--policies rules,sl,rl] [--jobs 2]
     quadfront bench paper [--policies rules,sl,rl] [--no-gmsh] [--size-factor F] [--jobs N]
                           [--json FILE] [--markdown FILE] [--figures DIR]
 
@@ -499,6 +500,13 @@ def _parser() -> argparse.ArgumentParser:
                         "validate, smoothing, seeding, load, plot, mesh) against their budgets")
     micro.add_arguments(mi)
     mi.set_defaults(func=micro.command)
+
+    from quadfront.bench import fuzz
+
+    fz = sub.add_parser("fuzz", help="random valid domains meshed by every policy: valid, "
+                        "refused, failed, hung, time per quad, per family")
+    fuzz.add_arguments(fz)
+    fz.set_defaults(func=fuzz.command)
 
     la = sub.add_parser("layers", help="boundary layers on held-out domains with holes")
     la.add_argument("--layers", type=int, nargs="+", default=[1, 3, 6, 10])
