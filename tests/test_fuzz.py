@@ -13,7 +13,7 @@ curves it shares with other regions included). Then the project's own
 validator (`quadfront.validate.assert_valid`) checks the mesh too.
 
 Profiles: ``ci`` (the default: derandomized, so every run draws the same examples; a modest
-number of them) and ``dev`` (random, many more): ``QUADFRONT_FUZZ_PROFILE=dev pytest
+number of them; no example database, hypothesis' files in the system's temporary directory) and ``dev`` (random, many more): ``QUADFRONT_FUZZ_PROFILE=dev pytest
 tests/test_fuzz.py``. A mesh that takes longer than `HANG_S` kills the run with the stacks of
 every thread (faulthandler), so a hang fails instead of blocking.
 """
@@ -21,12 +21,15 @@ from __future__ import annotations
 
 import faulthandler
 import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from hypothesis.configuration import set_hypothesis_home_dir
 
 import quadfront
 from quadfront.bench import fuzz
@@ -54,12 +57,15 @@ HANG_S = 120.0
 """A single mesh taking longer than this is a hang."""
 
 settings.register_profile(
-    "ci", max_examples=5, deadline=None, derandomize=True, print_blob=True,
+    "ci", max_examples=5, deadline=None, derandomize=True, database=None, print_blob=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.differing_executors])
 settings.register_profile(
     "dev", max_examples=60, deadline=None, print_blob=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.differing_executors])
-PROFILE = settings.get_profile(os.environ.get("QUADFRONT_FUZZ_PROFILE", "ci"))
+PROFILE_NAME = os.environ.get("QUADFRONT_FUZZ_PROFILE", "ci")
+PROFILE = settings.get_profile(PROFILE_NAME)
+if PROFILE_NAME == "ci":  # hypothesis' caches out of the clone: CI leaves nothing in it
+    set_hypothesis_home_dir(Path(tempfile.gettempdir(), "quadfront-hypothesis"))
 
 
 def local(points: np.ndarray, center: np.ndarray, scale: float) -> np.ndarray:
