@@ -362,8 +362,8 @@ class _Boundary:
     def size_function(self, s_a: float, tolerance: Tolerance | None = None) -> None:
         """Eq. 1 with k = 2 pi / ELEMENTS_PER_TURN, bounded to [s_a / 8, s_a], per vertex.
 
-        On a sampled curve (both input edges at a vertex shorter than DENSE_TRACE x its size)
-        the boundary tolerance bounds k too: an edge of length c across an arc of radius rho
+        On a curve (a vertex and both its neighbours turning by less than a corner) the
+        boundary tolerance bounds k too: an edge of length c across an arc of radius rho
         runs c^2 / (8 rho) from it, so a tolerance of t times the element size asks for
         k <= 8 t and one of t domain units for s <= sqrt(8 rho t), each with the margin of the
         edge count's rounding (COARSEN).
@@ -375,16 +375,16 @@ class _Boundary:
         k = 2 * math.pi / ELEMENTS_PER_TURN
         s = k * self.rho
         if tolerance is not None:
-            # on a sampled curve (input edges shorter than the seeds), where rho is the curve's
             if tolerance.relative:
                 fine = min(k, _ARC_MARGIN * 8 * tolerance.value / COARSEN) * self.rho
             else:
                 fine = _ARC_MARGIN * np.sqrt(8 * self.rho * tolerance.value) / COARSEN
-            sampled = np.maximum(self.seglen, self.seglen[self.prv]) < DENSE_TRACE * np.minimum(
-                s, s_a)
-            # (not where the coordinates' rounding is within 1e4 of the size: rho is noise)
-            sampled &= s_a > 4e4 * np.finfo(np.float64).eps * float(np.abs(self.xy).max())
-            s = np.where(sampled, np.minimum(s, fine), s)
+            # on a curve: the vertex and both neighbours turn by less than a corner (not where
+            # the coordinates' rounding is within 1e4 of the size: rho is noise there)
+            smooth = np.isfinite(self.rho)
+            curve = smooth & smooth[self.prv] & smooth[self.nxt]
+            if s_a > 4e4 * np.finfo(np.float64).eps * float(np.abs(self.xy).max()):
+                s = np.where(curve, np.minimum(s, fine), s)
         if LFS_FACTOR > 0:
             s = np.minimum(s, LFS_FACTOR * self.feature_size(s_a))
         s = np.clip(s, s_a / MIN_SIZE_DIVISOR, s_a)
