@@ -34,6 +34,7 @@ from hypothesis.configuration import set_hypothesis_home_dir
 import quadfront
 from quadfront.bench import fuzz
 from quadfront.meshing import seeded_domain
+from quadfront.seeding import MIN_SIZE_DIVISOR
 from quadfront.validate import assert_valid
 
 POLICIES = ("rules", "sl", "rl")
@@ -44,15 +45,11 @@ AREA_RTOL = 5e-3
 """The mesh area within this fraction of the domain's."""
 OVERLAP_RTOL = 1e-9
 """The sum of the quad areas and the area of their union agree to this fraction."""
-BOUNDARY_H = 0.2
+BOUNDARY_H = 0.05
 """Hausdorff distance between the mesh boundary and the domain boundary, and how far a quad
-reaches outside the domain, in element sizes. Today's seeding may skip input vertices that turn
-by less than 30 degrees (up to ~0.12 h measured by ``quadfront bench fuzz``); the goal, and the
-value once seeding keeps the boundary within the tolerance, is 0.05."""
-COARSE_SHARE = 0.0
-"""Share of samples with an element size near the domain's (2 to 30 quads). 0 while seeding
-skips vertices turning by less than 30 degrees: on a coarse polygon the chords then cut off
-more than 0.5 % of the area (``bench fuzz`` counts those; /work/fuzz-repro/walk-4-57)."""
+reaches outside the domain, in element sizes (the default boundary tolerance, 0.05 h)."""
+COARSE_SHARE = 0.15
+"""Share of samples with an element size near the domain's (2 to 30 quads)."""
 HANG_S = 120.0
 """A single mesh taking longer than this is a hang."""
 
@@ -142,9 +139,12 @@ def mesh_and_check(s: fuzz.Sample, policy: str) -> quadfront.Mesh:
         faulthandler.cancel_dump_traceback_later()
     independent_check(s, m)
     # the project's validator, on the polygon the seeds describe (what the mesh covers
-    # exactly), with every seeded corner a mesh vertex
+    # exactly), with every seeded corner a mesh vertex, and on the input domain with the
+    # boundary rule
     assert_valid(m.points, m.quads, seeded_domain(m.seeds),
                  corners=m.seeds.points[m.seeds.corner])
+    assert_valid(m.points, m.quads, m.domain, corners=m.seeds.points[m.seeds.corner],
+                 min_size=s.size / MIN_SIZE_DIVISOR)
     return m
 
 

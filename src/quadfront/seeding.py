@@ -39,7 +39,8 @@ import numpy as np
 from quadfront.arclength import cyclic_envelope, integral_inverse_size, thin
 from quadfront.domain import Domain
 from quadfront.errors import DomainError, SizeError
-from quadfront.fidelity import DEFAULT_TOLERANCE, PIN_ROUNDS, Tolerance, zigzag_vertices
+from quadfront.fidelity import (DEFAULT_TOLERANCE, PIN_ROUNDS, Tolerance, project,
+                                 zigzag_vertices)
 from quadfront.placement import Seeds, coarse_vertices, off_tolerance, place
 from quadfront.geometry import polygon_area
 
@@ -109,7 +110,8 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
     zero area, an edge used by more than two rings).
     """
     s_a = _check_size(size)
-    rings = _merge_close(_rings(domain), MERGE_FRACTION * s_a / MIN_SIZE_DIVISOR)
+    given = _rings(domain)
+    rings = _merge_close(given, MERGE_FRACTION * s_a / MIN_SIZE_DIVISOR)
     area = sum(abs(polygon_area(ring, centred=True)) * (1 if j == 0 else -1)
                for _, j, ring in rings)
     perimeter = sum(float(np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1).sum())
@@ -152,6 +154,10 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
             seeds = place(b, len(domain.regions), np.ones(len(b.xy), dtype=bool))
             off_tolerance(b, tolerance, floor)
         seeds.deviation = b.deviation
+        if sum(len(r) for _, _, r in rings) < sum(len(r) for _, _, r in given):
+            # micro-edges merged: the seeds go back onto the input boundary (moving by less
+            seeds.points = project(seeds.points, np.concatenate(  # than the merge distance)
+                [np.stack([r, np.roll(r, -1, axis=0)], axis=1) for _, _, r in given]))
         seeds.kept_for_tolerance = len(kept) + int(pins.sum()) * (not keep_vertices)
         if _simple(seeds):
             break
