@@ -79,21 +79,42 @@ def _chords(b) -> tuple[np.ndarray, ...]:
     return pos, before, ids, xy, size
 
 
-def off_tolerance(b, tolerance: Tolerance, min_size: float = 0.0) -> np.ndarray:
+def off_tolerance(b, tolerance: Tolerance, min_size: float = 0.0, area_budget: float = np.inf
+                  ) -> np.ndarray:
     """Global ids of the input vertices to pin: of each seed edge farther than the
     tolerance (at the edge's length, or ``min_size`` if longer) from an input vertex it skips,
-    the farthest such vertex."""
+    the farthest such vertex; and the same of the edges cutting off the most area (between the
+    edge and the input boundary it skips) while their total exceeds ``area_budget``."""
     pos, before, _, xy, _ = _chords(b)
     if not len(pos):
         b.deviation = 0.0
         return pos
-    d = chord_deviation(b.xy[b.gv_ext[pos]], xy[before], xy[before + 1])
+    p = b.xy[b.gv_ext[pos]]
+    d = chord_deviation(p, xy[before], xy[before + 1])
     b.deviation = float(d.max())
     chord = np.linalg.norm(xy[before + 1] - xy[before], axis=1)
     # coordinates carry half an ulp of their magnitude: no pin for less than that (as the
     # validator's frame)
     rounding = 4.0 * np.finfo(np.float64).eps * float(np.abs(b.xy).max())
     bad = d > np.maximum(tolerance.at(np.maximum(chord, min_size)), rounding)
+    if np.isfinite(area_budget):
+        # each edge's cut: the fan from its first seed over the vertices it skips
+        same = np.r_[before[1:] == before[:-1], False]
+        nxt = np.where(same[:, None], np.roll(p, -1, axis=0), xy[before + 1])
+        u, w = p - xy[before], nxt - xy[before]
+        cut = np.zeros(len(xy))
+        np.add.at(cut, before, 0.5 * (u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]))
+        # (edges shorter than twice the size floor are as fine as the seeder goes)
+        seg = np.linalg.norm(xy[1:] - xy[:-1], axis=1)
+        cut = np.abs(cut) * (np.r_[seg, 0.0] >= 2 * min_size)
+        if cut.sum() > area_budget:
+            worst = np.argsort(-cut)
+            over = np.cumsum(cut[worst]) - cut[worst] < cut.sum() - area_budget
+            chosen = np.zeros(len(xy), dtype=bool)
+            chosen[worst[over]] = True
+            is_max = d >= np.maximum.reduceat(d, np.r_[0, np.flatnonzero(~same[:-1]) + 1])[
+                np.cumsum(np.r_[0, ~same[:-1]])]
+            bad |= chosen[before] & is_max
     if not bad.any():
         return np.zeros(0, np.int64)
     pos, before, d = pos[bad], before[bad], d[bad]

@@ -46,6 +46,8 @@ from quadfront.geometry import polygon_area
 
 CORNER_TURN = math.pi / 6
 """An input vertex turning the boundary by more than this (30 degrees) is kept as a seed."""
+AREA_BUDGET = 2.5e-3
+"""The seed edges together cut off at most this fraction of the domain's area."""
 DENSE_TRACE = 0.5
 """An input vertex the boundary tolerance keeps becomes a corner when both its edges are at
 least this times the local seed size long (a coarse outline's real corner), otherwise a seed
@@ -63,8 +65,7 @@ LFS_FACTOR = 0.0
 
 0 turns the narrow-part bound off (the default: on the held-out set, refining narrow parts
 made more fronts meet and lowered quality more than it helped)."""
-ACROSS_ARC = 2.5
-"""A boundary point is across the domain when the way to it along the ring exceeds this x distance."""
+ACROSS_ARC = 2.5  # a boundary point is across when the way along the ring exceeds this x distance
 
 SPATIAL_GRADATION = 0.3
 """Across the domain, a seed is at most this times the distance coarser than a seed of another
@@ -86,8 +87,7 @@ forces seeds of that length, and grading from it up to the floor needs about
 ln(100) / GRADATION ~ 13 extra elements each way along the boundary and as many rings into
 the domain (a ~1e-6 edge next to s_a = 0.03 needs five orders of magnitude: minutes of
 fallbacks). A real feature of 1 % of the finest element is not meshable as a feature anyway."""
-_MERGE_ROUNDS = 64
-_ARC_MARGIN = 0.95
+_MERGE_ROUNDS, _ARC_MARGIN = 64, 0.95
 
 _GRADATION_SWEEPS = 50
 _ROUNDING_PASSES = 8
@@ -140,7 +140,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
             b.match_rounding()
             _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
             seeds = place(b, len(domain.regions), pins)
-            off = off_tolerance(b, tolerance, floor)
+            off = off_tolerance(b, tolerance, floor, AREA_BUDGET * area)
             if not len(off):
                 break
             # the input vertex farthest from each chord beyond the tolerance is kept: as a
