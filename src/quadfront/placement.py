@@ -79,10 +79,11 @@ def _chords(b) -> tuple[np.ndarray, ...]:
     return pos, before, ids, xy, size
 
 
-def off_tolerance(b, tolerance: Tolerance, min_size: float = 0.0, area_budget: float = np.inf
-                  ) -> np.ndarray:
+def off_tolerance(b, tolerance: Tolerance, min_size: float = 0.0, area_budget: float = np.inf,
+                  max_size: float = np.inf) -> np.ndarray:
     """Global ids of the input vertices to pin: of each seed edge farther than the
-    tolerance (at the edge's length, or ``min_size`` if longer) from an input vertex it skips,
+    tolerance (at the edge's length clipped to [``min_size``, ``max_size``]) from an input
+    vertex it skips,
     the farthest such vertex; and the same of the edges cutting off the most area (between the
     edge and the input boundary it skips) while their total exceeds ``area_budget``."""
     pos, before, _, xy, _ = _chords(b)
@@ -96,7 +97,7 @@ def off_tolerance(b, tolerance: Tolerance, min_size: float = 0.0, area_budget: f
     # coordinates carry half an ulp of their magnitude: no pin for less than that (as the
     # validator's frame)
     rounding = 4.0 * np.finfo(np.float64).eps * float(np.abs(b.xy).max())
-    bad = d > np.maximum(tolerance.at(np.maximum(chord, min_size)), rounding)
+    bad = d > np.maximum(tolerance.at(np.clip(chord, min_size, max_size)), rounding)
     if np.isfinite(area_budget):
         # each edge's cut: the fan from its first seed over the vertices it skips
         same = np.r_[before[1:] == before[:-1], False]

@@ -98,8 +98,8 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
     """Seed the boundary of ``domain`` with approximate size ``size`` (paper §3.1, eq. 1).
 
     ``size`` is ``s_a`` in domain units. Every seed edge stays within ``boundary_tolerance``
-    (``fidelity.Tolerance``; default 0.05 times the local element size: the edge's length, at
-    least the size floor s_a / MIN_SIZE_DIVISOR) of the input boundary it cuts across: the
+    (``fidelity.Tolerance``; default 0.05 times the local element size: the edge's length,
+    clipped to [s_a / MIN_SIZE_DIVISOR, s_a]) of the input boundary it cuts across: the
     input vertex farthest from an edge beyond it becomes a corner, round after round.
     ``keep_vertices`` makes every input vertex a seed (``fidelity.pin_steps``, inside the
     chains, whose counts stay even). A tolerance of the user's own first lets the zigzags of a
@@ -140,7 +140,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
             b.match_rounding()
             _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
             seeds = place(b, len(domain.regions), pins)
-            off = off_tolerance(b, tolerance, floor, AREA_BUDGET * area)
+            off = off_tolerance(b, tolerance, floor, AREA_BUDGET * area, s_a)
             if not len(off):
                 break
             # the input vertex farthest from each chord beyond the tolerance is kept: as a
