@@ -159,6 +159,23 @@ def test_random_domain_meshes_validly(policy: str, family: str, seed: int,
     mesh_and_check(s, policy)
 
 
+def test_split_of_a_seed_edge_across_a_neck_stays_on_its_own_curve() -> None:
+    # bench fuzz --seed 1 --touching, domain 28: the engine's last resort splits seed edges of a
+    # channel a few element sizes wide; the midpoint of one is nearer the far side of the
+    # channel than its own curve, and halves of others skip an input vertex by more than half
+    # the tolerance. The new vertices go onto the edge's own curve, towards that vertex.
+    fams = list(fuzz.FAMILIES) + ["touching"]
+    s = fuzz.sample(np.random.default_rng([1, 28]), fams[28 % len(fams)], seed=1, index=28)
+    assert s.family == "neck"
+    m = quadfront.mesh(fuzz.to_geojson(s), s.size, policy="rules")
+    independent_check(s, m)
+    # against the input domain only: the split vertices leave the seed polygon for the input
+    # curve (by up to the seed edge's deviation)
+    assert_valid(m.points, m.quads, m.domain, corners=m.seeds.points[m.seeds.corner],
+                 min_size=s.size / MIN_SIZE_DIVISOR)
+    assert m.info["fallbacks"].get("region_split", 0) >= 1  # the case is still the one meant
+
+
 @settings(PROFILE, max_examples=4 * PROFILE.max_examples)
 @given(seed=st.integers(0, 2**32 - 1), family=st.sampled_from(FAMILIES))
 def test_generated_domains_are_valid_with_rings_apart(seed: int, family: str) -> None:

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["DEFAULT_TOLERANCE", "Tolerance", "chord_deviation", "domain_segments",
-           "hausdorff", "input_segments", "pin_steps", "project",
-           "zigzag_vertices"]
+           "hausdorff", "input_segments", "pin_steps", "project", "ring_arrays",
+           "split_curves", "zigzag_vertices"]
 
 DEFAULT_TOLERANCE = "0.05h"
 """The default boundary tolerance: 0.05 times the local element size."""
@@ -185,3 +185,62 @@ def input_segments(domain: object) -> np.ndarray:
     return domain_segments([(np.asarray(r.exterior, dtype=np.float64),
                              [np.asarray(h, dtype=np.float64) for h in r.holes])
                             for r in domain.regions])
+
+
+def ring_arrays(domain: object) -> list[np.ndarray]:
+    """Every ring of a ``quadfront.domain.Domain`` (exteriors and holes of every region, shared
+    curves once per region), as open ``(n, 2)`` coordinate arrays."""
+    return [np.asarray(r, dtype=np.float64) for reg in domain.regions
+            for r in (reg.exterior, *reg.holes)]
+
+
+def split_curves(a: np.ndarray, b: np.ndarray, mid: np.ndarray, rings: list[np.ndarray]
+                 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The input curve each split seed edge ``a[i] b[i]`` is the chord of: the shorter arc of
+    its ring from ``a[i]`` to ``b[i]`` (near a neck, the nearest boundary point of ``mid[i]``
+    can be across it). Per edge: ``mid[i]`` projected onto that curve, the input vertices the
+    edge skips ``(k, 2)``, and the curve's segments ``(g, 2, 2)``; an edge on no one ring
+    gets the nearest boundary point and no vertices."""
+    import shapely
+
+    segs = np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], axis=1) for r in rings])
+    ring_of = np.concatenate([np.full(len(r), k) for k, r in enumerate(rings)])
+    first = np.concatenate([[0], np.cumsum([len(r) for r in rings])[:-1]])
+    nearest = project(mid, segs)
+    none = np.zeros((0, 2))
+    out = [(nearest[i], none, segs[:0]) for i in range(len(mid))]
+    if not len(mid):
+        return out
+    seg_len = np.hypot(*(segs[:, 1] - segs[:, 0]).T)
+    tree = shapely.STRtree(shapely.linestrings(segs))
+    found: list[list[dict[int, float]]] = []
+    for xy in (a, b):
+        idx = tree.query_nearest(shapely.points(xy), all_matches=True)
+        at: list[dict[int, float]] = [{} for _ in range(len(xy))]
+        for i, g in idx.T:
+            ab = segs[g, 1] - segs[g, 0]
+            ll = float(ab @ ab)
+            t = float(np.clip((xy[i] - segs[g, 0]) @ ab / ll, 0.0, 1.0)) if ll > 0 else 0.0
+            at[i].setdefault(int(ring_of[g]), float(g - first[ring_of[g]]) + t)
+        found.append(at)
+    for i in range(len(mid)):
+        common = set(found[0][i]) & set(found[1][i])
+        if not common:
+            continue
+        k = min(common)
+        n, o = len(rings[k]), first[k]
+        cum = np.concatenate([[0.0], np.cumsum(seg_len[o:o + n])])
+
+        def arc(u: float) -> float:
+            g = min(int(u), n - 1)
+            return cum[g] + (u - g) * seg_len[o + g]
+
+        ua, ub = found[0][i][k], found[1][i][k]
+        if (arc(ub) - arc(ua)) % cum[-1] > 0.5 * cum[-1]:
+            ua, ub = ub, ua
+        span = (ub - ua) % n
+        g = o + (math.floor(ua) + np.arange(math.floor(span) + 2)) % n
+        v = (math.floor(ua) + 1 + np.arange(math.ceil(span) + 1)) % n
+        v = v[((v - ua) % n > 1e-9) & ((v - ua) % n < span - 1e-9)]
+        out[i] = (project(mid[i][None], segs[g])[0], rings[k][v], segs[g])
+    return out

@@ -13,7 +13,8 @@ import numpy as np
 from . import domain as _domain
 from . import quality as _quality
 from .errors import MeshingError, OptionError, SizeError
-from .fidelity import Tolerance, input_segments, project
+from .fidelity import (Tolerance, chord_deviation, input_segments, project, ring_arrays,
+                       split_curves)
 from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
 from .policy import REPATCH_POLICY, Bound, Names
@@ -170,8 +171,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
                                                        fallbacks, types, callback)
     segments = input_segments(dom)
     if parent_edge:  # split seed edges: their new vertex goes onto the input boundary
-        mids = np.unique([max(e) for e in parent_edge])
-        points[mids] = project(points[mids], segments)
+        _place_split_vertices(points, quads, parent_edge, dom, tolerance, size)
     pm = pipeline.PipelineMesh(points, quads, region, parent_edge, seeds.points, center, scale,
                                fallbacks, policy_weights(REPATCH_POLICY))
     pm.compact()
@@ -208,6 +208,57 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             raise MeshingError("engine produced an invalid mesh (please report): "
                                + "; ".join(reasons[:3]))
     return m
+
+
+def _place_split_vertices(points, quads, parent_edge, dom, tolerance, size):
+    """The new vertex of each split seed edge onto the input boundary (in place), on the curve
+    the edge is the chord of (``fidelity.split_curves``): its midpoint projected there, or where
+    the halves skip the input vertices within their tolerance (each half has half the edge's
+    tolerance), on the way from there to the skipped vertex farthest from the edge, as far as
+    the vertex's quads stay convex."""
+    split = {}
+    for (u, v), (a, b) in parent_edge.items():
+        split[max(u, v)] = (a, b)
+    mids = np.array(sorted(split), dtype=np.int64)
+    ab = np.array([split[m] for m in mids], dtype=np.int64)
+    pa, pb = points[ab[:, 0]], points[ab[:, 1]]
+    curves = split_curves(pa, pb, points[mids], ring_arrays(dom))
+    for m, xa, xb, (near, skipped, segs) in zip(mids, pa, pb, curves):
+        points[m] = near
+        if not len(skipped) or _halves_off(xa, xb, near, skipped, tolerance, size) == 0.0:
+            continue
+        around = quads[np.any(quads == m, axis=1)]
+        far = skipped[np.argmax(chord_deviation(skipped, np.repeat(xa[None], len(skipped), 0),
+                                                np.repeat(xb[None], len(skipped), 0)))]
+        best, best_off = near, _halves_off(xa, xb, near, skipped, tolerance, size)
+        for f in (1.0, 0.8, 0.6, 0.4, 0.2):
+            xy = project((near + f * (far - near))[None], segs)[0]
+            points[m] = xy
+            off = _halves_off(xa, xb, xy, skipped, tolerance, size)
+            if off < best_off and _convex(points[around]):
+                best, best_off = xy, off
+            if best_off == 0.0:
+                break
+        points[m] = best
+
+
+def _halves_off(xa, xb, xm, skipped, tolerance, size) -> float:
+    """How far beyond its tolerance a skipped input vertex runs from the nearer of the halves
+    ``xa xm`` and ``xm xb`` (each's tolerance at its own length); 0 when all are within."""
+    k = len(skipped)
+    off = np.full(k, np.inf)
+    for p, q in ((xa, xm), (xm, xb)):
+        d = chord_deviation(skipped, np.repeat(p[None], k, 0), np.repeat(q[None], k, 0))
+        tol = float(tolerance.at(max(float(np.hypot(*(q - p))), size / 8.0)))
+        off = np.minimum(off, d - 0.9 * tol)
+    return float(max(off.max(), 0.0))
+
+
+def _convex(q: np.ndarray) -> bool:
+    """Every quad of ``q`` (k, 4, 2) strictly convex, counter-clockwise."""
+    d = np.roll(q, -1, axis=1) - q
+    cross = d[:, :, 0] * np.roll(d, -1, axis=1)[:, :, 1] - d[:, :, 1] * np.roll(d, -1, axis=1)[:, :, 0]
+    return bool(np.all(cross > 0))
 
 
 def _element_size(size, bounds) -> float:
