@@ -22,7 +22,8 @@ REGION_KEY = {
     ".vol": ("netgen:index", 0),
     ".avs": ("avsucd:material", 0),
 }
-MESHIO_EXTENSIONS = [e for e in io.SUPPORTED_EXTENSIONS if e != ".inp"]
+# .xdmf is quadfront's own writer (the dolfinx layout: several grids, which meshio cannot read)
+MESHIO_EXTENSIONS = [e for e in io.SUPPORTED_EXTENSIONS if e not in (".inp", ".xdmf")]
 
 
 def grid_with_hole() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -113,10 +114,12 @@ def test_without_region_reads_none(tmp_path: Path, mesh, ext: str) -> None:
     assert r is None
 
 
-def test_xdmf_has_no_sidecar(tmp_path: Path, mesh) -> None:
+def test_xmf_has_no_sidecar_and_xdmf_its_h5(tmp_path: Path, mesh) -> None:
     points, quads, region, _, _ = mesh
+    io.write(tmp_path / "m.xmf", points, quads, region=region)
+    assert listing(tmp_path) == ["m.xmf"]
     io.write(tmp_path / "m.xdmf", points, quads, region=region)
-    assert listing(tmp_path) == ["m.xdmf"]
+    assert listing(tmp_path) == ["m.h5", "m.xdmf", "m.xmf"]
 
 
 def test_to_meshio(mesh) -> None:
@@ -297,7 +300,7 @@ def failing_meshio_write(filename, mesh, *args, **kwargs):
     raise RuntimeError("disk on fire")
 
 
-@pytest.mark.parametrize("ext", [".vtu", ".msh", ".xdmf", ".med"])
+@pytest.mark.parametrize("ext", [".vtu", ".msh", ".xmf", ".med"])
 def test_failed_meshio_write_leaves_nothing(tmp_path: Path, mesh, monkeypatch, ext: str) -> None:
     points, quads, region, _, _ = mesh
     monkeypatch.setattr(meshio, "write", failing_meshio_write)

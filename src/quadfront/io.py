@@ -1,4 +1,5 @@
-"""Mesh files: meshio formats chosen by extension, plus our own Abaqus ``.inp`` writer and reader.
+"""Mesh files: meshio formats chosen by extension, plus our own Abaqus ``.inp`` writer and reader
+and the dolfinx-layout ``.xdmf`` (``quadfront.xdmf``: an ``.h5`` beside it, cell and facet tags).
 
 This is the only module that imports meshio. Every write is atomic: the file is written under a
 temporary name in the target directory and renamed into place, so a failure leaves no partial file.
@@ -41,7 +42,6 @@ _FORMATS: dict[str, _Format] = {
     ".vtk": _Format("vtk", "region"),
     # Binary: meshio 5.3 writes ASCII ElementData with repr(), which numpy 2 breaks.
     ".msh": _Format("gmsh22", "region", kwargs={"binary": True}),
-    ".xdmf": _Format("xdmf", "region", dim=2, kwargs={"data_format": "XML"}),
     ".xmf": _Format("xdmf", "region", dim=2, kwargs={"data_format": "XML"}),
     ".med": _Format("med", "region", dim=2),
     ".mesh": _Format("medit", "medit:ref", dim=2, always_tagged=True),
@@ -58,7 +58,7 @@ _FORMATS: dict[str, _Format] = {
     ".ply": _Format("ply", None),
 }
 
-SUPPORTED_EXTENSIONS: tuple[str, ...] = (*_FORMATS, ".inp")
+SUPPORTED_EXTENSIONS: tuple[str, ...] = (*_FORMATS, ".inp", ".xdmf")
 
 # Cell-data names a reader accepts as the region id, with the offset the writer added.
 _REGION_KEYS: tuple[tuple[str, int], ...] = (
@@ -140,15 +140,26 @@ def write(
     region: np.ndarray | None = None,
     boundary_edges: np.ndarray | None = None,
     boundary_tag: np.ndarray | None = None,
+    domain: Any = None,
 ) -> Path:
     """Write a quad mesh to ``path`` in the format its extension names; return the path.
 
     ``boundary_edges`` (k, 2) and ``boundary_tag`` (k,) of str become Abaqus node sets
-    (``NS_<TAG>`` per tag, ``NS_BOUNDARY`` for all); other formats store only ``region``.
+    (``NS_<TAG>`` per tag, ``NS_BOUNDARY`` for all). ``.xdmf`` gets cell tags and facet tags
+    (``quadfront.tags``: the rings named from ``domain`` when given) in the layout dolfinx
+    reads, with the arrays in an ``.h5`` file beside it; other formats store only ``region``.
     """
     path = Path(path)
     ext = check_extension(path)
     points, quads, region = _checked(points, quads, region)
+    if ext == ".xdmf":
+        from quadfront import xdmf
+        from quadfront.tags import facet_tags
+
+        edges, tags = _checked_boundary(boundary_edges, boundary_tag, quads, len(points))
+        facets = facet_tags(points, quads, region, boundary_edges=edges, boundary_tag=tags,
+                            domain=domain)
+        return xdmf.write(path, points, quads, region, facets)
     if ext == ".inp":
         edges, tags = _checked_boundary(boundary_edges, boundary_tag, quads, len(points))
         with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as fh:
@@ -193,6 +204,8 @@ def read(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, np.ndarr
         raise QuadfrontError(f"cannot read '{path}': no such file")
     if path.suffix.lower() == ".inp":
         points, quads, region = _read_abaqus(path)
+    elif path.suffix.lower() in (".xdmf", ".xmf") and _xdmf().is_tagged_layout(path):
+        points, quads, region = _xdmf().read(path)
     else:
         points, quads, region = _read_meshio(path)
     return _planar(points, path), quads, region
@@ -268,9 +281,10 @@ def _planar(points: np.ndarray, path: Path) -> np.ndarray:
     return np.ascontiguousarray(points[:, :2])
 
 
-# --- atomic writing ----------------------------------------------------------------------------
+def _xdmf() -> Any:
+    from quadfront import xdmf
 
-
+    return xdmf
 
 
 # --- meshio reading ----------------------------------------------------------------------------

@@ -21,6 +21,7 @@ from .policy import get as get_policy
 from ._touching import boundary_tags, chord_edges
 from ._touching import split as split_touching
 from .seeding import MIN_SIZE_DIVISOR, Seeds, seed
+from .tags import FacetTags, facet_tags
 from .validate import boundary_distance
 
 POLICIES = Names()
@@ -84,11 +85,25 @@ class Mesh:
 
         return to_meshio(self.points, self.quads, self.region)
 
+    def facet_tags(self) -> FacetTags:
+        """The tagged edges for solvers: outer, hole{j}, shared{a}_{b} (``quadfront.tags``)."""
+        return facet_tags(self.points, self.quads, self.region,
+                          boundary_edges=self.boundary_edges, boundary_tag=self.boundary_tag,
+                          domain=self.domain)
+
+    def to_skfem(self):
+        """A scikit-fem ``MeshQuad`` with named ``boundaries`` (the facet tags' names) and
+        ``subdomains`` ("region0", ...); needs scikit-fem (``quadfront[fem]``)."""
+        from .fem import to_skfem
+
+        return to_skfem(self.points, self.quads, self.region, self.facet_tags())
+
     def write(self, path: str | Path) -> Path:
         from .io import write
 
         return write(path, self.points, self.quads, region=self.region,
-                     boundary_edges=self.boundary_edges, boundary_tag=self.boundary_tag)
+                     boundary_edges=self.boundary_edges, boundary_tag=self.boundary_tag,
+                     domain=self.domain)
 
     def plot(self, ax=None, **kw):
         from .plot import plot
