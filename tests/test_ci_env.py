@@ -1,5 +1,5 @@
 """In CI (CI=true, as .ci/run runs) the optional test dependencies are installed, so no torch,
-Gmsh or drawing (ezdxf, svgelements) test can pass by being skipped."""
+Gmsh, drawing (ezdxf, svgelements) or scikit-fem test can pass by being skipped."""
 from __future__ import annotations
 
 import importlib
@@ -9,7 +9,7 @@ import pytest
 
 
 @pytest.mark.skipif(os.environ.get("CI", "").lower() not in ("1", "true"), reason="not CI")
-@pytest.mark.parametrize("module", ["torch", "gmsh", "tqdm", "ezdxf", "svgelements"])
+@pytest.mark.parametrize("module", ["torch", "gmsh", "tqdm", "ezdxf", "svgelements", "skfem"])
 def test_ci_has_the_test_extra(module: str) -> None:
     importlib.import_module(module)
     if module == "torch":
