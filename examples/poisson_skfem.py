@@ -80,7 +80,7 @@ def solve(sk_mesh, k: float, dirichlet=None) -> Solve:
     uh = skfem_solve(*condense(asm(laplace, basis), asm(load, basis), x=x, D=fixed))
     l2 = math.sqrt(error2.assemble(basis, uh=basis.interpolate(uh)))
     h = math.sqrt(area.assemble(basis) / sk_mesh.nelements)
-    return Solve(sk_mesh.nelements, basis.N, h, l2)
+    return Solve(int(sk_mesh.nelements), int(basis.N), h, l2)
 
 
 def dirichlet_facets(sk_mesh) -> np.ndarray:
