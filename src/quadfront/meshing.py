@@ -115,6 +115,63 @@ class Mesh:
 
         return save_png(path, self.points, self.quads, **kw)
 
+    def __repr__(self) -> str:
+        regions = len(np.unique(self.region))
+        return (f"<quadfront.Mesh: {len(self.quads)} quads, {len(self.points)} vertices, "
+                f"{regions} region{'s' if regions != 1 else ''}, "
+                f"policy {self.info.get('policy', '-')}>")
+
+    def _figure(self, fmt: str) -> bytes:
+        """The notebook figure: faces by scaled Jacobian, the quality summary as its title."""
+        from .plot import render
+
+        title = _quality.format_summary(self.quality()).replace("; ", "\n", 1)
+        return render(self.points, self.quads, fmt=fmt, color="quality", title=title)
+
+    def _repr_png_(self) -> bytes:
+        return self._figure("png")
+
+    def _repr_svg_(self) -> str | None:
+        """SVG for meshes up to ``SVG_MAX_QUADS`` quads (None above: the PNG stands in)."""
+        return self._figure("svg").decode() if len(self.quads) <= SVG_MAX_QUADS else None
+
+    def _repr_html_(self) -> str:
+        return _html(self.report(), self._repr_png_())
+
+    def _repr_mimebundle_(self, include=None, exclude=None) -> dict:
+        """One PNG rendered per display, shared by the HTML (figure + quality table)."""
+        png = self._repr_png_()
+        return {"text/plain": repr(self), "image/png": png, "text/html": _html(self.report(), png)}
+
+
+SVG_MAX_QUADS = 5000
+"""Above this many quads a Mesh shows itself in a notebook as PNG only (the SVG grows with it)."""
+
+_HTML_ROWS = (("quads", "quads", "{:d}"), ("vertices", "vertices", "{:d}"),
+              ("scaled Jacobian worst / mean", ("sj_worst", "sj_mean"), "{:.3f} / {:.3f}"),
+              ("angle min / max (deg)", ("angle_min", "angle_max"), "{:.1f} / {:.1f}"),
+              ("aspect ratio worst", "aspect_worst", "{:.2f}"),
+              ("extraordinary points", "ep_frac", "{:.2%}"), ("R_fin", "r_fin", "{:.3f}"),
+              ("policy", "policy", "{}"), ("guard fallbacks", "fallbacks_total", "{:d}"),
+              ("time (s)", "time_s", "{:.2f}"))
+
+
+def _html(rep: dict, png: bytes) -> str:
+    """A figure and the quality table, side by side (the notebook's view of a Mesh)."""
+    import base64
+    import html
+
+    rows = []
+    for label, keys, fmt in _HTML_ROWS:
+        keys = (keys,) if isinstance(keys, str) else keys
+        if all(rep.get(k) is not None for k in keys):
+            value = html.escape(fmt.format(*(rep[k] for k in keys)))
+            rows.append(f"<tr><td style='text-align:left'>{label}</td><td>{value}</td></tr>")
+    img = base64.b64encode(png).decode()
+    return ("<div style='display:flex;gap:1em;align-items:flex-start'>"
+            f"<img style='max-width:60%' src='data:image/png;base64,{img}'/>"
+            f"<table>{''.join(rows)}</table></div>")
+
 
 def seeded_domain(seeds: Seeds) -> _domain.Domain:
     """The polygonal domain the seeds describe (what the mesh covers exactly)."""

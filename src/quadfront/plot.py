@@ -22,7 +22,7 @@ from quadfront.topology import boundary_vertex_mask, unique_edges, valence
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-__all__ = ["extraordinary_points", "plot", "save_png"]
+__all__ = ["extraordinary_points", "plot", "render", "save_png"]
 
 _COLORS = (None, "quality", "region")
 _EDGE_COLOR = "0.15"
@@ -128,12 +128,38 @@ def save_png(
     magnified in panels to the right of the whole mesh (stacked, one per window, titled by
     ``zoom_titles``); each window is outlined and numbered on the main view.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     path = Path(path)
     if not path.parent.is_dir():
         raise QuadfrontError(f"cannot write '{path}': directory '{path.parent}' does not exist")
+    fig = _figure(points, quads, dpi, width, zooms, zoom_titles, kw)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    return path
+
+
+def render(points: np.ndarray, quads: np.ndarray, *, fmt: str = "png", dpi: int = 100,
+           width: float = 6.0, **kw: Any) -> bytes:
+    """The figure of :func:`save_png` as bytes of ``fmt`` ("png" or "svg"), nothing written."""
+    import io
+
+    import matplotlib
+
+    if fmt not in ("png", "svg"):
+        raise OptionError(f"unknown figure format {fmt!r} (choose png or svg)")
+    buf = io.BytesIO()
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "quadfront"}):
+        _figure(points, quads, dpi, width, None, None, kw).savefig(
+            buf, format=fmt, dpi=dpi, metadata={"Date": None} if fmt == "svg" else None)
+    return buf.getvalue()
+
+
+def _figure(points: np.ndarray, quads: np.ndarray, dpi: int, width: float,
+            zooms: Sequence[tuple] | None, zoom_titles: Sequence[str] | None,
+            kw: dict[str, Any]) -> Any:
+    """The matplotlib Figure (Agg canvas, no pyplot) that save_png and render draw."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     points, quads = _checked(points, quads)
     zoom = kw.get("zoom")
     if zoom is not None:
@@ -147,20 +173,16 @@ def save_png(
     if kw.get("color") == "quality":
         width *= 1.15  # room for the colour bar
     if kw.get("title"):
-        height += 0.4
+        height += 0.4 * (kw["title"].count("\n") + 1)
 
     if zooms:
-        fig = _zoom_figure(points, quads, zooms, zoom_titles, width, height, dpi, kw)
-    else:
-        fig = Figure(figsize=(width, height), dpi=dpi)
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
-        plot(points, quads, ax=ax, **kw)
-        fig.tight_layout(pad=0.3)
-
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
-    return path
+        return _zoom_figure(points, quads, zooms, zoom_titles, width, height, dpi, kw)
+    fig = Figure(figsize=(width, height), dpi=dpi)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    plot(points, quads, ax=ax, **kw)
+    fig.tight_layout(pad=0.3)
+    return fig
 
 
 ZOOM_SHARE = 0.36

@@ -48,6 +48,7 @@ from quadfront.bench.runner import (
 )
 from quadfront.bench.suites import SUITES, heldout, small_domain, speed_domain, tiny_domain
 from quadfront.bench.tables import fmt, pct, table
+from quadfront.progress import Ticker
 
 __all__ = ["main"]
 
@@ -117,6 +118,11 @@ def _print_quality(records: Sequence[dict[str, Any]], summary: dict[str, Any],
             print(line, file=out)
 
 
+def _asked(args: argparse.Namespace) -> bool | None:
+    """--quiet: no progress at all; --progress: a bar; neither: a bar on a terminal, else lines."""
+    return False if args.quiet else (True if args.progress else None)
+
+
 def _ratio(a: float, b: float) -> float | None:
     return a / b if b else None
 
@@ -147,19 +153,16 @@ def _cmd_quality(args: argparse.Namespace) -> int:
     weights = f" ({args.weights})" if args.weights else ""
     print(f"suite {args.suite} (seed {args.seed}): {len(cases)} cases, policy {args.policy}"
           f"{weights}, {args.jobs} jobs{peer}", flush=True)
-    finished = 0
-    n_tasks = len(cases) * (2 if gmsh else 1)
+    ticker = Ticker(len(cases) * (2 if gmsh else 1), f"{args.suite} ({args.policy})",
+                    unit="mesh", asked=_asked(args))
 
     def progress(name: str, mesher: str, rec: dict[str, Any]) -> None:
-        nonlocal finished
-        finished += 1
-        if not args.quiet:
-            print(f"  [{finished}/{n_tasks}] {name} {mesher}: {_status(rec)}", file=sys.stderr,
-                  flush=True)
+        ticker(f"{name} {mesher}: {_status(rec)}")
 
     records = run_cases(cases, policy=args.policy, gmsh=gmsh, gmsh_seeds=args.gmsh_seeds,
                         jobs=args.jobs, timeout=args.timeout, progress=progress,
                         cleanup=not args.no_cleanup, weights=args.weights)
+    ticker.close()
     summary = summarize(records)
     _print_quality(records, summary, sys.stdout, seeds=args.gmsh_seeds)
     if args.json:
@@ -376,15 +379,21 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         print("error: no quadfront policy can run", file=sys.stderr)
         return 2
 
+    ticker: Ticker | None = None
+
     def progress(done: int, total: int, name: str, label: str, rec: dict[str, Any]) -> None:
-        if not args.quiet:
-            status = status_word(rec) if not rec.get("error") else f"ERROR {rec['error']}"
-            print(f"  [{done}/{total}] {name} {label}: {status}", file=sys.stderr, flush=True)
+        nonlocal ticker
+        if ticker is None:
+            ticker = Ticker(total, "paper", unit="mesh", asked=_asked(args))
+        status = status_word(rec) if not rec.get("error") else f"ERROR {rec['error']}"
+        ticker(f"{name} {label}: {status}")
 
     t0 = time.perf_counter()
     records, meshes = run(specs, policies, size_factor=args.size_factor, gmsh_routes=routes,
                           gmsh_boundaries=boundaries, jobs=args.jobs, timeout=args.timeout,
                           gmsh_timeout=args.gmsh_timeout, progress=progress)
+    if ticker is not None:
+        ticker.close()
     wall = time.perf_counter() - t0
     extra, comp = _print_paper(records, boundaries, wall)
     _write_paper(args, records, meshes, policies, skipped, routes, boundaries, wall, extra, comp)
@@ -481,7 +490,9 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--only", metavar="NAMES", help="only these cases (comma-separated)")
     q.add_argument("--timeout", type=float, default=120.0,
                    help="seconds per quadfront mesh before it counts as failed (default 120)")
-    q.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    q.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    q.add_argument("--progress", action="store_true",
+                   help="a progress bar on stderr even when it is not a terminal")
     q.set_defaults(func=_cmd_quality)
 
     s = sub.add_parser("speed", help="quads per second, quadfront and Gmsh on the same domain")
@@ -545,7 +556,9 @@ def _parser() -> argparse.ArgumentParser:
     pa.add_argument("--no-figures", action="store_true", help="write no figures")
     pa.add_argument("--figure-policy", default="auto",
                     help="policy drawn (default auto: rl if it ran, else the best R_fin)")
-    pa.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    pa.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    pa.add_argument("--progress", action="store_true",
+                    help="a progress bar on stderr even when it is not a terminal")
     pa.set_defaults(func=_cmd_paper)
     return parser
 

@@ -426,6 +426,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--save-failures", metavar="DIR",
                    help="write every domain not meshed validly here as GeoJSON")
     p.add_argument("--json", metavar="FILE", help="also write every record")
+    p.add_argument("--progress", action="store_true",
+                   help="a progress bar on stderr even when it is not a terminal")
 
 
 def _table(rows: list[list[str]]) -> str:
@@ -449,6 +451,7 @@ def _row(name: str, recs: list[dict[str, Any]]) -> list[str]:
 def command(args: argparse.Namespace) -> int:
     """``quadfront bench fuzz``: mesh random valid domains; exit 1 on any refusal or failure."""
     from quadfront.bench.runner import _warm_up, run_tasks
+    from quadfront.progress import Ticker
 
     families = [f.strip() for f in args.families.split(",") if f.strip()]
     if args.touching:
@@ -475,7 +478,12 @@ def command(args: argparse.Namespace) -> int:
           f"{args.timeout:g} s limit per mesh", flush=True)
     for p in policies:  # compile (or load the cache) once here, not in each worker's limit
         _warm_up(p)
-    records = run_tasks(tasks, jobs=args.jobs, run=run_fuzz_task)
+    ticker = Ticker(len(tasks), "fuzz", unit="mesh", asked=True if args.progress else None,
+                    lines=False)
+    records = run_tasks(tasks, jobs=args.jobs, run=run_fuzz_task,
+                        progress=lambda i, rec: ticker(f"{tasks[i].sample.name} "
+                                                       f"({tasks[i].policy})"))
+    ticker.close()
     for task, rec in zip(tasks, records):
         if "status" not in rec:  # a timeout or a dead worker (run_tasks' own records)
             err = rec.get("error") or "no record"

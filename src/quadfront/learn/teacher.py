@@ -55,13 +55,13 @@ class TeacherMesh:
 def parallel(fn, jobs: list, workers: int, desc: str) -> list:
     """``fn`` over ``jobs``: in this process (``workers`` <= 1) or a spawned pool, with a progress
     bar ``desc``; results in job order."""
-    from tqdm import tqdm
+    from quadfront.progress import bar
 
     if workers <= 1:
-        return [fn(j) for j in tqdm(jobs, desc=desc, unit="dom")]
+        return [fn(j) for j in bar(jobs, desc=desc, unit="dom")]
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")
     with ctx.Pool(workers) as pool:
-        return list(tqdm(pool.imap(fn, jobs, chunksize=1), total=len(jobs), desc=desc,
-                         unit="dom"))
+        return list(bar(pool.imap(fn, jobs, chunksize=1), total=len(jobs), desc=desc,
+                        unit="dom"))

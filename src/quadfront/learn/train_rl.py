@@ -323,7 +323,8 @@ def run(args: Args) -> dict:
     import multiprocessing as mp
 
     import torch
-    from tqdm import tqdm
+
+    from quadfront.progress import bar as progress_bar
 
     torch.set_num_threads(args.threads)
     t_start = time.perf_counter()
@@ -345,7 +346,7 @@ def run(args: Args) -> dict:
 
     def run_jobs(jobs: list, desc: str) -> list[dict]:
         res = []
-        with tqdm(total=len(jobs), desc=desc, unit="mesh", leave=False) as bar:
+        with progress_bar(total=len(jobs), desc=desc, unit="mesh", leave=False) as bar:
             for r in pool.map(episode, jobs, chunksize=1):
                 res.append(r)
                 bar.update()

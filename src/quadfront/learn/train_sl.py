@@ -139,7 +139,7 @@ def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
     epochs, batch, lr, weight decay, gamma and seed either way. ``weighted``: the focal
     loss of pi_a / pi_b uses ``class_weights`` of ``y`` (else alpha = 1), or ``alpha`` if given.
     """
-    from tqdm import tqdm
+    from quadfront.progress import bar as progress_bar
 
     xt = torch.from_numpy(x.astype(np.float32))
     classify = name in ("a", "b")
@@ -161,7 +161,8 @@ def train_net(name: str, x: np.ndarray, y: np.ndarray, args: Args, log=print,
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps,
                                                 pct_start=0.1)
     gen = torch.Generator().manual_seed(args.seed + ord(name))
-    bar = tqdm(range(args.epochs), desc=f"pi_{name}", unit="epoch", disable=not progress)
+    bar = progress_bar(range(args.epochs), desc=f"pi_{name}", unit="epoch",
+                       asked=None if progress else False)
     for _epoch in bar:
         model.train()
         perm = torch.randperm(len(xt), generator=gen)
