@@ -63,6 +63,15 @@ def _at(n_ref: np.ndarray, e_ref: np.ndarray, n: float) -> float | None:
     return float(np.exp(y[k] + t * (y[k + 1] - y[k])))
 
 
+def _spread(points: np.ndarray, quads: np.ndarray) -> tuple[float, float]:
+    """5th and 95th percentiles of sqrt(area) over the quads (how graded the mesh is)."""
+    x = points[quads]
+    area = 0.5 * np.abs((x[:, 2, 0] - x[:, 0, 0]) * (x[:, 3, 1] - x[:, 1, 1])
+                        - (x[:, 3, 0] - x[:, 1, 0]) * (x[:, 2, 1] - x[:, 0, 1]))
+    lo, hi = np.percentile(np.sqrt(area), [5, 95])
+    return float(lo), float(hi)
+
+
 def run_case(case, factors: list[float], gmsh_factors: list[float], poisson) -> dict:
     from skfem import MeshQuad
 
@@ -77,7 +86,8 @@ def run_case(case, factors: list[float], gmsh_factors: list[float], poisson) -> 
         s = poisson.solve(m.to_skfem(), k)
         rows["quadfront"].append({"size": size, "valid": not reasons, "dofs": s.dofs,
                                   "quads": s.quads, "l2": s.l2,
-                                  "sj_mean": float(m.quality()["sj_mean"])})
+                                  "sj_mean": float(m.quality()["sj_mean"]),
+                                  "h5_h95": _spread(m.points, m.quads)})
         print(f"  {case.name} size {size:.4g}: quadfront N {s.dofs} e {s.l2:.3e}",
               file=sys.stderr, flush=True)
     for f in gmsh_factors:
@@ -88,7 +98,8 @@ def run_case(case, factors: list[float], gmsh_factors: list[float], poisson) -> 
         s = poisson.solve(MeshQuad(points.T.copy(), quads.T.copy()), k)
         rows["gmsh"].append({"size": size, "valid": not reasons, "dofs": s.dofs,
                              "quads": s.quads, "l2": s.l2,
-                             "sj_mean": float(quadfront.quality_report(points, quads)["sj_mean"])})
+                             "sj_mean": float(quadfront.quality_report(points, quads)["sj_mean"]),
+                             "h5_h95": _spread(points, quads)})
         print(f"  {case.name} size {size:.4g}: gmsh N {s.dofs} e {s.l2:.3e}",
               file=sys.stderr, flush=True)
     g_n = np.array([r["dofs"] for r in rows["gmsh"]], float)
@@ -119,15 +130,18 @@ def main() -> None:
     gmsh_factors = [float(v) for v in a.gmsh_factors.split(",")]
     results = [run_case(c, factors, gmsh_factors, poisson)
                for c in heldout(names=a.cases.split(","))]
-    print("| domain | mesher | size | N | L2 error | Gmsh L2 at equal N | ratio |")
-    print("|---|---|---:|---:|---:|---:|---:|")
+    print("| domain | mesher | size | N | mean SJ | sqrt(area) 5-95 % | L2 error | "
+          "Gmsh L2 at equal N | ratio |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for res in results:
         for mesher in ("quadfront", "gmsh"):
             for r in res["rows"][mesher]:
                 flag = "" if r["valid"] else " (invalid mesh)"
                 peer = r.get("gmsh_l2_at_equal_dofs")
                 ratio = r.get("ratio_at_equal_dofs")
+                lo, hi = r["h5_h95"]
                 print(f"| {res['case']} | {mesher}{flag} | {r['size']:.4g} | {r['dofs']} | "
+                      f"{r['sj_mean']:.3f} | {lo:.3g}-{hi:.3g} ({hi / lo:.2f}x) | "
                       f"{r['l2']:.3e} | {'-' if peer is None else f'{peer:.3e}'} | "
                       f"{'-' if ratio is None else f'{ratio:.2f}'} |")
     print("\n| domain | rate quadfront | rate Gmsh | ratio at equal N (geometric mean) |")

@@ -222,7 +222,8 @@ def test_every_script_named_in_the_docs_exists() -> None:
     for page, command in commands:
         argv = shlex.split(command)
         script = ROOT / argv[1]
-        assert argv[1].startswith("experiments/"), f"{page}: {command}: scripts live in experiments/"
+        assert argv[1].startswith(("experiments/", "examples/")), (
+            f"{page}: {command}: scripts live in experiments/ (research) or examples/ (usage)")
         assert script.is_file(), f"{page}: {command}: no {argv[1]}"
         source = script.read_text(encoding="utf-8")
         for option in (a for a in argv[2:] if a.startswith("--")):
