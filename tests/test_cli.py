@@ -236,11 +236,19 @@ def test_a_failed_second_write_removes_the_first(capsys, monkeypatch: pytest.Mon
         raise QuadfrontError(f"cannot write '{path}': disk full")
 
     monkeypatch.setattr(mesh_module.Mesh, "save_png", failing_png)
-    code, _, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", tmp_path / "out.vtu",
-                         "--plot", tmp_path / "out.png")
-    assert code == 2
-    assert_one_error_line(err)
-    assert not any(tmp_path.iterdir())
+    for out in ("out.vtu", "out.xdmf"):  # .xdmf: its .h5 goes too
+        code, _, err = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", tmp_path / out,
+                           "--plot", tmp_path / "out.png")
+        assert code == 2
+        assert_one_error_line(err)
+        assert not any(tmp_path.iterdir())
+
+
+def test_xdmf_output_names_both_files(capsys, tmp_path: Path) -> None:
+    code, out, _ = run(capsys, "mesh", EXAMPLE, "--size", SIZE, "-o", tmp_path / "m.xdmf")
+    assert code == 0
+    assert out.rstrip().endswith(f"wrote {tmp_path / 'm.xdmf'}, {tmp_path / 'm.h5'}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.h5", "m.xdmf"]
 
 
 # --- quality, plot, examples, bench, help ------------------------------------------------------

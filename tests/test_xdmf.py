@@ -136,6 +136,27 @@ def test_without_a_domain_loops_name_the_rings(tmp_path: Path) -> None:
     np.testing.assert_array_equal(grids["facet_tags"]["facet_tags"], ft.values)
 
 
+@pytest.mark.parametrize("scale, offset", [(1e-6, 1e7), (1e7, 0.0)])
+def test_tags_at_any_scale(scale: float, offset: float) -> None:
+    points, quads, region = grid_with_hole_and_regions()
+    points = points * scale + offset
+    ft = facet_tags(points, quads, region)
+    assert ft.names == {"outer": 1, "hole0": 2, "shared0_1": 3}
+    assert [len(ft.of(n)) for n in ft.names] == [14, 4, 2]
+    dom = box(offset, offset, offset + 2e-6, offset + 1e-6) if scale < 1 else None
+    if dom is not None:  # with a domain: a tiny plate with a hole, far from the origin
+        h = 1e-7
+        hole = Point(offset + 1e-6, offset + 0.5e-6).buffer(0.2e-6, 32)
+        m = quadfront.mesh(dom.difference(hole), size=h)
+        assert m.validate() == []
+        tags = m.facet_tags()
+        assert tags.names == {"outer": 1, "hole0": 2}
+        mid = m.points[tags.of("hole0")].mean(axis=1)
+        d = np.hypot(*(mid - [offset + 1e-6, offset + 0.5e-6]).T)
+        assert np.all(np.abs(d - 0.2e-6) < 0.1 * h)
+        assert len(tags.of("outer")) + len(tags.of("hole0")) == len(boundary_edges(m.quads))
+
+
 def test_other_boundary_tags_get_their_own_values() -> None:
     points, quads, region = grid_with_hole_and_regions()
     crack = np.array([[5, 6], [15, 16]])  # an interior edge and a boundary edge of the left side

@@ -234,7 +234,9 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     written: list[Path] = []
     try:
         if out is not None:
-            written.append(m.write(out))
+            from quadfront.io import files_written
+
+            written.extend(files_written(m.write(out)))
         if png is not None:
             written.append(m.save_png(png, color=args.color, region=m.region))
     except BaseException:

@@ -22,7 +22,8 @@ from quadfront._files import atomic_path
 from quadfront.errors import OptionError, QuadfrontError
 from quadfront.topology import boundary_edges
 
-__all__ = ["SUPPORTED_EXTENSIONS", "check_extension", "read", "to_meshio", "write"]
+__all__ = ["SUPPORTED_EXTENSIONS", "check_extension", "files_written", "read", "to_meshio",
+           "write"]
 
 
 @dataclass(frozen=True)
@@ -121,6 +122,12 @@ def check_extension(path: str | os.PathLike[str]) -> str:
             f"unknown output extension {shown} (supported: {', '.join(SUPPORTED_EXTENSIONS)})"
         )
     return ext
+
+
+def files_written(path: str | os.PathLike[str]) -> list[Path]:
+    """The files ``write(path, ...)`` makes: ``path``, and for ``.xdmf`` its ``.h5`` beside it."""
+    path = Path(path)
+    return [path, path.with_suffix(".h5")] if path.suffix.lower() == ".xdmf" else [path]
 
 
 def to_meshio(

@@ -147,13 +147,14 @@ def _loop_ring(points, edges, edge_region):
     for u, v in edges.tolist():
         parent[find(u)] = find(v)
     comp = np.array([find(u) for u in edges[:, 0].tolist()], dtype=np.int64)
-    p, q = points[edges[:, 0]], points[edges[:, 1]]
-    cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
     ring = np.full(len(edges), -1, np.int64)
     holes = []
     for c in np.unique(comp).tolist():
         members = comp == c
-        if cross[members].sum() < 0:
+        # the loop's signed area about one of its points: exact enough far from the origin
+        origin = points[edges[members][0, 0]]
+        p, q = points[edges[members, 0]] - origin, points[edges[members, 1]] - origin
+        if (p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]).sum() < 0:
             holes.append((int(edge_region[members].min()), int(edges[members].min()), c))
     for j, (_, _, c) in enumerate(sorted(holes)):
         ring[comp == c] = j
