@@ -13,12 +13,17 @@ tests of those check ``assert_learned`` on their own records.
 from __future__ import annotations
 
 import functools
+import os
 
 import numpy as np
 import pytest
 
 import quadfront
 import quadfront.meshing as _meshing
+
+# the numba kernels compile in whichever test meshes first on a fresh machine (CI): their
+# notice on stderr would break the tests of a command's stderr (tests/test_kernels.py tests it)
+os.environ["QUADFRONT_NOTICE"] = "0"
 
 _SEEN: list = []
 # a learned mesh whose steps were proposed by the rules more often than this is the rules' work

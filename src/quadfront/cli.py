@@ -86,15 +86,21 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def _run(argv: list[str]) -> int:
-    if argv and argv[0] == "bench":
-        return _bench(argv[1:])
-    if argv and argv[0] == "train":
-        return _train(argv[1:])
-    args = _parser().parse_args(argv)
-    if args.command is None:
-        raise _UsageError("missing command: mesh, quality, plot, bench, train or examples "
-                          "(see 'quadfront --help')")
-    return args.func(args)
+    from quadfront.kernels import compile_notice
+
+    notice = compile_notice()  # a line on stderr if the numba kernels are not cached yet
+    try:
+        if argv and argv[0] == "bench":
+            return _bench(argv[1:])
+        if argv and argv[0] == "train":
+            return _train(argv[1:])
+        args = _parser().parse_args(argv)
+        if args.command is None:
+            raise _UsageError("missing command: mesh, quality, plot, bench, train, warmup or "
+                              "examples (see 'quadfront --help')")
+        return args.func(args)
+    finally:
+        notice.finish()
 
 
 # --- the parser --------------------------------------------------------------------------------
@@ -175,6 +181,12 @@ def _parser() -> _Parser:
     sub.add_parser("bench", help="run the benchmarks (quadfront bench --help)", add_help=False)
     sub.add_parser("train", help="make teacher data or train the learned policy "
                                  "(quadfront train data|sl|rl --help)", add_help=False)
+
+    p = sub.add_parser("warmup", help="compile the numba kernels ahead (once after installing)",
+                       allow_abbrev=False,
+                       description="Compile (or load from the cache) every kernel that meshing "
+                                   "can call: the first `quadfront mesh` is then fast.")
+    p.set_defaults(func=_cmd_warmup)
 
     p = sub.add_parser("examples", help="list the shipped example domains", allow_abbrev=False,
                        description="List the example domains; their names work as DOMAIN.")
@@ -326,6 +338,20 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     points, quads, region = read(args.mesh_file)
     save_png(png, points, quads, color=args.color, region=region)
     print(f"wrote {png} ({len(quads)} quads)")
+    return EXIT_OK
+
+
+def _cmd_warmup(args: argparse.Namespace) -> int:
+    import time
+
+    from quadfront.kernels import compile_notice, warmup
+
+    t0 = time.perf_counter()
+    notice = compile_notice()
+    warmup()
+    notice.finish()
+    print(f"warmup: {notice.compiled} kernels compiled, {time.perf_counter() - t0:.1f} s"
+          + ("" if notice.compiled else " (all cached already)"))
     return EXIT_OK
 
 
