@@ -11,6 +11,7 @@ import json
 import math
 import os
 import sys
+import time
 import traceback
 import warnings
 from collections.abc import Sequence
@@ -142,6 +143,13 @@ def _parser() -> _Parser:
                         "size (default: 0.05h)")
     p.add_argument("--keep-vertices", action="store_true",
                    help="make every input vertex a mesh vertex")
+    p.add_argument("--workers", metavar="N", type=int, default=1,
+                   help="a batch (DOMAIN a glob or a directory): mesh N domains at once on a "
+                        "local dask cluster (default: 1, in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a batch on an existing dask.distributed cluster (tcp://HOST:PORT)")
+    p.add_argument("--format", metavar="EXT", default=".vtu",
+                   help="a batch: the mesh file type written into OUT/ (default: .vtu)")
     p.add_argument("--max-elements", metavar="N", type=int, default=5_000_000,
                    help="refuse sizes that would give more quads than this (default: 5000000)")
     p.add_argument("--boundary-layers", metavar="N", type=int, default=0,
@@ -222,9 +230,27 @@ def _progress():
     return report
 
 
+def _mesh_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The keyword arguments of ``quadfront.mesh`` that the options of ``mesh`` give."""
+    return dict(size=args.size, policy=args.policy,
+                smooth=not args.no_smooth, cleanup=not args.no_cleanup,
+                max_elements=args.max_elements,
+                boundary_tolerance=args.boundary_tolerance, keep_vertices=args.keep_vertices,
+                boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
+                bl_growth=args.bl_growth, bl_on=args.bl_on)
+
+
 def _cmd_mesh(args: argparse.Namespace) -> int:
+    from quadfront import batch
     from quadfront.io import check_extension
     from quadfront.meshing import mesh
+
+    if batch.is_batch(args.domain, args.output):
+        return _cmd_mesh_batch(args)
+    if args.workers != 1 or args.scheduler:
+        raise OptionError("--workers and --scheduler mesh many domains at once (DOMAIN a glob "
+                          "pattern or a directory, -o a directory); one domain is meshed in "
+                          "this process")
 
     # Everything that can be refused is refused before meshing.
     out = _writable(args.output, check_extension) if args.output else None
@@ -233,13 +259,7 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
         raise OptionError("--color colours the plot: give --plot PNG too")
     src = _domain_source(args.domain)
 
-    m = mesh(src, args.size, policy=args.policy,
-             smooth=not args.no_smooth, cleanup=not args.no_cleanup,
-             max_elements=args.max_elements,
-             boundary_tolerance=args.boundary_tolerance, keep_vertices=args.keep_vertices,
-             boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
-             bl_growth=args.bl_growth, bl_on=args.bl_on,
-             callback=_progress() if args.progress else None)
+    m = mesh(src, **_mesh_options(args), callback=_progress() if args.progress else None)
     if args.progress:
         print(file=sys.stderr)
 
@@ -282,6 +302,59 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
             line += "; wrote " + ", ".join(str(p) for p in written)
         print(line)
     return EXIT_OK
+
+
+def _cmd_mesh_batch(args: argparse.Namespace) -> int:
+    """``quadfront mesh PATTERN -o OUTDIR/``: every domain of PATTERN, a summary line each."""
+    from quadfront import batch
+    from quadfront.progress import Ticker
+
+    if args.json:
+        raise OptionError("--json prints one mesh's report: a batch prints a line per domain")
+    files = batch.domains_of(args.domain)
+    out_dir = Path(args.output) if args.output else None
+    ext = args.format if args.format.startswith(".") else "." + args.format
+    if out_dir is not None:
+        from quadfront.io import check_extension
+
+        check_extension(Path("x" + ext))
+        out_dir.mkdir(parents=True, exist_ok=True)
+    plot_dir = None
+    if args.plot:
+        plot_dir = Path(args.plot)
+        if plot_dir.suffix.lower() == ".png":
+            raise OptionError("in a batch --plot is a directory (one PNG per domain)")
+        plot_dir.mkdir(parents=True, exist_ok=True)
+    stems = [f.stem for f in files]
+    if len(set(stems)) < len(stems):  # parts/a.geojson and parts/a.dxf, or a/x and b/x
+        stems = [str(f.with_suffix("")).replace(os.sep, "_").strip("_") for f in files]
+    tasks = [batch.Task(str(f), str(out_dir / (s + ext)) if out_dir else None,
+                        str(plot_dir / (s + ".png")) if plot_dir else None,
+                        _mesh_options(args), args.color) for f, s in zip(files, stems)]
+    ticker = Ticker(len(tasks), "meshing", unit="domain", lines=False)
+    t0 = time.perf_counter()
+
+    def done(rec: dict) -> None:
+        ticker(Path(rec["domain"]).name)
+
+    records = batch.run(tasks, workers=args.workers, scheduler=args.scheduler, on_done=done)
+    ticker.close()
+    failed = 0
+    for rec in records:
+        if rec["status"] == "meshed":
+            print(f"{rec['domain']}: {rec['quads']} quads, {rec['time_s']:.2f} s; scaled "
+                  f"Jacobian worst {rec['sj_worst']:.2f} mean {rec['sj_mean']:.2f}; "
+                  f"EP {100 * rec['ep_frac']:.1f}%"
+                  + (f"; wrote {', '.join(rec['wrote'])}" if rec["wrote"] else ""))
+        else:
+            failed += 1
+            print(f"{rec['domain']}: FAILED: {rec['error']}")
+    quads = sum(r.get("quads", 0) for r in records)
+    wall = time.perf_counter() - t0
+    print(f"{len(records) - failed} of {len(records)} domains meshed, {quads} quads, "
+          f"{wall:.1f} s wall ({quads / max(wall, 1e-9):.0f} quads/s), "
+          f"{args.workers if not args.scheduler else args.scheduler} worker(s)")
+    return EXIT_OK if failed == 0 else EXIT_INVALID
 
 
 def _cmd_quality(args: argparse.Namespace) -> int:
@@ -342,8 +415,6 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_warmup(args: argparse.Namespace) -> int:
-    import time
-
     from quadfront.kernels import compile_notice, warmup
 
     t0 = time.perf_counter()
