@@ -325,7 +325,7 @@ def test_error_names_the_feature_when_numbering_differs():
                     feature({"type": "LineString", "coordinates": []}),
                 ],
             },
-            r"feature 1 is a LineString",
+            r"feature 1: the LineString has no coordinates",  # lines embed (quadfront.embed)
         ),
         ({"type": "Feature", "geometry": None}, r"the feature has no geometry \(null\)"),
         (
@@ -348,7 +348,7 @@ def test_error_names_the_feature_when_numbering_differs():
                 "type": "GeometryCollection",
                 "geometries": [{"type": "Point", "coordinates": [0, 0]}],
             },
-            r"member 0 is a Point",
+            r"the domain is empty: no polygons",  # a point beside polygons embeds in them
         ),
         ({"type": "Polygon", "coordinates": []}, r"is an empty Polygon"),
         ({"type": "MultiPolygon", "coordinates": []}, r"is an empty MultiPolygon"),
@@ -367,7 +367,7 @@ def test_error_names_the_feature_when_numbering_differs():
         (GeometryCollection(), r"empty"),
         (
             GeometryCollection([Polygon(SQUARE), Point(3, 3)]),
-            r"member 1 of the GeometryCollection is a Point",
+            r"embedded constraint 0 \(constraint_0\) leaves the domain near \(3, 3\)",
         ),
         ("POINT (1 2)", r"the geometry is a Point"),
         ("POLYGON EMPTY", r"empty"),

@@ -4,7 +4,8 @@ A source is a path (GeoJSON or WKT, other extensions sniffed; DXF and SVG drawin
 extension, read by `quadfront.drawings`), a GeoJSON dict or string, WKT text, a shapely
 geometry, or coordinate lists. Every polygon becomes one region, named
 "region i" (with the feature it came from when the numbering differs); its rings are not
-checked here.
+checked here. Point and line features (and members of a collection) are embedded constraints
+(`quadfront.embed`), carried as the ``constraints`` of the returned list.
 """
 from __future__ import annotations
 
@@ -32,13 +33,29 @@ _WKT_RE = re.compile(
 Raw = list[tuple[str, list[Any]]]  # (label, [exterior, hole, ...]) per region; rings unchecked
 
 
+class _WithConstraints(list):
+    """Raw regions plus the embedded constraints found beside them (``quadfront.embed``)."""
+
+    constraints: tuple = ()
+
+
+def _carry(raw: list, found: list) -> list:
+    if not found:
+        return raw
+    out = _WithConstraints(raw)
+    out.constraints = tuple(found)
+    return out
+
+
 def parse(src: Any) -> Raw:
     if isinstance(src, Drawing):  # read already, e.g. by quadfront.drawings.read(path, tolerance)
         return src
     if isinstance(src, BaseGeometry):
-        return _label(_polygons_from_shapely(src))
+        found: list = []
+        return _carry(_label(_polygons_from_shapely(src, found)), found)
     if isinstance(src, dict):
-        return _label(_polygons_from_geojson(src))
+        found = []
+        return _carry(_label(_polygons_from_geojson(src, found)), found)
     if isinstance(src, bytes):
         raise DomainError("cannot read a domain from bytes; pass a path, a str or a GeoJSON dict")
     if isinstance(src, str):
@@ -122,7 +139,8 @@ def _from_json_text(text: str, where: str) -> Raw:
     except RecursionError:
         raise DomainError(f"malformed JSON in {where}: nested too deeply") from None
     if isinstance(obj, dict):
-        return _label(_polygons_from_geojson(obj))
+        found: list = []
+        return _carry(_label(_polygons_from_geojson(obj, found)), found)
     if isinstance(obj, list):
         return _label(_polygons_from_lists(obj))
     raise DomainError(f"{where} holds a JSON {type(obj).__name__}, not a GeoJSON object")
@@ -130,7 +148,9 @@ def _from_json_text(text: str, where: str) -> Raw:
 
 def _read_wkt(text: str, where: str) -> Raw:
     try:
-        return _label(_polygons_from_shapely(shapely.from_wkt(text.strip())))
+        found: list = []
+        return _carry(_label(_polygons_from_shapely(shapely.from_wkt(text.strip()), found)),
+                      found)
     except (GEOSException, ValueError, TypeError) as exc:
         # GEOS refuses unclosed and too short rings: read them ourselves for clearer messages
         if "closed linestring" in str(exc) or "number of points" in str(exc):
@@ -183,9 +203,13 @@ def _unclosed_wkt_polygons(text: str) -> list[list[Any]] | None:
 
 
 _NON_POLYGON_GEOJSON = {"Point", "MultiPoint", "LineString", "MultiLineString"}
+_SHAPELY_CONSTRAINTS = {"Point", "MultiPoint", "LineString", "LinearRing", "MultiLineString"}
 
 
-def _polygons_from_geojson(obj: dict) -> list[tuple[str | None, list[Any]]]:
+def _polygons_from_geojson(obj: dict, found: list | None = None
+                           ) -> list[tuple[str | None, list[Any]]]:
+    """The polygons of a GeoJSON object; point and line features go into ``found`` (embedded
+    constraints) when it is given."""
     kind = obj.get("type")
     if kind == "FeatureCollection":
         features = obj.get("features")
@@ -195,7 +219,7 @@ def _polygons_from_geojson(obj: dict) -> list[tuple[str | None, list[Any]]]:
             raise DomainError("GeoJSON FeatureCollection is empty: no features")
         out = []
         for k, feat in enumerate(features):
-            polys = _polygons_of_feature(feat, f"feature {k}")
+            polys = _polygons_of_feature(feat, f"feature {k}", found)
             multi = len(polys) > 1
             out += [
                 (f"feature {k}, polygon {p}" if multi else f"feature {k}", rings)
@@ -204,26 +228,38 @@ def _polygons_from_geojson(obj: dict) -> list[tuple[str | None, list[Any]]]:
         return out
     if kind == "Feature":
         return [(None, rings) for rings in _polygons_of_feature(obj, "the feature")]
-    return [(None, rings) for rings in _polygons_of_geometry(obj, "the GeoJSON object")]
+    return [(None, rings) for rings in _polygons_of_geometry(obj, "the GeoJSON object", found)]
 
 
-def _polygons_of_feature(feat: Any, where: str) -> list[list[Any]]:
+def _polygons_of_feature(feat: Any, where: str, found: list | None = None) -> list[list[Any]]:
     if not isinstance(feat, dict) or feat.get("type") != "Feature":
         raise DomainError(f"{where} is not a GeoJSON Feature")
     if "geometry" not in feat:
         raise DomainError(f"{where} has no 'geometry' member")
     if feat["geometry"] is None:
         raise DomainError(f"{where} has no geometry (null)")
-    return _polygons_of_geometry(feat["geometry"], where)
+    geom = feat["geometry"]
+    if found is not None and isinstance(geom, dict) and geom.get("type") in _NON_POLYGON_GEOJSON:
+        from quadfront.embed import from_geojson
+
+        props = feat.get("properties")
+        found += from_geojson(geom, props if isinstance(props, dict) else {}, where, len(found))
+        return []
+    return _polygons_of_geometry(geom, where, found)
 
 
-def _polygons_of_geometry(geom: Any, where: str) -> list[list[Any]]:
+def _polygons_of_geometry(geom: Any, where: str, found: list | None = None) -> list[list[Any]]:
     """The polygons (each [exterior, hole, ...] coordinate lists) of a GeoJSON geometry."""
     if not isinstance(geom, dict):
         raise DomainError(f"{where}: geometry is not a GeoJSON object")
     kind = geom.get("type")
     if kind is None:
         raise DomainError(f"{where} has no 'type' member (not GeoJSON)")
+    if kind in _NON_POLYGON_GEOJSON and found is not None and where != "the GeoJSON object":
+        from quadfront.embed import from_geojson
+
+        found += from_geojson(geom, {}, where, len(found))
+        return []
     if kind in _NON_POLYGON_GEOJSON:
         raise DomainError(f"{where} is a {kind}; a domain needs Polygon or MultiPolygon geometry")
     if kind == "GeometryCollection":
@@ -234,7 +270,7 @@ def _polygons_of_geometry(geom: Any, where: str) -> list[list[Any]]:
             raise DomainError(f"{where} is an empty GeometryCollection")
         out = []
         for k, g in enumerate(members):
-            out += _polygons_of_geometry(g, f"{where}, member {k}")
+            out += _polygons_of_geometry(g, f"{where}, member {k}", found)
         return out
     if kind not in ("Polygon", "MultiPolygon"):
         raise DomainError(f"{where} has unknown GeoJSON type {kind!r}")
@@ -250,7 +286,8 @@ def _polygons_of_geometry(geom: Any, where: str) -> list[list[Any]]:
     return polys
 
 
-def _polygons_from_shapely(geom: BaseGeometry) -> list[tuple[str | None, list[Any]]]:
+def _polygons_from_shapely(geom: BaseGeometry, found: list | None = None
+                           ) -> list[tuple[str | None, list[Any]]]:
     if geom.is_empty:
         raise DomainError(f"the geometry is empty ({geom.geom_type} EMPTY)")
     if isinstance(geom, Polygon):
@@ -260,13 +297,18 @@ def _polygons_from_shapely(geom: BaseGeometry) -> list[tuple[str | None, list[An
     if isinstance(geom, (MultiPolygon, GeometryCollection)):
         out = []
         for k, g in enumerate(geom.geoms):
+            if found is not None and g.geom_type in _SHAPELY_CONSTRAINTS:
+                from quadfront.embed import from_shapely
+
+                found += from_shapely(g, f"member {k} of the {geom.geom_type}", len(found))
+                continue
             if not isinstance(g, (Polygon, MultiPolygon, GeometryCollection)):
                 raise DomainError(
                     f"member {k} of the {geom.geom_type} is a {g.geom_type}, not a polygon"
                 )
             if g.is_empty:
                 raise DomainError(f"member {k} of the {geom.geom_type} is empty")
-            out += _polygons_from_shapely(g)
+            out += _polygons_from_shapely(g, found)
         return out
     raise DomainError(
         f"the geometry is a {geom.geom_type}; a domain needs a Polygon or MultiPolygon"

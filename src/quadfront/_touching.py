@@ -9,6 +9,9 @@ boundaries are simple (polygons with holes, as the engine wants) with straight c
 the region; the pieces share the chords (bitwise identical vertices), so they mesh
 conformally as separate regions, and the touching point is one vertex of the pieces around it.
 `boundary_tags` and `chord_edges` map the pieces' seeds back to the user's rings and regions.
+`pieces` does the same cut for a region with inner curves (embedded constraints and the chords
+from their free tips, ``quadfront._cuts``): the faces of rings and curves together, each made
+simple.
 """
 from __future__ import annotations
 
@@ -23,8 +26,10 @@ __all__ = [
     "boundary_tags",
     "check_touches",
     "chord_edges",
+    "edges_in_two_regions",
     "node_rings",
     "node_touches",
+    "pieces",
     "repeated_mask",
     "split",
 ]
@@ -160,10 +165,12 @@ def check_touches(rings: list[np.ndarray], names: list[str]) -> None:
 class _Graph:
     """The boundary of one region (its rings, region on the left) and the chords, as half-edges
     on vertices identified by exact coordinates; the faces traced with the region on the left
-    (``faces``: face id -> its cycle of vertex ids), updated where a chord changes them."""
+    (``faces``: face id -> its cycle of vertex ids), updated where a chord changes them.
+    ``inner`` polylines (their vertices on the rings or on each other bitwise) are edges both
+    ways, like chords."""
 
-    def __init__(self, rings: list[np.ndarray]) -> None:
-        xy = np.concatenate(rings)
+    def __init__(self, rings: list[np.ndarray], inner: list[np.ndarray] = ()) -> None:
+        xy = np.concatenate(list(rings) + list(inner))
         uniq, first, inv = np.unique(_keys(xy), return_index=True, return_inverse=True)
         self.xy = xy[first]
         self.index = {k: i for i, k in enumerate(uniq.tolist())}
@@ -177,6 +184,16 @@ class _Graph:
             start += len(r)
             for a, b in zip(ids, ids[1:] + ids[:1]):
                 self._add(a, b)
+        known = {frozenset(e) for a in list(self.out) for e in ((a, b) for b in self.out[a])}
+        for line in inner:
+            ids = inv[start:start + len(line)].tolist()
+            start += len(line)
+            for a, b in zip(ids[:-1], ids[1:]):
+                if a != b and frozenset((a, b)) not in known:
+                    known.add(frozenset((a, b)))
+                    self._add(a, b)
+                    self._add(b, a)
+                    self.chords.add(frozenset((a, b)))
         self.nxt: dict[tuple[int, int], tuple[int, int]] = {}
         for v in list(self.out):
             self._turns(v)
@@ -295,7 +312,7 @@ def split(domain, size: float):
             owner.append(r)
             continue
         if shared is None:
-            shared = _edges_in_two_regions(domain)
+            shared = edges_in_two_regions(domain)
         for ext, holes in _cut(rings, size, shared):
             pieces.append(type(region)(ext, tuple(holes)))
             owner.append(r)
@@ -310,7 +327,7 @@ def _edge_set(rings: list[np.ndarray]) -> set:
     return out
 
 
-def _edges_in_two_regions(domain) -> set:
+def edges_in_two_regions(domain) -> set:
     """Undirected edges (pairs of exact coordinates) that appear in two or more regions."""
     if len(domain.regions) < 2:
         return set()
@@ -321,14 +338,22 @@ def _edges_in_two_regions(domain) -> set:
     return {e for e, c in count.items() if c > 1}
 
 
-def _cut(rings: list[np.ndarray], size: float, shared: set):
+def pieces(rings: list[np.ndarray], size: float, shared: set, inner: list[np.ndarray] = ()):
+    """The pieces of one region cut along the ``inner`` polylines (which end on the rings or on
+    each other, bitwise; a polyline with a free end leaves a pinch that a chord mends) and
+    wherever the boundary passes a point twice: [(exterior, [holes])], simple rings.
+    ``shared``: `edges_in_two_regions` of the domain (no chord ends inside those)."""
+    return _cut(rings, size, shared, inner)
+
+
+def _cut(rings: list[np.ndarray], size: float, shared: set, inner: list[np.ndarray] = ()):
     """The pieces of one region: [(exterior, [holes])], simple rings, chords shared exactly."""
-    g = _Graph(rings)
+    g = _Graph(rings, inner)
     boundary = shapely.multilinestrings(
         [shapely.linestrings(np.vstack([r, r[:1]])) for r in rings])
     region_geom = shapely.make_valid(shapely.Polygon(rings[0], rings[1:]))
     shapely.prepare(region_geom)
-    chords: list = []
+    chords: list = [shapely.linestrings(line) for line in inner if len(line) > 1]
     todo = list(g.faces)
     for _ in range(_MAX_CHORDS):
         while todo and (todo[-1] not in g.faces or _pinch(g.faces[todo[-1]]) is None):
@@ -356,9 +381,11 @@ def _cut(rings: list[np.ndarray], size: float, shared: set):
     out = [(g.xy[c], []) for c in shells]
     for h in holes:
         # the smallest face around the whole hole (a ring of touching holes may enclose an
-        # island, a face of its own inside the hole's outline)
+        # island, a face of its own inside the hole's outline; a closed inner curve is the
+        # outline of a face and of a hole: not its own)
         hole = shapely.Polygon(g.xy[h])
-        around = [k for k, sp in enumerate(shell_polys) if shapely.covers(sp, hole)]
+        around = [k for k, sp in enumerate(shell_polys) if shapely.covers(sp, hole)
+                  and set(shells[k]) != set(h)]
         out[min(around, key=lambda k: shell_polys[k].area)][1].append(g.xy[h])
     polys = [shapely.Polygon(e, h) for e, h in out]
     area = sum(_signed_area(r) for r in rings)

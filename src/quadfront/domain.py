@@ -33,6 +33,7 @@ from shapely.geometry.base import BaseGeometry
 from quadfront._shared_curves import node_across_regions, snap_across_regions
 from quadfront._touching import check_touches, node_touches, repeated_mask
 from quadfront._sources import Raw, parse
+from quadfront.embed import resolve
 from quadfront.errors import DomainError
 from quadfront.geometry import polygon_area
 
@@ -124,11 +125,13 @@ class Domain:
     `frame` is set on a domain made by `normalized()`: the `(center, scale)` that maps it
     back to the domain it was made from (see `denormalize`). `units` is the length unit a
     drawing declares (DXF ``$INSUNITS``, e.g. "millimeters"; "px" for SVG), else None.
+    `constraints`: the embedded points and curves the mesh conforms to (`quadfront.embed`).
     """
 
     regions: tuple[Region, ...]
     frame: tuple[np.ndarray, float] | None = field(default=None, repr=False)
     units: str | None = field(default=None, repr=False)
+    constraints: tuple = field(default=(), repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "regions", tuple(self.regions))
@@ -173,7 +176,8 @@ class Domain:
         regions = tuple(
             Region(fwd(r.exterior), tuple(fwd(h) for h in r.holes)) for r in self.regions
         )
-        return Domain(regions, frame=(center.copy(), scale)), center, scale
+        embedded = tuple(c.moved(fwd(c.xy)) for c in self.constraints)
+        return Domain(regions, frame=(center.copy(), scale), constraints=embedded), center, scale
 
     def denormalize(
         self, points: Any, center: Any | None = None, scale: float | None = None
@@ -257,7 +261,10 @@ def load(src: DomainLike) -> Domain:
     raw = parse(src)
     dom = _build(raw)
     units = getattr(raw, "units", None)  # a drawing's declared units (quadfront.drawings)
-    return dom if units is None else Domain(dom.regions, units=units)
+    # point and line features: embedded constraints, checked to lie in their regions
+    embedded = resolve(getattr(raw, "constraints", ()), dom.regions)
+    return dom if units is None and not embedded else Domain(dom.regions, units=units,
+                                                             constraints=embedded)
 
 
 # --------------------------------------------------------------------------- cleaning

@@ -157,6 +157,13 @@ def corner_angle(q, k):
     return angle_from(ax, ay, bx, by)
 
 
+def coordinate_keys(xy) -> np.ndarray:
+    """One complex number per point of ``xy`` (n, 2): equal exactly when the coordinates are
+    bitwise equal (-0.0 counts as 0.0)."""
+    a = np.ascontiguousarray(np.asarray(xy, dtype=np.float64).reshape(-1, 2) + 0.0)
+    return a.view(np.complex128).reshape(-1)
+
+
 def polygon_area(xy: np.ndarray, centred: bool = False) -> float:
     """Signed area of a polygon given as an open ring ``(n, 2)`` (positive when counter-clockwise).
 

@@ -140,11 +140,17 @@ def write(
     region: np.ndarray | None = None,
     boundary_edges: np.ndarray | None = None,
     boundary_tag: np.ndarray | None = None,
+    node_sets: dict[str, np.ndarray] | None = None,
+    lines: tuple[np.ndarray, np.ndarray, list[str]] | None = None,
 ) -> Path:
     """Write a quad mesh to ``path`` in the format its extension names; return the path.
 
     ``boundary_edges`` (k, 2) and ``boundary_tag`` (k,) of str become Abaqus node sets
-    (``NS_<TAG>`` per tag, ``NS_BOUNDARY`` for all); other formats store only ``region``.
+    (``NS_<TAG>`` per tag, ``NS_BOUNDARY`` for all), and so do ``node_sets`` (name -> vertex
+    ids: ``NS_<NAME>``, the embedded constraints); other formats store only ``region``, and
+    ``lines`` = (edges (k, 2), tag (k,)): the embedded curves' edges as line cells with cell
+    data ``constraint`` (the tag; -1 on the quads) where the format holds mixed cells (.vtu,
+    .vtk; .msh as physical line groups 1, 2, ... named after ``node_sets``' order).
     """
     path = Path(path)
     ext = check_extension(path)
@@ -153,12 +159,17 @@ def write(
         edges, tags = _checked_boundary(boundary_edges, boundary_tag, quads, len(points))
         with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as fh:
             fh.writelines(_abaqus_lines(points, quads, region, edges, tags))
+            for name, ids in (node_sets or {}).items():
+                fh.write(f"*Nset, nset=NS_{name}\n")
+                fh.writelines(_id_lines(np.asarray(ids, np.int64) + 1))
         return path
 
     fmt = _FORMATS[ext]
     coords = _with_z(points) if fmt.dim == 3 else points
     cells = quads.astype(np.int32) if len(points) < 2**31 else quads  # PLY has no int64
     mesh = meshio.Mesh(coords, [("quad", cells)], cell_data=_cell_data(fmt, region, len(quads)))
+    if lines is not None and ext in (".vtu", ".vtk", ".msh"):
+        _add_lines(mesh, *lines)
     with atomic_path(path) as tmp:
         try:
             meshio.write(tmp, mesh, file_format=fmt.file_format, **fmt.kwargs)
@@ -184,6 +195,32 @@ def _cell_data(
         if region is not None:
             cell_data["region"] = [region.astype(np.float64)]  # ElementData is float
     return cell_data
+
+
+def _add_lines(mesh: meshio.Mesh, edges: np.ndarray, tag: np.ndarray, names: list[str]) -> None:
+    """Append the constraint edges as a line block; every cell-data array gets its values.
+
+    Gmsh: physical line groups 1, 2, ... per name; meshio cannot read ElementData back from a
+    file of two cell blocks, so the regions travel only as physical surfaces ``region_<r>``
+    (tag r + 1, which `read` takes back)."""
+    edges = np.asarray(edges, np.int64).reshape(-1, 2)
+    tag = np.asarray(tag, np.int64)
+    unique = list(dict.fromkeys(names))
+    group = np.array([unique.index(n) + 1 for n in names], np.int64)
+    mesh.cells.append(meshio.CellBlock("line", edges.astype(mesh.cells[0].data.dtype)))
+    gmsh = "gmsh:physical" in mesh.cell_data
+    if gmsh:
+        mesh.cell_data.pop("region", None)
+        regions = np.unique(mesh.cell_data["gmsh:physical"][0]) - 1
+        mesh.field_data = {**{f"region_{r}": np.array([r + 1, 2]) for r in regions.tolist()},
+                           **{n: np.array([k + 1, 1]) for k, n in enumerate(unique)}}
+    for key, arrays in mesh.cell_data.items():
+        fill = group[tag] if key.startswith("gmsh:") else np.full(len(edges), -1)
+        arrays.append(fill.astype(arrays[0].dtype))
+    mesh.cell_data["constraint"] = [np.full(len(mesh.cells[0].data), -1, np.int32),
+                                    tag.astype(np.int32)]
+    if gmsh:
+        mesh.cell_data.pop("constraint")
 
 
 def read(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -310,7 +347,10 @@ def _meshio_read(path: Path) -> meshio.Mesh:
 
 def _meshio_region(mesh: meshio.Mesh, blocks: list[int]) -> np.ndarray | None:
     """The region ids of the quad blocks from the first cell-data name that carries them."""
-    for key, offset in _REGION_KEYS:
+    keys = _REGION_KEYS
+    if any(name.startswith("region_") for name in mesh.field_data):  # written by _add_lines
+        keys = (*keys, ("gmsh:physical", 1))
+    for key, offset in keys:
         data = mesh.cell_data.get(key)
         if data is None:
             continue

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from . import domain as _domain
+from . import embed as _embed
 from . import quality as _quality
 from .errors import MeshingError, OptionError, SizeError
 from .fidelity import Tolerance, input_segments, project
@@ -56,6 +57,19 @@ class Mesh:
     info: dict = field(default_factory=dict)
     domain: Any = None
     seeds: Seeds | None = None
+    constraints: tuple = ()
+    """The embedded points and curves the mesh conforms to (``quadfront.embed.Constraint``)."""
+    constraint_edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    """(k, 2) the mesh edges along the embedded curves."""
+    constraint_tag: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    """(k,) the index in ``constraints`` of each constraint edge."""
+
+    def constraint_nodes(self) -> dict[str, np.ndarray]:
+        """Mesh vertex ids on each embedded constraint, by its name (upper case, as the node
+        sets ``NS_<NAME>`` of an Abaqus file)."""
+        reserved = {"BOUNDARY", *(str(t).upper() for t in np.unique(self.boundary_tag))}
+        return _embed.node_sets(self.constraints, self.constraint_edges, self.constraint_tag,
+                                self.points, reserved)
 
     def quality(self) -> dict:
         """The quality report of DESIGN.md (plus time_s when meshed here)."""
@@ -77,7 +91,8 @@ class Mesh:
         target = self.domain if self.domain is not None else seeded_domain(self.seeds)
         floor = self.info.get("size", 0.0) / MIN_SIZE_DIVISOR
         return check(self.points, self.quads, target, corners=corners,
-                     boundary_tolerance=self.info.get("boundary_tolerance"), min_size=floor)
+                     boundary_tolerance=self.info.get("boundary_tolerance"), min_size=floor,
+                     constraints=self.constraints)
 
     def to_meshio(self):
         from .io import to_meshio
@@ -88,7 +103,10 @@ class Mesh:
         from .io import write
 
         return write(path, self.points, self.quads, region=self.region,
-                     boundary_edges=self.boundary_edges, boundary_tag=self.boundary_tag)
+                     boundary_edges=self.boundary_edges, boundary_tag=self.boundary_tag,
+                     node_sets=self.constraint_nodes() if self.constraints else None,
+                     lines=(self.constraint_edges, self.constraint_tag,
+                            [c.name for c in self.constraints]) if self.constraints else None)
 
     def plot(self, ax=None, **kw):
         from .plot import plot
@@ -130,7 +148,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
          bl_on: str = "holes", weights: Any = None, cleanup: bool = True,
          callback: Callable[[Any, int], None] | None = None,
-         boundary_tolerance: Any = None, keep_vertices: bool = False) -> Mesh:
+         boundary_tolerance: Any = None, keep_vertices: bool = False, embed: Any = None) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -146,7 +164,11 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     ``engine.protocol.Front``, read-only; e.g. progress); the mesh does not depend on it.
     ``boundary_tolerance``: how far the mesh boundary may run from the input boundary
     (``"0.05h"``, the default: 0.05 times the local element size; a number: domain units);
-    ``keep_vertices`` makes every input vertex a mesh vertex.
+    ``keep_vertices`` makes every input vertex a mesh vertex. ``embed``: points and polylines
+    the mesh conforms to besides the domain's own (``quadfront.embed.parse`` reads them:
+    shapely points and lines, GeoJSON geometries or features with a ``region`` property,
+    (x, y) points, (n, 2) polylines); their vertices become mesh vertices and their segments
+    chains of mesh edges (``Mesh.constraint_edges``).
     """
     from .improve import pipeline
 
@@ -154,26 +176,41 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     bound = policy_weights(policy, weights)
     check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
+    embedded = _embed.resolve(dom.constraints + tuple(
+        _embed.parse(embed, len(dom.constraints))), dom.regions)
     t0 = time.perf_counter()
     size = _element_size(size, dom.bounds)
     tolerance = Tolerance.parse(boundary_tolerance)
-    # a region whose boundary passes a point twice is meshed as simple pieces sharing chords
-    pieces, piece_region = split_touching(dom, size)
-    seeds = seed(pieces, size, max_elements=max_elements, boundary_tolerance=tolerance,
-                 keep_vertices=keep_vertices)
-    seeds.boundary_tag = boundary_tags(seeds.boundary_tag, seeds.loops, seeds.points, dom,
-                                       piece_region)
     center, scale = _domain.unit_frame(dom.bounds)
-    fallbacks: dict[str, int] = {}
-    types: dict[str, int] = {}
-    points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, size, bound,
-                                                       fallbacks, types, callback)
     segments = input_segments(dom)
-    if parent_edge:  # split seed edges: their new vertex goes onto the input boundary
-        mids = np.unique([max(e) for e in parent_edge])
-        points[mids] = project(points[mids], segments)
-    pm = pipeline.PipelineMesh(points, quads, region, parent_edge, seeds.points, center, scale,
-                               fallbacks, policy_weights(REPATCH_POLICY))
+    chord_points: set[int] = set()
+    for _attempt in range(2):
+        fallbacks: dict[str, int] = {}
+        types: dict[str, int] = {}
+        # a region whose boundary passes a point twice is meshed as simple pieces sharing
+        # chords; so is one with embedded curves, cut along them (quadfront._cuts)
+        pieces, piece_region, keep, to_pin, chords = _pieces(dom, embedded, size, chord_points)
+        seeds = seed(pieces, size, max_elements=max_elements, boundary_tolerance=tolerance,
+                     keep_vertices=keep_vertices, keep=keep)
+        seeds.boundary_tag = boundary_tags(seeds.boundary_tag, seeds.loops, seeds.points, dom,
+                                           piece_region)
+        points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, size, bound,
+                                                           fallbacks, types, callback)
+        if parent_edge:  # split seed edges: their new vertex goes onto the input boundary
+            mids = np.unique([max(e) for e in parent_edge])
+            points[mids] = project(points[mids], segments)
+        n_fixed = len(seeds.points)
+        if to_pin:  # embedded points inside a region: a vertex moved onto each, then held
+            from ._pinning import pin
+
+            points, quads, parent_edge, n_fixed, failed = pin(
+                points, quads, piece_region[region], n_fixed, to_pin, parent_edge)
+            if failed and not chord_points:
+                chord_points = set(failed)  # cut a chord through each of them instead
+                continue
+        break
+    pm = pipeline.PipelineMesh(points, quads, region, parent_edge, points[:n_fixed].copy(),
+                               center, scale, fallbacks, policy_weights(REPATCH_POLICY))
     pm.compact()
     if smooth and len(pm.quads):
         pipeline.run(pm, cleanup=cleanup)
@@ -185,13 +222,18 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             points, quads, region, bedges, btags, boundary_layers,
             bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on,
             on_boundary=lambda xy: project(xy, segments))
+    cedges, ctag = _embed.edges(points, quads, embedded)
     info = _info(policy, size, time.perf_counter() - t0, fallbacks, types, pm)
     info["boundary_tolerance"] = str(tolerance)
     info["boundary_distance"] = boundary_distance(points, quads, dom)
+    if embedded:
+        info.update(constraints=len(embedded), constraint_edges=len(cedges), chords=chords[0],
+                    points_on_chords=chords[1])
     if layer_info is not None:
         info.update(layer_info)
     m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
-             boundary_tag=btags, info=info, domain=dom, seeds=seeds)
+             boundary_tag=btags, info=info, domain=dom, seeds=seeds, constraints=embedded,
+             constraint_edges=cedges, constraint_tag=ctag)
     if validate:
         reasons = m.validate()
         if reasons and policy != "rules":
@@ -202,12 +244,24 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
                      max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
                      bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
                      cleanup=cleanup, boundary_tolerance=tolerance,
-                     keep_vertices=keep_vertices)
+                     keep_vertices=keep_vertices, embed=embedded[len(dom.constraints):])
             _refused(m, policy, reasons)
         elif reasons:
             raise MeshingError("engine produced an invalid mesh (please report): "
                                + "; ".join(reasons[:3]))
     return m
+
+
+def _pieces(dom, embedded, size, chord_points):
+    """(pieces, their regions, seed coordinates to keep, points to pin, chords made): the
+    regions cut where they touch themselves and along the embedded curves."""
+    if not embedded:
+        pieces, owner = split_touching(dom, size)
+        return pieces, owner, (), [], (0, 0)
+    from ._cuts import cut
+
+    c = cut(dom, embedded, size, chord_points)
+    return c.pieces, c.owner, c.keep, c.points, (c.chords, c.on_chords)
 
 
 def _element_size(size, bounds) -> float:

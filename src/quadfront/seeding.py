@@ -42,7 +42,7 @@ from quadfront.errors import DomainError, SizeError
 from quadfront.fidelity import (DEFAULT_TOLERANCE, PIN_ROUNDS, Tolerance, project,
                                  zigzag_vertices)
 from quadfront.placement import Seeds, coarse_vertices, off_tolerance, place
-from quadfront.geometry import polygon_area
+from quadfront.geometry import coordinate_keys, polygon_area
 
 CORNER_TURN = math.pi / 6
 """An input vertex turning the boundary by more than this (30 degrees) is kept as a seed."""
@@ -94,16 +94,16 @@ _ROUNDING_PASSES = 8
 
 
 def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
-         boundary_tolerance: object = None, keep_vertices: bool = False) -> Seeds:
+         boundary_tolerance: object = None, keep_vertices: bool = False, keep=()) -> Seeds:
     """Seed the boundary of ``domain`` with approximate size ``size`` (paper §3.1, eq. 1).
 
     ``size`` is ``s_a`` in domain units. Every seed edge stays within ``boundary_tolerance``
     (``fidelity.Tolerance``; default 0.05 times the local element size: the edge's length,
     clipped to [s_a / MIN_SIZE_DIVISOR, s_a]) of the input boundary it cuts across: the
     input vertex farthest from an edge beyond it becomes a corner, round after round.
-    ``keep_vertices`` makes every input vertex a seed (``fidelity.pin_steps``, inside the
-    chains, whose counts stay even). A tolerance of the user's own first lets the zigzags of a
-    noisy trace go (``fidelity.zigzag_vertices``).
+    ``keep_vertices`` makes every input vertex a seed, ``keep`` (k, 2) those at its coordinates
+    (``fidelity.pin_steps``: inside the chains, whose counts stay even). A tolerance of the
+    user's own first lets the zigzags of a noisy trace go (``fidelity.zigzag_vertices``).
 
     Raises SizeError for a size that is not a positive finite number or that would give more
     than ``max_elements`` quads, DomainError for rings that cannot be seeded (too few points,
@@ -130,7 +130,7 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
         for _ in range(PIN_ROUNDS):
             b = _Boundary(rings, corner_turn, zigzag if corner_turn else None, kept)
             if pins is None:
-                pins = np.full(len(b.xy), keep_vertices)
+                pins = np.isin(coordinate_keys(b.xy), coordinate_keys(keep)) | keep_vertices
             b.size_function(s_a, tolerance)
             b.chains()
             b.cap_short_chains()

@@ -44,6 +44,7 @@ def check(
     area_rtol: float = AREA_RTOL,
     boundary_tolerance: Any = None,
     min_size: float = 0.0,
+    constraints: Any = None,
 ) -> list[str]:
     """Why the mesh breaks the invariants, one human line per problem; empty when valid.
 
@@ -63,7 +64,8 @@ def check(
     0.05 times the local element size, the longest mesh boundary edge at the place but at least
     ``min_size``; a number: domain units), measured on both boundaries densified; the area then agrees within
     ``area_rtol`` plus the band that distance allows along the boundary. `boundary_distance`
-    gives the distance itself.
+    gives the distance itself. Embedded ``constraints`` (default: the Domain's own) conform:
+    each point a mesh vertex, each segment a chain of mesh edges (``quadfront.embed.reasons``).
     """
     tol = DEFAULT_TOL if tol is None else float(tol)
     pts, qs, reasons = _structure(points, quads)
@@ -106,6 +108,11 @@ def check(
     if corners is not None:
         reasons += _corners_kept(np.asarray(corners, dtype=np.float64).reshape(-1, 2),
                                  frame, p, used, what)
+    constraints = getattr(domain, "constraints", ()) if constraints is None else constraints
+    if len(constraints):
+        from .embed import reasons as not_conforming
+
+        reasons += not_conforming(pts, qs, constraints)
     return reasons
 
 

@@ -508,6 +508,12 @@ def _parser() -> argparse.ArgumentParser:
     fuzz.add_arguments(fz)
     fz.set_defaults(func=fuzz.command)
 
+    from quadfront.bench import embed
+
+    em = sub.add_parser("embed", help="embedded cracks, interfaces and points on seeded cases")
+    embed.add_arguments(em)
+    em.set_defaults(func=embed.command)
+
     la = sub.add_parser("layers", help="boundary layers on held-out domains with holes")
     la.add_argument("--layers", type=int, nargs="+", default=[1, 3, 6, 10])
     la.add_argument("--t-ratio", type=float, default=40.0, help="T = size / this (default 40)")

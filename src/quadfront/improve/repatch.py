@@ -266,6 +266,8 @@ def _repatch(points, quads, patch, fixed, n, policy, relaxed=False):
     loop = loops[0]
     if len(set(loop.tolist())) != len(loop):
         return None
+    if fixed[np.setdiff1d(quads[patch].ravel(), loop)].any():
+        return None   # a fixed vertex inside the patch (a pinned embedded point) stays
     best = None
     if len(loop) == 6:
         hx = hexagon_split(points, loop)
