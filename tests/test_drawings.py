@@ -489,8 +489,11 @@ def test_svg_unread_elements_are_named_in_one_warning(tmp_path: Path) -> None:
         dom = quadfront.load(write(tmp_path, svg(body)))
     assert len(record) == 1
     message = str(record[0].message)
-    assert "2 <text>" in message and "1 open <polyline>" in message and "1 <line>" in message
+    # the open polyline lies outside the square; the line inside it is an embedded constraint
+    assert "2 <text>" in message and "1 open lines outside every region" in message
+    assert "<line>" not in message
     assert dom.area == pytest.approx(100.0)
+    assert [c.kind for c in dom.constraints] == ["curve"]
 
 
 def test_svg_errors_are_one_line(tmp_path: Path) -> None:

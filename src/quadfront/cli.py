@@ -262,6 +262,9 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
                      f"{rep['aspect_worst']:.3g}")
             for w in rep.get("layer_warning_text", [])[:3]:
                 print(f"warning: {w}", file=sys.stderr)
+        if rep.get("constraints"):
+            line += (f"; {rep['constraints']} embedded constraints on {rep['constraint_edges']} "
+                     f"edges ({rep['chords']} chords)")
         if getattr(m.domain, "units", None):
             line += f"; drawing units {m.domain.units}"
         if written:

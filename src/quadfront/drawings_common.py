@@ -33,9 +33,12 @@ class DrawingWarning(UserWarning):
 
 
 class Drawing(list):
-    """The regions of a drawing as ``[(label, [exterior, hole, ...]), ...]``, with its units."""
+    """The regions of a drawing as ``[(label, [exterior, hole, ...]), ...]``, with its units
+    and its open lines and points inside the regions: embedded constraints
+    (``quadfront.embed.Constraint``)."""
 
     units: str | None = None
+    constraints: tuple = ()
 
 
 def require(module: str, ext: str) -> Any:
@@ -264,7 +267,8 @@ def _overlay(op: Any, a: BaseGeometry, b: BaseGeometry, area_tol: float) -> Base
         return op(a, b, grid_size=area_tol ** 0.5)
 
 
-def to_drawing(regions: list[tuple[str, Polygon]], units: str | None, where: str) -> Drawing:
+def to_drawing(regions: list[tuple[str, Polygon]], units: str | None, where: str,
+               constraints: tuple = ()) -> Drawing:
     """The `Drawing` of ``(origin, polygon)`` regions, labelled as `quadfront._sources` does."""
     if not regions:
         raise DomainError(f"{where} holds no closed shape to mesh")
@@ -274,7 +278,28 @@ def to_drawing(regions: list[tuple[str, Polygon]], units: str | None, where: str
         rings += [shapely.get_coordinates(h) for h in poly.interiors]
         out.append((f"region {i} ({origin})", rings))
     out.units = units
+    out.constraints = tuple(constraints)
     return out
+
+
+def embedded(lines: list[tuple[str, np.ndarray]], regions: list[tuple[str, Polygon]],
+             tol: float) -> tuple[list, int]:
+    """``(constraints, outside)``: the open ``(label, (n, 2) points)`` lines (one point: a
+    point) lying in the regions (within ``tol``) as embedded constraints named by their label,
+    and how many lie outside every region (not read)."""
+    from quadfront.embed import make
+
+    if not lines or not regions:
+        return [], len(lines)
+    area = shapely.buffer(shapely.union_all([poly for _, poly in regions]), tol)
+    out, outside = [], 0
+    for label, xy in lines:
+        geom = shapely.points(xy[0]) if len(xy) == 1 else shapely.linestrings(xy)
+        if shapely.covers(area, geom):
+            out.append(make(xy, label, None, label))
+        else:
+            outside += 1
+    return out, outside
 
 
 def warn_skipped(where: str, skipped: Counter, extra: list[str] | None = None) -> None:

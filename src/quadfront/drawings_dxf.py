@@ -11,9 +11,11 @@ loops inside it its holes, an island inside a hole a new region). Layers nest th
 where filled faces of two layers overlap, the common area is a hole (so holes may be drawn
 on a layer of their own; a face drawn again on another layer counts once). Faces of different layers that meet along a curve, or one of which
 fills a hole of the other, are conformal regions: a curve drawn on two layers is flattened
-once, so both sides carry the same vertices. ``$INSUNITS`` is reported as the drawing's units. Entities
-not read (TEXT, HATCH, DIMENSION, tilted arcs, curve ends that close no loop, ...) are
-named in one `quadfront.drawings.DrawingWarning`.
+once, so both sides carry the same vertices. ``$INSUNITS`` is reported as the drawing's units.
+Open curves (chains with a free end, or joining two loops without closing a face) lying in
+a region are embedded constraints (``quadfront.embed``: a crack, a line of nodes), named by
+their layer. Entities not read (TEXT, HATCH, DIMENSION, POINT, tilted arcs, open curves
+outside every region, ...) are named in one `quadfront.drawings.DrawingWarning`.
 """
 from __future__ import annotations
 
@@ -73,7 +75,7 @@ def read_dxf(path: Path, tolerance: float | None = None) -> dr.Drawing:
         raise DomainError(f"{path} holds no curve to mesh (LINE, ARC, CIRCLE, ELLIPSE, SPLINE, "
                           "LWPOLYLINE or POLYLINE in the model space)")
     try:
-        regions, open_ends, n_short = _regions(pieces, tolerance, str(path))
+        regions, open_ends, n_short, embedded = _regions(pieces, tolerance, str(path))
     except shapely.errors.GEOSException as exc:
         raise DomainError(f"cannot make regions of the curves in {path}: {exc}") from None
     if n_short:
@@ -84,7 +86,7 @@ def read_dxf(path: Path, tolerance: float | None = None) -> dr.Drawing:
         extra.append(f"{len(open_ends)} open curve ends that close no loop (first near {where}"
                      f" on layer {open_ends[0][0]!r})")
     dr.warn_skipped(str(path), skipped, extra)
-    return dr.to_drawing(regions, units, str(path))
+    return dr.to_drawing(regions, units, str(path), embedded)
 
 
 def _units(doc: Any) -> str:
@@ -406,7 +408,7 @@ def _same_turn(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _regions(pieces: list[_Piece], tolerance: float | None, where: str
-             ) -> tuple[list[tuple[str, Any]], list[tuple[str, np.ndarray]], int]:
+             ) -> tuple[list[tuple[str, Any]], list[tuple[str, np.ndarray]], int, list]:
     lo, hi = _bounds(pieces)
     flat_tol, join_tol = dr.tolerances(lo, hi, tolerance, where)
     ends = np.array([p.p0 for p in pieces] + [p.p1 for p in pieces])
@@ -428,11 +430,36 @@ def _regions(pieces: list[_Piece], tolerance: float | None, where: str
     open_ends: list[tuple[str, np.ndarray]] = []
     items = []
     area_tol = dr.SLIVER_RTOL * float(np.prod(hi - lo) or np.hypot(*(hi - lo)) ** 2)
+    lines = []
     for layer, group in by_layer.items():
         degree = Counter([p.n0 for p in group] + [p.n1 for p in group])
-        open_ends += [(layer, nodes[v]) for v, d in degree.items() if d == 1]
+        ends = [(layer, nodes[v]) for v, d in degree.items() if d == 1]
         polys = dr.faces([p.points for p in group])
         depth = dr.nesting_depth(polys)
         items += [(f"layer {layer}", f, layer) for f, d in zip(polys, depth.tolist())
                   if d % 2 == 0 and f.area > area_tol]
-    return dr.even_odd_layers(items, area_tol), open_ends, n_short
+        chains = _open_chains([p.points for p in group])
+        lines += [(layer, xy) for xy in chains]
+        open_ends += [(layer, xy, chains) for layer, xy in ends]
+    regions = dr.even_odd_layers(items, area_tol)
+    embedded, _ = dr.embedded(lines, regions, join_tol)
+    # an open end that is the end of an embedded curve is read
+    read = {tuple(c.xy[k]) for c in embedded for k in (0, -1)}
+    open_ends = [(layer, xy) for layer, xy, _ in open_ends if tuple(xy) not in read]
+    return regions, open_ends, n_short, embedded
+
+
+def _open_chains(lines: list[np.ndarray]) -> list[np.ndarray]:
+    """The noded linework of ``lines`` that bounds no face (dangling chains, and cuts between
+    loops), merged into polylines."""
+    geoms = [shapely.linestrings(a) for a in lines if len(a) >= 2]
+    if not geoms:
+        return []
+    noded = shapely.get_parts(shapely.unary_union(geoms))
+    _, cuts, dangles, _ = shapely.polygonize_full(noded)
+    loose = shapely.union_all([cuts, dangles])
+    if shapely.is_empty(loose):
+        return []
+    merged = shapely.line_merge(loose)
+    return [shapely.get_coordinates(g) for g in shapely.get_parts(merged)
+            if shapely.get_num_coordinates(g) >= 2]

@@ -14,9 +14,10 @@ subpath toggles). Shapes with ``fill="none"`` are outlines: together they nest l
 of a DXF drawing (even depth filled, odd depth a hole). Shapes painted later lie on top:
 where they overlap earlier ones they keep the common area and the earlier ones take it as a
 hole, so overlapping shapes become conformal regions; a white shape drawn over others cuts
-them (the page shows through) and is no region itself. Stroke widths are ignored. Elements
-not read (<text>, <image>, <line>, open polylines, open outline subpaths, ...) are named in
-one `quadfront.drawings.DrawingWarning`.
+them (the page shows through) and is no region itself. Stroke widths are ignored. Open
+lines (<line>, open <polyline>, open subpaths of outlines) lying in a region are embedded
+constraints (``quadfront.embed``), named by their id. Elements not read (<text>, <image>,
+open lines outside every region, ...) are named in one `quadfront.drawings.DrawingWarning`.
 """
 from __future__ import annotations
 
@@ -53,7 +54,8 @@ def read_svg(path: Path, tolerance: float | None = None) -> dr.Drawing:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise DomainError(f"malformed SVG in {path}: {first}") from None
     skipped: Counter = Counter()
-    shapes = _shapes(svg, svgelements, skipped)
+    opens: list = []
+    shapes = _shapes(svg, svgelements, skipped, opens)
     if not shapes:
         dr.warn_skipped(str(path), skipped)
         raise DomainError(f"{path} holds no shape to mesh (path, rect, circle, ellipse, "
@@ -67,22 +69,34 @@ def read_svg(path: Path, tolerance: float | None = None) -> dr.Drawing:
 
     area_tol = dr.SLIVER_RTOL * float(np.prod(hi - lo) or np.hypot(*(hi - lo)) ** 2)
     try:
-        regions = _regions(svgelements, shapes, flat_tol, height, area_tol, skipped)
+        lines: list = []
+        regions = _regions(svgelements, shapes, flat_tol, height, area_tol, skipped, lines)
     except shapely.errors.GEOSException as exc:
         raise DomainError(f"cannot make regions of the shapes in {path}: {exc}") from None
+    for label, e in opens:   # <line> and open <polyline>: straight segments
+        xy = np.array([_xy(p) for p in e.points]) if hasattr(e, "points") else np.array(
+            [[float(e.x1), float(e.y1)], [float(e.x2), float(e.y2)]])
+        m = e.transform
+        xy = xy @ np.array([[m.a, m.b], [m.c, m.d]]) + np.array([m.e, m.f])
+        lines.append((label, np.column_stack([xy[:, 0], height - xy[:, 1]])))
+    embedded, outside = dr.embedded(lines, regions, flat_tol)
+    if outside:
+        skipped["open lines outside every region"] += outside
     dr.warn_skipped(str(path), skipped)
-    return dr.to_drawing(regions, "px", str(path))
+    return dr.to_drawing(regions, "px", str(path), embedded)
 
 
 def _regions(se: Any, shapes: list[tuple[str, Any, bool]], flat_tol: float, height: float,
-             area_tol: float, skipped: Counter) -> list[tuple[str, Any]]:
-    """The conformal regions of the shapes, in painting order (see the module doc)."""
-    items, outlines, open_outlines = [], [], 0
+             area_tol: float, skipped: Counter, lines: list) -> list[tuple[str, Any]]:
+    """The conformal regions of the shapes, in painting order (see the module doc); the open
+    subpaths of outlines go into ``lines`` as (label, points)."""
+    items, outlines = [], []
     for label, shape, filled in shapes:
-        loops, n_open = _loops(se, shape, flat_tol, height, close_open=filled)
+        opens: list = []
+        loops, _ = _loops(se, shape, flat_tol, height, close_open=filled, opens=opens)
         if not filled:
             outlines += loops
-            open_outlines += n_open
+            lines += [(_name(label), xy) for xy in opens]
             continue
         rule = str(shape.values.get("fill-rule", "nonzero")).strip().lower()
         faces = dr.filled_area(loops, "evenodd" if rule == "evenodd" else "nonzero")
@@ -93,13 +107,12 @@ def _regions(se: Any, shapes: list[tuple[str, Any, bool]], flat_tol: float, heig
         depth = dr.nesting_depth(polys)
         items = [("outlines", f, False) for f, d in zip(polys, depth.tolist())
                  if d % 2 == 0 and f.area > area_tol] + items
-    if open_outlines:
-        skipped["open outline subpaths"] += open_outlines
     return dr.resolve_overlaps(_erasers(items)[::-1], area_tol)[::-1]
 
 
-def _shapes(svg: Any, se: Any, skipped: Counter) -> list[tuple[str, Any, bool]]:
-    """(label, shape, filled) of the shapes read, in painting order; the rest counted."""
+def _shapes(svg: Any, se: Any, skipped: Counter, opens: list) -> list[tuple[str, Any, bool]]:
+    """(label, shape, filled) of the shapes read, in painting order; the rest counted, but
+    <line> and open <polyline> elements go into ``opens`` as (name, element)."""
     out = []
     counts: Counter = Counter()
     for e in svg.elements():
@@ -111,13 +124,18 @@ def _shapes(svg: Any, se: Any, skipped: Counter) -> list[tuple[str, Any, bool]]:
             if not tag.startswith("{") and tag.lower() not in _SILENT_TAGS:
                 skipped[f"<{tag}>"] += 1   # (editors' own namespaced tags are not drawings)
             continue
-        if not isinstance(e, se.Shape) or isinstance(e, se.SimpleLine):
+        if isinstance(e, se.SimpleLine) and _visible(e):
+            opens.append((_name(f"<line> {getattr(e, 'id', None) or len(opens)}"), e))
+            continue
+        if not isinstance(e, se.Shape):
             skipped[f"<{_tag(e)}>"] += 1
             continue
         if isinstance(e, se.Polyline) and not isinstance(e, se.Polygon):
             pts = list(e.points)
             if len(pts) < 3 or pts[0] != pts[-1]:
-                skipped["open <polyline>"] += 1
+                if _visible(e) and len(pts) >= 2:
+                    opens.append((_name(f"<polyline> {getattr(e, 'id', None) or len(opens)}"),
+                                  e))
                 continue
         if str(e.values.get("visibility", "visible")) == "hidden" or \
                 str(e.values.get("display", "inline")) == "none":
@@ -130,6 +148,17 @@ def _shapes(svg: Any, se: Any, skipped: Counter) -> list[tuple[str, Any, bool]]:
             float(e.values.get("fill-opacity", 1.0) or 0.0) > 0.0
         out.append((label, e, filled))
     return out
+
+
+def _visible(e: Any) -> bool:
+    return str(e.values.get("visibility", "visible")) != "hidden" and \
+        str(e.values.get("display", "inline")) != "none"
+
+
+def _name(label: str) -> str:
+    """A constraint's name from an element's label: its id, else the tag and a number."""
+    tag, _, rest = label.partition(" ")
+    return rest if rest and not rest.isdigit() else f"{tag.strip('<>')}_{rest or 0}"
 
 
 def _tag(e: Any) -> str:
@@ -149,10 +178,12 @@ def _height(svg: Any, hi: np.ndarray) -> float:
     return h if h is not None and math.isfinite(h) and h > 0 else float(hi[1])
 
 
-def _loops(se: Any, shape: Any, tol: float, height: float, close_open: bool
-           ) -> tuple[list[np.ndarray], int]:
-    """The shape's subpaths as open (n, 2) rings (y flipped), and the count of open ones."""
+def _loops(se: Any, shape: Any, tol: float, height: float, close_open: bool,
+           opens: list | None = None) -> tuple[list[np.ndarray], int]:
+    """The shape's subpaths as open (n, 2) rings (y flipped), and the count of open ones (their
+    points, y flipped, go into ``opens``)."""
     loops: list[np.ndarray] = []
+    open_paths: list[np.ndarray] = []
     n_open = 0
     current: list[np.ndarray] = []
     closed = False
@@ -168,8 +199,10 @@ def _loops(se: Any, shape: Any, tol: float, height: float, close_open: bool
                     loops.append(ring)
             else:
                 n_open += 1
+                open_paths.append(np.array(current))
         elif current and not closed and len(current) == 2:
             n_open += 1
+            open_paths.append(np.array(current))
 
     m = shape.transform
     lin = np.array([[m.a, m.c], [m.b, m.d]], dtype=np.float64)
@@ -196,6 +229,8 @@ def _loops(se: Any, shape: Any, tol: float, height: float, close_open: bool
         else:
             current += _segment_points(se, seg, g, tol)
     finish()
+    if opens is not None:
+        opens += [np.column_stack([r[:, 0], height - r[:, 1]]) for r in open_paths]
     return [np.column_stack([r[:, 0], height - r[:, 1]]) for r in loops], n_open
 
 
