@@ -264,7 +264,8 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
                 print(f"warning: {w}", file=sys.stderr)
         if rep.get("constraints"):
             line += (f"; {rep['constraints']} embedded constraints on {rep['constraint_edges']} "
-                     f"edges ({rep['chords']} chords)")
+                     f"edges, quads on them: scaled Jacobian worst "
+                     f"{rep['constraint_sj_worst']:.2f} mean {rep['constraint_sj_mean']:.2f}")
         if getattr(m.domain, "units", None):
             line += f"; drawing units {m.domain.units}"
         if written:

@@ -15,7 +15,6 @@ onto them and held). `edges` recovers a constraint's mesh edges from the geometr
 """
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -221,7 +220,7 @@ def resolve(constraints: Sequence[Constraint], regions: Sequence[Any]) -> tuple[
         outside = shapely.difference(geom, shapely.buffer(target, tol))
         if shapely.is_empty(outside):
             continue
-        where = _fmt(shapely.get_coordinates(outside)[0])
+        where = _fmt(shapely.get_coordinates(shapely.difference(geom, target))[0])
         what = f"region {c.region}" if c.region is not None else "the domain"
         raise DomainError(f"{label} leaves {what} near {where}")
     return tuple(constraints)
@@ -361,14 +360,18 @@ def node_sets(constraints: Sequence[Constraint], edge_list: np.ndarray, tag: np.
             for name, parts in by_name.items()}
 
 
-def total_length(constraints: Sequence[Constraint]) -> float:
-    """Sum of the constraints' segment lengths."""
-    return float(sum(np.hypot(*(s[:, 1] - s[:, 0]).T).sum() for s in
-                     (c.segments() for c in constraints)))
+def quality_near(points: np.ndarray, quads: np.ndarray, edge_list: np.ndarray,
+                 constraints: Sequence[Constraint]) -> dict:
+    """Worst and mean scaled Jacobian of the quads with a vertex on a constraint."""
+    from quadfront.quality import per_quad_scaled_jacobian
 
-
-def min_spacing(constraints: Sequence[Constraint]) -> float:
-    """The shortest segment of the polylines (inf without any)."""
-    lengths = [np.hypot(*(s[:, 1] - s[:, 0]).T) for s in (c.segments() for c in constraints)]
-    lengths = [x for x in lengths if len(x)]
-    return float(min(x.min() for x in lengths)) if lengths else math.inf
+    on = np.zeros(len(points), bool)
+    on[edge_list.ravel()] = True
+    for c in constraints:
+        if c.kind == "point":
+            on[int(np.argmin(np.hypot(*(points - c.xy[0]).T)))] = True
+    near = on[quads].any(axis=1)
+    if not near.any():
+        return {"constraint_sj_worst": None, "constraint_sj_mean": None}
+    sj = per_quad_scaled_jacobian(points, quads[near])
+    return {"constraint_sj_worst": float(sj.min()), "constraint_sj_mean": float(sj.mean())}

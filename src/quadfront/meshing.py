@@ -228,7 +228,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     info["boundary_distance"] = boundary_distance(points, quads, dom)
     if embedded:
         info.update(constraints=len(embedded), constraint_edges=len(cedges), chords=chords[0],
-                    points_on_chords=chords[1])
+                    points_on_chords=chords[1], **_embed.quality_near(points, quads, cedges,
+                                                                      embedded))
     if layer_info is not None:
         info.update(layer_info)
     m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
