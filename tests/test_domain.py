@@ -769,6 +769,7 @@ EXPECTED = {
     "two_regions": (2, [0, 0]),
     "text": (4, [1, 0, 1, 1]),
     "airfoil_box": (1, [1]),
+    "plate_crack": (1, [1]),
 }
 
 

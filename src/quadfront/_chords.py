@@ -195,6 +195,12 @@ def _pinch_chord(work, r: int, g, cyc: list[int], avoid) -> bool:
     sub_b = cyc[j:] + cyc[:i] + [v]
     ka = {frozenset(e) for e in zip(sub_a[:-1], sub_a[1:])}
     kb = {frozenset(e) for e in zip(sub_b[:-1], sub_b[1:])} - ka
+    # a chord from or to a curve the face holds on both sides (a bridge) leaves it a bridge
+    seen: set = set()
+    bridge = {e for e in (frozenset(p) for p in zip(cyc, cyc[1:] + cyc[:1]))
+              if e in seen or seen.add(e)}
+    if ka - bridge and kb - bridge:
+        ka, kb = ka - bridge, kb - bridge
     ch = _Chooser(work, r, avoid)
     keys = _key(ch.segs.reshape(-1, 2)).reshape(-1, 2)
     gkey = _key(g.xy)
@@ -205,7 +211,7 @@ def _pinch_chord(work, r: int, g, cyc: list[int], avoid) -> bool:
     best = None
     for a, b in zip(sub_a[:-1], sub_a[1:]):
         sa = seg_of.get(frozenset((a, b)))
-        if sa is None:
+        if sa is None or frozenset((a, b)) not in ka:
             continue
         p, q = g.xy[a], g.xy[b]
         e = q - p

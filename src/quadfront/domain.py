@@ -205,7 +205,8 @@ class Domain:
         return polys[0] if len(polys) == 1 else MultiPolygon(polys)
 
     def to_geojson(self) -> dict:
-        """A GeoJSON FeatureCollection, one Polygon feature per region (closed rings)."""
+        """A GeoJSON FeatureCollection, one Polygon feature per region (closed rings), then the
+        embedded constraints."""
 
         def ring(a: np.ndarray) -> list:
             return np.vstack([a, a[:1]]).tolist()
@@ -217,7 +218,7 @@ class Domain:
                 "geometry": {"type": "Polygon", "coordinates": [ring(a) for a in r.rings]},
             }
             for i, r in enumerate(self.regions)
-        ]
+        ] + [c.to_geojson() for c in self.constraints]
         return {"type": "FeatureCollection", "features": features}
 
 

@@ -69,6 +69,16 @@ class Constraint:
             return shapely.points(self.xy[0])
         return shapely.linestrings(np.vstack([self.xy, self.xy[:1]]) if self.closed else self.xy)
 
+    def to_geojson(self) -> dict:
+        """A GeoJSON Point or LineString feature (a closed curve repeats its first point)."""
+        xy = np.vstack([self.xy, self.xy[:1]]) if self.closed else self.xy
+        geom = ({"type": "Point", "coordinates": xy[0].tolist()} if self.kind == "point"
+                else {"type": "LineString", "coordinates": xy.tolist()})
+        props: dict = {"name": self.name}
+        if self.region is not None:
+            props["region"] = self.region
+        return {"type": "Feature", "properties": props, "geometry": geom}
+
     def moved(self, xy: np.ndarray) -> Constraint:
         """The same constraint with the coordinates ``xy`` (e.g. normalised)."""
         return Constraint(xy, self.name, self.region, self.closed)

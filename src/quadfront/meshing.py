@@ -111,11 +111,13 @@ class Mesh:
     def plot(self, ax=None, **kw):
         from .plot import plot
 
+        kw.setdefault("lines", self.constraint_edges)
         return plot(self.points, self.quads, ax=ax, region=self.region, **kw)
 
     def save_png(self, path: str | Path, **kw) -> Path:
         from .plot import save_png
 
+        kw.setdefault("lines", self.constraint_edges)
         return save_png(path, self.points, self.quads, **kw)
 
 

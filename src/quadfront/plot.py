@@ -27,6 +27,7 @@ __all__ = ["extraordinary_points", "plot", "save_png"]
 _COLORS = (None, "quality", "region")
 _EDGE_COLOR = "0.15"
 _EP_COLOR = "red"
+_LINE_COLOR = "#1f5fd0"
 _HIGHLIGHT_COLOR = "magenta"
 
 
@@ -42,6 +43,7 @@ def plot(
     zoom: tuple[float, float, float, float] | None = None,
     boxes: Sequence[tuple[float, float, float, float]] | None = None,
     highlight: Sequence[int] | None = None,
+    lines: np.ndarray | None = None,
 ) -> Axes:
     """Draw the mesh edges and extraordinary points on ``ax`` (default: the current axes).
 
@@ -50,7 +52,8 @@ def plot(
     colour bar) or "region" (faces by ``region`` id). ``zoom`` = (xmin, ymin, xmax, ymax).
     ``boxes``: windows (xmin, ymin, xmax, ymax) outlined in red and numbered 1, 2, ... (the
     places that zoom panels show, see `save_png`). ``highlight``: ids of quads outlined thick
-    in magenta (e.g. the worst one).
+    in magenta (e.g. the worst one). ``lines`` (k, 2): vertex pairs drawn thick in blue (the
+    edges along embedded constraints).
     """
     points, quads = _checked(points, quads)
     if color not in _COLORS:
@@ -103,6 +106,10 @@ def plot(
         ring = points[quads[ids]][:, [0, 1, 2, 3, 0]]  # (k, 5, 2) closed outlines
         path = np.concatenate([ring, np.full((len(ids), 1, 2), np.nan)], axis=1).reshape(-1, 2)
         ax.plot(path[:, 0], path[:, 1], color=_HIGHLIGHT_COLOR, linewidth=2.0, zorder=4)
+    if lines is not None and len(lines):
+        seg = points[np.asarray(lines, dtype=np.int64).reshape(-1, 2)]
+        path = np.concatenate([seg, np.full((len(seg), 1, 2), np.nan)], axis=1).reshape(-1, 2)
+        ax.plot(path[:, 0], path[:, 1], color=_LINE_COLOR, linewidth=4 * lw + 0.6, zorder=2.5)
     for k, window in enumerate(boxes or (), start=1):
         _draw_box(ax, window, str(k) if len(boxes) > 1 else None)
     ax.set_axis_off()

@@ -121,6 +121,24 @@ def airfoil_box(n: int = 60, thickness: float = 0.12) -> Domain:
     return load([box, airfoil])
 
 
+def plate_crack() -> Domain:
+    """The plate [0, 2] x [0, 1] with a hole of radius 0.15 at (1.3, 0.5) (48 segments), an
+    edge crack from (0, 0.5) to a free tip at (0.5, 0.5), a kinked crack with two free tips
+    and a gauge point: embedded constraints (``quadfront.embed``), one feature each."""
+    plate = [(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0)]
+    feats = [{"type": "Feature", "properties": {"name": name}, "geometry": geom} for name, geom in (
+        ("crack", {"type": "LineString", "coordinates": [[0.0, 0.5], [0.5, 0.5]]}),
+        ("kinked", {"type": "LineString",
+                    "coordinates": [[1.55, 0.15], [1.7, 0.3], [1.72, 0.45]]}),
+        ("gauge", {"type": "Point", "coordinates": [1.7, 0.8]}))]
+    domain = shapes_domain(plate, shapes.circle((1.3, 0.5), 0.15, 48))
+    return load({"type": "FeatureCollection", "features": domain["features"] + feats})
+
+
+def shapes_domain(*rings) -> dict:
+    return load(list(rings)).to_geojson()
+
+
 EXAMPLES: dict[str, Callable[[], Domain]] = {
     "square_hole": square_hole,
     "l_shape": l_shape,
@@ -128,6 +146,7 @@ EXAMPLES: dict[str, Callable[[], Domain]] = {
     "two_regions": two_regions,
     "text": text,
     "airfoil_box": airfoil_box,
+    "plate_crack": plate_crack,
 }
 
 
