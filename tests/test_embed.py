@@ -179,6 +179,37 @@ def test_points_are_pinned_exactly_and_held_by_smoothing() -> None:
     assert m.quality()["sj_mean"] >= 0.95
 
 
+EDGE_CASES = {
+    # a crack ending inside another one's segment, and at its vertex
+    "t_junctions": [np.array([(0.2, 0.5), (0.8, 0.5)]), np.array([(0.45, 0.5), (0.5, 0.8)]),
+                    np.array([(0.8, 0.5), (0.9, 0.2)])],
+    # drawn twice, and overlapping along a common stretch
+    "repeated": [np.array([(0.2, 0.5), (0.8, 0.5)]), np.array([(0.2, 0.5), (0.8, 0.5)]),
+                 np.array([(0.1, 0.3), (0.6, 0.3)]), np.array([(0.4, 0.3), (0.9, 0.3)])],
+    # a tip a fiftieth of an element from the boundary: the short chord across it
+    "tip_at_the_boundary": [np.array([(0.3, 0.5), (0.999, 0.5)])],
+    # a constraint along the boundary: its vertices become mesh vertices there
+    "along_the_boundary": [np.array([(0.1, 0.0), (0.63, 0.0)])],
+    # a spiral: chords from its inner tip land on its own turns
+    "spiral": [np.column_stack([0.5 + np.linspace(0.02, 0.4, 80) * np.cos(np.linspace(0, 5 * np.pi,
+                                                                                     80)),
+                                0.5 + np.linspace(0.02, 0.4, 80) * np.sin(np.linspace(0, 5 * np.pi,
+                                                                                     80))])],
+    # nested interfaces and a crack crossing both
+    "nested": [circle((0.5, 0.5), 0.3, 32), circle((0.5, 0.5), 0.15, 24),
+               np.array([(0.1, 0.45), (0.9, 0.55)])],
+    # points closer together than an element: the ones no vertex can take get chords
+    "crowded_points": [shapely.Point(p) for p in
+                       np.random.default_rng(1).uniform(0.05, 0.95, (30, 2))],
+}
+
+
+@pytest.mark.parametrize("name", list(EDGE_CASES))
+def test_edge_cases_conform(name: str) -> None:
+    m = meshed([SQUARE], 0.12 if name == "crowded_points" else 0.05, EDGE_CASES[name])
+    assert m.quality()["sj_worst"] > (0.0 if name == "crowded_points" else 0.2)
+
+
 # --------------------------------------------------------------------------- input forms
 
 

@@ -28,7 +28,9 @@ MAX_TURN = math.radians(120.0)
 _TURN_STEP = math.radians(10.0)
 GRAZE = 1.0
 """A chord passing other geometry closer than this many element sizes costs more (thin
-strips between the chord and what it runs along), inversely to the distance."""
+strips between the chord and what it runs along), as the inverse square of the distance
+(as a chord shorter than an element does: a tip or a point close to a ring gets the short
+chord across, whose small elements grade away, rather than a sliver strip along it)."""
 LENGTH_COST = 0.05
 """A chord's cost grows by this per element size of its length (long chords make long thin
 pieces; on 90 seeded cases of ``bench embed`` 0 to 0.1 and GRAZE 0.5 to 1.5 measured within
@@ -121,12 +123,14 @@ class _Chooser:
     def _cost(self, origin, x, d, landing_segs):
         length = math.hypot(*(x - origin))
         short = 1.0 if length >= self.size else (self.size / max(length, 1e-12)) ** 2
-        land = 1.0 / max(_wedge_sine(d, self.segs, landing_segs), 0.1)
+        land = 1.0 / max(_wedge_sine(d, self.segs, landing_segs), 1e-3) ** 2
+        # from the origin on (geometry near it but not at the landing leaves a sliver there),
+        # short of the landing point (the wedge there is the landing term's)
         trim = min(0.25 * self.size, 0.25 * length)
-        graze = self._graze(origin + trim * d, x - trim * d,
+        graze = self._graze(origin, x - trim * d,
                             set(landing_segs) | set(self._segments_at(origin)))
         near = GRAZE * self.size
-        close = 1.0 if graze >= near else near / max(graze, 1e-3 * self.size)
+        close = 1.0 if graze >= near else (near / max(graze, 1e-4 * self.size)) ** 2
         return short * land * close * (1.0 + LENGTH_COST * length / self.size)
 
     def _graze(self, p, q, landing_segs) -> float:
@@ -185,11 +189,16 @@ def mend_pinches(work, r: int, avoid=()) -> None:
             return
         g = _touching._Graph(rings, inner)
         pinched = [c for c in g.faces.values() if _touching._pinch(c) is not None]
-        if not pinched or not _pinch_chord(work, r, g, pinched[0], avoid):
+        if not pinched:
+            return
+        # a chord off the curves the face holds on both sides, else one landing on them (a
+        # spiral: each such chord moves the pinch along it)
+        if not (_pinch_chord(work, r, g, pinched[0], avoid, True) or
+                _pinch_chord(work, r, g, pinched[0], avoid, False)):
             return
 
 
-def _pinch_chord(work, r: int, g, cyc: list[int], avoid) -> bool:
+def _pinch_chord(work, r: int, g, cyc: list[int], avoid, off_bridges: bool) -> bool:
     i, j, v = _touching._pinch(cyc)
     sub_a = cyc[i:j] + [v]
     sub_b = cyc[j:] + cyc[:i] + [v]
@@ -199,7 +208,9 @@ def _pinch_chord(work, r: int, g, cyc: list[int], avoid) -> bool:
     seen: set = set()
     bridge = {e for e in (frozenset(p) for p in zip(cyc, cyc[1:] + cyc[:1]))
               if e in seen or seen.add(e)}
-    if ka - bridge and kb - bridge:
+    if off_bridges:
+        if not (ka - bridge and kb - bridge):
+            return False
         ka, kb = ka - bridge, kb - bridge
     ch = _Chooser(work, r, avoid)
     keys = _key(ch.segs.reshape(-1, 2)).reshape(-1, 2)

@@ -189,11 +189,14 @@ class _Work:
 
     # ------------------------------------------------------------------ parts per region
     def split_parts(self) -> None:
-        """Curves cut where they touch a ring; each part given the region it lies in."""
+        """Curves cut where they touch a ring and where they run along an earlier curve (a
+        segment drawn twice counts once); each part given the region it lies in. The noded
+        curves' vertices are kept in ``noded`` (all must be seeds, those along rings too)."""
         ring_keys = set(np.concatenate([_key(r) for r in self.rings]).tolist())
         polys = [shapely.Polygon(r.exterior, list(r.holes)) for r in self.regions]
+        self.noded = np.concatenate(self.curves) if self.curves else np.zeros((0, 2))
         parts, regions = [], []
-        for xy, named in zip(self.curves, self.curve_region):
+        for xy, named in zip(*self._without_repeats()):
             on = np.array([k in ring_keys for k in _key(xy).tolist()])
             closed = bool((xy[0] == xy[-1]).all())
             if closed and on.any():
@@ -216,6 +219,28 @@ class _Work:
                 parts.append(piece)
                 regions.append(inside[0])
         self.curves, self.curve_region = parts, regions
+
+    def _without_repeats(self):
+        """The curves cut into runs of segments no earlier curve (or run) has."""
+        seen: set = set()
+        out, named = [], []
+        for xy, r in zip(self.curves, self.curve_region):
+            keys = _key(xy).tolist()
+            run = [0]
+            for j in range(1, len(xy)):
+                e = frozenset((keys[j - 1], keys[j]))
+                if e in seen:
+                    if len(run) > 1:
+                        out.append(xy[run])
+                        named.append(r)
+                    run = [j]
+                    continue
+                seen.add(e)
+                run.append(j)
+            if len(run) > 1:
+                out.append(xy[run])
+                named.append(r)
+        return out, named
 
     def tips(self, r: int) -> list[tuple[np.ndarray, np.ndarray]]:
         """(tip, direction) of the free ends of region r's curves."""
@@ -351,7 +376,7 @@ def cut(domain, constraints, size: float, chord_points=()) -> Cut:
         else:
             pieces.append(region)
             owner.append(r)
-    keep = [c for c in w.curves] + [np.array([p]) for _, p, _ in w.points]
+    keep = [w.noded] + [c for c in w.curves] + [np.array([p]) for _, p, _ in w.points]
     keep += [c[1:-1] for c, _ in w.chords if len(c) > 2]
     keep_xy = np.concatenate(keep) if keep else np.zeros((0, 2))
     to_pin = [(k, p, pr) for k, p, pr in interior_points if k not in w.chord_points]

@@ -20,7 +20,7 @@ from quadfront.topology import boundary_vertex_mask
 
 __all__ = ["CANDIDATES", "pin"]
 
-CANDIDATES = 8
+CANDIDATES = 16
 """Free vertices tried per point, nearest first."""
 
 

@@ -268,7 +268,7 @@ def edges(points: np.ndarray, quads: np.ndarray, constraints: Sequence[Constrain
             out_e.append(e[on])
             out_t.append(np.full(int(on.sum()), k, np.int64))
     e, t = np.vstack(out_e), np.concatenate(out_t)
-    _, first = np.unique(e, axis=0, return_index=True)
+    _, first = np.unique(np.column_stack([e, t]), axis=0, return_index=True)
     first.sort()
     return e[first], t[first]
 

@@ -27,6 +27,7 @@ from .validate import boundary_distance
 POLICIES = Names()
 """The registered policy names (``quadfront.policy.register``), a live view."""
 DEFAULT_POLICY = "rules"
+_PIN_ROUNDS = 6  # meshings at most: each cuts chords through the points no vertex could take
 _WEIGHTS: dict = {}
 
 
@@ -186,7 +187,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     center, scale = _domain.unit_frame(dom.bounds)
     segments = input_segments(dom)
     chord_points: set[int] = set()
-    for _attempt in range(2):
+    for attempt in range(_PIN_ROUNDS):
         fallbacks: dict[str, int] = {}
         types: dict[str, int] = {}
         # a region whose boundary passes a point twice is meshed as simple pieces sharing
@@ -207,8 +208,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
 
             points, quads, parent_edge, n_fixed, failed = pin(
                 points, quads, piece_region[region], n_fixed, to_pin, parent_edge)
-            if failed and not chord_points:
-                chord_points = set(failed)  # cut a chord through each of them instead
+            if failed and attempt < _PIN_ROUNDS - 1:
+                chord_points |= set(failed)  # cut a chord through each of them instead
                 continue
         break
     pm = pipeline.PipelineMesh(points, quads, region, parent_edge, points[:n_fixed].copy(),
