@@ -210,6 +210,15 @@ def test_edge_cases_conform(name: str) -> None:
     assert m.quality()["sj_worst"] > (0.0 if name == "crowded_points" else 0.2)
 
 
+@pytest.mark.parametrize("on", ["holes", "all"])
+def test_boundary_layers_keep_the_constraints(on: str) -> None:
+    # a crack from the hole (the layers' stacks run along it), an edge crack, a free one
+    embedded = [np.array([(1.2, 0.5), (1.6, 0.5)]), np.array([(0.0, 0.5), (0.4, 0.55)]),
+                np.array([(0.3, 0.2), (0.6, 0.3)])]
+    m = meshed(PLATE, 0.05, embedded, boundary_layers=3, bl_on=on)
+    assert m.info["layers"] == 3
+
+
 # --------------------------------------------------------------------------- input forms
 
 

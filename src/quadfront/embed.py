@@ -273,6 +273,43 @@ def edges(points: np.ndarray, quads: np.ndarray, constraints: Sequence[Constrain
     return e[first], t[first]
 
 
+def onto_segments(points: np.ndarray, quads: np.ndarray, constraints: Sequence[Constraint],
+                  first: int, lean: float = 0.25) -> np.ndarray:
+    """``points`` with the vertices from ``first`` on that lie close to a constraint segment
+    (off it by at most ``lean`` times their distance from its nearer end: within 14 degrees)
+    moved onto it, where every quad around stays strictly convex: the stack of boundary layers
+    at a vertex where a curve leaves the layered boundary follows the boundary's normal, not
+    the curve."""
+    from quadfront.smoothing import scaled_jacobian_min
+
+    points = points.copy()
+    new = np.arange(first, len(points))
+    if not len(new):
+        return points
+    tree = shapely.STRtree(shapely.points(points[new]))
+    for c in constraints:
+        for a, b in c.segments():
+            ab = b - a
+            length = float(np.hypot(*ab))
+            near = new[tree.query(shapely.linestrings([a, b]), predicate="dwithin",
+                                  distance=0.5 * lean * length)]
+            for v in near.tolist():
+                t = float((points[v] - a) @ ab) / length ** 2
+                off = abs(float(_cross2(points[v] - a, ab))) / length
+                if not 0.0 < t < 1.0 or off > lean * min(t, 1.0 - t) * length:
+                    continue
+                star = quads[(quads == v).any(axis=1)]
+                old = points[v].copy()
+                points[v] = a + t * ab
+                if len(star) and scaled_jacobian_min(points, star).min() <= 0:
+                    points[v] = old
+    return points
+
+
+def _cross2(u: np.ndarray, v: np.ndarray) -> float:
+    return u[0] * v[1] - u[1] * v[0]
+
+
 def _on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
     ab = b - a
     ll = float(ab @ ab)

@@ -217,14 +217,26 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     pm.compact()
     if smooth and len(pm.quads):
         pipeline.run(pm, cleanup=cleanup)
-    points, quads, region = pm.points, pm.quads, piece_region[pm.region]
-    bedges, btags = _boundary(quads, seeds, pm.parent_edge, chord_edges(seeds.loops, piece_region))
+    points, quads, region = pm.points, pm.quads, pm.region
+    internal = chord_edges(seeds.loops, piece_region)
+    bedges, btags = _boundary(quads, seeds, pm.parent_edge, internal)
+    if not embedded:
+        region = piece_region[region]
     layer_info = None
     if boundary_layers:
+        # with embedded curves the layers see the pieces, the curves and chords as shared
+        # curves between them, which they keep (then dropped from the boundary list again)
+        inner = np.array(sorted(internal) if embedded else [], np.int64).reshape(-1, 2)
         points, quads, region, bedges, btags, layer_info = add_layers_to_mesh(
-            points, quads, region, bedges, btags, boundary_layers,
+            points, quads, region, np.vstack([bedges, inner]),
+            np.concatenate([btags, ["shared"] * len(inner)]), boundary_layers,
             bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on,
             on_boundary=lambda xy: project(xy, segments))
+        bedges, btags = bedges[:len(bedges) - len(inner)], btags[:len(btags) - len(inner)]
+        if embedded:
+            points = _embed.onto_segments(points, quads, embedded, len(pm.points))
+    if embedded:
+        region = piece_region[region]
     cedges, ctag = _embed.edges(points, quads, embedded)
     info = _info(policy, size, time.perf_counter() - t0, fallbacks, types, pm)
     info["boundary_tolerance"] = str(tolerance)
