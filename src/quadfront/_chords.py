@@ -33,8 +33,8 @@ strips between the chord and what it runs along), as the inverse square of the d
 chord across, whose small elements grade away, rather than a sliver strip along it)."""
 LENGTH_COST = 0.05
 """A chord's cost grows by this per element size of its length (long chords make long thin
-pieces; on 90 seeded cases of ``bench embed`` 0 to 0.1 and GRAZE 0.5 to 1.5 measured within
-0.002 of each other's mean scaled Jacobian)."""
+pieces; on 90 seeded cases of ``bench embed`` 0 to 0.1, and GRAZE 0.5 to 1.5, measured
+within 0.001 of each other's mean scaled Jacobian)."""
 _SNAP = 0.5
 """A chord landing within this many element sizes of a vertex may land on the vertex."""
 
