@@ -296,6 +296,10 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
                      f"{rep['aspect_worst']:.3g}")
             for w in rep.get("layer_warning_text", [])[:3]:
                 print(f"warning: {w}", file=sys.stderr)
+        if rep.get("constraints"):
+            line += (f"; {rep['constraints']} embedded constraints on {rep['constraint_edges']} "
+                     f"edges, quads on them: scaled Jacobian worst "
+                     f"{rep['constraint_sj_worst']:.2f} mean {rep['constraint_sj_mean']:.2f}")
         if getattr(m.domain, "units", None):
             line += f"; drawing units {m.domain.units}"
         if written:
