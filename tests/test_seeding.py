@@ -424,7 +424,8 @@ def _l_with_tiny_hole(scale: float = 1.0, offset: float = 0.0) -> Domain:
 
 @pytest.mark.parametrize("scale, offset", [(1.0, 0.0), (1e-6, 0.0), (1e3, 1e7)])
 def test_a_coarse_side_is_graded_toward_a_small_hole_across_a_gap(scale, offset):
-    from quadfront.seeding import COARSEN, SPATIAL_GRADATION
+    from quadfront.seeding import COARSEN
+    from quadfront.sizing import DEFAULT_GRADATION, slope
 
     s = seed(_l_with_tiny_hole(scale, offset), 0.06 * scale)
     outer, hole = s.loops[0]
@@ -434,7 +435,7 @@ def test_a_coarse_side_is_graded_toward_a_small_hole_across_a_gap(scale, offset)
     p = s.points[outer]
     mid = 0.5 * (p + np.roll(p, -1, axis=0))
     dist = np.linalg.norm(mid[:, None, :] - ph[None, :, :], axis=2).min(axis=1)
-    bound = COARSEN * (h_hole + SPATIAL_GRADATION * dist)
+    bound = COARSEN * (h_hole + slope(DEFAULT_GRADATION) * dist)
     # before the cross-ring bound the corner's edges were 0.0625, 1.57x this bound
     assert (spacings(s, outer) <= bound).all()
     assert (spacings(s, outer).max() > 0.9 * 0.06 * scale)  # far away the side stays coarse

@@ -1,7 +1,6 @@
 """The public meshing verb and the Mesh it returns."""
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -12,7 +11,7 @@ import numpy as np
 
 from . import domain as _domain
 from . import quality as _quality
-from .errors import MeshingError, OptionError, SizeError
+from .errors import MeshingError, OptionError
 from .fidelity import Tolerance, input_segments, project
 from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
@@ -21,6 +20,8 @@ from .policy import get as get_policy
 from ._touching import boundary_tags, chord_edges
 from ._touching import split as split_touching
 from .seeding import MIN_SIZE_DIVISOR, Seeds, seed
+from .sizing import DEFAULT_ELEMENTS_PER_TURN, DEFAULT_GRADATION, Sizing, resolve
+from .sizing.bands import cut as cut_bands
 from .validate import boundary_distance
 
 POLICIES = Names()
@@ -75,7 +76,7 @@ class Mesh:
 
         corners = self.seeds.points[self.seeds.corner] if self.seeds is not None else None
         target = self.domain if self.domain is not None else seeded_domain(self.seeds)
-        floor = self.info.get("size", 0.0) / MIN_SIZE_DIVISOR
+        floor = self.info.get("size_min", self.info.get("size", 0.0)) / MIN_SIZE_DIVISOR
         return check(self.points, self.quads, target, corners=corners,
                      boundary_tolerance=self.info.get("boundary_tolerance"), min_size=floor)
 
@@ -110,32 +111,32 @@ def seeded_domain(seeds: Seeds) -> _domain.Domain:
     return _domain.Domain(regions=tuple(regions))
 
 
-def _check_options(size, policy, max_elements):
+def _check_options(policy, max_elements):
     if policy not in POLICIES:
         raise OptionError(f"unknown policy '{policy}' (available: {', '.join(POLICIES)})")
-    if size is not None:
-        try:
-            size = float(size)
-        except (TypeError, ValueError):
-            raise SizeError(f"size must be a number, got {size!r}") from None
-        if not math.isfinite(size) or size <= 0:
-            raise SizeError(f"size must be a positive finite number, got {size}")
     if max_elements is not None and max_elements <= 0:
         raise OptionError("max_elements must be positive")
-    return size
 
 
-def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY,
+def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
          bl_on: str = "holes", weights: Any = None, cleanup: bool = True,
          callback: Callable[[Any, int], None] | None = None,
-         boundary_tolerance: Any = None, keep_vertices: bool = False) -> Mesh:
+         boundary_tolerance: Any = None, keep_vertices: bool = False,
+         elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
+         gradation: float = DEFAULT_GRADATION) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
     or coordinate lists. ``size`` is the approximate element size s_a in domain units
-    (default: 0.05 times the larger side of the bounding box). ``boundary_layers`` N > 0 adds N
+    (default: 0.05 times the larger side of the bounding box), or a size field
+    (``quadfront.sizing``): a callable h(x, y) on numpy arrays, a ``sizing.Distance`` /
+    ``sizing.Grid`` or their dict forms, a ``.json`` / ``.npz`` path, or a list of these (their
+    minimum); a ``size`` property on a GeoJSON polygon feature caps its region.
+    ``elements_per_turn`` N: boundary edges per full turn of a curve (0: no curvature
+    refinement); ``gradation`` G > 1: neighbouring elements differ in size by at most G.
+    ``boundary_layers`` N > 0 adds N
     layers (first height ``bl_thickness``, default size / 10, growing by ``bl_growth``) along
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
     ``policy`` is a registered name (``quadfront.POLICIES``). ``weights`` (a learned policy
@@ -150,23 +151,27 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     """
     from .improve import pipeline
 
-    size = _check_options(size, policy, max_elements)
+    _check_options(policy, max_elements)
     bound = policy_weights(policy, weights)
     check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
     t0 = time.perf_counter()
-    size = _element_size(size, dom.bounds)
+    sizing = resolve(size, dom, elements_per_turn=elements_per_turn, gradation=gradation)
+    size = sizing.size
     tolerance = Tolerance.parse(boundary_tolerance)
     # a region whose boundary passes a point twice is meshed as simple pieces sharing chords
-    pieces, piece_region = split_touching(dom, size)
-    seeds = seed(pieces, size, max_elements=max_elements, boundary_tolerance=tolerance,
+    pieces, piece_region = split_touching(dom, sizing.h_min)
+    # fine spots inside a region get fronts of their own (fronts only coarsen)
+    pieces, piece_region = cut_bands(pieces, piece_region, sizing.for_pieces(piece_region))
+    sizing = sizing.for_pieces(piece_region)
+    seeds = seed(pieces, sizing, max_elements=max_elements, boundary_tolerance=tolerance,
                  keep_vertices=keep_vertices)
     seeds.boundary_tag = boundary_tags(seeds.boundary_tag, seeds.loops, seeds.points, dom,
                                        piece_region)
     center, scale = _domain.unit_frame(dom.bounds)
     fallbacks: dict[str, int] = {}
     types: dict[str, int] = {}
-    points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, size, bound,
+    points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, sizing, bound,
                                                        fallbacks, types, callback)
     segments = input_segments(dom)
     if parent_edge:  # split seed edges: their new vertex goes onto the input boundary
@@ -186,6 +191,8 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             bl_thickness if bl_thickness is not None else size / 10.0, bl_growth, bl_on,
             on_boundary=lambda xy: project(xy, segments))
     info = _info(policy, size, time.perf_counter() - t0, fallbacks, types, pm)
+    if not sizing.uniform:
+        info["size_min"] = sizing.h_min
     info["boundary_tolerance"] = str(tolerance)
     info["boundary_distance"] = boundary_distance(points, quads, dom)
     if layer_info is not None:
@@ -198,11 +205,12 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             # the guard's last word on a learned policy: its whole mesh is refused and the
             # rules policy meshes the domain instead (counted; seen only at the float limit,
             # e.g. a domain 1e-6 across at an offset of 1e7)
-            m = mesh(domain, size, policy="rules", smooth=smooth,
+            m = mesh(domain, sizing.field or size, policy="rules", smooth=smooth,
                      max_elements=max_elements, validate=True, boundary_layers=boundary_layers,
                      bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
                      cleanup=cleanup, boundary_tolerance=tolerance,
-                     keep_vertices=keep_vertices)
+                     keep_vertices=keep_vertices, elements_per_turn=elements_per_turn,
+                     gradation=gradation)
             _refused(m, policy, reasons)
         elif reasons:
             raise MeshingError("engine produced an invalid mesh (please report): "
@@ -210,23 +218,14 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     return m
 
 
-def _element_size(size, bounds) -> float:
-    """The element size: ``size``, or 0.05 times the larger side of the bounding box."""
-    xmin, ymin, xmax, ymax = bounds
-    span = max(xmax - xmin, ymax - ymin)
-    if size is None:
-        size = 0.05 * span
-    if size < 1e-9 * span:
-        raise SizeError(f"size {size:g} is absurdly small for a domain {span:g} across")
-    return size
-
-
-def _mesh_regions(seeds, center, scale, size, bound, fallbacks, types, callback=None):
+def _mesh_regions(seeds, center, scale, sizing: Sizing, bound, fallbacks, types,
+                  callback=None):
     """Every region of the seeds meshed by the engine and the closures, in domain
     coordinates: (points (seeds first), quads, region per quad, parent_edge: split boundary
     edge -> its seed edge). ``fallbacks`` and ``types`` are counted into."""
+    import shapely
+
     pts_n = (seeds.points - center) / scale
-    size_n = size / scale
     sizes_n = np.asarray(seeds.size, float) / scale
     all_points = [seeds.points.copy()]
     n_total = len(seeds.points)
@@ -237,8 +236,14 @@ def _mesh_regions(seeds, center, scale, size, bound, fallbacks, types, callback=
         shared = any(seeds.boundary_tag.get((min(a, b), max(a, b))) == "shared"
                      for lp in loops for a, b in zip(lp, np.roll(lp, -1)))
         splits: dict[tuple[int, int], int] = {}
-        newp, quads = _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared,
-                                   splits, bound, callback)
+        field = expected = None
+        if not sizing.uniform:
+            field = sizing.background(r, center, scale)
+            poly = shapely.Polygon(seeds.points[loops[0]], [seeds.points[lp] for lp in loops[1:]])
+            expected = sizing.count(poly, r)
+        newp, quads = _mesh_region(pts_n, sizes_n, loops, sizing.cap(r) / scale, fallbacks,
+                                   types, shared, splits, bound, callback, sizing.slope, field,
+                                   expected)
         for (a, b), k in splits.items():
             mid = n_total + k
             parent_edge[(min(a, mid), max(a, mid))] = (min(a, b), max(a, b))
@@ -287,9 +292,11 @@ def _refused(m: Mesh, policy: str, reasons: list[str]) -> None:
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
-                 edge_splits=None, policy=None, callback=None):
+                 edge_splits=None, policy=None, callback=None, grading=0.4, field=None,
+                 expected=None):
     """Run the engine on one region with the bound ``policy`` (None: the rules); returns
-    (new points (normalised), quads on local ids)."""
+    (new points (normalised), quads on local ids). ``field``: the region's size field in
+    normalised coordinates (``Sizing.background``), ``expected`` its estimated quads."""
     from .engine.advance import advance
 
     ids = np.unique(np.concatenate(loops))
@@ -299,11 +306,15 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     sz = sizes_n[ids]
     area = sum(polygon_area(P[lp]) for lp in lp_local)
     med = float(np.median(sz))
-    expected = int(abs(area) / max(med, 1e-12) ** 2 * 1.5) + len(P)
+    estimate = abs(area) / max(med, 1e-12) ** 2
+    if expected is not None:
+        estimate = max(estimate, expected)
+    expected = int(estimate * 1.5) + len(P)
     cell = 2.0 * med
     boundary = np.ones(len(P), np.int64)
     res = advance(P, lp_local, boundary, expected_quads=expected, cell=cell, seed_size=sz,
-                  max_size=size_n, policy=policy or policy_weights("rules"), callback=callback)
+                  max_size=size_n, policy=policy or policy_weights("rules"), callback=callback,
+                  grading=grading, background=field)
     for k, v in res.fallbacks.items():
         fallbacks[k] = fallbacks.get(k, 0) + v
     for k, v in res.type_counts.items():

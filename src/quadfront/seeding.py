@@ -2,31 +2,39 @@
 
 Size rule. Eq. 1 writes the seed size as ``s(i) = k(i) * rho(i)``, ``rho`` the radius of the
 circumcircle of three consecutive input points and ``k`` a coefficient normalising the total
-to the approximate size ``s_a``. We keep the form but fix ``k = 2 pi / ELEMENTS_PER_TURN``
-(one edge subtends at most 22.5 degrees of arc) instead of normalising globally, and bound::
+to the approximate size ``s_a``. We keep the form but fix ``k = 2 pi / N``, N the edges per
+full turn (``elements_per_turn``, ``sizing.DEFAULT_ELEMENTS_PER_TURN``), instead of
+normalising globally, and bound by the local size h(x) of the ``sizing.Sizing`` (``s_a``
+everywhere for a plain size)::
 
-    s(i) = clip(k * rho(i), s_a / MIN_SIZE_DIVISOR, s_a)
+    s(i) = clip(k * rho(i), h(x_i) * floor_ratio, h(x_i))
+
+floor_ratio = min(1/8, 2/N) (``Sizing.floor_ratio``): every curve of radius at least h / pi
+gets its N edges per turn; smaller ones get edges of h * floor_ratio.
 
 Why not the global normalisation: ``rho`` is infinite on straight parts, so the sum only sees
 the curves and would move edges between unrelated parts of the boundary (a fillet's size would
 depend on how long the straight sides are); and normalising a circle to ``l_tot / s_a`` edges
 gives ``s = s_a`` whatever its radius, too coarse to resolve a circle of radius ~ ``s_a``. The
-upper bound ``s_a`` does the normalising instead: straight and gently curved parts get exactly
-``s_a``, a curve is refined only where ``s_a`` would turn by more than ``k`` per edge, and no
+upper bound h does the normalising instead: straight and gently curved parts get exactly
+h, a curve is refined only where h would turn by more than ``k`` per edge, and no
 curvature refines below the floor. Since ``k`` is the same constant on every boundary, the
 paper's averaged coefficient ``(k1 + k2) / 2`` of a shared curve is ``k`` itself: each shared
-curve is seeded once and both regions use the same seeds.
+curve is seeded once and both regions use the same seeds. Where a size field varies along an
+input edge, points are added on it first (``sizing.subdivide``; never corners, pins or
+curvature), so the sizes follow the field between input vertices too.
 
 Two further caps keep every chain even (>= 2 edges, >= 4 for a closed chain) without abrupt
 jumps: a chain of length ``L`` caps its sizes at ``L / 2`` (``L / 4`` closed), and sizes are
-graded along the rings (``|ds/dt| <= GRADATION``, so neighbouring spacings differ by a factor
-of at most ``exp(GRADATION)``, across corners too). Seeds are placed by arc length so that
-``integral 1 / s`` is equal between consecutive seeds, the edge count of each chain being that
-integral made even (coarsening by at most 10 %, otherwise refining; a chain refined a lot
-hands its real spacing to its neighbours through the gradation).
+graded along the rings (``|ds/dt| <= g``, ``g = sizing.slope(gradation)``, 0.4 for the default
+gradation 1.5: neighbouring spacings differ by a factor of at most 1.5, across corners too).
+Seeds are placed by arc length so that ``integral 1 / s`` is equal between consecutive seeds,
+the edge count of each chain being that integral made even (coarsening by at most 10 %,
+otherwise refining; a chain refined a lot hands its real spacing to its neighbours through the
+gradation).
 
-Across the domain, rings bound each other too: a seed is at most ``SPATIAL_GRADATION`` times
-its distance coarser than any seed of another ring, the grading of the interior size field.
+Across the domain, rings bound each other too: a seed is at most ``g`` times its distance
+coarser than any seed of another ring, the grading of the interior size field.
 Without it a small hole next to a coarse side (a tiny hole by a re-entrant corner, an islet
 near the shore) put 5x longer boundary edges right across a one-element gap from its seeds,
 and the fronts met there in slivers.
@@ -38,11 +46,13 @@ import numpy as np
 
 from quadfront.arclength import cyclic_envelope, integral_inverse_size, thin
 from quadfront.domain import Domain
-from quadfront.errors import DomainError, SizeError
+from quadfront.errors import DomainError
 from quadfront.fidelity import (DEFAULT_TOLERANCE, PIN_ROUNDS, Tolerance, project,
                                  zigzag_vertices)
 from quadfront.placement import Seeds, coarse_vertices, off_tolerance, place
 from quadfront.geometry import polygon_area
+from quadfront.sizing import MIN_SIZE_DIVISOR  # noqa: F401  (re-exported: validation floors)
+from quadfront.sizing import Sizing, check_count, check_size, feature_size, subdivide
 
 CORNER_TURN = math.pi / 6
 """An input vertex turning the boundary by more than this (30 degrees) is kept as a seed."""
@@ -53,12 +63,6 @@ DENSE_TRACE = 0.5
 least this times the local seed size long (a coarse outline's real corner), otherwise a seed
 inside its chain (``fidelity.pin_steps``; a densely traced curve, where corners would cut the
 chains into many short ones, each of an even count)."""
-ELEMENTS_PER_TURN = 16
-"""Edges per full turn of the boundary where curvature limits the size (k = 2 pi / this)."""
-MIN_SIZE_DIVISOR = 8.0
-"""Curvature never refines below s_a / MIN_SIZE_DIVISOR."""
-GRADATION = 0.35
-"""Bound on |ds/dt| along the boundary: neighbouring spacings differ by about exp(0.35) ~ 1.42."""
 
 LFS_FACTOR = 0.0
 """Where the boundary across the domain is d away, seeds are at most this times d apart.
@@ -66,11 +70,6 @@ LFS_FACTOR = 0.0
 0 turns the narrow-part bound off (the default: on the held-out set, refining narrow parts
 made more fronts meet and lowered quality more than it helped)."""
 ACROSS_ARC = 2.5  # a boundary point is across when the way along the ring exceeds this x distance
-
-SPATIAL_GRADATION = 0.3
-"""Across the domain, a seed is at most this times the distance coarser than a seed of another
-ring (a hole, an island, another region): the interior size field's grading (``front.py``),
-so a coarse boundary edge never faces much finer seeds across a narrow gap."""
 
 COARSEN = 1.1
 """Rounding a chain's edge count to even may coarsen its spacing by at most this factor."""
@@ -93,52 +92,63 @@ _GRADATION_SWEEPS = 50
 _ROUNDING_PASSES = 8
 
 
-def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
+def seed(domain: Domain, size: float | Sizing, max_elements: int = 5_000_000, *,
          boundary_tolerance: object = None, keep_vertices: bool = False) -> Seeds:
     """Seed the boundary of ``domain`` with approximate size ``size`` (paper §3.1, eq. 1).
 
-    ``size`` is ``s_a`` in domain units. Every seed edge stays within ``boundary_tolerance``
-    (``fidelity.Tolerance``; default 0.05 times the local element size: the edge's length,
-    clipped to [s_a / MIN_SIZE_DIVISOR, s_a]) of the input boundary it cuts across: the
-    input vertex farthest from an edge beyond it becomes a corner, round after round.
-    ``keep_vertices`` makes every input vertex a seed (``fidelity.pin_steps``, inside the
-    chains, whose counts stay even). A tolerance of the user's own first lets the zigzags of a
-    noisy trace go (``fidelity.zigzag_vertices``).
+    ``size`` is ``s_a`` in domain units, or the ``sizing.Sizing`` of a size field (its
+    ``size`` the largest, its ``region_size`` indexed like ``domain.regions``). Every seed edge
+    stays within ``boundary_tolerance`` (``fidelity.Tolerance``; default 0.05 times the local
+    element size: the edge's length, clipped to [the size floor, s_a]) of the input boundary
+    it cuts across: the input vertex farthest from an edge beyond it becomes a corner, round
+    after round. ``keep_vertices`` makes every input vertex a seed (``fidelity.pin_steps``,
+    inside the chains, whose counts stay even). A tolerance of the user's own first lets the
+    zigzags of a noisy trace go (``fidelity.zigzag_vertices``).
 
     Raises SizeError for a size that is not a positive finite number or that would give more
     than ``max_elements`` quads, DomainError for rings that cannot be seeded (too few points,
     zero area, an edge used by more than two rings).
     """
-    s_a = _check_size(size)
+    sizing = size if isinstance(size, Sizing) else Sizing(size=check_size(size))
+    s_a, floor = sizing.size, sizing.floor
     given = _rings(domain)
-    rings = _merge_close(given, MERGE_FRACTION * s_a / MIN_SIZE_DIVISOR)
+    rings = _merge_close(given, MERGE_FRACTION * floor)
+    merged = sum(len(r) for _, _, r in rings) < sum(len(r) for _, _, r in given)
     area = sum(abs(polygon_area(ring, centred=True)) * (1 if j == 0 else -1)
                for _, j, ring in rings)
     perimeter = sum(float(np.linalg.norm(np.roll(ring, -1, 0) - ring, axis=1).sum())
                     for _, _, ring in rings)
-    _check_count(s_a, area / s_a**2 + perimeter / s_a, max_elements)
+    if sizing.uniform:
+        interior = area / s_a**2
+    else:
+        interior = sum(sizing.count(r.to_shapely(), k) for k, r in enumerate(domain.regions))
+    what = f"size {s_a:g}" if sizing.uniform else "the size field"
+    check_count(interior + perimeter / s_a, max_elements, what)
+    added = None
+    if sizing.grid is not None:
+        rings, added = subdivide(rings, sizing)
 
     tolerance = Tolerance.parse(boundary_tolerance)
     zigzag = None
     if str(tolerance) != DEFAULT_TOLERANCE and not keep_vertices:
-        zigzag = zigzag_vertices(rings, float(tolerance.at(s_a / MIN_SIZE_DIVISOR)))
+        zigzag = zigzag_vertices(rings, float(tolerance.at(floor)))
     seeds = None
-    floor = s_a / MIN_SIZE_DIVISOR
     for corner_turn in (CORNER_TURN, 0.0):
         kept = np.zeros(0, np.int64)
         pins = None
         for _ in range(PIN_ROUNDS):
-            b = _Boundary(rings, corner_turn, zigzag if corner_turn else None, kept)
+            b = _Boundary(rings, corner_turn, zigzag if corner_turn else None, kept, added)
+            b.g = sizing.slope
             if pins is None:
-                pins = np.full(len(b.xy), keep_vertices)
-            b.size_function(s_a, tolerance)
+                pins = np.full(len(b.xy), keep_vertices) & b.input_v
+            b.size_function(sizing, tolerance)
             b.chains()
             b.cap_short_chains()
             b.grade()
             b.bound_across_rings()
             b.count_edges()
             b.match_rounding()
-            _check_count(s_a, area / s_a**2 + float(b.chain_edges.sum()), max_elements)
+            check_count(interior + float(b.chain_edges.sum()), max_elements, what)
             seeds = place(b, len(domain.regions), pins)
             off = off_tolerance(b, tolerance, floor, AREA_BUDGET * area, s_a)
             if not len(off):
@@ -151,10 +161,10 @@ def seed(domain: Domain, size: float, max_elements: int = 5_000_000, *,
             pins[off[~coarse]] = True
         else:
             # still off after the rounds: every input vertex of the chains is a seed
-            seeds = place(b, len(domain.regions), np.ones(len(b.xy), dtype=bool))
+            seeds = place(b, len(domain.regions), b.input_v)
             off_tolerance(b, tolerance, floor)
         seeds.deviation = b.deviation
-        if sum(len(r) for _, _, r in rings) < sum(len(r) for _, _, r in given):
+        if merged:
             # micro-edges merged: the seeds go back onto the input boundary (moving by less
             seeds.points = project(seeds.points, np.concatenate(  # than the merge distance)
                 [np.stack([r, np.roll(r, -1, axis=0)], axis=1) for _, _, r in given]))
@@ -188,22 +198,6 @@ def _simple(seeds: Seeds) -> bool:
         if not poly.is_valid:
             return False
     return True
-
-
-def _check_size(size: float) -> float:
-    try:
-        s_a = float(size)
-    except (TypeError, ValueError):
-        raise SizeError(f"size must be a positive number, got {size!r}") from None
-    if not math.isfinite(s_a) or s_a <= 0:
-        raise SizeError(f"size must be a positive finite number, got {size!r}")
-    return s_a
-
-
-def _check_count(s_a: float, estimate: float, max_elements: int) -> None:
-    if estimate > max_elements:
-        raise SizeError(f"size {s_a:g} would give about {estimate:.1e} quads "
-                        f"(limit {max_elements}); use a larger --size")
 
 
 def _rings(domain: Domain) -> list[tuple[int, int, np.ndarray]]:
@@ -285,9 +279,11 @@ def _merge_close(rings: list[tuple[int, int, np.ndarray]],
 class _Boundary:
     """All rings concatenated, with global vertex ids, chains and sizes; one seeding pass."""
 
+    g = 0.4  # the gradation slope |ds/dt| (``sizing.slope``)
+
     def __init__(self, rings: list[tuple[int, int, np.ndarray]],
                  corner_turn: float = CORNER_TURN, zigzag: np.ndarray | None = None,
-                 kept: np.ndarray | None = None) -> None:
+                 kept: np.ndarray | None = None, added: np.ndarray | None = None) -> None:
         self.region = np.array([r for r, _, _ in rings])
         self.ring_index = np.array([j for _, j, _ in rings])
         counts = np.array([len(ring) for _, _, ring in rings])
@@ -334,8 +330,11 @@ class _Boundary:
         self.other[p], self.other[q] = self.ring_of[q], self.ring_of[p]
 
         # zigzag (a tolerance of the user's own): vertices a noisy trace's zigzags leave within
-        # the tolerance turn by nothing, the others turn towards the next kept vertex
-        prv, nxt = _kept_neighbours(self.prv, self.nxt, self.start, counts, zigzag)
+        # the tolerance turn by nothing, the others turn towards the next kept vertex; so do
+        # the points a size field added on input edges (``sizing.subdivide``)
+        drop = zigzag if added is None else added if zigzag is None else zigzag | added
+        prv, nxt = _kept_neighbours(self.prv, self.nxt, self.start, counts, drop)
+        self.kprv, self.knxt = prv, nxt
         u = xy - xy[prv]
         w = xy[nxt] - xy
         cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
@@ -345,8 +344,11 @@ class _Boundary:
         with np.errstate(divide="ignore", invalid="ignore"):
             rho = np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1) * chord / (2 * np.abs(cross))
         self.rho = np.where((cross == 0) | (self.turn > corner_turn), np.inf, rho)
-        if zigzag is not None:
-            self.turn[zigzag], self.rho[zigzag] = 0.0, np.inf
+        if drop is not None:
+            self.turn[drop], self.rho[drop] = 0.0, np.inf
+        self.input_v = np.ones(nv, dtype=bool)  # an input vertex, not one a field added
+        if added is not None:
+            self.input_v[self.gv[added]] = False
         self.seglen = np.linalg.norm(xy[self.nxt] - xy, axis=1)
 
         # A junction: the rings along the edge before and after differ, or another ring (or
@@ -365,8 +367,9 @@ class _Boundary:
         x, y = self.xy[self.gv[p]]
         return f"({x:.6g}, {y:.6g})"
 
-    def size_function(self, s_a: float, tolerance: Tolerance | None = None) -> None:
-        """Eq. 1 with k = 2 pi / ELEMENTS_PER_TURN, bounded to [s_a / 8, s_a], per vertex.
+    def size_function(self, sizing: Sizing, tolerance: Tolerance | None = None) -> None:
+        """Eq. 1 with k = 2 pi / N, bounded to [h * floor_ratio, h] per vertex (h the local size
+        of ``sizing``, per region).
 
         On a curve (a vertex and both its neighbours turning by less than a corner) the
         boundary tolerance bounds k too: an edge of length c across an arc of radius rho
@@ -378,7 +381,9 @@ class _Boundary:
         boundary (across the domain, not its own neighbourhood) is ``d`` gets at most
         ``LFS_FACTOR * d``, so a channel thinner than ``s_a`` still gets elements across it.
         """
-        k = 2 * math.pi / ELEMENTS_PER_TURN
+        s_a, n = sizing.size, sizing.elements_per_turn
+        h = sizing.at(self.xy[self.gv], self.region[self.ring_of])
+        k = 2 * math.pi / n if n > 0 else np.inf
         s = k * self.rho
         if tolerance is not None:
             if tolerance.relative:
@@ -388,60 +393,14 @@ class _Boundary:
             # on a curve: the vertex and both neighbours turn by less than a corner (not where
             # the coordinates' rounding is within 1e4 of the size: rho is noise there)
             smooth = np.isfinite(self.rho)
-            curve = smooth & smooth[self.prv] & smooth[self.nxt]
+            curve = smooth & smooth[self.kprv] & smooth[self.knxt]
             if s_a > 4e4 * np.finfo(np.float64).eps * float(np.abs(self.xy).max()):
                 s = np.where(curve, np.minimum(s, fine), s)
         if LFS_FACTOR > 0:
-            s = np.minimum(s, LFS_FACTOR * self.feature_size(s_a))
-        s = np.clip(s, s_a / MIN_SIZE_DIVISOR, s_a)
+            s = np.minimum(s, LFS_FACTOR * feature_size(self, s_a / LFS_FACTOR, ACROSS_ARC))
+        s = np.clip(s, h * sizing.floor_ratio(), h)
         self.s_v = np.full(len(self.xy), s_a)
         np.minimum.at(self.s_v, self.gv, s)
-
-    def feature_size(self, s_a: float) -> np.ndarray:
-        """Distance from each input vertex to the boundary across the domain (inf beyond s_a).
-
-        A segment counts as *across* when it lies on another ring, or when the way along the
-        ring to it is more than ``ACROSS_ARC`` times its distance (on a gently curving side
-        the way along equals the distance).
-        """
-        import shapely
-
-        xy = self.xy[self.gv]
-        m = len(xy)
-        nxt = self.nxt
-        csum = np.cumsum(self.seglen)
-        ring_start_sum = (csum - self.seglen)[self.start]
-        arc = (csum - self.seglen) - ring_start_sum[self.ring_of]
-        ring_len = np.add.reduceat(self.seglen, self.start)
-        lfs = np.full(m, np.inf)
-        if m > 2_000_000:
-            return lfs
-        segs = shapely.linestrings(np.stack([xy, xy[nxt]], axis=1))
-        tree = shapely.STRtree(segs)
-        vi, si = tree.query(shapely.points(xy), predicate="dwithin", distance=s_a / max(LFS_FACTOR, 1e-3))
-        gv = self.gv
-        keep = (gv[si] != gv[vi]) & (gv[nxt[si]] != gv[vi])
-        # the other region's copy of a curve this ring shares is this ring's own curve
-        keep &= ~((self.other[si] == self.ring_of[vi]) & (self.ring_of[si] != self.ring_of[vi]))
-        vi, si = vi[keep], si[keep]
-        if not len(vi):
-            return lfs
-        a = xy[si]
-        b = xy[nxt[si]]
-        p = xy[vi]
-        ab = b - a
-        ll = np.einsum("ij,ij->i", ab, ab)
-        t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
-        d = np.linalg.norm(a + t[:, None] * ab - p, axis=1)
-        same = self.ring_of[vi] == self.ring_of[si]
-        along = np.abs(arc[si] + t * self.seglen[si] - arc[vi])
-        rl = ring_len[self.ring_of[vi]]
-        along = np.minimum(along, rl - along)
-        across = ~same | (along > ACROSS_ARC * d)
-        np.minimum.at(lfs, vi[across], d[across])
-        out = np.full(len(self.xy), np.inf)
-        np.minimum.at(out, self.gv, lfs)
-        return out[self.gv]
 
     def chains(self) -> None:
         """Rotate rings to start at a break and cut them into chains, each identified once."""
@@ -508,7 +467,7 @@ class _Boundary:
         np.minimum.at(self.s_v, self.gv_ext[pos], cap[rep])
 
     def grade(self) -> None:
-        """Limit |ds/dt| <= GRADATION along every ring, to a fixed point over shared vertices."""
+        """Limit |ds/dt| <= g along every ring, to a fixed point over shared vertices."""
         t = np.cumsum(self.seglen) - self.seglen
         t -= t[self.start][self.ring_of]
         ring_len = np.add.reduceat(self.seglen, self.start)
@@ -517,7 +476,7 @@ class _Boundary:
         sharing = len(self.gv) > len(self.s_v)
         for _ in range(_GRADATION_SWEEPS):
             env, noise = cyclic_envelope(self.s_v[self.gv], t, ring_len, self.ring_of,
-                                          self.start, self.count, GRADATION)
+                                          self.start, self.count, self.g)
             new = self.s_v.copy()
             np.minimum.at(new, self.gv, env)
             done = not sharing or np.all(new >= self.s_v - noise)
@@ -526,7 +485,7 @@ class _Boundary:
                 break
 
     def bound_across_rings(self) -> None:
-        """s(i) <= s(j) + SPATIAL_GRADATION |x_i - x_j| for vertices j of the other rings.
+        """s(i) <= s(j) + g |x_i - x_j| for vertices j of the other rings.
 
         Both sides are thinned to about two points per local size along each ring (the ring
         gradation carries a bound on a kept point to its thinned neighbours), so dense input
@@ -536,7 +495,7 @@ class _Boundary:
 
         if len(self.count) < 2:
             return
-        g = SPATIAL_GRADATION
+        g = self.g
         for _ in range(2):
             s = self.s_v[self.gv]
             keep = thin(self.seglen, s, self.start, self.count)

@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from ..geometry import inner_angle
+from ..sizing import spread_sizes
 from .protocol import (
     ALIVE,
     BFLAG,
@@ -47,14 +48,17 @@ KEY_SIZE_WEIGHT = 0.5
 
 def new_front(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
                     cap_points: int, cap_quads: int, cell: float, seed_size: np.ndarray,
-                    max_size: float, grading: float = 0.3, size_cells: int = 1500):
+                    max_size: float, grading: float = 0.4, size_cells: int = 1500,
+                    background=None):
     """Build the front state for the loops of one region (ids into ``points``).
 
     ``seed_size`` is the seed size s(i) at every point (boundary points), from
     which a gradation-limited size field (growth ``grading`` per unit distance,
     capped at ``max_size``) is spread over a background grid of at most ``size_cells``
     cells a side (a small re-meshed patch asks for fewer: one tiny edge must not make it
-    pay for a 1500 x 1500 grid).
+    pay for a 1500 x 1500 grid). ``background(x, y)`` (vectorised, the same coordinates;
+    ``background.h_min`` its smallest value), when given, is the size field the grid starts
+    from instead of ``max_size`` everywhere (``sizing.Sizing.background``).
     """
     n0 = len(points)
     nb = sum(len(lp) for lp in loops)
@@ -89,13 +93,19 @@ def new_front(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
     MARK = np.zeros(cap_nodes, np.int64)
     bpts = np.concatenate(loops)
     smin = float(seed_size[bpts].min())
+    if background is not None:
+        smin = min(smin, float(background.h_min))
     span = float(max(hi[0] - lo[0], hi[1] - lo[1]))
     scell = max(0.5 * smin, span / float(size_cells))
     snx = int(math.ceil((hi[0] - lo[0]) / scell)) + 1
     sny = int(math.ceil((hi[1] - lo[1]) / scell)) + 1
-    SG = np.full((sny, snx), max_size)
+    if background is None:
+        SG = np.full((sny, snx), max_size)
+    else:
+        X, Y = np.meshgrid(lo[0] + scell * np.arange(snx), lo[1] + scell * np.arange(sny))
+        SG = np.minimum(np.asarray(background(X, Y), np.float64), max_size)
     SGP = np.array([lo[0], lo[1], 1.0 / scell, scell, grading, max_size])
-    _size_field(SG, SGP, points[bpts], seed_size[bpts])
+    spread_sizes(SG, SGP, points[bpts], seed_size[bpts])
     S = Front(P, VI, FN, FANG, LP, Q, HK, HV, GH, GE, GP, GI, C, MARK, SG, SGP)
     k = 0
     for li, lp in enumerate(loops):
@@ -121,49 +131,6 @@ def _init_front(S):
     C = S.C
     for n in range(C[C_NN]):
         touch_edge(S, n)
-
-
-@njit(cache=True)
-def _size_field(SG, SGP, pts, sz):
-    """Gradation-limited size field: s(x) = min(max_size, min_i s_i + g |x - p_i|), by chamfer sweeps."""
-    ny, nx = SG.shape
-    inv = SGP[2]
-    h = SGP[3]
-    g = SGP[4]
-    for i in range(pts.shape[0]):
-        cx = int((pts[i, 0] - SGP[0]) * inv + 0.5)
-        cy = int((pts[i, 1] - SGP[1]) * inv + 0.5)
-        cx = min(max(cx, 0), nx - 1)
-        cy = min(max(cy, 0), ny - 1)
-        if sz[i] < SG[cy, cx]:
-            SG[cy, cx] = sz[i]
-    d1 = g * h
-    d2 = g * h * math.sqrt(2.0)
-    for _rep in range(2):
-        for y in range(ny):
-            for x in range(nx):
-                v = SG[y, x]
-                if x > 0:
-                    v = min(v, SG[y, x - 1] + d1)
-                if y > 0:
-                    v = min(v, SG[y - 1, x] + d1)
-                    if x > 0:
-                        v = min(v, SG[y - 1, x - 1] + d2)
-                    if x < nx - 1:
-                        v = min(v, SG[y - 1, x + 1] + d2)
-                SG[y, x] = v
-        for y in range(ny - 1, -1, -1):
-            for x in range(nx - 1, -1, -1):
-                v = SG[y, x]
-                if x < nx - 1:
-                    v = min(v, SG[y, x + 1] + d1)
-                if y < ny - 1:
-                    v = min(v, SG[y + 1, x] + d1)
-                    if x < nx - 1:
-                        v = min(v, SG[y + 1, x + 1] + d2)
-                    if x > 0:
-                        v = min(v, SG[y + 1, x - 1] + d2)
-                SG[y, x] = v
 
 
 @njit(cache=True)

@@ -1,0 +1,140 @@
+"""Regions cut along level curves of the size field where the boundary alone cannot give the
+sizes asked inside.
+
+An advancing front only coarsens as it advances: its rows copy the spacing of the front they
+start from, closures remove edges, nothing adds them where the field asks for finer elements
+than the boundary has (a refinement around a point in the middle of a plate). So where the
+graded field h is finer than what the boundary seeds could spread, ``h * DEFICIT <
+min_boundary(h(p) + g |x - p|)``, the region is cut along closed level curves of h (levels
+h_min * 1.15 * G^k, G the gradation): every fine spot gets fronts of its own, starting at its
+size, and each band between two curves spans sizes within the factor G. A curve is kept only
+where it closes inside one region, at least 1.5 of its sizes from the region's boundary, and
+encloses a place of the deficit; the cuts are interior curves of the mesh, not shared curves
+(its pieces map back to the user's regions).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["cut"]
+
+DEFICIT = 1.3
+"""A node needs a cut when the boundary could spread no finer than this times its size."""
+FIRST_LEVEL = 1.4
+"""The innermost curve is at this times the field's smallest size in the region."""
+CLEARANCE = 1.5
+"""A curve stays at least this many of the coarser size from the next curve."""
+BOUNDARY_CLEARANCE = 3.0
+"""A curve stays at least this many of its sizes from the region's boundary (room for the
+fronts of both sides to meet)."""
+LEVEL_RATIO = 2.0
+"""Consecutive curves are at sizes this factor apart."""
+
+
+def cut(domain, owner: np.ndarray, sizing) -> tuple[object, np.ndarray]:
+    """``(pieces, owner)``: ``domain``'s regions cut along the level curves of ``sizing``'s
+    graded field that the fronts need (see the module docstring), and the entry of ``owner``
+    (the user's region) of every piece. Unchanged where no curve is needed."""
+    import contourpy
+    import shapely
+
+    from .graded import spread_sizes
+
+    if sizing.grid is None:
+        return domain, owner
+    gx, gy, G = sizing.grid
+    cell = float(gx[1] - gx[0])
+    deficit = _deficit(domain, sizing, cell, spread_sizes)
+    if not deficit.any():
+        return domain, owner
+    dj, di = np.nonzero(deficit)
+    need = np.stack([gx[di], gy[dj]], axis=1)[:: max(1, len(di) // 200_000)]
+    polys = [r.to_shapely() for r in domain.regions]
+    tree = shapely.STRtree(polys)
+    gen = contourpy.contour_generator(gx, gy, G, line_type="Separate")
+    curves: dict[int, list] = {}
+    level = FIRST_LEVEL * float(G.min())
+    while level < sizing.size:
+        for line in gen.lines(level):
+            if len(line) < 4 or not np.array_equal(line[0], line[-1]):
+                continue
+            ring = shapely.simplify(shapely.LinearRing(line[:-1]), 0.02 * level)
+            poly = shapely.Polygon(ring)
+            if not poly.is_valid or poly.area < 8 * level * level:
+                continue
+            for r in tree.query(poly, predicate="within").tolist():
+                if (shapely.distance(ring, polys[r].boundary) >= BOUNDARY_CLEARANCE * level
+                        and shapely.contains_xy(poly, need[:, 0], need[:, 1]).any()):
+                    curves.setdefault(r, []).append((poly, level))
+        level *= LEVEL_RATIO
+    if not curves:
+        return domain, owner
+    regions, new_owner = [], []
+    for r, region in enumerate(domain.regions):
+        pieces = _pieces(polys[r], _spaced(curves.get(r, [])), region) if r in curves else [region]
+        regions += pieces
+        new_owner += [owner[r]] * len(pieces)
+    return type(domain)(tuple(regions)), np.array(new_owner, np.int64)
+
+
+def _deficit(domain, sizing, cell: float, spread) -> np.ndarray:
+    """(ny, nx) bool: grid nodes whose size the boundary seeds could not spread to."""
+    gx, gy, G = sizing.grid
+    pts = []
+    for region in domain.regions:
+        for ring in region.rings:
+            b = np.roll(ring, -1, axis=0)
+            n = np.maximum(np.ceil(np.linalg.norm(b - ring, axis=1) / cell), 1).astype(int)
+            t = np.concatenate([np.arange(k) / k for k in n.tolist()])
+            i = np.repeat(np.arange(len(ring)), n)
+            pts.append(ring[i] + t[:, None] * (b[i] - ring[i]))
+    p = np.concatenate(pts)
+    reach = np.full(G.shape, np.inf)
+    spread(reach, np.array([gx[0], gy[0], 1.0 / cell, cell, sizing.slope, 0.0]), p,
+           sizing.at(p))
+    return G * DEFICIT < reach
+
+
+def _spaced(found: list) -> list:
+    """The curves (polygon, level), finest first, without one closer than CLEARANCE of the
+    coarser's size to a curve already kept."""
+    import shapely
+
+    kept: list = []
+    for poly, level in sorted(found, key=lambda c: c[1]):
+        if all(shapely.distance(poly.exterior, k.exterior) >= CLEARANCE * max(level, lv)
+               for k, lv in kept):
+            kept.append((poly, level))
+    return [p for p, _ in kept]
+
+
+def _pieces(region_poly, curves: list, region) -> list:
+    """The region cut by nested closed curves (disjoint, inside it, clear of its holes): the
+    part inside each curve but outside the curves directly inside it, and the rest; Regions
+    built from the same ring arrays on both sides of every curve."""
+    import shapely
+
+    order = sorted(range(len(curves)), key=lambda i: -curves[i].area)
+    parent: dict[int, int | None] = {}
+    for a, i in enumerate(order):
+        parent[i] = next((j for j in reversed(order[:a]) if curves[j].contains(curves[i])),
+                         None)
+    rings = [_ccw(np.asarray(c.exterior.coords)[:-1]) for c in curves]
+    hole_of: dict[int, int | None] = {}
+    for h, hole in enumerate(region.holes):
+        hp = shapely.Polygon(hole)
+        inside = [i for i in range(len(curves)) if curves[i].contains(hp)]
+        hole_of[h] = min(inside, key=lambda i: curves[i].area) if inside else None
+    out = []
+    for i in [None, *range(len(curves))]:
+        ext = region.exterior if i is None else rings[i]
+        holes = [rings[c][::-1] for c in range(len(curves)) if parent[c] == i]
+        holes += [hole for h, hole in enumerate(region.holes) if hole_of[h] == i]
+        out.append(type(region)(ext, tuple(holes)))
+    return out
+
+
+def _ccw(ring: np.ndarray) -> np.ndarray:
+    x, y = ring[:, 0], ring[:, 1]
+    area = np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)
+    return ring if area > 0 else ring[::-1].copy()
