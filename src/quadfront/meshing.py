@@ -242,7 +242,7 @@ def _mesh_regions(seeds, center, scale, sizing: Sizing, bound, fallbacks, types,
             poly = shapely.Polygon(seeds.points[loops[0]], [seeds.points[lp] for lp in loops[1:]])
             expected = sizing.count(poly, r)
         newp, quads = _mesh_region(pts_n, sizes_n, loops, sizing.cap(r) / scale, fallbacks,
-                                   types, shared, splits, bound, callback, sizing.slope, field,
+                                   types, shared, splits, bound, callback, sizing.spatial_slope, field,
                                    expected)
         for (a, b), k in splits.items():
             mid = n_total + k
@@ -292,7 +292,7 @@ def _refused(m: Mesh, policy: str, reasons: list[str]) -> None:
 
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
-                 edge_splits=None, policy=None, callback=None, grading=0.4, field=None,
+                 edge_splits=None, policy=None, callback=None, grading=0.3, field=None,
                  expected=None):
     """Run the engine on one region with the bound ``policy`` (None: the rules); returns
     (new points (normalised), quads on local ids). ``field``: the region's size field in

@@ -9,8 +9,10 @@ everywhere for a plain size)::
 
     s(i) = clip(k * rho(i), h(x_i) * floor_ratio, h(x_i))
 
-floor_ratio = min(1/8, 2/N) (``Sizing.floor_ratio``): every curve of radius at least h / pi
-gets its N edges per turn; smaller ones get edges of h * floor_ratio.
+floor_ratio = min(1/8, pi/N) (``Sizing.floor_ratio``): every curve of radius at least h / 2
+gets its N edges per turn (N = 24 by default); smaller ones get edges of h * floor_ratio. Only
+curves count: a vertex and both its neighbours turning by less than a corner (a lone smooth
+vertex between corners belongs to a coarse outline).
 
 Why not the global normalisation: ``rho`` is infinite on straight parts, so the sum only sees
 the curves and would move edges between unrelated parts of the boundary (a fillet's size would
@@ -26,15 +28,17 @@ curvature), so the sizes follow the field between input vertices too.
 
 Two further caps keep every chain even (>= 2 edges, >= 4 for a closed chain) without abrupt
 jumps: a chain of length ``L`` caps its sizes at ``L / 2`` (``L / 4`` closed), and sizes are
-graded along the rings (``|ds/dt| <= g``, ``g = sizing.slope(gradation)``, 0.4 for the default
-gradation 1.5: neighbouring spacings differ by a factor of at most 1.5, across corners too).
+graded along the rings (``|ds/dt| <= g``: the gradation's slope ``sizing.slope``, at most
+``sizing.RING_SLOPE`` = 0.35, so neighbouring spacings differ by a factor of at most 1.42,
+across corners too).
 Seeds are placed by arc length so that ``integral 1 / s`` is equal between consecutive seeds,
 the edge count of each chain being that integral made even (coarsening by at most 10 %,
 otherwise refining; a chain refined a lot hands its real spacing to its neighbours through the
 gradation).
 
-Across the domain, rings bound each other too: a seed is at most ``g`` times its distance
-coarser than any seed of another ring, the grading of the interior size field.
+Across the domain, rings bound each other too: a seed is at most ``g_across`` (0.3,
+``sizing.SPATIAL_SLOPE``) times its distance coarser than any seed of another ring, the
+grading of the interior size field.
 Without it a small hole next to a coarse side (a tiny hole by a re-entrant corner, an islet
 near the shore) put 5x longer boundary edges right across a one-element gap from its seeds,
 and the fronts met there in slivers.
@@ -138,7 +142,7 @@ def seed(domain: Domain, size: float | Sizing, max_elements: int = 5_000_000, *,
         pins = None
         for _ in range(PIN_ROUNDS):
             b = _Boundary(rings, corner_turn, zigzag if corner_turn else None, kept, added)
-            b.g = sizing.slope
+            b.g, b.g_across = sizing.ring_slope, sizing.spatial_slope
             if pins is None:
                 pins = np.full(len(b.xy), keep_vertices) & b.input_v
             b.size_function(sizing, tolerance)
@@ -279,7 +283,7 @@ def _merge_close(rings: list[tuple[int, int, np.ndarray]],
 class _Boundary:
     """All rings concatenated, with global vertex ids, chains and sizes; one seeding pass."""
 
-    g = 0.4  # the gradation slope |ds/dt| (``sizing.slope``)
+    g, g_across = 0.35, 0.3  # gradation slopes along and across rings (``sizing.Sizing``)
 
     def __init__(self, rings: list[tuple[int, int, np.ndarray]],
                  corner_turn: float = CORNER_TURN, zigzag: np.ndarray | None = None,
@@ -368,11 +372,10 @@ class _Boundary:
         return f"({x:.6g}, {y:.6g})"
 
     def size_function(self, sizing: Sizing, tolerance: Tolerance | None = None) -> None:
-        """Eq. 1 with k = 2 pi / N, bounded to [h * floor_ratio, h] per vertex (h the local size
-        of ``sizing``, per region).
+        """Eq. 1 with k = 2 pi / N on curves, bounded to [h * floor_ratio, h] per vertex (h the
+        local size of ``sizing``, per region).
 
-        On a curve (a vertex and both its neighbours turning by less than a corner) the
-        boundary tolerance bounds k too: an edge of length c across an arc of radius rho
+        On a curve the boundary tolerance bounds k too: an edge of length c across an arc of radius rho
         runs c^2 / (8 rho) from it, so a tolerance of t times the element size asks for
         k <= 8 t and one of t domain units for s <= sqrt(8 rho t), each with the margin of the
         edge count's rounding (COARSEN).
@@ -384,16 +387,17 @@ class _Boundary:
         s_a, n = sizing.size, sizing.elements_per_turn
         h = sizing.at(self.xy[self.gv], self.region[self.ring_of])
         k = 2 * math.pi / n if n > 0 else np.inf
-        s = k * self.rho
+        # on a curve: the vertex and both neighbours turn by less than a corner (a lone
+        # smooth vertex between corners is a coarse outline's, not a curve: no refinement)
+        smooth = np.isfinite(self.rho)
+        curve = smooth & smooth[self.kprv] & smooth[self.knxt]
+        s = np.where(curve, k * self.rho, np.inf)
         if tolerance is not None:
             if tolerance.relative:
                 fine = min(k, _ARC_MARGIN * 8 * tolerance.value / COARSEN) * self.rho
             else:
                 fine = _ARC_MARGIN * np.sqrt(8 * self.rho * tolerance.value) / COARSEN
-            # on a curve: the vertex and both neighbours turn by less than a corner (not where
-            # the coordinates' rounding is within 1e4 of the size: rho is noise there)
-            smooth = np.isfinite(self.rho)
-            curve = smooth & smooth[self.kprv] & smooth[self.knxt]
+            # (not where the coordinates' rounding is within 1e4 of the size: rho is noise)
             if s_a > 4e4 * np.finfo(np.float64).eps * float(np.abs(self.xy).max()):
                 s = np.where(curve, np.minimum(s, fine), s)
         if LFS_FACTOR > 0:
@@ -485,7 +489,7 @@ class _Boundary:
                 break
 
     def bound_across_rings(self) -> None:
-        """s(i) <= s(j) + g |x_i - x_j| for vertices j of the other rings.
+        """s(i) <= s(j) + g_across |x_i - x_j| for vertices j of the other rings.
 
         Both sides are thinned to about two points per local size along each ring (the ring
         gradation carries a bound on a kept point to its thinned neighbours), so dense input
@@ -495,7 +499,7 @@ class _Boundary:
 
         if len(self.count) < 2:
             return
-        g = self.g
+        g = self.g_across
         for _ in range(2):
             s = self.s_v[self.gv]
             keep = thin(self.seglen, s, self.start, self.count)

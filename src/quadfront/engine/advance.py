@@ -198,7 +198,7 @@ class EngineResult:
 def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
             *, expected_quads: int, cell: float, seed_size: np.ndarray,
             max_size: float, policy, size_cells: int = 1500,
-            callback: Callable[[Front, int], None] | None = None, grading: float = 0.4,
+            callback: Callable[[Front, int], None] | None = None, grading: float = 0.3,
             background=None) -> EngineResult:
     """Mesh one region whose front loops (ids into ``points``) have even edge counts.
 

@@ -48,7 +48,7 @@ KEY_SIZE_WEIGHT = 0.5
 
 def new_front(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
                     cap_points: int, cap_quads: int, cell: float, seed_size: np.ndarray,
-                    max_size: float, grading: float = 0.4, size_cells: int = 1500,
+                    max_size: float, grading: float = 0.3, size_cells: int = 1500,
                     background=None):
     """Build the front state for the loops of one region (ids into ``points``).
 
