@@ -9,6 +9,7 @@ checked here.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 from pathlib import Path
@@ -29,7 +30,7 @@ _WKT_RE = re.compile(
     re.IGNORECASE,
 )
 
-Raw = list[tuple[str, list[Any]]]  # (label, [exterior, hole, ...]) per region; rings unchecked
+Raw = list[tuple]  # (label, [exterior, hole, ...][, size]) per region; rings unchecked
 
 
 def parse(src: Any) -> Raw:
@@ -50,14 +51,15 @@ def parse(src: Any) -> Raw:
     raise DomainError(f"cannot read a domain from a {type(src).__name__}")
 
 
-def _label(polys: list[tuple[str | None, list[Any]]]) -> Raw:
-    """Name regions 'region i', adding the feature they came from when numbering differs."""
+def _label(polys: list[tuple]) -> Raw:
+    """Name regions 'region i', adding the feature they came from when numbering differs (a
+    third entry, a feature's ``size`` property, is passed on)."""
     out = []
-    for i, (origin, rings) in enumerate(polys):
+    for i, (origin, rings, *size) in enumerate(polys):
         name = f"region {i}"
         if origin is not None and origin != f"feature {i}":
             name += f" ({origin})"
-        out.append((name, rings))
+        out.append((name, rings, *size))
     if not out:
         raise DomainError("the domain is empty: no polygons")
     return out
@@ -196,15 +198,31 @@ def _polygons_from_geojson(obj: dict) -> list[tuple[str | None, list[Any]]]:
         out = []
         for k, feat in enumerate(features):
             polys = _polygons_of_feature(feat, f"feature {k}")
+            size = _feature_size(feat, f"feature {k}")
             multi = len(polys) > 1
             out += [
-                (f"feature {k}, polygon {p}" if multi else f"feature {k}", rings)
+                (f"feature {k}, polygon {p}" if multi else f"feature {k}", rings, size)
                 for p, rings in enumerate(polys)
             ]
         return out
     if kind == "Feature":
-        return [(None, rings) for rings in _polygons_of_feature(obj, "the feature")]
+        size = _feature_size(obj, "the feature")
+        return [(None, rings, size) for rings in _polygons_of_feature(obj, "the feature")]
     return [(None, rings) for rings in _polygons_of_geometry(obj, "the GeoJSON object")]
+
+
+def _feature_size(feat: Any, where: str) -> float | None:
+    """A feature's ``size`` property (the element size in its region), None when absent."""
+    props = feat.get("properties") if isinstance(feat, dict) else None
+    if not isinstance(props, dict) or props.get("size") is None:
+        return None
+    from quadfront.errors import SizeError
+
+    v = props["size"]
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+    if not ok:
+        raise SizeError(f"{where}: property 'size' must be a positive number, got {v!r}")
+    return float(v)
 
 
 def _polygons_of_feature(feat: Any, where: str) -> list[list[Any]]:

@@ -19,6 +19,7 @@ from typing import Any
 
 from quadfront import __version__, examples
 from quadfront.meshing import DEFAULT_POLICY, POLICIES
+from quadfront.sizing import DEFAULT_ELEMENTS_PER_TURN, DEFAULT_GRADATION
 from quadfront.errors import DomainError, OptionError, QuadfrontError
 
 __all__ = ["main"]
@@ -120,6 +121,17 @@ def _parser() -> _Parser:
     p.add_argument("--size", metavar="H", type=_number,
                    help="approximate element size in domain units "
                         "(default: 0.05 times the larger side of the bounding box)")
+    p.add_argument("--size-field", metavar="FILE",
+                   help="a size field: a .json file (distance thresholds, grids, lists of them; "
+                        "see README, Sizing) or a .npz grid with arrays x, y, h; with --size, "
+                        "the smaller of the two")
+    p.add_argument("--elements-per-turn", metavar="N", type=_number,
+                   default=DEFAULT_ELEMENTS_PER_TURN,
+                   help="boundary edges per full turn of a curve, 0 for no curvature refinement "
+                        f"(default: {DEFAULT_ELEMENTS_PER_TURN:g})")
+    p.add_argument("--gradation", metavar="G", type=_number, default=DEFAULT_GRADATION,
+                   help="neighbouring elements differ in size by at most this factor "
+                        f"(default: {DEFAULT_GRADATION:g})")
     p.add_argument("--policy", default=DEFAULT_POLICY,
                    help=f"decision policy: {', '.join(POLICIES)} (default: {DEFAULT_POLICY})")
     p.add_argument("--plot", metavar="PNG", help="also draw the mesh into this PNG file")
@@ -137,7 +149,8 @@ def _parser() -> _Parser:
     p.add_argument("--keep-vertices", action="store_true",
                    help="make every input vertex a mesh vertex")
     p.add_argument("--max-elements", metavar="N", type=int, default=5_000_000,
-                   help="refuse sizes that would give more quads than this (default: 5000000)")
+                   help="refuse sizes or size fields that would give more quads than this "
+                        "(estimated as the integral of 1/h^2; default: 5000000)")
     p.add_argument("--boundary-layers", metavar="N", type=int, default=0,
                    help="add N boundary layers after meshing (paper Fig. 7 templates)")
     p.add_argument("--bl-thickness", metavar="T", type=_number,
@@ -221,7 +234,11 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
         raise OptionError("--color colours the plot: give --plot PNG too")
     src = _domain_source(args.domain)
 
-    m = mesh(src, args.size, policy=args.policy,
+    size = args.size
+    if args.size_field:
+        size = args.size_field if size is None else [size, args.size_field]
+    m = mesh(src, size, policy=args.policy, elements_per_turn=args.elements_per_turn,
+             gradation=args.gradation,
              smooth=not args.no_smooth, cleanup=not args.no_cleanup,
              max_elements=args.max_elements,
              boundary_tolerance=args.boundary_tolerance, keep_vertices=args.keep_vertices,

@@ -91,10 +91,12 @@ def unit_frame(bounds: Sequence[float]) -> tuple[np.ndarray, float]:
 
 @dataclass(frozen=True, eq=False)
 class Region:
-    """One region: a counter-clockwise exterior ring and clockwise holes, all open rings."""
+    """One region: a counter-clockwise exterior ring and clockwise holes, all open rings;
+    ``size`` the element size asked inside it (a GeoJSON feature's ``size`` property), if any."""
 
     exterior: np.ndarray
     holes: tuple[np.ndarray, ...] = ()
+    size: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "exterior", _readonly(self.exterior))
@@ -171,7 +173,8 @@ class Domain:
             return (a - center) / scale
 
         regions = tuple(
-            Region(fwd(r.exterior), tuple(fwd(h) for h in r.holes)) for r in self.regions
+            Region(fwd(r.exterior), tuple(fwd(h) for h in r.holes),
+                   None if r.size is None else r.size / scale) for r in self.regions
         )
         return Domain(regions, frame=(center.copy(), scale)), center, scale
 
@@ -209,7 +212,7 @@ class Domain:
         features = [
             {
                 "type": "Feature",
-                "properties": {"region": i},
+                "properties": {"region": i} if r.size is None else {"region": i, "size": r.size},
                 "geometry": {"type": "Polygon", "coordinates": [ring(a) for a in r.rings]},
             }
             for i, r in enumerate(self.regions)
@@ -364,12 +367,12 @@ def _drop_collinear(a: np.ndarray, keep: np.ndarray | None) -> np.ndarray:
 
 
 def _build(raw: Raw) -> Domain:
-    labels = [label for label, _ in raw]
+    labels = [item[0] for item in raw]
     rings: list[np.ndarray] = []
     owner_list: list[int] = []
     names: list[str] = []
     ring_index: list[int] = []
-    for r, (label, ring_objs) in enumerate(raw):
+    for r, (label, ring_objs, *_) in enumerate(raw):
         if not isinstance(ring_objs, (list, tuple, np.ndarray)) or len(ring_objs) == 0:
             raise DomainError(f"{label} is not a non-empty list of rings [exterior, hole, ...]")
         for k, obj in enumerate(ring_objs):
@@ -418,8 +421,10 @@ def _build(raw: Raw) -> Domain:
 
     _validate(rings, owner, names, labels, snap_tol)
 
+    sizes = [item[2] if len(item) > 2 else None for item in raw]
     regions = [
-        Region(rings[idx[0]], tuple(rings[h] for h in idx[1:])) for idx in _ring_groups(owner)
+        Region(rings[idx[0]], tuple(rings[h] for h in idx[1:]), sizes[r])
+        for r, idx in enumerate(_ring_groups(owner))
     ]
     return Domain(tuple(regions))
 

@@ -334,7 +334,7 @@ def _abaqus_lines(
     yield f"quadfront mesh: {len(points)} nodes, {len(quads)} CPS4R elements\n"
     yield "*Node\n"
     for i, (x, y) in enumerate(points.tolist(), start=1):
-        yield f"{i}, {x!r}, {y!r}\n"
+        yield f"{i}, {_abaqus_float(x)}, {_abaqus_float(y)}\n"
     yield "*Element, type=CPS4R\n"
     for i, (a, b, c, d) in enumerate((quads + 1).tolist(), start=1):
         yield f"{i}, {a}, {b}, {c}, {d}\n"
@@ -353,6 +353,17 @@ def _abaqus_lines(
             name = "NS_" + (re.sub(r"[^A-Za-z0-9_]", "_", tag).upper() or "UNTAGGED")
             yield f"*Nset, nset={name}\n"
             yield from _id_lines(np.unique(edges[tags == tag]) + 1)
+
+
+def _abaqus_float(x: float) -> str:
+    """``repr(x)`` (exact), shortened to the 20 characters a field may have in CalculiX (which
+    refuses ``1.8601615145964287e-14``): 14 significant digits then, at least."""
+    s = repr(x)
+    digits = 13
+    while len(s) > 20:
+        s = f"{x:.{digits}e}"
+        digits -= 1
+    return s
 
 
 def _id_lines(ids: np.ndarray) -> Iterator[str]:

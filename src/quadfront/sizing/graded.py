@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import SizeError
-from .fields import Constant, Field, _bilinear, field
+from .fields import Constant, Field, Min, _bilinear, field
 
 __all__ = ["DEFAULT_ELEMENTS_PER_TURN", "DEFAULT_GRADATION", "MIN_SIZE_DIVISOR", "Sizing",
            "check_count", "check_size", "feature_size", "resolve", "slope", "spread_sizes", "subdivide"]
@@ -46,7 +46,8 @@ class Sizing:
     """The element sizes of one mesh: far-field size, graded field, per-region caps, curvature.
 
     ``size`` is s_a, the largest size anywhere (domain units); a uniform sizing (no field, no
-    per-region size) is ``size`` everywhere. ``region_size[r]`` caps region r (inf: none).
+    per-region size) is ``size`` everywhere. ``region_size[r]`` is region r's size (its own, or
+    the plain size), which the field bounds further.
     """
 
     size: float
@@ -58,6 +59,7 @@ class Sizing:
     h_min: float = 0.0
 
     def __post_init__(self) -> None:
+        self.region_size = np.asarray(self.region_size, dtype=np.float64)
         if not self.h_min:
             self.h_min = min(self.size, float(np.min(self.region_size, initial=np.inf)))
 
@@ -79,7 +81,7 @@ class Sizing:
     @property
     def uniform(self) -> bool:
         """No field and no per-region size: ``size`` everywhere."""
-        return self.grid is None and not np.isfinite(self.region_size).any()
+        return self.grid is None and bool(np.all(self.region_size == self.size))
 
     def cap(self, region: int) -> float:
         """The largest size in region ``region``."""
@@ -212,10 +214,12 @@ def subdivide(rings: list, sizing: Sizing, rounds: int = 48) -> tuple[list, np.n
 
 
 def resolve(size: Any, domain: Any, *, elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
-            gradation: float = DEFAULT_GRADATION, default: float | None = None) -> Sizing:
+            gradation: float = DEFAULT_GRADATION) -> Sizing:
     """The ``Sizing`` of ``domain`` (a ``quadfront.domain.Domain``) for ``size``: a number, a
-    field spec (``field``), or None (``default``, else 0.05 times the larger side of the
-    bounding box); per-region sizes from ``Region.size``. Raises SizeError / OptionError."""
+    field spec (``field``), a list of numbers and field specs, or None (0.05 times the larger
+    side of the bounding box). The plain number (the smallest, in a list) is the size of the
+    regions without a size of their own (``Region.size``); fields bound every region.
+    Raises SizeError / OptionError."""
     from ..errors import OptionError
 
     try:
@@ -230,33 +234,52 @@ def resolve(size: Any, domain: Any, *, elements_per_turn: float = DEFAULT_ELEMEN
                           f"got {elements_per_turn:g}")
     xmin, ymin, xmax, ymax = domain.bounds
     span = max(xmax - xmin, ymax - ymin)
-    caps = np.array([np.inf if getattr(r, "size", None) is None else float(r.size)
-                     for r in domain.regions])
-    opts = dict(elements_per_turn=elements_per_turn, gradation=gradation, region_size=caps)
-    if size is None:
-        size = default if default is not None else 0.05 * span
-    f = field(size)
-    if isinstance(f, Constant):
-        _check_absurd(f.h, span)
-        return Sizing(size=f.h, **opts)
-    g = slope(gradation)
+    base, f = _base_and_field(size)
+    if base is None and f is None:
+        base = 0.05 * span
+    own = [getattr(r, "size", None) for r in domain.regions]
+    caps = np.array([c if c is not None else base if base is not None else np.inf
+                     for c in own], dtype=np.float64)
+    opts = dict(elements_per_turn=elements_per_turn, gradation=gradation)
+    if f is None:
+        _check_absurd(float(caps.min()), span)
+        return Sizing(size=float(caps.max()), region_size=caps, **opts)
     lo = np.array([xmin, ymin])
     bound = f.lower_bound()
     if bound is None:  # a callable: a first look for its smallest size
         cell = span / _PROBE_CELLS
         n = np.ceil(np.array([xmax - xmin, ymax - ymin]) / cell).astype(int) + 3
         bound = float(f.sample(lo - cell, cell, int(n[0]), int(n[1])).min())
+    bound = min(bound, float(caps.min()))
     _check_absurd(bound, span)
     cell = max(0.5 * bound, span / GRID_CELLS)
     lo = lo - cell
     nx, ny = (int(v) for v in np.ceil(np.array([xmax - xmin, ymax - ymin]) / cell) + 3)
     h = np.minimum(f.sample(lo, cell, nx, ny), span)
-    s_a = float(h.max())
-    spread_sizes(h, np.array([lo[0], lo[1], 1.0 / cell, cell, g, s_a]), np.zeros((0, 2)),
-                 np.zeros(0))
+    s_a = min(float(h.max()), float(caps.max()))
+    caps = np.minimum(caps, s_a)
+    spread_sizes(h, np.array([lo[0], lo[1], 1.0 / cell, cell, slope(gradation), s_a]),
+                 np.zeros((0, 2)), np.zeros(0))
     grid = (lo[0] + cell * np.arange(nx), lo[1] + cell * np.arange(ny), h)
-    h_min = min(float(h.min()), float(np.min(caps, initial=np.inf)))
-    return Sizing(size=s_a, field=f, grid=grid, h_min=h_min, **opts)
+    h_min = min(float(h.min()), float(caps.min()))
+    return Sizing(size=s_a, field=f, region_size=caps, grid=grid, h_min=h_min, **opts)
+
+
+def _base_and_field(spec: Any) -> tuple[float | None, Field | None]:
+    """The plain size (the smallest number of a list) and the field of a ``size`` spec."""
+    if spec is None:
+        return None, None
+    items = list(spec) if isinstance(spec, (list, tuple)) else [spec]
+    if not items:
+        raise SizeError("an empty list of sizes")
+    numbers, fields = [], []
+    for item in items:
+        f = field(item)
+        (numbers.append(f.h) if isinstance(f, Constant) else fields.append(f))
+    base = min(numbers) if numbers else None
+    if not fields:
+        return base, None
+    return base, fields[0] if len(fields) == 1 else Min(tuple(fields))
 
 
 def _check_absurd(h: float, span: float) -> None:
