@@ -6,10 +6,10 @@ start from, closures remove edges, nothing adds them where the field asks for fi
 than the boundary has (a refinement around a point in the middle of a plate). So where the
 graded field h is finer than what the boundary seeds could spread, ``h * DEFICIT <
 min_boundary(h(p) + g |x - p|)``, the region is cut along closed level curves of h (levels
-h_min * 1.15 * G^k, G the gradation): every fine spot gets fronts of its own, starting at its
-size, and each band between two curves spans sizes within the factor G. A curve is kept only
-where it closes inside one region, at least 1.5 of its sizes from the region's boundary, and
-encloses a place of the deficit; the cuts are interior curves of the mesh, not shared curves
+h_min * 1.4 * 2^k): every fine spot gets fronts of its own, starting at its size, and each
+band between two curves spans sizes within a factor 2. A curve is kept only where it closes
+inside one region, at least 2 of its sizes from the region's boundary and 1.5 of the coarser
+size from the next curve, and encloses a place of the deficit; the cuts are interior curves of the mesh, not shared curves
 (its pieces map back to the user's regions).
 """
 from __future__ import annotations
@@ -24,7 +24,7 @@ FIRST_LEVEL = 1.4
 """The innermost curve is at this times the field's smallest size in the region."""
 CLEARANCE = 1.5
 """A curve stays at least this many of the coarser size from the next curve."""
-BOUNDARY_CLEARANCE = 3.0
+BOUNDARY_CLEARANCE = 2.0
 """A curve stays at least this many of its sizes from the region's boundary (room for the
 fronts of both sides to meet)."""
 LEVEL_RATIO = 2.0
@@ -53,8 +53,10 @@ def cut(domain, owner: np.ndarray, sizing) -> tuple[object, np.ndarray]:
     tree = shapely.STRtree(polys)
     gen = contourpy.contour_generator(gx, gy, G, line_type="Separate")
     curves: dict[int, list] = {}
-    level = FIRST_LEVEL * float(G.min())
-    while level < sizing.size:
+    first = FIRST_LEVEL * float(G.min())
+    levels = [first * LEVEL_RATIO ** k
+              for k in range(int(np.log(sizing.size / first) / np.log(LEVEL_RATIO)) + 1)]
+    for level in levels:
         for line in gen.lines(level):
             if len(line) < 4 or not np.array_equal(line[0], line[-1]):
                 continue
@@ -66,7 +68,6 @@ def cut(domain, owner: np.ndarray, sizing) -> tuple[object, np.ndarray]:
                 if (shapely.distance(ring, polys[r].boundary) >= BOUNDARY_CLEARANCE * level
                         and shapely.contains_xy(poly, need[:, 0], need[:, 1]).any()):
                     curves.setdefault(r, []).append((poly, level))
-        level *= LEVEL_RATIO
     if not curves:
         return domain, owner
     regions, new_owner = [], []
