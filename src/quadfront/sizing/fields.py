@@ -66,7 +66,7 @@ class Function(Field):
         bad = ~(np.isfinite(out) & (out > 0))
         if bad.any():
             k = np.unravel_index(int(np.argmax(bad)), bad.shape)
-            raise SizeError(f"the size function h(x, y) gives {out[k]!r} at "
+            raise SizeError(f"the size function h(x, y) gives {float(out[k]):g} at "
                             f"({x[k]:.6g}, {y[k]:.6g}); sizes must be positive and finite")
         return np.array(out)
 

@@ -33,7 +33,11 @@ GRID_CELLS = 2048
 """The background grid of a field has at most this many cells a side."""
 _PROBE_CELLS = 256  # the first look at a callable, for its smallest size
 _BLOCK = 8          # element counts: the grid summed over blocks of _BLOCK^2 cells
-_BG = 1.12
+ENGINE_CALIBRATION = 1.12
+"""The field the advancing front reads is this times the one asked: where fronts converge its
+rows come out thinner than the target (a disc meshed at size h has mean sqrt(area) 0.75 h), so
+interior sizes would otherwise land ~20 % below a field's (on the test domains of
+tests/test_sizing.py: 0.73-0.82 of h_min near point targets without it, 0.92-1.10 with it)."""
 
 
 def slope(gradation: float) -> float:
@@ -152,7 +156,7 @@ class Sizing:
         def fn(x: np.ndarray, y: np.ndarray) -> np.ndarray:
             gx, gy, g = self.grid
             h = _bilinear(gx, gy, g, x * scale + center[0], y * scale + center[1])
-            return np.minimum(h * _BG, cap) / scale
+            return np.minimum(h * ENGINE_CALIBRATION, cap) / scale
 
         fn.h_min = self.h_min / scale
         return fn
