@@ -340,9 +340,9 @@ def feature_size(b, reach: float, across_arc: float = 2.5) -> np.ndarray:
     if not len(vi):
         return lfs
     a = xy[si]
-    b = xy[nxt[si]]
+    q = xy[nxt[si]]
     p = xy[vi]
-    ab = b - a
+    ab = q - a
     ll = np.einsum("ij,ij->i", ab, ab)
     t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
     d = np.linalg.norm(a + t[:, None] * ab - p, axis=1)
