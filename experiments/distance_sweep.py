@@ -1,0 +1,65 @@
+"""A distance field on every held-out domain: element sizes near and far from a point target.
+
+The target is the domain's representative point (shapely: inside it); the field asks
+h_min = h / RATIO within 2 h_min of it and the held-out size h from 4 h on. Element size is
+sqrt(quad area); "near" quads have their centroid within dist_min of the target, "far" ones
+beyond dist_max.
+
+    python experiments/distance_sweep.py              # the table of docs/benchmarks.md
+    python experiments/distance_sweep.py --ratio 10 --only circle,gear_28
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import shapely
+
+import quadfront
+from quadfront import sizing
+from quadfront.bench.suites import heldout
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ratio", type=float, default=5.0, help="h / h_min (default 5)")
+    ap.add_argument("--only", help="comma-separated held-out names")
+    args = ap.parse_args()
+    names = args.only.split(",") if args.only else None
+    rows = []
+    print(f"{'domain':20s} {'quads':>6s} {'valid':>5s} {'SJ':>6s} {'EP %':>5s} {'near':>5s} "
+          f"{'(n)':>4s} {'far':>5s} {'time':>5s}")
+    for case in heldout(seed=12345, names=names):
+        poly = shapely.union_all([r.to_shapely() for r in case.domain.regions])
+        p = poly.representative_point()
+        h = case.size
+        spec = {"type": "distance", "points": [[p.x, p.y]], "h_min": h / args.ratio,
+                "h_max": h, "dist_min": 2 * h / args.ratio, "dist_max": 4 * h}
+        t = time.perf_counter()
+        m = quadfront.mesh(case.domain, size=spec)
+        wall = time.perf_counter() - t
+        f = sizing.field(spec)
+        q = m.points[m.quads]
+        x, y = q[..., 0], q[..., 1]
+        s = np.sqrt(0.5 * np.abs((x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y).sum(1)))
+        c = q.mean(axis=1)
+        d = f.distance(c[:, 0], c[:, 1])
+        near, far = d <= f.dist_min, d >= f.dist_max
+        rep = m.quality()
+        row = (case.name, len(m.quads), m.validate() == [], rep["sj_mean"], 100 * rep["ep_frac"],
+               s[near].mean() / f.h_min if near.any() else np.nan, int(near.sum()),
+               s[far].mean() / f.h_max, wall)
+        rows.append(row)
+        print(f"{row[0]:20s} {row[1]:6d} {str(row[2]):>5s} {row[3]:6.3f} {row[4]:5.1f} "
+              f"{row[5]:5.2f} {row[6]:4d} {row[7]:5.2f} {row[8]:5.1f}", flush=True)
+    near = np.array([r[5] for r in rows])
+    far = np.array([r[7] for r in rows])
+    print(f"valid {sum(r[2] for r in rows)}/{len(rows)}; mean SJ {np.mean([r[3] for r in rows]):.3f}"
+          f" (>= 0.9 on {sum(r[3] >= 0.9 for r in rows)}); near/h_min within 20 % on "
+          f"{int(np.sum(np.abs(near - 1) <= 0.2))}, median {np.nanmedian(near):.2f}; far/h "
+          f"within 20 % on {int(np.sum(np.abs(far - 1) <= 0.2))}, median {np.median(far):.2f}")
+
+
+if __name__ == "__main__":
+    main()
