@@ -280,8 +280,8 @@ def test_default_curvature_gives_holes_a_ring_of_elements(d):
     m = quadfront.mesh(plate, size=h)
     assert m.validate() == []
     edges = int((m.boundary_tag == "hole").sum())
-    # 24 per turn where the size allows (d >= h), never fewer than 12, at most pi d / h + 2
-    assert edges >= (24 if 1.0 <= d <= 5.0 else 12)
+    # 20 per turn where the size allows (d >= h), never fewer than 12, at most pi d / h + 2
+    assert edges >= (20 if 1.0 <= d <= 5.0 else 12)
     assert edges <= max(24, np.pi * d / h) * 1.1 + 2
 
 
@@ -291,7 +291,7 @@ def test_elements_per_turn_option():
     assert fine.validate() == []
     assert (fine.boundary_tag == "hole").sum() >= 120
     off = quadfront.mesh(plate, size=0.5, elements_per_turn=0)
-    assert (off.boundary_tag == "hole").sum() < 24
+    assert (off.boundary_tag == "hole").sum() < 20
     with pytest.raises(OptionError, match="elements_per_turn"):
         quadfront.mesh(plate, size=0.5, elements_per_turn=-1)
 

@@ -163,7 +163,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
     pieces, piece_region = split_touching(dom, sizing.h_min)
     # fine spots inside a region get fronts of their own (fronts only coarsen)
     pieces, piece_region = cut_bands(pieces, piece_region, sizing.for_pieces(piece_region))
-    sizing = sizing.for_pieces(piece_region)
+    sizing = sizing.for_pieces(piece_region, [p.size for p in pieces.regions])
     seeds = seed(pieces, sizing, max_elements=max_elements, boundary_tolerance=tolerance,
                  keep_vertices=keep_vertices)
     seeds.boundary_tag = boundary_tags(seeds.boundary_tag, seeds.loops, seeds.points, dom,

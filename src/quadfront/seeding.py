@@ -10,7 +10,7 @@ everywhere for a plain size)::
     s(i) = clip(k * rho(i), h(x_i) * floor_ratio, h(x_i))
 
 floor_ratio = min(1/8, pi/N) (``Sizing.floor_ratio``): every curve of radius at least h / 2
-gets its N edges per turn (N = 24 by default); smaller ones get edges of h * floor_ratio. Only
+gets its N edges per turn (N = 20 by default); smaller ones get edges of h * floor_ratio. Only
 curves count: a vertex and both its neighbours turning by less than a corner (a lone smooth
 vertex between corners belongs to a coarse outline).
 

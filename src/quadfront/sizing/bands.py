@@ -27,6 +27,12 @@ CLEARANCE = 1.5
 BOUNDARY_CLEARANCE = 2.0
 """A curve stays at least this many of its sizes from the region's boundary (room for the
 fronts of both sides to meet)."""
+CORE_SIZE, ROUND_CORE = 1.1, 0.3
+"""A fine spot's core (inside the innermost curve) is seeded at (CORE_SIZE + ROUND_CORE q)
+times the smallest size inside it (q^2), q = 4 pi area / perimeter^2 its roundness (1 a disc):
+the rows of a round core converge both ways and come out finer than its seeds (near a point
+in a square: 0.78 h_min at 1.1, 0.92 at 1.4), those of an elongated one across only (along a
+polyline: 1.19 h_min at 1.4, 0.94 at 1.1)."""
 LEVEL_RATIO = 2.0
 """Consecutive curves are at sizes this factor apart."""
 
@@ -72,7 +78,8 @@ def cut(domain, owner: np.ndarray, sizing) -> tuple[object, np.ndarray]:
         return domain, owner
     regions, new_owner = [], []
     for r, region in enumerate(domain.regions):
-        pieces = _pieces(polys[r], _spaced(curves.get(r, [])), region) if r in curves else [region]
+        pieces = (_pieces(polys[r], _spaced(curves.get(r, [])), region, sizing)
+                  if r in curves else [region])
         regions += pieces
         new_owner += [owner[r]] * len(pieces)
     return type(domain)(tuple(regions)), np.array(new_owner, np.int64)
@@ -109,10 +116,11 @@ def _spaced(found: list) -> list:
     return [p for p, _ in kept]
 
 
-def _pieces(region_poly, curves: list, region) -> list:
+def _pieces(region_poly, curves: list, region, sizing) -> list:
     """The region cut by nested closed curves (disjoint, inside it, clear of its holes): the
     part inside each curve but outside the curves directly inside it, and the rest; Regions
-    built from the same ring arrays on both sides of every curve."""
+    built from the same ring arrays on both sides of every curve. An innermost piece (a fine
+    spot's core) gets the size CORE_SIZE times the field's smallest inside it."""
     import shapely
 
     order = sorted(range(len(curves)), key=lambda i: -curves[i].area)
@@ -131,7 +139,18 @@ def _pieces(region_poly, curves: list, region) -> list:
         ext = region.exterior if i is None else rings[i]
         holes = [rings[c][::-1] for c in range(len(curves)) if parent[c] == i]
         holes += [hole for h, hole in enumerate(region.holes) if hole_of[h] == i]
-        out.append(type(region)(ext, tuple(holes)))
+        core = None
+        if i is not None and not any(parent[c] == i for c in range(len(curves))):
+            gx, gy, G = sizing.grid
+            x0, y0, x1, y1 = curves[i].bounds
+            ii = slice(*np.searchsorted(gx, [x0, x1]))
+            jj = slice(*np.searchsorted(gy, [y0, y1]))
+            X, Y = np.meshgrid(gx[ii], gy[jj])
+            inside = shapely.contains_xy(curves[i], X, Y)
+            if inside.any():
+                round_ = 4 * np.pi * curves[i].area / curves[i].length ** 2
+                core = (CORE_SIZE + ROUND_CORE * round_ ** 2) * float(G[jj, ii][inside].min())
+        out.append(type(region)(ext, tuple(holes), core))
     return out
 
 

@@ -18,7 +18,7 @@ __all__ = ["DEFAULT_ELEMENTS_PER_TURN", "DEFAULT_GRADATION", "MIN_SIZE_DIVISOR",
 
 DEFAULT_GRADATION = 1.5
 """Neighbouring elements differ in size by at most this factor (``gradation``)."""
-DEFAULT_ELEMENTS_PER_TURN = 24.0
+DEFAULT_ELEMENTS_PER_TURN = 20.0
 """Boundary edges per full turn where curvature limits the size (``elements_per_turn``)."""
 MIN_SIZE_DIVISOR = 8.0
 """Curvature never refines below h / MIN_SIZE_DIVISOR (lower for more elements per turn:
@@ -161,9 +161,13 @@ class Sizing:
         fn.h_min = self.h_min / scale
         return fn
 
-    def for_pieces(self, owner: np.ndarray) -> Sizing:
-        """This sizing for the pieces of a split domain (``owner[p]``: the region of piece p)."""
+    def for_pieces(self, owner: np.ndarray, sizes: Any = None) -> Sizing:
+        """This sizing for the pieces of a split domain (``owner[p]``: the region of piece p),
+        each capped by ``sizes[p]`` when that is not None."""
         caps = self.region_size[owner] if len(self.region_size) else self.region_size
+        if sizes is not None:
+            own = np.array([np.inf if c is None else c for c in sizes], dtype=np.float64)
+            caps = np.minimum(caps, own) if len(caps) else np.minimum(self.size, own)
         return Sizing(size=self.size, elements_per_turn=self.elements_per_turn,
                       gradation=self.gradation, field=self.field, region_size=caps,
                       grid=self.grid, h_min=self.h_min)
