@@ -55,8 +55,9 @@ def main() -> None:
               f"{row[5]:5.2f} {row[6]:4d} {row[7]:5.2f} {row[8]:5.1f}", flush=True)
     near = np.array([r[5] for r in rows])
     far = np.array([r[7] for r in rows])
-    print(f"valid {sum(r[2] for r in rows)}/{len(rows)}; mean SJ {np.mean([r[3] for r in rows]):.3f}"
-          f" (>= 0.9 on {sum(r[3] >= 0.9 for r in rows)}); near/h_min within 20 % on "
+    sj = np.array([r[3] for r in rows])
+    print(f"valid {sum(r[2] for r in rows)}/{len(rows)}; mean SJ {sj.mean():.3f}"
+          f" (>= 0.9 on {int((sj >= 0.9).sum())}); near/h_min within 20 % on "
           f"{int(np.sum(np.abs(near - 1) <= 0.2))}, median {np.nanmedian(near):.2f}; far/h "
           f"within 20 % on {int(np.sum(np.abs(far - 1) <= 0.2))}, median {np.median(far):.2f}")
 

@@ -107,12 +107,18 @@ def test_grid_field_from_npz(tmp_path: Path):
     assert sizing.Grid.read(tmp_path / "bg.npz")(np.array([1.5]), np.array([0.5]))[0] == 0.12
 
 
+def two_boxes(a: float, c: float, h: float, size: float | None) -> dict:
+    """[0, a] x [0, h] (with the property size) and [a, c] x [0, h], sharing x = a."""
+    def box(x0, x1, props):
+        ring = [[x0, 0], [x1, 0], [x1, h], [x0, h], [x0, 0]]
+        return {"type": "Feature", "properties": props,
+                "geometry": {"type": "Polygon", "coordinates": [ring]}}
+    return {"type": "FeatureCollection",
+            "features": [box(0, a, {"size": size}), box(a, c, {})]}
+
+
 def test_per_region_size_from_a_geojson_property():
-    gj = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"size": 0.05},
-         "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]]]}},
-        {"type": "Feature", "properties": {},
-         "geometry": {"type": "Polygon", "coordinates": [[[1, 0], [3, 0], [3, 1], [1, 1], [1, 0]]]}}]}
+    gj = two_boxes(1, 3, 1, 0.05)
     assert quadfront.load(gj).regions[0].size == 0.05
     m = quadfront.mesh(gj, size=0.2)
     assert m.validate() == []
@@ -120,12 +126,7 @@ def test_per_region_size_from_a_geojson_property():
     assert abs(s[m.region == 0].mean() / 0.05 - 1) <= 0.2
     assert s[(m.region == 1) & (c[:, 0] > 2.5)].mean() > 2 * 0.05   # the other region coarser
     # a region's own size replaces the plain size there, coarser too
-    big = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"size": 0.4},
-         "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [4, 0], [4, 4], [0, 4], [0, 0]]]}},
-        {"type": "Feature", "properties": {},
-         "geometry": {"type": "Polygon", "coordinates": [[[4, 0], [5, 0], [5, 4], [4, 4], [4, 0]]]}}]}
-    coarse = quadfront.mesh(big, size=0.1)
+    coarse = quadfront.mesh(two_boxes(4, 5, 4, 0.4), size=0.1)
     assert coarse.validate() == []
     s, c = sqrt_area(coarse), centroids(coarse)
     # (the fronts leave the fine shared side with its spacing and coarsen as they go)
@@ -242,11 +243,7 @@ def test_spread_sizes_matches_a_numpy_reference():
 
 
 def test_points_added_on_a_shared_edge_are_the_same_on_both_sides():
-    gj = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [
-            [[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]]]}},
-        {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [
-            [[1, 0], [2, 0], [2, 1], [1, 1], [1, 0]]]}}]}
+    gj = two_boxes(1, 2, 1, None)
     spec = {"type": "distance", "points": [[1.0, 0.5]], "h_min": 0.01, "h_max": 0.2,
             "dist_min": 0.02, "dist_max": 0.5}
     dom = quadfront.load(gj)

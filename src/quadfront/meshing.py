@@ -242,8 +242,8 @@ def _mesh_regions(seeds, center, scale, sizing: Sizing, bound, fallbacks, types,
             poly = shapely.Polygon(seeds.points[loops[0]], [seeds.points[lp] for lp in loops[1:]])
             expected = sizing.count(poly, r)
         newp, quads = _mesh_region(pts_n, sizes_n, loops, sizing.cap(r) / scale, fallbacks,
-                                   types, shared, splits, bound, callback, sizing.spatial_slope, field,
-                                   expected)
+                                   types, shared, splits, bound, callback,
+                                   sizing.spatial_slope, field, expected)
         for (a, b), k in splits.items():
             mid = n_total + k
             parent_edge[(min(a, mid), max(a, mid))] = (min(a, b), max(a, b))

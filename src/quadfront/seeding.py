@@ -375,10 +375,10 @@ class _Boundary:
         """Eq. 1 with k = 2 pi / N on curves, bounded to [h * floor_ratio, h] per vertex (h the
         local size of ``sizing``, per region).
 
-        On a curve the boundary tolerance bounds k too: an edge of length c across an arc of radius rho
-        runs c^2 / (8 rho) from it, so a tolerance of t times the element size asks for
-        k <= 8 t and one of t domain units for s <= sqrt(8 rho t), each with the margin of the
-        edge count's rounding (COARSEN).
+        On a curve the boundary tolerance bounds k too: an edge of length c across an arc of
+        radius rho runs c^2 / (8 rho) from it, so a tolerance of t times the element size asks
+        for k <= 8 t and one of t domain units for s <= sqrt(8 rho t), each with the margin of
+        the edge count's rounding (COARSEN).
 
         Narrow parts also bound the size: a vertex whose distance to another part of the
         boundary (across the domain, not its own neighbourhood) is ``d`` gets at most

@@ -9,8 +9,8 @@ min_boundary(h(p) + g |x - p|)``, the region is cut along closed level curves of
 h_min * 1.4 * 2^k): every fine spot gets fronts of its own, starting at its size, and each
 band between two curves spans sizes within a factor 2. A curve is kept only where it closes
 inside one region, at least 2 of its sizes from the region's boundary and 1.5 of the coarser
-size from the next curve, and encloses a place of the deficit; the cuts are interior curves of the mesh, not shared curves
-(its pieces map back to the user's regions).
+size from the next curve, and encloses a place of the deficit; the cuts are interior curves
+of the mesh, not shared curves (its pieces map back to the user's regions).
 """
 from __future__ import annotations
 

@@ -14,7 +14,8 @@ from ..errors import SizeError
 from .fields import Constant, Field, Min, _bilinear, field
 
 __all__ = ["DEFAULT_ELEMENTS_PER_TURN", "DEFAULT_GRADATION", "MIN_SIZE_DIVISOR", "Sizing",
-           "check_count", "check_size", "feature_size", "resolve", "slope", "spread_sizes", "subdivide"]
+           "check_count", "check_size", "feature_size", "resolve", "slope", "spread_sizes",
+           "subdivide"]
 
 DEFAULT_GRADATION = 1.5
 """Neighbouring elements differ in size by at most this factor (``gradation``)."""
@@ -36,8 +37,8 @@ _BLOCK = 8          # element counts: the grid summed over blocks of _BLOCK^2 ce
 ENGINE_CALIBRATION = 1.12
 """The field the advancing front reads is this times the one asked: where fronts converge its
 rows come out thinner than the target (a disc meshed at size h has mean sqrt(area) 0.75 h), so
-interior sizes would otherwise land ~20 % below a field's (on the test domains of
-tests/test_sizing.py: 0.73-0.82 of h_min near point targets without it, 0.92-1.10 with it)."""
+interior sizes would otherwise land ~20 % below a field's (near point targets inside a square
+and a plate: 0.73-0.82 of h_min without it, 0.83-0.92 with it)."""
 
 
 def slope(gradation: float) -> float:
