@@ -160,7 +160,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
     size = sizing.size
     tolerance = Tolerance.parse(boundary_tolerance)
     # a region whose boundary passes a point twice is meshed as simple pieces sharing chords
-    pieces, piece_region = split_touching(dom, sizing.h_min)
+    pieces, piece_region = split_touching(dom, sizing.size)
     # fine spots inside a region get fronts of their own (fronts only coarsen)
     pieces, piece_region = cut_bands(pieces, piece_region, sizing.for_pieces(piece_region))
     sizing = sizing.for_pieces(piece_region, [p.size for p in pieces.regions])
