@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from quadfront import examples
+from quadfront import examples, sizing
 from quadfront.domain import Domain, Region, load
 from quadfront.errors import (
     DomainError,
@@ -50,4 +50,5 @@ __all__ = [
     "load",
     "mesh",
     "quality_report",
+    "sizing",
 ]
