@@ -306,3 +306,19 @@ def test_gradation_bounds_the_growth_away_from_a_fine_spot():
     fast = quadfront.mesh(dom, size=spec, gradation=2.0)
     assert slow.validate() == [] and fast.validate() == []
     assert len(slow.quads) > 1.3 * len(fast.quads)
+
+
+@pytest.mark.skipif(__import__("shutil").which("ccx") is None, reason="needs CalculiX (ccx)")
+def test_plate_with_a_hole_in_calculix():
+    """experiments/plate_hole_ccx.py: the SCF within 2 % of 3.03 with the option the README
+    shows, and 10-30 % low with the defaults."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "experiments" / "plate_hole_ccx.py"
+    spec = importlib.util.spec_from_file_location("plate_hole_ccx", path)
+    ccx = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ccx)
+    label, nodes, _, hole, _, _, scf = ccx.quadfront_row("turn", size=0.25, elements_per_turn=200)
+    assert abs(scf / ccx.REFERENCE - 1) <= 0.02 and hole >= 200 and nodes < 19_014
+    scf_default = ccx.quadfront_row("defaults", size=0.25)[-1]
+    assert 0.7 < scf_default / ccx.REFERENCE < 0.9
