@@ -196,7 +196,9 @@ def test_local_credit_keeps_decisions_where_the_episode_beat_the_base_mesh():
     assert np.all((p >= lo - 1e-9) & (p <= hi + 1e-9))
 
 
-@pytest.mark.parametrize("opts", [{"rows": "decisions", "explore": "greedy"}, {"credit": "local"}])
+# (seed 3: with seed 1 neither greedy episode beats the base mesh, so no rows are kept)
+@pytest.mark.parametrize("opts", [{"rows": "decisions", "explore": "greedy", "seed": 3},
+                                  {"credit": "local"}])
 def test_tiny_rl_run_with_decision_rows(tmp_path, opts):
     pytest.importorskip("torch")
     pytest.importorskip("tqdm")
