@@ -259,7 +259,12 @@ def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before
     acc = np.flatnonzero(rb[rb[:, 0] == 0, 1] == 1)
     changed, other_type = [], []
     for change in (0, 1):
-        for k in acc[len(acc) // 3::max(1, len(acc) // 6)][:4]:
+        # (accepting with another type first takes effect at a few percent of the candidates:
+        # the guard refuses most such quads; look further along until one does, at most 40)
+        ks = acc[len(acc) // 3::max(1, len(acc) // 6)][:4] if change == 0 else acc[::3][:40]
+        for k in ks:
+            if change == 1 and any(other_type):
+                break
             m, r = run(rl_explore.force(int(k), change))
             i, t = candidate(rb, int(k))
             assert np.array_equal(r[:i], rb[:i])            # the decisions before it are kept
