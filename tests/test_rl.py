@@ -196,7 +196,9 @@ def test_local_credit_keeps_decisions_where_the_episode_beat_the_base_mesh():
     assert np.all((p >= lo - 1e-9) & (p <= hi + 1e-9))
 
 
-@pytest.mark.parametrize("opts", [{"rows": "decisions", "explore": "greedy"}, {"credit": "local"}])
+# (seed 3: with seed 1 neither greedy episode beats the base mesh, so no rows are kept)
+@pytest.mark.parametrize("opts", [{"rows": "decisions", "explore": "greedy", "seed": 3},
+                                  {"credit": "local"}])
 def test_tiny_rl_run_with_decision_rows(tmp_path, opts):
     pytest.importorskip("torch")
     pytest.importorskip("tqdm")
@@ -257,7 +259,12 @@ def test_a_counterfactual_episode_changes_one_decision_and_keeps_the_ones_before
     acc = np.flatnonzero(rb[rb[:, 0] == 0, 1] == 1)
     changed, other_type = [], []
     for change in (0, 1):
-        for k in acc[len(acc) // 3::max(1, len(acc) // 6)][:4]:
+        # (accepting with another type first takes effect at a few percent of the candidates:
+        # the guard refuses most such quads; look further along until one does, at most 40)
+        ks = acc[len(acc) // 3::max(1, len(acc) // 6)][:4] if change == 0 else acc[::3][:40]
+        for k in ks:
+            if change == 1 and any(other_type):
+                break
             m, r = run(rl_explore.force(int(k), change))
             i, t = candidate(rb, int(k))
             assert np.array_equal(r[:i], rb[:i])            # the decisions before it are kept
