@@ -3,6 +3,7 @@
     pip install ".[fem,bench]"
     python experiments/fem_vs_gmsh.py [--cases annulus_eccentric,gear_28,...]
                                       [--factors 0.1,0.05,0.025,0.0125] [--json OUT]
+                                      [--elements-per-turn N]
 
 For each held-out domain (``quadfront.bench.suites.heldout``) and each size ``f * d / 2``
 (``d`` the larger side of the bounding box), quadfront (``rules``, the defaults) and Gmsh
@@ -72,7 +73,8 @@ def _spread(points: np.ndarray, quads: np.ndarray) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
-def run_case(case, factors: list[float], gmsh_factors: list[float], poisson) -> dict:
+def run_case(case, factors: list[float], gmsh_factors: list[float], poisson,
+             elements_per_turn: float | None = None) -> dict:
     from skfem import MeshQuad
 
     xmin, ymin, xmax, ymax = case.domain.bounds
@@ -81,7 +83,8 @@ def run_case(case, factors: list[float], gmsh_factors: list[float], poisson) -> 
     rows = {"quadfront": [], "gmsh": []}
     for f in factors:
         size = f * span
-        m = quadfront.mesh(case.domain, size=size)
+        opts = {} if elements_per_turn is None else {"elements_per_turn": elements_per_turn}
+        m = quadfront.mesh(case.domain, size=size, **opts)
         reasons = m.validate()
         s = poisson.solve(m.to_skfem(), k)
         rows["quadfront"].append({"size": size, "valid": not reasons, "dofs": s.dofs,
@@ -123,12 +126,14 @@ def main() -> None:
     ap.add_argument("--gmsh-factors", default="0.05,0.025,0.0125,0.00625",
                     help="Gmsh's sizes (its meshes have about twice quadfront's vertices at "
                          "one size, so its sequence starts one halving later)")
+    ap.add_argument("--elements-per-turn", type=float, default=None,
+                    help="quadfront's curvature resolution (default: quadfront's default)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     poisson = _poisson()
     factors = [float(v) for v in a.factors.split(",")]
     gmsh_factors = [float(v) for v in a.gmsh_factors.split(",")]
-    results = [run_case(c, factors, gmsh_factors, poisson)
+    results = [run_case(c, factors, gmsh_factors, poisson, a.elements_per_turn)
                for c in heldout(names=a.cases.split(","))]
     print("| domain | mesher | size | N | mean SJ | sqrt(area) 5-95 % | L2 error | "
           "Gmsh L2 at equal N | ratio |")
