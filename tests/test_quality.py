@@ -46,9 +46,22 @@ def test_unit_grid_report_exact() -> None:
         "sj_worst": 1.0, "sj_mean": 1.0, "sj_best": 1.0,
         "aspect_best": 1.0, "aspect_worst": 1.0,
         "ep": 0, "ep_frac": 0.0, "cep": 0, "cep_frac": 0.0,
+        "boundary_irregular": 0, "boundary_irregular_frac": 0.0,
         "rs_mean": 1.0, "rs_min": 1.0, "r_ep": 1.0, "r_fin": 2.0,
         "time_s": 0.25,
     }
+
+
+def test_boundary_irregularity_counts_quads_against_the_angle() -> None:
+    # an L of two quads meeting along a diagonal: the 90-degree corner at the origin has two
+    # quads (ideal one), the 270-degree corner at (1, 1) two (ideal three)
+    pts = np.array([(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)], dtype=float)
+    quads = np.array([[0, 1, 2, 3], [0, 3, 4, 5]])
+    r = quality.report(pts, quads)
+    assert r["boundary_irregular"] == 2
+    assert r["boundary_irregular_frac"] == pytest.approx(2 / 6)
+    assert list(quality.boundary_ideal(np.array([30.0, 90.0, 180.0, 270.0, 359.0]))) == [
+        1, 1, 2, 3, 4]
 
 
 def test_report_is_plain_json() -> None:

@@ -16,6 +16,7 @@ from .topology import unique_edges
 
 __all__ = [
     "TABLE2_COLUMNS",
+    "boundary_ideal",
     "format_summary",
     "per_quad_aspect_ratio",
     "per_quad_rs",
@@ -132,6 +133,12 @@ def per_quad_rs(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
     return _rs(_corner_angles(cross, dot), _min4(lengths), _max4(lengths), sj)
 
 
+def boundary_ideal(angle_deg: np.ndarray) -> np.ndarray:
+    """The ideal number of quads at a boundary vertex of interior angle ``angle_deg`` (degrees):
+    round(angle / 90), at least 1 (a straight boundary 2, a right-angle corner 1)."""
+    return np.maximum(1, np.rint(np.asarray(angle_deg) / 90.0)).astype(np.int64)
+
+
 def r_ep(n_ep: int, n_cep: int, n_vertices: int) -> float:
     """EP penalty ``R^ep = (1 - N_ep / N_tot) (1 - N_cep / N_tot)``, paper eq. 12."""
     if n_vertices <= 0:
@@ -165,7 +172,9 @@ def report(
     Keys: ``vertices``, ``quads``; ``angle_min``, ``angle_max`` (degrees, all corners);
     ``sj_worst``, ``sj_mean``, ``sj_best`` (per-quad scaled Jacobian: min, mean, max);
     ``aspect_best``, ``aspect_worst``; ``ep``, ``ep_frac`` (interior vertices of valence != 4,
-    fraction of all vertices); ``cep``, ``cep_frac`` (edges joining two EPs); ``rs_mean``,
+    fraction of all vertices); ``cep``, ``cep_frac`` (edges joining two EPs);
+    ``boundary_irregular``, ``boundary_irregular_frac`` (mesh boundary vertices whose number of
+    quads differs from the ideal of their angle, ``boundary_ideal``); ``rs_mean``,
     ``rs_min`` (eq. 11); ``r_ep`` (eq. 12); ``r_fin`` (eq. 13); ``time_s`` when given.
     Statistics of an empty mesh are None.
 
@@ -219,7 +228,16 @@ def report(
     n_ep = int(is_ep.sum())
     n_cep = int((is_ep[edges[:, 0]] & is_ep[edges[:, 1]]).sum()) if len(edges) else 0
     rep = r_ep(n_ep, n_cep, n)
+    n_birr = 0
+    if m:
+        mesh_boundary = np.zeros(n, dtype=bool)
+        mesh_boundary[edges[counts == 1].ravel()] = True
+        angle_sum = np.bincount(qs.ravel(), weights=angles.T.ravel(), minlength=n)
+        n_quads = np.bincount(qs.ravel(), minlength=n)
+        n_birr = int((mesh_boundary & (n_quads != boundary_ideal(angle_sum))).sum())
     out.update(
+        boundary_irregular=n_birr,
+        boundary_irregular_frac=float(n_birr / n) if n else 0.0,
         ep=n_ep,
         ep_frac=float(n_ep / n) if n else 0.0,
         cep=n_cep,

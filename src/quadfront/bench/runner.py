@@ -38,7 +38,8 @@ def _mesh_numbers(points: Any, quads: Any, time_s: float | None) -> dict[str, An
     from quadfront.quality import report
 
     rep = report(points, quads, time_s=time_s)
-    keys = ("quads", "vertices", "sj_worst", "sj_mean", "ep_frac", "cep_frac", "angle_min",
+    keys = ("quads", "vertices", "sj_worst", "sj_mean", "ep_frac", "cep_frac",
+            "boundary_irregular_frac", "angle_min",
             "angle_max", "aspect_worst", "r_fin")
     return {k: rep.get(k) for k in keys}
 

@@ -118,7 +118,7 @@ def smooth_and_repatch(m: PipelineMesh) -> None:
         m.compact()
 
 
-def clean_up(m: PipelineMesh) -> None:
+def clean_up(m: PipelineMesh, kind: str = "greedy") -> None:
     """Fewer extraordinary points where fronts met (diagonal collapses, edge flips)."""
     m.points, m.quads, m.region, m.cleanup_edits = reduce_eps(m.points, m.quads, m.region,
                                                               m.fixed())
