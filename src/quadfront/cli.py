@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from quadfront import __version__, examples
+from quadfront.improve.pipeline import CLEANUPS, DEFAULT_CLEANUP
 from quadfront.meshing import DEFAULT_POLICY, POLICIES
 from quadfront.errors import DomainError, OptionError, QuadfrontError
 
@@ -128,8 +129,10 @@ def _parser() -> _Parser:
     p.add_argument("--progress", action="store_true",
                    help="report the advancing front's quads on stderr as it goes")
     p.add_argument("--no-smooth", action="store_true", help="skip the final smoothing")
-    p.add_argument("--no-cleanup", action="store_true",
-                   help="skip the topological clean-up of extraordinary points")
+    p.add_argument("--cleanup", choices=CLEANUPS, default=None,
+                   help="the topological clean-up of extraordinary points: greedy, learned or "
+                        f"none (default: {DEFAULT_CLEANUP})")
+    p.add_argument("--no-cleanup", action="store_true", help="the same as --cleanup none")
     p.add_argument("--boundary-tolerance", metavar="T", default="0.05h",
                    help="how far the mesh boundary may run from the input boundary: a distance "
                         "in domain units, or a number followed by h, times the local element "
@@ -174,7 +177,7 @@ def _parser() -> _Parser:
 
     sub.add_parser("bench", help="run the benchmarks (quadfront bench --help)", add_help=False)
     sub.add_parser("train", help="make teacher data or train the learned policy "
-                                 "(quadfront train data|sl|rl --help)", add_help=False)
+                                 "(quadfront train data|sl|rl|cleanup --help)", add_help=False)
 
     p = sub.add_parser("examples", help="list the shipped example domains", allow_abbrev=False,
                        description="List the example domains; their names work as DOMAIN.")
@@ -222,7 +225,7 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     src = _domain_source(args.domain)
 
     m = mesh(src, args.size, policy=args.policy,
-             smooth=not args.no_smooth, cleanup=not args.no_cleanup,
+             smooth=not args.no_smooth, cleanup=_cleanup(args),
              max_elements=args.max_elements,
              boundary_tolerance=args.boundary_tolerance, keep_vertices=args.keep_vertices,
              boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
@@ -344,19 +347,20 @@ def _bench(argv: list[str]) -> int:
 
 
 _TRAIN = {"data": "quadfront.learn.data", "sl": "quadfront.learn.train_sl",
-          "rl": "quadfront.learn.train_rl"}
+          "rl": "quadfront.learn.train_rl", "cleanup": "quadfront.learn.train_cleanup"}
 
 
 def _train(argv: list[str]) -> int:
-    """``quadfront train data|sl|rl ...``: teacher data and replay, supervised or RL training."""
+    """``quadfront train data|sl|rl|cleanup ...``: teacher data and replay, supervised or RL
+    training, the learned clean-up's scorer."""
     if not argv or argv[0] not in _TRAIN:
-        raise OptionError("usage: quadfront train data|sl|rl [options] "
+        raise OptionError("usage: quadfront train data|sl|rl|cleanup [options] "
                           "(quadfront train sl --help for the options)")
     import importlib
 
     try:
         module = importlib.import_module(_TRAIN[argv[0]])
-        if argv[0] in ("sl", "rl"):
+        if argv[0] in ("sl", "rl", "cleanup"):
             import torch  # noqa: F401  (only the training needs it)
     except ImportError as exc:
         raise OptionError("training needs quadfront[learn]: pip install '.[learn]' "
@@ -365,6 +369,13 @@ def _train(argv: list[str]) -> int:
 
 
 # --- helpers -----------------------------------------------------------------------------------
+
+
+def _cleanup(args: argparse.Namespace) -> str:
+    """The clean-up of ``--cleanup`` / ``--no-cleanup``."""
+    if args.no_cleanup and args.cleanup not in (None, "none"):
+        raise OptionError(f"--no-cleanup contradicts --cleanup {args.cleanup}")
+    return "none" if args.no_cleanup else (args.cleanup or DEFAULT_CLEANUP)
 
 
 def _domain_source(arg: str) -> Any:

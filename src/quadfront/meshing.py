@@ -129,7 +129,7 @@ def _check_options(size, policy, max_elements):
 def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY,
          smooth: bool = True, max_elements: int = 5_000_000, validate: bool = True,
          boundary_layers: int = 0, bl_thickness: float | None = None, bl_growth: float = 1.2,
-         bl_on: str = "holes", weights: Any = None, cleanup: bool = True,
+         bl_on: str = "holes", weights: Any = None, cleanup: bool | str = True,
          callback: Callable[[Any, int], None] | None = None,
          boundary_tolerance: Any = None, keep_vertices: bool = False) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
@@ -140,9 +140,10 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     layers (first height ``bl_thickness``, default size / 10, growing by ``bl_growth``) along
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
     ``policy`` is a registered name (``quadfront.POLICIES``). ``weights`` (a learned policy
-    only) replaces the shipped weights: a ``.npz`` path or a ``PolicyWeights``. ``cleanup`` runs
-    the topological clean-up of extraordinary points (``quadfront.improve.cleanup``) after smoothing;
-    ``smooth=False`` skips it too. ``callback(front, step)`` is called by the advancing loop of
+    only) replaces the shipped weights: a ``.npz`` path or a ``PolicyWeights``. ``cleanup`` picks
+    the topological clean-up of extraordinary points after smoothing: "greedy"
+    (``quadfront.improve.cleanup``), "learned" (``quadfront.improve.learned_cleanup``) or
+    "none"; True is the default one, False "none"; ``smooth=False`` skips it too. ``callback(front, step)`` is called by the advancing loop of
     each region every ``engine.advance.CALLBACK_EVERY`` steps and at its end (``front`` the
     ``engine.protocol.Front``, read-only; e.g. progress); the mesh does not depend on it.
     ``boundary_tolerance``: how far the mesh boundary may run from the input boundary
@@ -152,6 +153,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
     from .improve import pipeline
 
     size = _check_options(size, policy, max_elements)
+    cleanup = pipeline.cleanup_kind(cleanup)
     bound = policy_weights(policy, weights)
     check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)
@@ -187,6 +189,7 @@ def mesh(domain: Any, size: float | None = None, *, policy: str = DEFAULT_POLICY
             on_boundary=lambda xy: project(xy, segments))
     info = _info(policy, size, time.perf_counter() - t0, fallbacks, types, pm)
     info["boundary_tolerance"] = str(tolerance)
+    info["cleanup"] = cleanup
     info["boundary_distance"] = boundary_distance(points, quads, dom)
     if layer_info is not None:
         info.update(layer_info)

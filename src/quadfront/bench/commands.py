@@ -159,7 +159,8 @@ def _cmd_quality(args: argparse.Namespace) -> int:
 
     records = run_cases(cases, policy=args.policy, gmsh=gmsh, gmsh_seeds=args.gmsh_seeds,
                         jobs=args.jobs, timeout=args.timeout, progress=progress,
-                        cleanup=not args.no_cleanup, weights=args.weights)
+                        cleanup="none" if args.no_cleanup else args.cleanup,
+                        weights=args.weights)
     summary = summarize(records)
     _print_quality(records, summary, sys.stdout, seeds=args.gmsh_seeds)
     if args.json:
@@ -470,6 +471,8 @@ def _parser() -> argparse.ArgumentParser:
                         "the shipped one; with --policy sl or rl")
     q.add_argument("--no-cleanup", action="store_true",
                    help="mesh without the topological clean-up of extraordinary points")
+    q.add_argument("--cleanup", choices=("greedy", "learned", "none"), default="greedy",
+                   help="the topological clean-up (default: greedy)")
     q.add_argument("--jobs", type=int, default=2,
                    help="worker processes (0: run in this process, no timeout)")
     q.add_argument("--json", metavar="FILE", help="also write every record and the summary")

@@ -58,7 +58,7 @@ class Task:
     mesher: str
     policy: str = "rules"
     gmsh_seeds: bool = False
-    cleanup: bool = True
+    cleanup: bool | str = True
     weights: str | None = None
 
 
@@ -68,7 +68,7 @@ def case_record(case: Case) -> dict[str, Any]:
             "min_angle": min_corner_angle(case.domain)}
 
 
-def run_quadfront(case: Case, policy: str = "rules", cleanup: bool = True,
+def run_quadfront(case: Case, policy: str = "rules", cleanup: bool | str = True,
                   weights: str | None = None) -> dict[str, Any]:
     """Mesh (unvalidated) then validate one case; a JSON-able record of the numbers.
 
@@ -289,7 +289,7 @@ def run_tasks(tasks: Sequence[Any], *, jobs: int = 2, timeout: float | None = No
 
 def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = False,
               gmsh_seeds: bool = False, jobs: int = 2, timeout: float | None = None,
-              cleanup: bool = True, weights: str | None = None,
+              cleanup: bool | str = True, weights: str | None = None,
               progress: Callable[[str, str, dict[str, Any]], None] | None = None
               ) -> list[dict[str, Any]]:
     """One record per case, in case order: the case, quadfront's numbers, ``gmsh`` (if asked).

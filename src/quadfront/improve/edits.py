@@ -82,8 +82,15 @@ class EditMesh:
             self.w_b = w_boundary
 
     def new_vertex(self) -> int:
+        """A fresh vertex id (the arrays grow when the spare rows run out)."""
         if self.n_used >= len(self.p):
-            raise IndexError("no spare vertex left")
+            grow = max(16, len(self.p) // 4)
+            self.p = np.vstack([self.p, np.zeros((grow, 2))])
+            self.frozen = np.concatenate([self.frozen, np.zeros(grow, bool)])
+            self.outer = np.concatenate([self.outer, np.zeros(grow, bool)])
+            if self.extended:
+                self.ideal += [4] * grow
+                self.bnd += [False] * grow
         self.n_used += 1
         return self.n_used - 1
 
@@ -372,8 +379,10 @@ class Editor:
         _g, removed, added, _merge, kind, split = edit
         if split is None:
             return added, None
-        v, ui, uj, _fan = split
+        v, ui, uj, fan_side = split
         w = self.m.new_vertex()
+        p = self.m.p
+        p[w] = p[v] + 0.35 * (p[list(fan_side)].mean(axis=0) - p[v])
         out = [[w if x == v else x for x in self.m.q[i]] for i in removed]
         out.append([v, ui, w, uj])
         return out, w
@@ -408,12 +417,12 @@ class Editor:
         smoothed patch is good, else undo it. Returns False, or the token ``take_back``
         needs to undo it."""
         m = self.m
-        p = m.p
         _g, removed, added, merge, kind, split = edit
-        key = (tuple(sorted(removed)), tuple(map(tuple, added)) if added is not None else split)
+        key = self.key(edit)
         if key in self.refused:
             return False
         added, w = self._added(edit)
+        p = m.p
         verts = set()
         for i in removed:
             verts.update(m.q[i])
@@ -473,6 +482,12 @@ class Editor:
             return False
         self.counts[kind] += 1
         return new_ids, removed, old, saved, kind, w, added
+
+    @staticmethod
+    def key(edit: tuple) -> tuple:
+        """What ``refused`` knows an edit by."""
+        _g, removed, added, _merge, _kind, split = edit
+        return tuple(sorted(removed)), tuple(map(tuple, added)) if added is not None else split
 
     def take_back(self, token) -> None:
         """Undo an edit that ``commit`` kept (it must be the last one)."""

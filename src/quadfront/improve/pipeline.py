@@ -5,8 +5,8 @@ After the engine and the closures have meshed every region, ``run`` applies:
 1. ``smooth_and_repatch``: quality-guarded smoothing, then up to ``REPATCH_PASSES`` passes
    of re-meshing the patches around the quads whose scaled Jacobian is below
    ``SJ_REPATCH`` (``repatch.improve_worst``), each followed by smoothing again;
-2. ``clean_up`` (optional): the topological clean-up of extraordinary points
-   (``cleanup.reduce_eps``);
+2. ``clean_up`` (``CLEANUPS``): the topological clean-up of extraordinary points, greedy
+   (``cleanup.reduce_eps``) or learned (``learned_cleanup.reduce_eps_learned``), or none;
 3. ``optimize_worst_quads``: max-min vertex moves around the quads still below ``SJ_RAISE``;
 4. ``raise_squareness``: the same on squareness R^s (paper eq. 11) below ``RS_RAISE``;
 5. ``repatch_squareness``: the patches of the quads still below ``RS_REPATCH`` re-advanced,
@@ -23,12 +23,19 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import OptionError
 from ..optimize import optimize_worst
 from ..smoothing import smooth
 from .cleanup import reduce_eps
 from .repatch import improve_worst
 
-__all__ = ["PipelineMesh", "compact", "run"]
+__all__ = ["CLEANUPS", "DEFAULT_CLEANUP", "PipelineMesh", "cleanup_kind", "compact", "run"]
+
+CLEANUPS = ("greedy", "learned", "none")
+"""The clean-ups ``mesh(cleanup=...)`` and ``--cleanup`` take."""
+
+DEFAULT_CLEANUP = "greedy"
+"""The clean-up of ``cleanup=True`` and of the command line's default."""
 
 REPATCH_PASSES = 3
 """Rounds of (re-mesh the worst quads' patches, smooth again) after the first smoothing."""
@@ -88,11 +95,25 @@ class PipelineMesh:
                                                             len(self.seeds), self.parent_edge)
 
 
-def run(m: PipelineMesh, *, cleanup: bool = True) -> PipelineMesh:
+def cleanup_kind(cleanup: bool | str) -> str:
+    """The clean-up named by ``cleanup``: one of ``CLEANUPS``, True (``DEFAULT_CLEANUP``) or
+    False ("none")."""
+    if cleanup is True:
+        return DEFAULT_CLEANUP
+    if cleanup is False or cleanup is None:
+        return "none"
+    if isinstance(cleanup, str) and cleanup in CLEANUPS:
+        return cleanup
+    raise OptionError(f"cleanup must be one of {', '.join(CLEANUPS)} (or True / False), "
+                      f"got {cleanup!r}")
+
+
+def run(m: PipelineMesh, *, cleanup: bool | str = True) -> PipelineMesh:
     """mesh()'s post-processing of ``m`` (changed in place), in order."""
+    kind = cleanup_kind(cleanup)
     smooth_and_repatch(m)
-    if cleanup:
-        clean_up(m)
+    if kind != "none":
+        clean_up(m, kind)
     optimize_worst_quads(m)
     m.rs_raised = raise_squareness(m)
     repatch_squareness(m)
@@ -119,9 +140,17 @@ def smooth_and_repatch(m: PipelineMesh) -> None:
 
 
 def clean_up(m: PipelineMesh, kind: str = "greedy") -> None:
-    """Fewer extraordinary points where fronts met (diagonal collapses, edge flips)."""
-    m.points, m.quads, m.region, m.cleanup_edits = reduce_eps(m.points, m.quads, m.region,
-                                                              m.fixed())
+    """Fewer extraordinary points where fronts met: ``kind`` "greedy" (diagonal collapses,
+    edge flips) or "learned" (chains of those and vertex splits, searched with the shipped
+    scorer)."""
+    if kind == "learned":
+        from .learned_cleanup import reduce_eps_learned, shipped_scorer
+
+        m.points, m.quads, m.region, m.cleanup_edits = reduce_eps_learned(
+            m.points, m.quads, m.region, m.fixed(), scorer=shipped_scorer())
+    else:
+        m.points, m.quads, m.region, m.cleanup_edits = reduce_eps(m.points, m.quads, m.region,
+                                                                  m.fixed())
     m.compact()
 
 
