@@ -71,8 +71,8 @@ class EditMesh:
         for i, t in enumerate(self.q):
             for v in t:
                 self.vq[v].add(i)
-        self.frozen = frozen
-        self.outer = outer
+        self.frozen: list[bool] = np.asarray(frozen, bool).tolist()
+        self.outer: list[bool] = np.asarray(outer, bool).tolist()
         self.extended = ideal is not None
         if self.extended:
             pad = len(self.p) - len(ideal)
@@ -86,8 +86,8 @@ class EditMesh:
         if self.n_used >= len(self.p):
             grow = max(16, len(self.p) // 4)
             self.p = np.vstack([self.p, np.zeros((grow, 2))])
-            self.frozen = np.concatenate([self.frozen, np.zeros(grow, bool)])
-            self.outer = np.concatenate([self.outer, np.zeros(grow, bool)])
+            self.frozen += [False] * grow
+            self.outer += [False] * grow
             if self.extended:
                 self.ideal += [4] * grow
                 self.bnd += [False] * grow
@@ -110,17 +110,23 @@ class EditMesh:
         """Change of the energy's EP part if the degrees became ``deg`` (vertex -> new
         degree, 0: removed)."""
         d = 0.0
+        outer = self.outer
+        vq = self.vq
+        if self.extended:
+            ideal, bnd, w_b, w_ep = self.ideal, self.bnd, self.w_b, self.w_ep
+            for v, k in deg.items():
+                if outer[v]:
+                    return OUT_OF_REACH
+                ide = ideal[v]
+                d += (w_b if bnd[v] else w_ep) * ((k != 0 and k != ide) - (len(vq[v]) != ide))
+            return d
+        frozen = self.frozen
         for v, k in deg.items():
-            if self.outer[v]:
+            if outer[v]:
                 return OUT_OF_REACH
-            if self.extended:
-                ide = self.ideal[v]
-                w = self.w_b if self.bnd[v] else self.w_ep
-                d += w * ((k not in (0, ide)) - (len(self.vq[v]) != ide))
+            if frozen[v]:
                 continue
-            if self.frozen[v]:
-                continue
-            d += (k not in (0, 4)) - (len(self.vq[v]) != 4)
+            d += (k not in (0, 4)) - (len(vq[v]) != 4)
         return d
 
     def nbrs(self, v: int) -> set[int]:
@@ -131,6 +137,15 @@ class EditMesh:
             out.add(t[(k + 1) % 4])
             out.add(t[(k + 3) % 4])
         return out
+
+    def adjacent(self, a: int, b: int) -> bool:
+        """a-b is an edge of some quad."""
+        for i in self.vq[a] & self.vq[b]:
+            t = self.q[i]
+            k = t.index(a)
+            if t[(k + 1) % 4] == b or t[(k + 3) % 4] == b:
+                return True
+        return False
 
     def edge_quads(self, a: int, b: int) -> list[int]:
         out = []
@@ -192,18 +207,27 @@ class EditMesh:
         dev = 0
         edges = set()
         bnd = self.bnd
+        ideal = self.ideal
+        vq = self.vq
+        q = self.q
         for v in verts:
-            if not self.vq[v] or not self.irregular(v):
+            k = len(vq[v])
+            if k == 0 or k == ideal[v]:
                 continue
-            d = len(self.vq[v]) - self.ideal[v]
+            d = k - ideal[v]
             dev += d * d
             if bnd[v]:
                 birr += 1
                 continue
             ep += 1
-            for u in self.nbrs(v):
-                if not bnd[u] and self.irregular(u):
-                    edges.add((min(u, v), max(u, v)))
+            for i in vq[v]:
+                t = q[i]
+                j = t.index(v)
+                for u in (t[(j + 1) % 4], t[(j + 3) % 4]):
+                    if not bnd[u]:
+                        ku = len(vq[u])
+                        if ku != 0 and ku != ideal[u]:
+                            edges.add((u, v) if u < v else (v, u))
         return self.w_ep * ep + len(edges) + self.w_b * birr, dev
 
     def remove(self, i: int) -> tuple[list[int], int]:
@@ -308,14 +332,16 @@ class Editor:
         if t2[(k2 + 1) % 4] != a:
             return []
         e, f = t2[(k2 + 2) % 4], t2[(k2 + 3) % 4]
-        if len({a, b, c, d, e, f}) != 6 or m.deg(a) <= 2 or m.deg(b) <= 2:
+        vq = m.vq
+        da, db = len(vq[a]), len(vq[b])
+        if len({a, b, c, d, e, f}) != 6 or da <= 2 or db <= 2:
             return []
-        base = {a: m.deg(a) - 1, b: m.deg(b) - 1}
+        base = {a: da - 1, b: db - 1}
         out = []
         for (x, y, qa, qb) in ((c, e, [c, d, a, e], [e, f, b, c]),
                                (d, f, [d, a, e, f], [f, b, c, d])):
-            gain = m.n_ep_after({**base, x: m.deg(x) + 1, y: m.deg(y) + 1})
-            if gain <= 0 and y not in m.nbrs(x):
+            gain = m.n_ep_after({**base, x: len(vq[x]) + 1, y: len(vq[y]) + 1})
+            if gain <= 0 and not m.adjacent(x, y):
                 out.append((gain, [i1, i2], [qa, qb], None, "ep_flip", None))
         return out
 

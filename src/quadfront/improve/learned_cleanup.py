@@ -56,6 +56,8 @@ BEAM = (4, 3, 2, 2)
 """Candidates followed at each level of the search (the root first)."""
 BUDGET = 60
 """Candidates applied (topologically) per search at most."""
+THRESHOLD = -1.0
+"""EP-neutral candidates the scorer gives a lower logit are not followed."""
 FOUND = 1
 """The search stops after this many chains that lower the energy (the shortest first)."""
 REACH = 4
@@ -76,7 +78,8 @@ class Search(Editor):
 
     def __init__(self, m: EditMesh, *, floor: float = 0.5, mean_drop: float = 0.02,
                  smooth_iters: int = 6, depth: int = DEPTH, beam=BEAM, budget: int = BUDGET,
-                 found: int = FOUND, scorer=None, record: list | None = None):
+                 found: int = FOUND, scorer=None, record: list | None = None,
+                 threshold: float = THRESHOLD):
         super().__init__(m, floor, mean_drop, smooth_iters, splits=True)
         self.depth = depth
         self.beam = tuple(beam) if beam is not None else None
@@ -84,6 +87,7 @@ class Search(Editor):
         self.max_found = found
         self.scorer = scorer
         self.record = record
+        self.threshold = threshold
 
     # --------------------------------------------------------------- features
     def features(self, edit: tuple, delta: float, acc: float, added: list[list[int]],
@@ -193,7 +197,7 @@ class Search(Editor):
         if self.scorer is not None and order:
             s = self.scorer.logits(np.array([k[3] for k in order], np.float64))
             idx = np.argsort(-s, kind="stable")
-            order = [order[i] for i in idx]
+            order = [order[i] for i in idx if s[i] >= self.threshold]
         else:
             order.sort(key=lambda k: k[0][0])
         if self.beam is not None:
@@ -295,7 +299,8 @@ def prepare(points, quads, region, fixed, spare: int | None = None):
 def reduce_eps_learned(points: np.ndarray, quads: np.ndarray, region: np.ndarray | None = None,
                        fixed: np.ndarray | None = None, *, scorer=None, record=None,
                        depth: int = DEPTH, beam=BEAM, budget: int = BUDGET,
-                       found: int = FOUND, max_edits: int | None = None
+                       found: int = FOUND, threshold: float = THRESHOLD,
+                       max_edits: int | None = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
     """The learned clean-up (module docstring): chains of edits around each EP, searched
     with ``scorer`` (None: the teacher's order). Same arrays in and out as
@@ -306,7 +311,7 @@ def reduce_eps_learned(points: np.ndarray, quads: np.ndarray, region: np.ndarray
     if not len(cut.qs) or not eps.any():
         return cut.pts, cut.qs, cut.reg, counts
     s = Search(m, depth=depth, beam=beam, budget=budget, found=found, scorer=scorer,
-               record=record)
+               record=record, threshold=threshold)
     queue = deque(int(v) for v in np.flatnonzero(eps))
     queued = np.zeros(len(m.p), bool)
     queued[np.flatnonzero(eps)] = True

@@ -1,6 +1,6 @@
 """Expert iteration for the learned clean-up's scorer (``improve.learned_cleanup``).
 
-    quadfront train cleanup [--domains 120] [--val-domains 24] [--rounds 3] [--workers 2] ...
+    quadfront train cleanup [--domains 120] [--val-domains 24] [--rounds 1] [--workers 2] ...
 
 Every edit of the clean-up has an exact, immediate reward (the change of the energy of
 ``improve.edits``), so the search itself is the expert: searched widely, a chain of EP-neutral
@@ -64,7 +64,7 @@ class Args:
     """training domains"""
     val_domains: int = 24
     """validation domains (another seed) that choose the exported round"""
-    rounds: int = 3
+    rounds: int = 1
     """guided rounds after the teacher's"""
     workers: int = 2
     """rollout processes"""
@@ -147,7 +147,7 @@ def _rows_task(task):
     m = front.pipeline_mesh()
     lc.reduce_eps_learned(m.points, m.quads, m.region, m.fixed(), scorer=scorer,
                           record=record, depth=depth, beam=beam, budget=budget,
-                          found=1000)
+                          found=1000, threshold=-np.inf)
     if not record:
         return np.zeros((0, len(lc.FEATURES)), np.float32), np.zeros(0, np.float32)
     x = np.concatenate([r[0] for r in record if len(r[0])] or
