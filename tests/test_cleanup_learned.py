@@ -168,3 +168,21 @@ def test_greedy_is_unchanged_by_the_shared_edits(front) -> None:
     pm = f.pipeline_mesh()
     *_rest, counts = reduce_eps(pm.points, pm.quads, pm.region, pm.fixed())
     assert set(counts) == {"ep_collapse", "ep_flip"}
+
+
+def test_expert_iteration_rows_train_a_scorer(front, tmp_path) -> None:
+    """The teacher's search labels its candidates; a scorer trained on them ranks the
+    positive rows above the negative ones (torch, the training stack)."""
+    pytest.importorskip("torch")
+    from quadfront.learn import train_cleanup
+
+    _case, f = front
+    x, y = train_cleanup._rows_task((f, None, 3, None, 200))
+    assert x.shape == (len(y), len(lc.FEATURES)) and 0.1 < y.mean() < 0.95
+    args = train_cleanup.Args(epochs=4, width=16, blocks=1)
+    layers = train_cleanup.train_scorer(x, y, args, seed=0)
+    path = cleanup_net.save_scorer(tmp_path / "s.npz", layers, lc.FEATURE_SCHEMA)
+    logits = cleanup_net.load_scorer(path, lc.FEATURE_SCHEMA, len(lc.FEATURES)).logits(x)
+    pos, neg = logits[y == 1], logits[y == 0]
+    auc = (pos[:, None] > neg[None, :]).mean()
+    assert auc > 0.6

@@ -46,6 +46,8 @@ from .data import _parse, default_cache, family_of, make_domain
 
 #: salt of the validation domains' seed (never the training domains')
 VAL_SALT = 104729
+#: relative margin of validation energy by which a later round must beat an earlier one
+TIE = 0.005
 
 
 @dataclass
@@ -271,6 +273,8 @@ def run(args: Args) -> Path:
     train = fronts(args.seed, args.domains, cache / "fronts-train.npz", args.workers, quads)
     val = fronts(args.seed + VAL_SALT, args.val_domains, cache / "fronts-val.npz",
                  args.workers, quads)
+    log["minutes"] = log.get("minutes", 0.0) + (time.perf_counter() - t0) / 60
+    t0 = time.perf_counter()
     print(f"front meshes: {len(train)} training ({sum(len(f.quads) for f in train)} quads), "
           f"{len(val)} validation", flush=True)
     if "greedy" not in log:
@@ -309,18 +313,24 @@ def run(args: Args) -> Path:
             summary.update(rows=int(len(x)), positive=float(np.mean(y)) if len(y) else 0.0)
             log["rounds"].append(summary)
             log_path.write_text(json.dumps(log, indent=1))
+        log["minutes"] = log.get("minutes", 0.0) + (time.perf_counter() - t0) / 60
+        t0 = time.perf_counter()
+        log_path.write_text(json.dumps(log, indent=1))
         print(f"round {k}: {len(x)} rows ({np.mean(y):.1%} positive); validation "
               f"{_fmt(log['rounds'][k])}", flush=True)
-    best = int(np.argmin([r["energy"] for r in log["rounds"]]))
+    energies = [r["energy"] for r in log["rounds"]]
+    # a later round must beat the earlier ones by TIE: within that, the earliest is kept
+    best = next(k for k, e in enumerate(energies) if e <= min(energies) * (1 + TIE))
     out = Path(args.out) if args.out else cleanup_net.default_path()
     with np.load(cache / f"weights-{best}.npz", allow_pickle=False) as z:
         params, table = z["params"], z["table"]
     layers = [(params[o:o + m * n].reshape(m, n), params[o + m * n:o + m * n + m])
               for o, m, n in table.tolist()]
-    training = {"command": "quadfront train cleanup " + _argv(args), "args": asdict(args),
+    kept = {k: v for k, v in asdict(args).items() if k not in ("out", "checkpoint", "resume")}
+    training = {"command": ("quadfront train cleanup " + _argv(args)).strip(), "args": kept,
                 "round": best, "front_meshes": len(train),
                 "quads": int(sum(len(f.quads) for f in train)),
-                "rows": int(sum(len(x) for x in xs)), "minutes": (time.perf_counter() - t0) / 60}
+                "rows": int(sum(len(x) for x in xs[:best + 1])), "minutes": log["minutes"]}
     metrics = {"validation_greedy": log["greedy"], "validation": log["rounds"][best]}
     cleanup_net.save_scorer(out, layers, lc.FEATURE_SCHEMA, training, metrics)
     print(f"round {best} chosen; wrote {out}", flush=True)
