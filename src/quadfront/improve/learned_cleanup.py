@@ -29,7 +29,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..geometry import quad_min_sj
-from ..quality import boundary_ideal
+from ..quality import boundary_ideal, per_quad_scaled_jacobian
 from .cleanup import CleanupRegion
 from .edits import EditMesh, Editor
 
@@ -50,6 +50,9 @@ pair for one EP fewer."""
 W_BOUNDARY = 1.0
 """Weight of a boundary vertex off its ideal valence."""
 
+FLOOR = 0.5
+"""An edit's patch keeps a scaled Jacobian of at least min(max(FLOOR, the mesh's worst),
+the patch's worst before): the pass never lowers the mesh's worst quad."""
 DEPTH = 4
 """Edits in a chain at most."""
 BEAM = (4, 3, 2, 2)
@@ -310,8 +313,9 @@ def reduce_eps_learned(points: np.ndarray, quads: np.ndarray, region: np.ndarray
     counts = {"ep_collapse": 0, "ep_flip": 0, "ep_split": 0}
     if not len(cut.qs) or not eps.any():
         return cut.pts, cut.qs, cut.reg, counts
-    s = Search(m, depth=depth, beam=beam, budget=budget, found=found, scorer=scorer,
-               record=record, threshold=threshold)
+    worst = float(per_quad_scaled_jacobian(cut.pts, cut.qs).min())
+    s = Search(m, floor=max(FLOOR, worst), depth=depth, beam=beam, budget=budget, found=found,
+               scorer=scorer, record=record, threshold=threshold)
     queue = deque(int(v) for v in np.flatnonzero(eps))
     queued = np.zeros(len(m.p), bool)
     queued[np.flatnonzero(eps)] = True
