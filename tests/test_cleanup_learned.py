@@ -17,6 +17,7 @@ from quadfront.errors import OptionError, WeightsError
 from quadfront.improve import learned_cleanup as lc
 from quadfront.improve.cleanup import reduce_eps
 from quadfront.improve.edits import EditMesh
+from quadfront.improve.pipeline import DEFAULT_CLEANUP
 from quadfront.learn.cleanup_data import capture
 from quadfront.meshing import mesh
 from quadfront.topology import boundary_vertex_mask
@@ -130,7 +131,8 @@ def test_the_scorer_orders_the_search() -> None:
 
 def test_cleanup_option_values() -> None:
     (case,) = heldout(names=["l_shape"])
-    assert mesh(case.domain, case.size, cleanup=True).info["cleanup"] == "greedy"
+    assert mesh(case.domain, case.size, cleanup=True).info["cleanup"] == DEFAULT_CLEANUP
+    assert mesh(case.domain, case.size).info["cleanup"] == DEFAULT_CLEANUP
     assert mesh(case.domain, case.size, cleanup=False).info["cleanup"] == "none"
     with pytest.raises(OptionError, match="cleanup must be one of"):
         mesh(case.domain, case.size, cleanup="smart")
@@ -146,8 +148,8 @@ def test_cli_cleanup_option(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["mesh", path, "--cleanup", "learned", "--no-cleanup"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "contradicts" in err[0]
-    with pytest.raises(SystemExit):
-        main(["mesh", path, "--cleanup", "smart"])
+    assert main(["mesh", path, "--cleanup", "smart"]) == 2
+    assert "invalid choice: 'smart'" in capsys.readouterr().err
 
 
 def test_a_stale_weights_file_is_refused(tmp_path) -> None:
@@ -179,7 +181,7 @@ def test_expert_iteration_rows_train_a_scorer(front, tmp_path) -> None:
     _case, f = front
     x, y = train_cleanup._rows_task((f, None, 3, None, 200))
     assert x.shape == (len(y), len(lc.FEATURES)) and 0.1 < y.mean() < 0.95
-    args = train_cleanup.Args(epochs=4, width=16, blocks=1)
+    args = train_cleanup.Args(epochs=30, width=16, blocks=1, batch=64)
     layers = train_cleanup.train_scorer(x, y, args, seed=0)
     path = cleanup_net.save_scorer(tmp_path / "s.npz", layers, lc.FEATURE_SCHEMA)
     logits = cleanup_net.load_scorer(path, lc.FEATURE_SCHEMA, len(lc.FEATURES)).logits(x)

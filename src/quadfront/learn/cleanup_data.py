@@ -70,7 +70,7 @@ def capture(domain: Any, size: float, name: str = "", policy: str = "rules") -> 
 
     got: list[FrontMesh] = []
     with _capturing(got):
-        mesh(domain, size, policy=policy, validate=False, cleanup=True)
+        mesh(domain, size, policy=policy, validate=False, cleanup="greedy")
     if not got:
         return None
     got[0].name = name

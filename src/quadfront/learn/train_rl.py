@@ -169,7 +169,8 @@ def episode(job: tuple, policy: str = "sl", extra: tuple = ()) -> dict:
     t0 = time.perf_counter()
     try:
         log = Recording(w.arrays(noise) + tuple(extra))
-        m = mesh(dom, size, policy=policy, weights=log, validate=False)
+        # the greedy clean-up, with which rl.npz was trained (the default when it was)
+        m = mesh(dom, size, policy=policy, weights=log, validate=False, cleanup="greedy")
     except QuadfrontError as exc:
         return {"dom": d, "seed": ep_seed, "valid": False, "error": str(exc)}
     except Exception as exc:  # noqa: BLE001 - a bug the noise found: counted, training goes on
