@@ -471,8 +471,8 @@ def _parser() -> argparse.ArgumentParser:
                         "the shipped one; with --policy sl or rl")
     q.add_argument("--no-cleanup", action="store_true",
                    help="mesh without the topological clean-up of extraordinary points")
-    q.add_argument("--cleanup", choices=("greedy", "learned", "none"), default="learned",
-                   help="the topological clean-up (default: learned, mesh's default)")
+    q.add_argument("--cleanup", choices=("greedy", "learned", "none"), default="greedy",
+                   help="the topological clean-up (default: greedy, mesh's default)")
     q.add_argument("--jobs", type=int, default=2,
                    help="worker processes (0: run in this process, no timeout)")
     q.add_argument("--json", metavar="FILE", help="also write every record and the summary")

@@ -34,7 +34,7 @@ __all__ = ["CLEANUPS", "DEFAULT_CLEANUP", "PipelineMesh", "cleanup_kind", "compa
 CLEANUPS = ("greedy", "learned", "none")
 """The clean-ups ``mesh(cleanup=...)`` and ``--cleanup`` take."""
 
-DEFAULT_CLEANUP = "learned"
+DEFAULT_CLEANUP = "greedy"
 """The clean-up of ``cleanup=True`` and of the command line's default."""
 
 REPATCH_PASSES = 3

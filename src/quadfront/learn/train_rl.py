@@ -169,7 +169,7 @@ def episode(job: tuple, policy: str = "sl", extra: tuple = ()) -> dict:
     t0 = time.perf_counter()
     try:
         log = Recording(w.arrays(noise) + tuple(extra))
-        # the greedy clean-up, with which rl.npz was trained (the default when it was)
+        # the greedy clean-up, with which rl.npz was trained (pinned: the default may change)
         m = mesh(dom, size, policy=policy, weights=log, validate=False, cleanup="greedy")
     except QuadfrontError as exc:
         return {"dom": d, "seed": ep_seed, "valid": False, "error": str(exc)}
