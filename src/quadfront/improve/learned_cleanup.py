@@ -1,7 +1,7 @@
 """The learned topological clean-up: chains of edits around each EP, searched with a scorer.
 
 The greedy pass (``cleanup``) takes an edit only when it lowers the energy at once, or when a
-second one right after it does. Most EPs it leaves need more: a 3-5 pair walked several edges
+second one right after it does. Many of the EPs it leaves need more: a 3-5 pair walked several edges
 by EP-neutral flips until it meets another EP, a vertex split that hands a 5's extra edge to
 a neighbouring 3. This pass searches, around each EP, for *chains* of edits (``edits``: diagonal
 collapses, edge flips, vertex splits) in which every edit but the last keeps the energy and
@@ -74,9 +74,9 @@ class Search(Editor):
     """Chains of edits around an EP: EP-neutral edits followed by one that lowers the energy.
 
     ``scorer``: a ``policy.cleanup_net.CleanupScorer``; without it candidates are followed in
-    order of their valence gain and energy change (the teacher's order). ``record``: a list
-    that receives, per search node, (features of its candidates, 1 where a candidate started
-    a chain that lowered the energy, else 0) — the training rows.
+    order of their valence gain (the teacher's order). ``record``: a list that receives, per
+    search node, (features of the EP-neutral candidates followed below it, 1 where one started
+    a chain that lowered the energy, else 0): the training rows.
     """
 
     def __init__(self, m: EditMesh, *, floor: float = 0.5, mean_drop: float = 0.02,

@@ -1,0 +1,89 @@
+"""The clean-ups compared on the same front meshes, at the clean-up step (docs/learning.md).
+
+    python experiments/cleanup_search.py                 # the 24 validation domains of train cleanup
+    python experiments/cleanup_search.py --heldout       # the 37 held-out domains
+    python experiments/cleanup_search.py --plate         # the 100k-quad plate: times, best of 3
+
+Front meshes are the meshes ``mesh()`` hands to its clean-up (``learn.cleanup_data``). Each
+row: greedy, the learned pass (shipped scorer, default search), the same narrow search in
+valence-gain order (no scorer), the teacher's wide search (no beam, every chain); means of EP,
+close pairs, boundary irregularity and worst / mean scaled Jacobian right after the clean-up,
+and the clean-up's time.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from quadfront.improve import learned_cleanup as lc
+from quadfront.improve.cleanup import reduce_eps
+from quadfront.learn import train_cleanup
+from quadfront.learn.cleanup_data import capture
+from quadfront.quality import report
+
+
+def variants(wide_budget: int):
+    return {
+        "greedy": lambda m: reduce_eps(m.points, m.quads, m.region, m.fixed()),
+        "learned": lambda m: lc.reduce_eps_learned(m.points, m.quads, m.region, m.fixed(),
+                                                   scorer=lc.shipped_scorer()),
+        "narrow, no scorer": lambda m: lc.reduce_eps_learned(m.points, m.quads, m.region,
+                                                             m.fixed(), scorer=None),
+        "wide, no scorer": lambda m: lc.reduce_eps_learned(
+            m.points, m.quads, m.region, m.fixed(), scorer=None, beam=None,
+            budget=wide_budget, found=1000, threshold=-np.inf),
+    }
+
+
+def run(fronts, names, wide_budget: int, repeat: int = 1) -> None:
+    for name, fn in variants(wide_budget).items():
+        if name not in names:
+            continue
+        rows, best = [], None
+        for _ in range(repeat):
+            total, rows = 0.0, []
+            for f in fronts:
+                m = f.pipeline_mesh()
+                t0 = time.perf_counter()
+                m.points, m.quads, m.region, _ = fn(m)
+                total += time.perf_counter() - t0
+                m.compact()
+                r = report(m.points, m.quads)
+                rows.append([r["ep_frac"], r["cep_frac"], r["boundary_irregular_frac"],
+                             r["sj_worst"], r["sj_mean"]])
+            best = total if best is None else min(best, total)
+        a = np.mean(rows, axis=0)
+        print(f"{name:18s} EP {a[0]:.3%}  close pairs {a[1]:.3%}  boundary irregular "
+              f"{a[2]:.3%}  SJ worst {a[3]:.3f} mean {a[4]:.4f}  {best:.2f} s", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--heldout", action="store_true")
+    ap.add_argument("--plate", action="store_true")
+    ap.add_argument("--seed", type=int, default=1, help="seed of train cleanup's domains")
+    args = ap.parse_args()
+    names = set(variants(0))
+    if args.plate:
+        from quadfront.bench.suites import speed_domain
+
+        dom, size = speed_domain(100_000)
+        fronts = [capture(dom, size, "plate")]
+        run(fronts, {"greedy", "learned"}, 0, repeat=3)
+        return
+    if args.heldout:
+        from quadfront.bench.suites import heldout
+
+        fronts = [capture(c.domain, c.size, c.name) for c in heldout()]
+        run(fronts, names, 1500)
+        return
+    quads = (float(train_cleanup.Args.min_quads), float(train_cleanup.Args.max_quads))
+    fronts = [f for f in (train_cleanup._front_task((args.seed + train_cleanup.VAL_SALT, i,
+                                                     quads)) for i in range(24)) if f]
+    run(fronts, names, 400)
+
+
+if __name__ == "__main__":
+    main()
