@@ -26,12 +26,10 @@ learned alternative on the same edits.
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from ..topology import boundary_vertex_mask
-from .edits import EditMesh, Editor
+from .edits import EditMesh, Editor, visit_eps
 
 __all__ = ["CleanupRegion", "reduce_eps"]
 
@@ -127,21 +125,7 @@ def reduce_eps(points: np.ndarray, quads: np.ndarray, region: np.ndarray | None 
     m = EditMesh(cut.pts, cut.qs[inside], cut.reg[inside], cut.frozen | cut.outer, cut.outer)
     cl = _Greedy(m, floor, mean_drop, smooth_iters, two_step)
     eps = cut.eps
-    n = len(cut.pts)
-    queue = deque(int(v) for v in np.flatnonzero(eps))
-    queued = np.zeros(n, bool)
-    queued[eps] = True
     budget = max_edits if max_edits is not None else 4 * int(eps.sum())
-    edits = 0
-    while queue and edits < budget:
-        v = queue.popleft()
-        queued[v] = False
-        again = cl.visit(v)
-        if again:
-            edits += 1
-            for u in again:
-                if m.is_ep(u) and not queued[u]:
-                    queued[u] = True
-                    queue.append(u)
+    visit_eps(m, eps, cl.visit, budget)
     pts, out_q, out_r = cut.assemble(m)
     return pts, out_q, out_r, cl.counts

@@ -31,7 +31,8 @@ tests are on dimensionless quantities, so scale and offset do not matter.
 
 from __future__ import annotations
 
-from collections import defaultdict
+from collections import defaultdict, deque
+from collections.abc import Callable, Iterable
 
 import numpy as np
 from numba import njit
@@ -39,7 +40,7 @@ from numba import njit
 from ..geometry import quad_min_sj, wraps_once
 from ..smoothing import smooth
 
-__all__ = ["EditMesh", "Editor", "patch_quality"]
+__all__ = ["EditMesh", "Editor", "patch_quality", "visit_eps"]
 
 OUT_OF_REACH = 1 << 20
 """The gain of an edit that would change the valence of a vertex on the cut (never taken)."""
@@ -564,3 +565,25 @@ class Editor:
             if self.m.vq[u]:
                 out |= self.ring(u)
         return out
+
+
+def visit_eps(m: EditMesh, eps: np.ndarray, visit: Callable[[int], Iterable[int]],
+              limit: int) -> None:
+    """Visit every EP of the mask ``eps`` in turn, at most ``limit`` edits in all:
+    ``visit(v)`` edits around v and returns the vertices it changed (empty: no edit); the EPs
+    among those are queued again."""
+    first = np.flatnonzero(eps)  # the mask may be shorter than m.p (room for split vertices)
+    queue = deque(int(v) for v in first)
+    queued = np.zeros(len(m.p), bool)
+    queued[first] = True
+    edits = 0
+    while queue and edits < limit:
+        v = queue.popleft()
+        queued[v] = False
+        again = visit(v)
+        if again:
+            edits += 1
+            for u in again:
+                if m.is_ep(u) and not queued[u]:
+                    queued[u] = True
+                    queue.append(u)

@@ -23,7 +23,6 @@ label the next round's edits.
 
 from __future__ import annotations
 
-from collections import deque
 from functools import lru_cache
 
 import numpy as np
@@ -31,7 +30,7 @@ import numpy as np
 from ..geometry import quad_min_sj
 from ..quality import boundary_ideal, per_quad_scaled_jacobian
 from .cleanup import CleanupRegion
-from .edits import EditMesh, Editor
+from .edits import EditMesh, Editor, visit_eps
 
 __all__ = ["FEATURES", "FEATURE_SCHEMA", "Search", "reduce_eps_learned", "shipped_scorer"]
 
@@ -316,20 +315,7 @@ def reduce_eps_learned(points: np.ndarray, quads: np.ndarray, region: np.ndarray
     worst = float(per_quad_scaled_jacobian(cut.pts, cut.qs).min())
     s = Search(m, floor=max(FLOOR, worst), depth=depth, beam=beam, budget=budget, found=found,
                scorer=scorer, record=record, threshold=threshold)
-    queue = deque(int(v) for v in np.flatnonzero(eps))
-    queued = np.zeros(len(m.p), bool)
-    queued[np.flatnonzero(eps)] = True
     limit = max_edits if max_edits is not None else 6 * int(eps.sum())
-    edits = 0
-    while queue and edits < limit:
-        v = queue.popleft()
-        queued[v] = False
-        again = s.visit(v)
-        if again:
-            edits += 1
-            for u in again:
-                if m.is_ep(u) and not queued[u]:
-                    queued[u] = True
-                    queue.append(u)
+    visit_eps(m, eps, s.visit, limit)
     pts, out_q, out_r = cut.assemble(m)
     return pts, out_q, out_r, s.counts
