@@ -33,6 +33,10 @@ times the smallest size inside it (q^2), q = 4 pi area / perimeter^2 its roundne
 the rows of a round core converge both ways and come out finer than its seeds (near a point
 in a square: 0.78 h_min at 1.1, 0.92 at 1.4), those of an elongated one across only (along a
 polyline: 1.19 h_min at 1.4, 0.94 at 1.1)."""
+FALLBACK_LEVELS = (1.3, 1.2)
+"""Where no curve of the regular levels fits around a fine spot (a point in a stroke about 6
+of its sizes wide), curves at these times the field's smallest size are tried, the coarsest
+that fits: nearer the spot, so further from the boundary."""
 LEVEL_RATIO = 2.0
 """Consecutive curves are at sizes this factor apart."""
 
@@ -62,18 +66,32 @@ def cut(domain, owner: np.ndarray, sizing) -> tuple[object, np.ndarray]:
     first = FIRST_LEVEL * float(G.min())
     levels = [first * LEVEL_RATIO ** k
               for k in range(int(np.log(sizing.size / first) / np.log(LEVEL_RATIO)) + 1)]
-    for level in levels:
-        for line in gen.lines(level):
-            if len(line) < 4 or not np.array_equal(line[0], line[-1]):
-                continue
-            ring = shapely.simplify(shapely.LinearRing(line[:-1]), 0.02 * level)
-            poly = shapely.Polygon(ring)
-            if not poly.is_valid or poly.area < 8 * level * level:
-                continue
-            for r in tree.query(poly, predicate="within").tolist():
-                if (shapely.distance(ring, polys[r].boundary) >= BOUNDARY_CLEARANCE * level
-                        and shapely.contains_xy(poly, need[:, 0], need[:, 1]).any()):
-                    curves.setdefault(r, []).append((poly, level))
+
+    def find(levels, regions=None):
+        for level in levels:
+            for line in gen.lines(level):
+                if len(line) < 4 or not np.array_equal(line[0], line[-1]):
+                    continue
+                ring = shapely.simplify(shapely.LinearRing(line[:-1]), 0.02 * level)
+                poly = shapely.Polygon(ring)
+                if not poly.is_valid or poly.area < 8 * level * level:
+                    continue
+                for r in tree.query(poly, predicate="within").tolist():
+                    if regions is not None and r not in regions:
+                        continue
+                    if (shapely.distance(ring, polys[r].boundary) >= BOUNDARY_CLEARANCE * level
+                            and shapely.contains_xy(poly, need[:, 0], need[:, 1]).any()):
+                        curves.setdefault(r, []).append((poly, level))
+
+    find(levels)
+    # a fine spot in a part narrower than the first curve needs (a stroke of a glyph): the
+    # finer FALLBACK_LEVELS, in the regions with a deficit and no curve
+    bare = {r for r in range(len(polys)) if r not in curves
+            and shapely.contains_xy(polys[r], need[:, 0], need[:, 1]).any()}
+    for f in FALLBACK_LEVELS:  # the coarsest that fits
+        if bare:
+            find([f * float(G.min())], bare)
+            bare -= set(curves)
     if not curves:
         return domain, owner
     regions, new_owner = [], []
