@@ -271,8 +271,10 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
         # chords; so is one with embedded curves, cut along them (quadfront._cuts)
         pieces, piece_region, keep, to_pin, chords = _pieces(dom, embedded, size, chord_points)
         # fine spots inside a region get fronts of their own (fronts only coarsen)
-        pieces, piece_region = cut_bands(pieces, piece_region, sizing.for_pieces(piece_region))
+        pieces, piece_region, core, flat = cut_bands(pieces, piece_region,
+                                                     sizing.for_pieces(piece_region))
         piece_sizing = sizing.for_pieces(piece_region, [p.size for p in pieces.regions])
+        piece_sizing.core, piece_sizing.flat = core, flat
         seeds = seed(pieces, piece_sizing, max_elements=max_elements,
                      boundary_tolerance=tolerance, keep_vertices=keep_vertices, keep=keep)
         seeds.boundary_tag = boundary_tags(seeds.boundary_tag, seeds.loops, seeds.points, dom,

@@ -156,6 +156,8 @@ def seed(domain: Domain, size: float | Sizing, max_elements: int = 5_000_000, *,
             check_count(interior + float(b.chain_edges.sum()), max_elements, what)
             seeds = place(b, len(domain.regions), pins)
             off = off_tolerance(b, tolerance, floor, AREA_BUDGET * area, s_a)
+            if len(off) and len(sizing.flat):  # a level curve (sizing.bands) is no outline
+                off = off[~np.isin(coordinate_keys(b.xy[off]), coordinate_keys(sizing.flat))]
             if not len(off):
                 break
             # the input vertex farthest from each chord beyond the tolerance is kept: as a
@@ -392,6 +394,8 @@ class _Boundary:
         # smooth vertex between corners is a coarse outline's, not a curve: no refinement)
         smooth = np.isfinite(self.rho)
         curve = smooth & smooth[self.kprv] & smooth[self.knxt]
+        if len(sizing.flat):  # a level curve of the field (sizing.bands), not geometry
+            curve &= ~np.isin(coordinate_keys(self.xy[self.gv]), coordinate_keys(sizing.flat))
         s = np.where(curve, k * self.rho, np.inf)
         if tolerance is not None:
             if tolerance.relative:

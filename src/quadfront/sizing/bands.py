@@ -32,7 +32,10 @@ CORE_SIZE, ROUND_CORE = 1.1, 0.3
 times the smallest size inside it (q^2), q = 4 pi area / perimeter^2 its roundness (1 a disc):
 the rows of a round core converge both ways and come out finer than its seeds (near a point
 in a square: 0.78 h_min at 1.1, 0.92 at 1.4), those of an elongated one across only (along a
-polyline: 1.19 h_min at 1.4, 0.94 at 1.1)."""
+polyline: 1.19 h_min at 1.4, 0.94 at 1.1). Inside a core the front reads that size
+everywhere, not the graded field (``Sizing.core``): rows started at the core's seeds then
+keep their height to the middle (near the held-out set's points: 0.81-1.15 h_min on 36 of
+37, against 0.76-1.08 on 34 reading the field)."""
 FALLBACK_LEVELS = (1.3, 1.2)
 """Where no curve of the regular levels fits around a fine spot (a point in a stroke about 6
 of its sizes wide), curves at these times the field's smallest size are tried, the coarsest
@@ -41,22 +44,26 @@ LEVEL_RATIO = 2.0
 """Consecutive curves are at sizes this factor apart."""
 
 
-def cut(domain, owner: np.ndarray, sizing) -> tuple[object, np.ndarray]:
-    """``(pieces, owner)``: ``domain``'s regions cut along the level curves of ``sizing``'s
-    graded field that the fronts need (see the module docstring), and the entry of ``owner``
-    (the user's region) of every piece. Unchanged where no curve is needed."""
+def cut(domain, owner: np.ndarray, sizing) -> tuple[object, np.ndarray, np.ndarray,
+                                                     np.ndarray]:
+    """``(pieces, owner, core, flat)``: ``domain``'s regions cut along the level curves of
+    ``sizing``'s graded field that the fronts need (see the module docstring), the entry of
+    ``owner`` (the user's region) of every piece, whether each piece is a fine spot's core
+    (``Sizing.core``), and the (k, 2) vertices of the curves (``Sizing.flat``: no curvature
+    rule there, they are not geometry). Unchanged (no cores, no vertices) where no curve is
+    needed."""
     import contourpy
     import shapely
 
     from .graded import spread_sizes
 
     if sizing.grid is None:
-        return domain, owner
+        return domain, owner, np.zeros(len(owner), bool), np.zeros((0, 2))
     gx, gy, G = sizing.grid
     cell = float(gx[1] - gx[0])
     deficit = _deficit(domain, sizing, cell, spread_sizes)
     if not deficit.any():
-        return domain, owner
+        return domain, owner, np.zeros(len(owner), bool), np.zeros((0, 2))
     dj, di = np.nonzero(deficit)
     need = np.stack([gx[di], gy[dj]], axis=1)[:: max(1, len(di) // 200_000)]
     polys = [r.to_shapely() for r in domain.regions]
@@ -93,14 +100,20 @@ def cut(domain, owner: np.ndarray, sizing) -> tuple[object, np.ndarray]:
             find([f * float(G.min())], bare)
             bare -= set(curves)
     if not curves:
-        return domain, owner
-    regions, new_owner = [], []
+        return domain, owner, np.zeros(len(owner), bool), np.zeros((0, 2))
+    regions, new_owner, core, flat = [], [], [], [np.zeros((0, 2))]
     for r, region in enumerate(domain.regions):
-        pieces = (_pieces(polys[r], _spaced(curves.get(r, [])), region, sizing)
-                  if r in curves else [region])
+        if r in curves:
+            kept = _spaced(curves[r])
+            pieces, cores = _pieces(polys[r], kept, region, sizing)
+            flat += [np.asarray(c.exterior.coords)[:-1] for c in kept]
+        else:
+            pieces, cores = [region], [False]
         regions += pieces
+        core += cores
         new_owner += [owner[r]] * len(pieces)
-    return type(domain)(tuple(regions)), np.array(new_owner, np.int64)
+    return (type(domain)(tuple(regions)), np.array(new_owner, np.int64),
+            np.array(core, bool), np.concatenate(flat))
 
 
 def _deficit(domain, sizing, cell: float, spread) -> np.ndarray:
@@ -134,11 +147,12 @@ def _spaced(found: list) -> list:
     return [p for p, _ in kept]
 
 
-def _pieces(region_poly, curves: list, region, sizing) -> list:
+def _pieces(region_poly, curves: list, region, sizing) -> tuple[list, list]:
     """The region cut by nested closed curves (disjoint, inside it, clear of its holes): the
     part inside each curve but outside the curves directly inside it, and the rest; Regions
     built from the same ring arrays on both sides of every curve. An innermost piece (a fine
-    spot's core) gets the size CORE_SIZE times the field's smallest inside it."""
+    spot's core) gets the size CORE_SIZE times the field's smallest inside it. And per piece:
+    whether it is such a core."""
     import shapely
 
     order = sorted(range(len(curves)), key=lambda i: -curves[i].area)
@@ -152,7 +166,7 @@ def _pieces(region_poly, curves: list, region, sizing) -> list:
         hp = shapely.Polygon(hole)
         inside = [i for i in range(len(curves)) if curves[i].contains(hp)]
         hole_of[h] = min(inside, key=lambda i: curves[i].area) if inside else None
-    out = []
+    out, cores = [], []
     for i in [None, *range(len(curves))]:
         ext = region.exterior if i is None else rings[i]
         holes = [rings[c][::-1] for c in range(len(curves)) if parent[c] == i]
@@ -169,7 +183,8 @@ def _pieces(region_poly, curves: list, region, sizing) -> list:
                 round_ = 4 * np.pi * curves[i].area / curves[i].length ** 2
                 core = (CORE_SIZE + ROUND_CORE * round_ ** 2) * float(G[jj, ii][inside].min())
         out.append(type(region)(ext, tuple(holes), core))
-    return out
+        cores.append(core is not None)
+    return out, cores
 
 
 def _ccw(ring: np.ndarray) -> np.ndarray:

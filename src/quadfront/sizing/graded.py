@@ -62,6 +62,12 @@ class Sizing:
     region_size: np.ndarray = _dfield(default_factory=lambda: np.zeros(0))
     grid: tuple | None = None           # (x nodes, y nodes, graded sizes (ny, nx))
     h_min: float = 0.0
+    core: np.ndarray = _dfield(default_factory=lambda: np.zeros(0, bool))
+    """Per region: a fine spot's core (``bands.cut``), where the front reads the region's size
+    everywhere instead of the graded field."""
+    flat: np.ndarray = _dfield(default_factory=lambda: np.zeros((0, 2)))
+    """Ring vertices no curvature rule applies to: those of the level curves ``bands.cut``
+    adds (a contour's small wiggles would refine the seeds down to the floor)."""
 
     def __post_init__(self) -> None:
         self.region_size = np.asarray(self.region_size, dtype=np.float64)
@@ -153,6 +159,12 @@ class Sizing:
         if self.grid is None:
             return None
         cap = self.cap(region)
+        if region < len(self.core) and self.core[region]:
+            def flat(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+                return np.full(np.shape(x), cap / scale)
+
+            flat.h_min = self.h_min / scale
+            return flat
 
         def fn(x: np.ndarray, y: np.ndarray) -> np.ndarray:
             gx, gy, g = self.grid
