@@ -64,6 +64,20 @@ def test_distance_field_sizes_near_and_far(name):
     assert abs(h[far].mean() / f.h_max - 1) <= 0.2
 
 
+def test_a_fine_spot_in_a_narrow_strip_gets_its_size():
+    """A point 6.5 h_min from the walls of a strip: no regular level curve fits there, a
+    fallback one does (sizing.bands); without it the quads there were 2.5 h_min."""
+    spec = {"type": "distance", "points": [[0.5, 0.065]], "h_min": 0.01, "h_max": 0.05,
+            "dist_min": 0.02, "dist_max": 0.2}
+    m = quadfront.mesh(shapely.box(0, 0, 1, 0.13), size=spec)
+    checked(m)
+    f = sizing.field(spec)
+    c = centroids(m)
+    near = f.distance(c[:, 0], c[:, 1]) <= f.dist_min
+    assert near.sum() >= 8
+    assert abs(sqrt_area(m)[near].mean() / f.h_min - 1) <= 0.2
+
+
 def test_an_interior_fine_spot_is_cut_into_bands_that_map_back_to_the_region():
     _, spec = DISTANCE_CASES["square-point"]
     m = quadfront.mesh(SQUARE, size=spec)

@@ -33,9 +33,10 @@ times the smallest size inside it (q^2), q = 4 pi area / perimeter^2 its roundne
 the rows of a round core converge both ways and come out finer than its seeds (near a point
 in a square: 0.78 h_min at 1.1, 0.92 at 1.4), those of an elongated one across only (along a
 polyline: 1.19 h_min at 1.4, 0.94 at 1.1). Inside a core the front reads that size
-everywhere, not the graded field (``Sizing.core``): rows started at the core's seeds then
-keep their height to the middle (near the held-out set's points: 0.81-1.15 h_min on 36 of
-37, against 0.76-1.08 on 34 reading the field)."""
+everywhere, not the graded field (``Sizing.core``): rows started at the core's seeds keep
+their height to the middle. The curves are seeded by the field alone (``Sizing.flat``: no
+curvature rule, no boundary-tolerance pins). Near the points of the held-out distance sweep
+(experiments/distance_sweep.py) the quads are 0.87-1.09 h_min on all 37 domains."""
 FALLBACK_LEVELS = (1.3, 1.2)
 """Where no curve of the regular levels fits around a fine spot (a point in a stroke about 6
 of its sizes wide), curves at these times the field's smallest size are tried, the coarsest
