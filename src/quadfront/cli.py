@@ -204,7 +204,7 @@ def _parser() -> _Parser:
 
     sub.add_parser("bench", help="run the benchmarks (quadfront bench --help)", add_help=False)
     sub.add_parser("train", help="make teacher data or train the learned policy "
-                                 "(quadfront train data|sl|rl|cleanup --help)", add_help=False)
+                                 "(quadfront train data|sl|rl|net|cleanup --help)", add_help=False)
 
     p = sub.add_parser("warmup", help="compile the numba kernels ahead (once after installing)",
                        allow_abbrev=False,
@@ -466,14 +466,15 @@ def _bench(argv: list[str]) -> int:
 
 
 _TRAIN = {"data": "quadfront.learn.data", "sl": "quadfront.learn.train_sl",
-          "rl": "quadfront.learn.train_rl", "cleanup": "quadfront.learn.train_cleanup"}
+          "rl": "quadfront.learn.train_rl", "cleanup": "quadfront.learn.train_cleanup",
+          "net": "quadfront.learn.train_net"}
 
 
 def _train(argv: list[str]) -> int:
-    """``quadfront train data|sl|rl|cleanup ...``: teacher data and replay, supervised or RL
+    """``quadfront train data|sl|rl|net|cleanup ...``: teacher data and replay, supervised or RL
     training, the learned clean-up's scorer."""
     if not argv or argv[0] not in _TRAIN:
-        raise OptionError("usage: quadfront train data|sl|rl|cleanup [options] "
+        raise OptionError("usage: quadfront train data|sl|rl|net|cleanup [options] "
                           "(quadfront train sl --help for the options)")
     import importlib
 

@@ -10,6 +10,7 @@ from quadfront.policy.registry import Bound, Names, Policy, get, names, no_commi
 
 from quadfront.policy import rules as _rules  # noqa: E402,F401,I001  (registers "rules")
 from quadfront.policy import learned as _learned  # noqa: E402,F401  (registers "sl", "rl")
+from quadfront.policy import ranker as _ranker  # noqa: E402,F401  (registers "net")
 
 REPATCH_POLICY = "rules"
 """The policy that re-advances the loops the front leaves and the patches the pipeline and the
