@@ -67,7 +67,7 @@ def pytest_runtest_call(item):
 def learned_mesh_problems(meshes) -> list[str]:
     """Why these meshes are not the learned policies' own work (empty when they are)."""
     learned = [m for m in meshes if isinstance(getattr(m, "info", None), dict)
-               and m.info.get("policy") in ("sl", "rl")]
+               and m.info.get("policy") in ("sl", "rl", "net")]
     out = []
     bad = [m.info["policy"] for m in learned if m.info["fallbacks"].get("whole_mesh_by_rules")]
     if bad:
@@ -92,7 +92,7 @@ def assert_learned(m, rules_mesh=None, max_rules_share: float = MAX_RULES_SHARE)
     """``m`` is a learned policy's own mesh: not re-meshed by rules, most steps proposed by the
     networks, and (given ``rules_mesh``, the rules' mesh of the same input) not the rules' mesh."""
     fb = m.info["fallbacks"]
-    assert m.info["policy"] in ("sl", "rl"), m.info["policy"]
+    assert m.info["policy"] in ("sl", "rl", "net"), m.info["policy"]
     assert not fb.get("whole_mesh_by_rules"), f"re-meshed by rules: {m.info.get('refused_mesh')}"
     assert rules_share(m) <= max_rules_share, f"rules proposed {rules_share(m):.0%} of the steps"
     if rules_mesh is not None:

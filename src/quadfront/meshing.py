@@ -17,7 +17,7 @@ from .fidelity import (Tolerance, chord_deviation, input_segments, project, ring
                        split_curves)
 from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
-from .policy import REPATCH_POLICY, Bound, Names
+from .policy import Bound, Names
 from .policy import get as get_policy
 from ._touching import boundary_tags, chord_edges
 from ._touching import split as split_touching
@@ -292,7 +292,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
                 continue
         break
     pm = pipeline.PipelineMesh(points, quads, region, parent_edge, points[:n_fixed].copy(),
-                               center, scale, fallbacks, policy_weights(REPATCH_POLICY))
+                               center, scale, fallbacks, bound)
     pm.compact()
     if smooth and len(pm.quads):
         pipeline.run(pm, cleanup=cleanup)
@@ -522,7 +522,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
             points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n,
-                                               fallbacks, policy=policy_weights(REPATCH_POLICY))
+                                               fallbacks, policy=policy or policy_weights("rules"))
             fallbacks["loops_closed_by_last_resort"] = \
                 fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
         except MeshingError:

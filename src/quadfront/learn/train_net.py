@@ -96,16 +96,7 @@ def _mesh_task(task) -> dict:
            "next": m.info.get("fallbacks", {}).get("next_proposal", 0),
            "steps": sum(m.info.get("type_counts", {}).values())}
     if record:
-        steps = rec.steps()   # per region; candidate offsets made global
-        offs = []
-        base = 0
-        for s, c in steps:
-            s = s.copy()
-            s[:, 0] += base
-            offs.append(s)
-            base += len(c)
-        out["S"] = np.concatenate(offs) if offs else np.zeros((0, 3 + STEP_DIM))
-        out["C"] = np.concatenate([c for _, c in steps]) if steps else np.zeros((0, CAND_DIM + 1))
+        out["S"], out["C"] = rec.steps()
     return out
 
 

@@ -13,8 +13,8 @@ from quadfront.policy import learned as _learned  # noqa: E402,F401  (registers 
 from quadfront.policy import ranker as _ranker  # noqa: E402,F401  (registers "net")
 
 REPATCH_POLICY = "rules"
-"""The policy that re-advances the loops the front leaves and the patches the pipeline and the
-layers re-mesh (``engine.closure``, ``improve.repatch``, ``layers.band``), whatever policy
-meshed the region."""
+"""The policy of the boundary layers' re-meshed annulus (``layers.band``) and of the clean-up
+trainer's front meshes; the loops the front leaves (``engine.closure``) and the patches the
+pipeline re-meshes (``improve.repatch``) are advanced by the policy that meshed the region."""
 
 __all__ = ["REPATCH_POLICY", "Bound", "Names", "Policy", "get", "names", "no_commit", "register"]

@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from ..engine.advance import THRESH, _select
-from ..engine.front import grid_query, size_at
+from ..engine.front import edge_len, grid_query, size_at
 from ..engine.guard import guard, guard_chain, proposal_quad
 from ..engine.protocol import (
     ALIVE,
@@ -252,8 +252,9 @@ def _logit(W, h0, c, h1, h2):
 
 
 @njit(cache=True)
-def _valid(S, n, PR, i, L, buf, relax, q, nodes):
-    """Whether the guard accepts proposal row i (the log's label mask)."""
+def _valid(S, n, PR, i, buf, relax, q, nodes):
+    """Whether the guard accepts proposal row i (the log's label mask), as ``_select`` asks."""
+    L = 0.5 * (edge_len(S, n) + edge_len(S, S.FN[n, PREV]))
     if int(PR[i, COL_TYPE]) == T_CONNECT:
         return guard_chain(S, n, int(PR[i, COL_NODE]), L, buf)
     proposal_quad(S, n, PR, i, q, nodes)
@@ -312,7 +313,7 @@ def rank_propose(S, n, PR, buf, relax, W, X):
         SL[r, 3:] = x[:STEP_DIM]
         for i in range(m):   # the features, then whether the guard takes the candidate
             CL[SN[1] + i, :CAND_DIM] = C[i, :]
-            CL[SN[1] + i, CAND_DIM] = 1.0 if _valid(S, n, PR, i, L, buf, relax, q, nodes) else 0.0
+            CL[SN[1] + i, CAND_DIM] = 1.0 if _valid(S, n, PR, i, buf, relax, q, nodes) else 0.0
         SN[0] = r + 1
         SN[1] += m
     # order by the network's logit; the score the engine reads is 1 + sigmoid(logit)
@@ -416,29 +417,36 @@ class RankRecording:
     """Record the ranking policy's steps: pass as ``mesh(policy="net", weights=...)``.
 
     ``ranker`` is a ``Ranker`` or a path (None: the shipped file); ``teacher=True`` orders
-    by the rules' score (the rules' meshes). After the call ``steps()`` gives, per region,
-    (step rows (n, 3 + STEP_DIM): first candidate row, count, label, inputs; candidate rows
-    (features, then 1 where the guard accepts the candidate))."""
+    by the rules' score (the rules' meshes). Every engine run of the call (regions, the loops
+    the front leaves, the repatches) logs into one store, sized by the first run; ``steps()``
+    gives (step rows (n, 3 + STEP_DIM): first candidate row, count, label, inputs; candidate
+    rows (features, then 1 where the guard accepts the candidate))."""
 
     def __init__(self, ranker=None, teacher: bool = False):
         self.ranker = ranker
         self.teacher = teacher
-        self._logs: list[tuple] = []
+        self.store: tuple | None = None
 
-    def steps(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        return [(SL[:int(SN[0])].copy(), CL[:int(SN[1])].copy()) for SL, SN, CL in self._logs]
+    def steps(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.store is None:
+            return np.zeros((0, 3 + STEP_DIM)), np.zeros((0, CAND_DIM + 1))
+        SL, SN, CL = self.store
+        return SL[:int(SN[0])].copy(), CL[:int(SN[1])].copy()
 
 
 def scratch(W: tuple, max_steps: int, log: RankRecording | None = None) -> tuple:
     """The kernel's work arrays: state + context, three hidden vectors, candidate features,
-    two spare (4, 2) arrays, the step and candidate logs (rows only with ``log``)."""
+    a spare, the step and candidate logs (``log``'s store; empty without one), a (4, 2)
+    quad and its 4 nodes."""
     H = W[0].shape[0]
-    steps = 3 * max_steps + 1000 if log is not None else 0
-    SL = np.zeros((steps, 3 + STEP_DIM))
-    CL = np.zeros((12 * steps, CAND_DIM + 1))
-    SN = np.zeros(2, np.int64)
     if log is not None:
-        log._logs.append((SL, SN, CL))
+        if log.store is None:
+            steps = 4 * max_steps + 20_000
+            log.store = (np.zeros((steps, 3 + STEP_DIM)), np.zeros(2, np.int64),
+                         np.zeros((10 * steps, CAND_DIM + 1)))
+        SL, SN, CL = log.store
+    else:
+        SL, SN, CL = np.zeros((0, 3 + STEP_DIM)), np.zeros(2, np.int64), np.zeros((0, CAND_DIM + 1))
     return (np.zeros(STEP_DIM), np.zeros(H), np.zeros(H), np.zeros(H),
             np.zeros((64, CAND_DIM)), np.zeros(1), SL, SN, CL,
             np.zeros((4, 2)), np.zeros(4, np.int64))
