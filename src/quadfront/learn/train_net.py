@@ -60,6 +60,9 @@ class Args:
     """peak learning rate (AdamW, one cycle)"""
     batch: int = 512
     """steps per batch"""
+    teacher: str = "final"
+    """round 0's teacher: "final" (the front replayed over the rules' finished meshes, clean-up
+    included: ``learn.net_replay``) or "rules" (the rules' own steps)"""
     mask_invalid: bool = False
     """leave the candidates the guard rejects out of the softmax"""
     threads: int = 1
@@ -81,6 +84,8 @@ def _mesh_task(task) -> dict:
     seed, i, quads, weights, teacher, record = task
     try:
         name, dom, size = _domain(seed, i, quads)
+        if teacher == "final" and record:
+            return _replay_task(name, dom, size)
         rec = RankRecording(weights, teacher=teacher) if record else None
         if record:
             m = qf.mesh(dom, size, policy="net", weights=rec)
@@ -98,6 +103,20 @@ def _mesh_task(task) -> dict:
     if record:
         out["S"], out["C"] = rec.steps()
     return out
+
+
+def _replay_task(name, dom, size) -> dict:
+    """The rows of the front replayed over the rules' finished mesh of the domain."""
+    import quadfront as qf
+    from ..quality import report
+    from .net_replay import replay_rows
+
+    m = qf.mesh(dom, size)
+    S, C, st = replay_rows(m.points, m.quads, size)
+    r = report(m.points, m.quads)
+    return {"ok": True, "name": name, "ep": r["ep_frac"], "sj_mean": r["sj_mean"],
+            "sj_worst": r["sj_worst"], "quads": len(m.quads), "fallbacks": 0, "next": 0,
+            "steps": st["replayed"], "S": S, "C": C, "replay": st}
 
 
 def _stack(recs: list[dict]) -> tuple[np.ndarray, np.ndarray]:
@@ -249,7 +268,8 @@ def run(args: Args) -> Path:
             rows = new if rows is None else _join(rows, new)
             continue
         prev = None if rnd == 0 else str(ck / f"round{rnd - 1}.npz")
-        tasks = [(args.seed, i, quads, prev, rnd == 0, True) for i in range(args.domains)]
+        teacher = (args.teacher if args.teacher == "final" else True) if rnd == 0 else False
+        tasks = [(args.seed, i, quads, prev, teacher, True) for i in range(args.domains)]
         recs = _pool_map(_mesh_task, tasks, args.workers,
                          f"round {rnd}: {'teacher' if rnd == 0 else 'network'} trajectories")
         new = _stack(recs)

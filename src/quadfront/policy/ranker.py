@@ -262,24 +262,15 @@ def _valid(S, n, PR, i, buf, relax, q, nodes):
 
 
 @njit(cache=True)
-def rank_propose(S, n, PR, buf, relax, W, X):
-    """The candidates of node n, ordered by the network (``W[9][0]`` == 1: by the rules'
-    score); returns the count. With a log (``X[5]`` rows) the step is recorded."""
-    x, h0, h1, h2, C, SL, SN, CL = X[0], X[1], X[2], X[3], X[4], X[6], X[7], X[8]
+def offer(S, n, PR, buf, relax, X, logging):
+    """The candidates of node n in ``PR[:m]`` (the rules' rows the step's threshold admits,
+    in the rules' order), the state and context in ``X[0]`` and the candidates' features in
+    ``X[4]``; returns (m, the rules' choice among them when ``logging``, else -1)."""
+    x, C, q, nodes = X[0], X[4], X[9], X[10]
     m = rules_propose(S, n, PR, buf, relax)
     if m == 0:
-        return 0
-    FN, P = S.FN, S.P
-    v0 = FN[n, V]
-    ht = size_at(S, P[v0, 0], P[v0, 1])
-    er = math.hypot(P[FN[FN[n, NEXT], V], 0] - P[v0, 0], P[FN[FN[n, NEXT], V], 1] - P[v0, 1])
-    el = math.hypot(P[FN[FN[n, PREV], V], 0] - P[v0, 0], P[FN[FN[n, PREV], V], 1] - P[v0, 1])
-    L = min(max(0.5 * (er + el), 0.75 * ht), 1.33 * ht)
-    logging = SL.shape[0] > 0
-    label = -1
-    if logging:   # the rules' choice at this state (the rows are in the rules' order)
-        label = _select(S, n, PR, m, relax, buf, X[9], X[10])
-    # only the rows the step's threshold admits
+        return 0, -1
+    label = _select(S, n, PR, m, relax, buf, q, nodes) if logging else -1
     k = 0
     for i in range(m):
         if PR[i, COL_SCORE] >= THRESH[relax]:
@@ -292,34 +283,59 @@ def rank_propose(S, n, PR, buf, relax, W, X):
             label = -1
     m = k
     if m == 0:
-        return 0
+        return 0, -1
+    FN, P = S.FN, S.P
+    v0 = FN[n, V]
+    ht = size_at(S, P[v0, 0], P[v0, 1])
+    er = math.hypot(P[FN[FN[n, NEXT], V], 0] - P[v0, 0], P[FN[FN[n, NEXT], V], 1] - P[v0, 1])
+    el = math.hypot(P[FN[FN[n, PREV], V], 0] - P[v0, 0], P[FN[FN[n, PREV], V], 1] - P[v0, 1])
+    L = min(max(0.5 * (er + el), 0.75 * ht), 1.33 * ht)
     state_vector(S, n, x, buf)
     nb = context(S, n, relax, x[STATE_DIM:], buf)
+    for i in range(m):
+        candidate(S, n, PR, i, ht, L, q, nodes, C[i], buf, nb)
+    return m, label
+
+
+@njit(cache=True)
+def log_step(S, n, PR, m, label, buf, relax, X):
+    """Append the step (state, candidates, the guard's verdicts, ``label``) to X's log."""
+    x, C, SL, SN, CL, q, nodes = X[0], X[4], X[6], X[7], X[8], X[9], X[10]
+    if label < 0 or SN[0] >= SL.shape[0] or CL.shape[0] - SN[1] < m:
+        return
+    r = SN[0]
+    SL[r, 0] = SN[1]
+    SL[r, 1] = m
+    SL[r, 2] = label
+    SL[r, 3:] = x[:STEP_DIM]
+    for i in range(m):   # the features, then whether the guard takes the candidate
+        CL[SN[1] + i, :CAND_DIM] = C[i, :]
+        CL[SN[1] + i, CAND_DIM] = 1.0 if _valid(S, n, PR, i, buf, relax, q, nodes) else 0.0
+    SN[0] = r + 1
+    SN[1] += m
+
+
+@njit(cache=True)
+def rank_propose(S, n, PR, buf, relax, W, X):
+    """The candidates of node n, ordered by the network (``W[9][0]`` == 1: by the rules'
+    score); returns the count. With a log (``X[6]`` rows) the step is recorded."""
+    h0, h1, h2, C = X[1], X[2], X[3], X[4]
+    logging = X[6].shape[0] > 0
+    m, label = offer(S, n, PR, buf, relax, X, logging)
+    if m == 0:
+        return 0
     rules_order = W[9][0] == 1.0
     if not rules_order:
-        _step_part(W, x, h0)
-    q = X[9]
-    nodes = X[10]
-    for i in range(m):
-        c = C[i]
-        candidate(S, n, PR, i, ht, L, q, nodes, c, buf, nb)
-        z = PR[i, COL_SCORE] if rules_order else _logit(W, h0, c, h1, h2)
-        PR[i, PR_COLS - 1] = z
-    if logging and label >= 0 and SN[0] < SL.shape[0] and CL.shape[0] - SN[1] >= m:
-        r = SN[0]
-        SL[r, 0] = SN[1]
-        SL[r, 1] = m
-        SL[r, 2] = label
-        SL[r, 3:] = x[:STEP_DIM]
-        for i in range(m):   # the features, then whether the guard takes the candidate
-            CL[SN[1] + i, :CAND_DIM] = C[i, :]
-            CL[SN[1] + i, CAND_DIM] = 1.0 if _valid(S, n, PR, i, buf, relax, q, nodes) else 0.0
-        SN[0] = r + 1
-        SN[1] += m
+        _step_part(W, X[0], h0)
+        for i in range(m):
+            PR[i, PR_COLS - 1] = _logit(W, h0, C[i], h1, h2)
+    if logging:
+        log_step(S, n, PR, m, label, buf, relax, X)
+    if rules_order:
+        return m
     # order by the network's logit; the score the engine reads is 1 + sigmoid(logit)
     for i in range(m):
-        z = PR[i, PR_COLS - 1]
-        PR[i, COL_SCORE] = 1.0 + 1.0 / (1.0 + math.exp(-z)) if not rules_order else z
+        PR[i, COL_SCORE] = 1.0 + 1.0 / (1.0 + math.exp(-PR[i, PR_COLS - 1]))
         PR[i, COL_SRC] = SRC_NET
     for i in range(1, m):
         j = i
