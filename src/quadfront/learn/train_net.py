@@ -81,11 +81,10 @@ def _mesh_task(task) -> dict:
     import quadfront as qf
     from ..quality import report
 
-    seed, i, quads, weights, teacher, record = task
+    seed, i, quads, weights, teacher, record = task[:6]
+    keep = len(task) > 6 and task[6]
     try:
         name, dom, size = _domain(seed, i, quads)
-        if teacher == "final" and record:
-            return _replay_task(name, dom, size)
         rec = RankRecording(weights, teacher=teacher) if record else None
         if record:
             m = qf.mesh(dom, size, policy="net", weights=rec)
@@ -99,24 +98,21 @@ def _mesh_task(task) -> dict:
            "sj_worst": r["sj_worst"], "quads": len(m.quads),
            "fallbacks": m.info.get("fallbacks_total", 0),
            "next": m.info.get("fallbacks", {}).get("next_proposal", 0),
-           "steps": sum(m.info.get("type_counts", {}).values())}
+           "steps": sum(m.info.get("type_counts", {}).values()), "r_fin": r["r_fin"]}
+    if keep:
+        out.update(points=m.points, quads_array=m.quads, size=size)
     if record:
         out["S"], out["C"] = rec.steps()
     return out
 
 
-def _replay_task(name, dom, size) -> dict:
-    """The rows of the front replayed over the rules' finished mesh of the domain."""
-    import quadfront as qf
-    from ..quality import report
+def _replay_task(task) -> dict:
+    """The rows of the front replayed over a finished mesh (points, quads, size)."""
     from .net_replay import replay_rows
 
-    m = qf.mesh(dom, size)
-    S, C, st = replay_rows(m.points, m.quads, size)
-    r = report(m.points, m.quads)
-    return {"ok": True, "name": name, "ep": r["ep_frac"], "sj_mean": r["sj_mean"],
-            "sj_worst": r["sj_worst"], "quads": len(m.quads), "fallbacks": 0, "next": 0,
-            "steps": st["replayed"], "S": S, "C": C, "replay": st}
+    points, quads, size = task
+    S, C, st = replay_rows(points, quads, size)
+    return {"ok": True, "S": S, "C": C, "replay": st}
 
 
 def _stack(recs: list[dict]) -> tuple[np.ndarray, np.ndarray]:
@@ -236,7 +232,24 @@ def _summary(recs: list[dict]) -> dict:
             "ep": float(np.mean([r["ep"] for r in ok])),
             "sj_mean": float(np.mean([r["sj_mean"] for r in ok])),
             "sj_worst": float(np.min([r["sj_worst"] for r in ok])),
-            "next_share": sum(r["next"] for r in ok) / steps}
+            "next_share": sum(r["next"] for r in ok) / steps,
+            "r_fin": float(np.mean([r["r_fin"] for r in ok if r.get("r_fin") is not None]))}
+
+
+def _save_best(path: Path, best: dict[int, dict]) -> None:
+    arrays = {}
+    for i, b in best.items():
+        arrays[f"p{i}"] = b["points"]
+        arrays[f"q{i}"] = b["quads_array"]
+        arrays[f"m{i}"] = np.array([b["size"], b["r_fin"], b["ep"]])
+    np.savez_compressed(path, **arrays)
+
+
+def _load_best(path: Path) -> dict[int, dict]:
+    with np.load(path) as z:
+        idx = sorted(int(k[1:]) for k in z.files if k.startswith("m"))
+        return {i: {"points": z[f"p{i}"], "quads_array": z[f"q{i}"], "size": float(z[f"m{i}"][0]),
+                    "r_fin": float(z[f"m{i}"][1]), "ep": float(z[f"m{i}"][2])} for i in idx}
 
 
 def _score(s: dict) -> float:
@@ -259,25 +272,54 @@ def run(args: Args) -> Path:
         log_path.write_text(json.dumps(log, indent=1))
     print(f"rules on validation: EP {log[0]['val']['ep']:.3%}, SJ mean "
           f"{log[0]['val']['sj_mean']:.4f}", file=sys.stderr)
+    best_meshes: dict[int, dict] = {}
     for rnd in range(args.rounds + 1):
         wfile = ck / f"round{rnd}.npz"
         rfile = ck / f"rows{rnd}.npz"
-        if wfile.is_file() and rfile.is_file() and any(e["round"] == rnd for e in log):
+        done = wfile.is_file() and rfile.is_file() and any(e["round"] == rnd for e in log)
+        prev = None if rnd == 0 else str(ck / f"round{rnd - 1}.npz")
+        if args.teacher == "final":
+            # expert iteration: mesh with the last network (round 0: the rules), keep per
+            # domain the best finished mesh so far by R_fin, replay those as the teacher
+            if done and (ck / f"best{rnd}.npz").is_file():
+                best_meshes = _load_best(ck / f"best{rnd}.npz")
+            else:
+                tasks = [(args.seed, i, quads, prev, rnd == 0, False, True)
+                         for i in range(args.domains)]
+                recs = _pool_map(_mesh_task, tasks, args.workers,
+                                 f"round {rnd}: meshes by {'the rules' if rnd == 0 else prev}")
+                improved = 0
+                for i, r in enumerate(recs):
+                    if r.get("ok") and r["r_fin"] is not None and (
+                            i not in best_meshes or r["r_fin"] > best_meshes[i]["r_fin"]):
+                        improved += i in best_meshes
+                        best_meshes[i] = {k: r[k] for k in ("points", "quads_array", "size",
+                                                            "r_fin", "ep")}
+                _save_best(ck / f"best{rnd}.npz", best_meshes)
+                print(f"round {rnd}: {improved} teacher meshes improved; teacher EP "
+                      f"{np.mean([b['ep'] for b in best_meshes.values()]):.3%}, R_fin "
+                      f"{np.mean([b['r_fin'] for b in best_meshes.values()]):.4f}",
+                      file=sys.stderr)
+        if done:
             with np.load(rfile) as z:
                 new = (z["S"], z["C"])
-            rows = new if rows is None else _join(rows, new)
+            rows = new if rows is None or args.teacher == "final" else _join(rows, new)
             continue
-        prev = None if rnd == 0 else str(ck / f"round{rnd - 1}.npz")
-        teacher = (args.teacher if args.teacher == "final" else True) if rnd == 0 else False
-        tasks = [(args.seed, i, quads, prev, teacher, True) for i in range(args.domains)]
-        recs = _pool_map(_mesh_task, tasks, args.workers,
-                         f"round {rnd}: {'teacher' if rnd == 0 else 'network'} trajectories")
-        new = _stack(recs)
+        if args.teacher == "final":
+            tasks = [(b["points"], b["quads_array"], b["size"]) for b in best_meshes.values()]
+            recs = _pool_map(_replay_task, tasks, args.workers, f"round {rnd}: replays")
+            new = _stack(recs)
+            rows = new
+        else:   # round 0 the rules' steps, later rounds the network's (DAgger), aggregated
+            tasks = [(args.seed, i, quads, prev, rnd == 0, True) for i in range(args.domains)]
+            recs = _pool_map(_mesh_task, tasks, args.workers,
+                             f"round {rnd}: {'teacher' if rnd == 0 else 'network'} trajectories")
+            new = _stack(recs)
+            rows = new if rows is None else _join(rows, new)
         np.savez_compressed(rfile, S=new[0], C=new[1])
-        rows = new if rows is None else _join(rows, new)
         layers, metrics = fit(rows[0], rows[1], args, args.seed + rnd)
         training = {"command": "quadfront train net " + _argv(args), "seed": args.seed,
-                    "round": rnd, "domains": args.domains, "trajectories": _summary(recs)}
+                    "round": rnd, "domains": args.domains}
         save_ranker(wfile, layers, training, metrics)
         vt = [(s, i, q, str(wfile), False, False) for s, i, q, *_ in val_tasks]
         val = _summary(_pool_map(_mesh_task, vt, args.workers, f"round {rnd}: validation"))
@@ -286,8 +328,9 @@ def run(args: Args) -> Path:
         log_path.write_text(json.dumps(log, indent=1))
         print(f"round {rnd}: held-out step accuracy {metrics['held_acc']:.3f}; validation EP "
               f"{val.get('ep', float('nan')):.3%}, SJ mean {val.get('sj_mean', 0):.4f}, "
-              f"guard overrides {val.get('next_share', 0):.2%} of steps "
-              f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+              f"R_fin {val.get('r_fin', 0):.4f}, guard overrides "
+              f"{val.get('next_share', 0):.2%} of steps ({time.perf_counter() - t0:.0f} s)",
+              file=sys.stderr)
     best = min((e for e in log if e["round"] >= 0), key=lambda e: _score(e["val"]))
     src = load_ranker(ck / f"round{best['round']}.npz")
     out = Path(args.out) if args.out else default_path()
