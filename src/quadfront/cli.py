@@ -142,6 +142,9 @@ def _parser() -> _Parser:
                         f"(default: {DEFAULT_GRADATION:g})")
     p.add_argument("--policy", default=DEFAULT_POLICY,
                    help=f"decision policy: {', '.join(POLICIES)} (default: {DEFAULT_POLICY})")
+    p.add_argument("--search", type=int, default=1, metavar="K",
+                   help="with --policy net: the best of K episodes by R_fin, the network's own "
+                        "and K-1 taking its close calls either way (K times the time)")
     p.add_argument("--plot", metavar="PNG", help="also draw the mesh into this PNG file")
     p.add_argument("--color", choices=_COLORS, help="colour the faces of the plot")
     p.add_argument("--json", action="store_true", help="print one JSON object instead")
@@ -256,7 +259,7 @@ def _mesh_options(args: argparse.Namespace) -> dict[str, Any]:
                 max_elements=args.max_elements,
                 boundary_tolerance=args.boundary_tolerance, keep_vertices=args.keep_vertices,
                 boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
-                bl_growth=args.bl_growth, bl_on=args.bl_on)
+                bl_growth=args.bl_growth, bl_on=args.bl_on, search=args.search)
 
 
 def _cmd_mesh(args: argparse.Namespace) -> int:

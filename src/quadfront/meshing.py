@@ -219,7 +219,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
          callback: Callable[[Any, int], None] | None = None,
          boundary_tolerance: Any = None, keep_vertices: bool = False, embed: Any = None,
          elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
-         gradation: float = DEFAULT_GRADATION) -> Mesh:
+         gradation: float = DEFAULT_GRADATION, search: int = 1) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -246,9 +246,20 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
     the mesh conforms to besides the domain's own (``quadfront.embed.parse`` reads them:
     shapely points and lines, GeoJSON geometries or features with a ``region`` property,
     (x, y) points, (n, 2) polylines); their vertices become mesh vertices and their segments
-    chains of mesh edges (``Mesh.constraint_edges``).
+    chains of mesh edges (``Mesh.constraint_edges``). ``search`` K > 1 (policy "net"): the
+    best of K episodes by R_fin (``quadfront.search``).
     """
     from .improve import pipeline
+
+    if search != 1:
+        from .search import best_of
+
+        kw = dict(smooth=smooth, max_elements=max_elements, validate=validate,
+                  boundary_layers=boundary_layers, bl_thickness=bl_thickness,
+                  bl_growth=bl_growth, bl_on=bl_on, cleanup=cleanup, callback=callback,
+                  boundary_tolerance=boundary_tolerance, keep_vertices=keep_vertices,
+                  embed=embed, elements_per_turn=elements_per_turn, gradation=gradation)
+        return best_of(domain, size, search, policy, weights, kw)
 
     _check_options(policy, max_elements)
     cleanup = pipeline.cleanup_kind(cleanup)

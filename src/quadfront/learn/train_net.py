@@ -1,14 +1,23 @@
-"""``quadfront train net``: the ranking policy's network, by imitation and DAgger.
+"""``quadfront train net``: the ranking policy's network, by imitation then expert iteration.
 
-Round 0 meshes the training domains with the teacher (the rules' order, ``RankRecording
-(teacher=True)``: the rules' own meshes) and records at every step the candidates, their
-features and the one the rules' selection took; a network is fit to pick it (a softmax over
-each step's candidates). Every later round meshes the same domains with the current network
-and records the states *it* visits, labelled again by the rules' choice there (DAgger), adds
-them to the rows and refits. Each round's network meshes the validation domains (another
-seed); the round with the lowest mean of EP fraction - mean scaled Jacobian / 10 is exported
-to ``policy/weights/net.npz`` (or ``--out``). Seeded and resumable: the rows and weights of
-each round are kept in the checkpoint directory.
+``--teacher final`` (the default). Round 0 meshes the training domains with the rules
+(``quadfront.mesh``: front, smoothing, repatches, clean-up) and replays the advancing front
+over each finished mesh (``learn.net_replay``): at every step the candidate that makes the
+teacher's quad is the label, and a network is fit to pick it (a softmax over the step's
+candidates: supervised learning). Every later round is one step of expert iteration: each
+domain is meshed ``--episodes`` times with the last network, its own mesh and search
+episodes that take its close calls either way (``quadfront.search``); per domain the best
+finished mesh so far by ``R_fin`` (the rules' included) becomes the teacher, and the network
+is refit on its replay. The search proposes, ``R_fin`` selects, the network distils.
+
+``--teacher rules``: round 0 imitates the rules' own steps (their choice among the
+candidates), later rounds record the states the network visits, labelled by the rules'
+choice there (DAgger), aggregated.
+
+Each round's network meshes the validation domains (seed + 1000); the round with the lowest
+EP fraction - mean scaled Jacobian / 10 there is exported to ``policy/weights/net.npz`` (or
+``--out``). Seeded and resumable: the rows, teacher meshes and weights of each round are kept
+in the checkpoint directory.
 """
 from __future__ import annotations
 
@@ -54,6 +63,9 @@ class Args:
     """meshing processes"""
     width: int = 32
     """hidden width"""
+    episodes: int = 4
+    """meshes per domain and round of the expert iteration: the network's own and the rest
+    search episodes (``quadfront.search``)"""
     epochs: int = 8
     """passes over the steps per fit"""
     lr: float = 3e-3
@@ -83,8 +95,17 @@ def _mesh_task(task) -> dict:
 
     seed, i, quads, weights, teacher, record = task[:6]
     keep = len(task) > 6 and task[6]
+    episode = task[7] if len(task) > 7 else 0
     try:
         name, dom, size = _domain(seed, i, quads)
+        if episode > 0:   # a search episode: the close calls taken either way by a coin
+            import dataclasses
+
+            from ..policy.ranker import seed_search
+            from ..search import SEARCH_MARGIN
+
+            weights = dataclasses.replace(load_ranker(weights), margin=SEARCH_MARGIN)
+            seed_search(1000 * i + episode)
         rec = RankRecording(weights, teacher=teacher) if record else None
         if record:
             m = qf.mesh(dom, size, policy="net", weights=rec)
@@ -284,19 +305,22 @@ def run(args: Args) -> Path:
             if done and (ck / f"best{rnd}.npz").is_file():
                 best_meshes = _load_best(ck / f"best{rnd}.npz")
             else:
-                tasks = [(args.seed, i, quads, prev, rnd == 0, False, True)
-                         for i in range(args.domains)]
+                tasks = [(args.seed, i, quads, prev, rnd == 0, False, True, j)
+                         for i in range(args.domains)
+                         for j in range(1 if rnd == 0 else args.episodes)]
                 recs = _pool_map(_mesh_task, tasks, args.workers,
                                  f"round {rnd}: meshes by {'the rules' if rnd == 0 else prev}")
-                improved = 0
-                for i, r in enumerate(recs):
+                improved = set()
+                for t, r in zip(tasks, recs):
+                    i = t[1]
                     if r.get("ok") and r["r_fin"] is not None and (
                             i not in best_meshes or r["r_fin"] > best_meshes[i]["r_fin"]):
-                        improved += i in best_meshes
+                        if i in best_meshes:
+                            improved.add(i)
                         best_meshes[i] = {k: r[k] for k in ("points", "quads_array", "size",
                                                             "r_fin", "ep")}
                 _save_best(ck / f"best{rnd}.npz", best_meshes)
-                print(f"round {rnd}: {improved} teacher meshes improved; teacher EP "
+                print(f"round {rnd}: {len(improved)} teacher meshes improved; teacher EP "
                       f"{np.mean([b['ep'] for b in best_meshes.values()]):.3%}, R_fin "
                       f"{np.mean([b['r_fin'] for b in best_meshes.values()]):.4f}",
                       file=sys.stderr)

@@ -316,9 +316,34 @@ def log_step(S, n, PR, m, label, buf, relax, X):
 
 
 @njit(cache=True)
+def _explore(PR, m, margin):
+    """A close call (the two best logits within ``margin``) is taken either way, by a coin
+    (numba's generator, seeded by ``seed_search``): the search's perturbed episodes."""
+    a = 0
+    for i in range(1, m):
+        if PR[i, PR_COLS - 1] > PR[a, PR_COLS - 1]:
+            a = i
+    b = -1
+    for i in range(m):
+        if i != a and (b < 0 or PR[i, PR_COLS - 1] > PR[b, PR_COLS - 1]):
+            b = i
+    if PR[a, PR_COLS - 1] - PR[b, PR_COLS - 1] < margin and np.random.random() < 0.5:
+        z = PR[a, PR_COLS - 1]
+        PR[a, PR_COLS - 1] = PR[b, PR_COLS - 1]
+        PR[b, PR_COLS - 1] = z
+
+
+@njit(cache=True)
+def seed_search(seed):
+    """Seed numba's generator for the search's coin flips (``_explore``)."""
+    np.random.seed(seed)
+
+
+@njit(cache=True)
 def rank_propose(S, n, PR, buf, relax, W, X):
     """The candidates of node n, ordered by the network (``W[9][0]`` == 1: by the rules'
-    score); returns the count. With a log (``X[6]`` rows) the step is recorded."""
+    score; ``W[9][1]`` > 0: close calls by a coin, ``_explore``); returns the count. With a
+    log (``X[6]`` rows) the step is recorded."""
     h0, h1, h2, C = X[1], X[2], X[3], X[4]
     logging = X[6].shape[0] > 0
     m, label = offer(S, n, PR, buf, relax, X, logging)
@@ -329,6 +354,8 @@ def rank_propose(S, n, PR, buf, relax, W, X):
         _step_part(W, X[0], h0)
         for i in range(m):
             PR[i, PR_COLS - 1] = _logit(W, h0, C[i], h1, h2)
+        if W[9][1] > 0.0 and m > 1:
+            _explore(PR, m, W[9][1])
     if logging:
         log_step(S, n, PR, m, label, buf, relax, X)
     if rules_order:
@@ -364,10 +391,13 @@ class Ranker:
     layers: dict
     header: dict = field(default_factory=dict)
 
+    margin: float = 0.0
+    """> 0: close calls within this logit margin are taken either way by a coin (search)"""
+
     def arrays(self, rules_order: bool = False) -> tuple:
         L = self.layers
         return (L["A"], L["B"], L["b1"], L["W2"], L["b2"], L["w3"], L["b3"], L["mu"],
-                L["sd"], np.array([1.0 if rules_order else 0.0]))
+                L["sd"], np.array([1.0 if rules_order else 0.0, self.margin]))
 
     def logits(self, steps: np.ndarray, cands: np.ndarray) -> np.ndarray:
         """Numpy reference: logits of candidate rows ``cands`` (B, CAND_DIM) whose step rows
