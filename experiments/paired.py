@@ -5,7 +5,9 @@
     python experiments/paired.py rules.json net-s1.json net-s2.json net-s3.json
 
 The first file is the baseline; the others are variants of one method trained with different
-seeds. Per metric (EP fraction, mean / worst scaled Jacobian, R_fin, mesh time) it prints the
+seeds. With ``--paired-seeds`` the files are baseline / variant pairs, one per seed
+(``paired.py --paired-seeds sl-s1.json rl-s1.json sl-s2.json rl-s2.json ...``: RL against its
+own SL start). Per metric (EP fraction, mean / worst scaled Jacobian, R_fin, mesh time) it prints the
 baseline mean, each seed's mean and its paired difference (variant - baseline, per domain)
 with a 95 % bootstrap interval over domains, and the seeds pooled: the per-domain mean over
 seeds minus the baseline, with an interval that resamples domains and seeds. Also: domains
@@ -47,17 +49,28 @@ def main(argv=None) -> int:
     ap.add_argument("baseline")
     ap.add_argument("variants", nargs="+")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--paired-seeds", action="store_true",
+                    help="the files are (baseline, variant) pairs, one pair per seed")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
-    base = load(args.baseline)
-    vs = [load(p) for p in args.variants]
-    names = [k for k in base if base[k].get("valid") and all(v.get(k, {}).get("valid")
-                                                             for v in vs)]
+    files = [args.baseline, *args.variants]
+    if args.paired_seeds:
+        if len(files) % 2:
+            ap.error("--paired-seeds takes baseline / variant pairs")
+        bases = [load(p) for p in files[0::2]]
+        vs = [load(p) for p in files[1::2]]
+    else:
+        vs = [load(p) for p in args.variants]
+        bases = [load(args.baseline)] * len(vs)
+    base = bases[0]
+    names = [k for k in base if all(b.get(k, {}).get("valid") and v.get(k, {}).get("valid")
+                                    for b, v in zip(bases, vs))]
     print(f"{len(names)} domains valid in every run (of {len(base)}); "
           f"valid per variant: {[sum(bool(c.get('valid')) for c in v.values()) for v in vs]}")
     for key, label, scale, unit in METRICS:
-        b = np.array([base[k][key] for k in names], float) * scale
-        d = np.array([[v[k][key] * scale - base[k][key] * scale for v in vs] for k in names])
+        b = np.array([[bb[k][key] for bb in bases] for k in names], float).mean(1) * scale
+        d = np.array([[v[k][key] * scale - bb[k][key] * scale for bb, v in zip(bases, vs)]
+                      for k in names])
         line = f"{label:12s} base {b.mean():.4f}{unit}"
         for s in range(len(vs)):
             lo, hi = boot(d[:, s], rng)

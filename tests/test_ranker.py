@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import quadfront as qf
-from quadfront.errors import WeightsError
+from quadfront.errors import OptionError, WeightsError
 from quadfront.policy import ranker as rk
 from quadfront.policy.ranker import CAND_DIM, STEP_DIM, RankRecording, load_ranker, save_ranker
 
@@ -104,3 +104,42 @@ def test_fit_learns_the_rules_choice(gear):
     r = rk.Ranker(layers)
     m = qf.mesh(gear, policy="net", weights=r)
     assert m.validate() == []
+
+
+def test_search_keeps_the_best_episode():
+    """search=K meshes K episodes and returns the one of highest R_fin; episode 0 is the
+    network's own mesh, so the result is never worse than it by R_fin."""
+    src = f"{EXAMPLES}/airfoil_box.geojson"
+    own = qf.mesh(src, policy="net")
+    m = qf.mesh(src, policy="net", search=3)
+    s = m.info["search"]
+    assert len(s["episodes"]) == 3
+    assert s["episodes"][0]["r_fin"] == pytest.approx(own.quality()["r_fin"])
+    assert m.quality()["r_fin"] == pytest.approx(max(e["r_fin"] for e in s["episodes"]))
+    assert m.validate() == []
+    # the episodes differ (the coin acts on close calls), and the same call repeats itself
+    assert len({round(e["r_fin"], 9) for e in s["episodes"]}) > 1
+    again = qf.mesh(src, policy="net", search=3)
+    assert np.array_equal(again.quads, m.quads)
+
+
+def test_search_needs_the_ranking_policy():
+    with pytest.raises(OptionError, match="--policy net"):
+        qf.mesh(f"{EXAMPLES}/l_shape.geojson", policy="rules", search=2)
+
+
+def test_replay_of_a_finished_mesh():
+    """The front replays over a finished mesh (clean-up included) quad by quad, and most steps
+    name a candidate that makes the teacher's quad."""
+    from quadfront.learn.net_replay import boundary_loops, replay_rows
+
+    src = f"{EXAMPLES}/square_hole.geojson"
+    m = qf.mesh(src)
+    loops = boundary_loops(m.points, m.quads)
+    assert len(loops) == 2
+    S, C, st = replay_rows(m.points, m.quads, m.info["size"])
+    assert st["replayed"] == len(m.quads) and not st["stuck"]
+    assert st["rows"] == len(S) > 0.8 * len(m.quads)
+    first, count, label = S[:, 0].astype(int), S[:, 1].astype(int), S[:, 2].astype(int)
+    assert np.all((label >= 0) & (label < count))
+    assert C.shape == (first[-1] + count[-1], CAND_DIM + 1)
