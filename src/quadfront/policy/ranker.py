@@ -221,25 +221,31 @@ def candidate(S, n, PR, i, ht, L, q, nodes, out, buf, nb):
 
 
 @njit(cache=True, fastmath=True)
-def _step_part(W, x, h0):
-    """h0 = A standardised(x) + b1 (the per-step half of the first layer)."""
+def _step_part(W, x, h0, z):
+    """h0 = A standardised(x) + b1 (the per-step half of the first layer); z is scratch."""
     A, b1, mu, sd = W[0], W[2], W[7], W[8]
+    nin = A.shape[1]
+    for k in range(nin):
+        z[k] = (x[k] - mu[k]) / sd[k]
     for j in range(A.shape[0]):
         s = b1[j]
-        for k in range(A.shape[1]):
-            s += A[j, k] * ((x[k] - mu[k]) / sd[k])
+        for k in range(nin):
+            s += A[j, k] * z[k]
         h0[j] = s
 
 
 @njit(cache=True, fastmath=True)
-def _logit(W, h0, c, h1, h2):
-    """The network's logit of the candidate features c, given the step's h0."""
+def _logit(W, h0, c, h1, z):
+    """The network's logit of the candidate features c, given the step's h0; z is scratch."""
     B, W2, b2, w3, b3, mu, sd = W[1], W[3], W[4], W[5], W[6], W[7], W[8]
     off = W[0].shape[1]
+    nin = B.shape[1]
+    for k in range(nin):
+        z[k] = (c[k] - mu[off + k]) / sd[off + k]
     for j in range(B.shape[0]):
         s = h0[j]
-        for k in range(B.shape[1]):
-            s += B[j, k] * ((c[k] - mu[off + k]) / sd[off + k])
+        for k in range(nin):
+            s += B[j, k] * z[k]
         h1[j] = s if s > 0.0 else 0.0
     out = b3[0]
     for j in range(W2.shape[0]):
@@ -344,16 +350,16 @@ def rank_propose(S, n, PR, buf, relax, W, X):
     """The candidates of node n, ordered by the network (``W[9][0]`` == 1: by the rules'
     score; ``W[9][1]`` > 0: close calls by a coin, ``_explore``); returns the count. With a
     log (``X[6]`` rows) the step is recorded."""
-    h0, h1, h2, C = X[1], X[2], X[3], X[4]
+    h0, h1, C, z = X[1], X[2], X[4], X[5]
     logging = X[6].shape[0] > 0
     m, label = offer(S, n, PR, buf, relax, X, logging)
     if m == 0:
         return 0
     rules_order = W[9][0] == 1.0
     if not rules_order:
-        _step_part(W, X[0], h0)
+        _step_part(W, X[0], h0, z)
         for i in range(m):
-            PR[i, PR_COLS - 1] = _logit(W, h0, C[i], h1, h2)
+            PR[i, PR_COLS - 1] = _logit(W, h0, C[i], h1, z)
         if W[9][1] > 0.0 and m > 1:
             _explore(PR, m, W[9][1])
     if logging:
@@ -482,7 +488,7 @@ class RankRecording:
 
 def scratch(W: tuple, max_steps: int, log: RankRecording | None = None) -> tuple:
     """The kernel's work arrays: state + context, three hidden vectors, candidate features,
-    a spare, the step and candidate logs (``log``'s store; empty without one), a (4, 2)
+    standardised inputs, the step and candidate logs (``log``'s store; empty without one), a (4, 2)
     quad and its 4 nodes."""
     H = W[0].shape[0]
     if log is not None:
@@ -494,7 +500,7 @@ def scratch(W: tuple, max_steps: int, log: RankRecording | None = None) -> tuple
     else:
         SL, SN, CL = np.zeros((0, 3 + STEP_DIM)), np.zeros(2, np.int64), np.zeros((0, CAND_DIM + 1))
     return (np.zeros(STEP_DIM), np.zeros(H), np.zeros(H), np.zeros(H),
-            np.zeros((64, CAND_DIM)), np.zeros(1), SL, SN, CL,
+            np.zeros((64, CAND_DIM)), np.zeros(STEP_DIM + CAND_DIM), SL, SN, CL,
             np.zeros((4, 2)), np.zeros(4, np.int64))
 
 
