@@ -57,13 +57,16 @@ class Args:
     """training domains"""
     val_domains: int = 24
     """validation domains (seed + 1000) that choose the exported round"""
-    rounds: int = 2
-    """DAgger rounds after the teacher's"""
+    rounds: int = 1
+    """rounds after the teacher's (expert iteration, or DAgger with --teacher rules)"""
+    iter_domains: int = 40
+    """training domains the expert iteration re-meshes each round (the first ones; the
+    others keep the rules' meshes as their teacher)"""
     workers: int = 2
     """meshing processes"""
     width: int = 32
     """hidden width"""
-    episodes: int = 4
+    episodes: int = 3
     """meshes per domain and round of the expert iteration: the network's own and the rest
     search episodes (``quadfront.search``)"""
     epochs: int = 8
@@ -306,7 +309,8 @@ def run(args: Args) -> Path:
                 best_meshes = _load_best(ck / f"best{rnd}.npz")
             else:
                 tasks = [(args.seed, i, quads, prev, rnd == 0, False, True, j)
-                         for i in range(args.domains)
+                         for i in range(args.domains if rnd == 0
+                                        else min(args.iter_domains, args.domains))
                          for j in range(1 if rnd == 0 else args.episodes)]
                 recs = _pool_map(_mesh_task, tasks, args.workers,
                                  f"round {rnd}: meshes by {'the rules' if rnd == 0 else prev}")
