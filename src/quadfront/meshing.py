@@ -259,7 +259,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
                   bl_growth=bl_growth, bl_on=bl_on, cleanup=cleanup, callback=callback,
                   boundary_tolerance=boundary_tolerance, keep_vertices=keep_vertices,
                   embed=embed, elements_per_turn=elements_per_turn, gradation=gradation)
-        return best_of(domain, size, search, policy, weights, kw)
+        return best_of(mesh, domain, size, search, policy, weights, kw)
 
     _check_options(policy, max_elements)
     cleanup = pipeline.cleanup_kind(cleanup)

@@ -19,10 +19,10 @@ SEARCH_MARGIN = 1.0
 """Logit margin of a close call."""
 
 
-def best_of(domain: Any, size: Any, k: int, policy: str, weights: Any, kwargs: dict,
+def best_of(mesh, domain: Any, size: Any, k: int, policy: str, weights: Any, kwargs: dict,
             margin: float = SEARCH_MARGIN):
-    """The best of ``k`` episodes of the ranking policy ``policy`` ("net") on the domain."""
-    from .meshing import mesh
+    """The best of ``k`` episodes of the ranking policy ``policy`` ("net") on the domain, each
+    made by ``mesh`` (``quadfront.mesh``)."""
     from .policy.ranker import Ranker, _ranker, seed_search
 
     if policy != "net":
