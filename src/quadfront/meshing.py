@@ -205,6 +205,12 @@ def seeded_domain(seeds: Seeds) -> _domain.Domain:
     return _domain.Domain(regions=tuple(regions))
 
 
+def _repatcher(bound: Bound | None) -> Bound:
+    """The bound policy that re-advances what ``bound``'s front leaves: itself when it says so
+    (``Bound.repatch``), else the rules."""
+    return bound if bound is not None and bound.repatch else policy_weights("rules")
+
+
 def _check_options(policy, max_elements):
     if policy not in POLICIES:
         raise OptionError(f"unknown policy '{policy}' (available: {', '.join(POLICIES)})")
@@ -303,7 +309,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
                 continue
         break
     pm = pipeline.PipelineMesh(points, quads, region, parent_edge, points[:n_fixed].copy(),
-                               center, scale, fallbacks, bound)
+                               center, scale, fallbacks, _repatcher(bound))
     pm.compact()
     if smooth and len(pm.quads):
         pipeline.run(pm, cleanup=cleanup)
@@ -533,7 +539,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
             points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n,
-                                               fallbacks, policy=policy or policy_weights("rules"))
+                                               fallbacks, policy=_repatcher(policy))
             fallbacks["loops_closed_by_last_resort"] = \
                 fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
         except MeshingError:

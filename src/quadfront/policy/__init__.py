@@ -13,8 +13,9 @@ from quadfront.policy import learned as _learned  # noqa: E402,F401  (registers 
 from quadfront.policy import ranker as _ranker  # noqa: E402,F401  (registers "net")
 
 REPATCH_POLICY = "rules"
-"""The policy of the boundary layers' re-meshed annulus (``layers.band``) and of the clean-up
-trainer's front meshes; the loops the front leaves (``engine.closure``) and the patches the
-pipeline re-meshes (``improve.repatch``) are advanced by the policy that meshed the region."""
+"""The policy of the boundary layers' re-meshed annulus (``layers.band``), of the clean-up
+trainer's front meshes, and of the loops the front leaves (``engine.closure``) and the patches
+the pipeline re-meshes (``improve.repatch``) unless the policy that meshed the region
+advances them itself (``register(..., repatch=True)``: ``net``)."""
 
 __all__ = ["REPATCH_POLICY", "Bound", "Names", "Policy", "get", "names", "no_commit", "register"]

@@ -538,6 +538,6 @@ def bind(kernel: int, weights=None) -> Bound:
     return Bound(kernel, W, lambda W, max_steps: scratch(W, max_steps, log))
 
 
-register("net", propose, bind=bind,
+register("net", propose, bind=bind, repatch=True,
          doc="the rules' candidates of every update type, ordered by a ranking network "
              "(policy/weights/net.npz)")

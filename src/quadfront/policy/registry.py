@@ -15,7 +15,7 @@ registered here; the engine sees only the kernel id (``protocol.register_kernels
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -32,6 +32,9 @@ class Bound:
     kernel: int
     W: tuple
     scratch: Callable[[tuple, int], tuple]
+    repatch: bool = False
+    """True: the loops the front leaves and the patches the pipeline re-meshes are advanced by
+    this policy too; False: by ``rules``."""
 
 
 @dataclass(frozen=True)
@@ -58,17 +61,23 @@ _REGISTRY: dict[str, Policy] = {}
 
 
 def register(name: str, propose, commit=no_commit, *,
-             bind: Callable[[int, Any], Bound] | None = None, doc: str = "") -> Policy:
+             bind: Callable[[int, Any], Bound] | None = None, doc: str = "",
+             repatch: bool = False) -> Policy:
     """Register a policy ``name`` with its numba kernels (see the module docstring).
 
     ``bind(kernel, weights)`` receives the kernel id to put into the ``Bound`` it returns.
-    Registering a name again replaces it.
+    ``repatch``: the policy also advances the loops its front leaves and the patches the
+    pipeline re-meshes (else the rules do). Registering a name again replaces it.
     """
     kernel = register_kernels(propose, commit)
     if bind is None:
         def bind(kernel, weights):
             return Bound(kernel, (np.zeros(1),), _placeholder_scratch)
-    pol = Policy(name, kernel, lambda weights=None: bind(kernel, weights), doc)
+
+    def bound(weights=None):
+        b = bind(kernel, weights)
+        return replace(b, repatch=repatch) if b.repatch != repatch else b
+    pol = Policy(name, kernel, bound, doc)
     _REGISTRY[name] = pol
     return pol
 
