@@ -99,7 +99,7 @@ def test_fit_learns_the_rules_choice(gear):
     qf.mesh(gear, policy="net", weights=rec)
     S, C = rec.steps()
     layers, metrics = fit(S.astype(np.float32), C.astype(np.float32),
-                          Args(epochs=30, width=16), seed=0)
+                          Args(epochs=40, width=16, batch=64), seed=0)
     assert metrics["train_acc"] > 0.8
     r = rk.Ranker(layers)
     m = qf.mesh(gear, policy="net", weights=r)
