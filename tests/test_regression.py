@@ -1,5 +1,5 @@
 """Every mesh stays the same: sha256 digests (``quadfront.bench.digest``) of a fixed set of
-domains x policies (rules, sl, rl) against the digests stored in tests/data/mesh_digests.json.
+domains x policies (rules, sl, rl, net) against the digests stored in tests/data/mesh_digests.json.
 
 The stored digests are those of the baseline commit named in the file. Any change of a mesh --
 a point moved by one ulp, quads renumbered, a region id -- fails here, listing the meshes that

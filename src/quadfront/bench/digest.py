@@ -17,7 +17,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-POLICIES = ("rules", "sl", "rl")
+POLICIES = ("rules", "sl", "rl", "net")
 SETS = ("quick", "full")
 QUICK_HELDOUT = ("circle", "random_n32", "glyph_B", "disc_3_sectors")
 
