@@ -17,7 +17,7 @@ from .fidelity import (Tolerance, chord_deviation, input_segments, project, ring
                        split_curves)
 from .geometry import polygon_area
 from .layers import add_layers_to_mesh, check_layer_options
-from .policy import REPATCH_POLICY, Bound, Names
+from .policy import Bound, Names
 from .policy import get as get_policy
 from ._touching import boundary_tags, chord_edges
 from ._touching import split as split_touching
@@ -205,6 +205,12 @@ def seeded_domain(seeds: Seeds) -> _domain.Domain:
     return _domain.Domain(regions=tuple(regions))
 
 
+def _repatcher(bound: Bound | None) -> Bound:
+    """The bound policy that re-advances what ``bound``'s front leaves: itself when it says so
+    (``Bound.repatch``), else the rules."""
+    return bound if bound is not None and bound.repatch else policy_weights("rules")
+
+
 def _check_options(policy, max_elements):
     if policy not in POLICIES:
         raise OptionError(f"unknown policy '{policy}' (available: {', '.join(POLICIES)})")
@@ -219,7 +225,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
          callback: Callable[[Any, int], None] | None = None,
          boundary_tolerance: Any = None, keep_vertices: bool = False, embed: Any = None,
          elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
-         gradation: float = DEFAULT_GRADATION) -> Mesh:
+         gradation: float = DEFAULT_GRADATION, search: int = 1) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -246,9 +252,20 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
     the mesh conforms to besides the domain's own (``quadfront.embed.parse`` reads them:
     shapely points and lines, GeoJSON geometries or features with a ``region`` property,
     (x, y) points, (n, 2) polylines); their vertices become mesh vertices and their segments
-    chains of mesh edges (``Mesh.constraint_edges``).
+    chains of mesh edges (``Mesh.constraint_edges``). ``search`` K > 1 (policy "net"): the
+    best of K episodes by R_fin (``quadfront.search``).
     """
     from .improve import pipeline
+
+    if search != 1:
+        from .search import best_of
+
+        kw = dict(smooth=smooth, max_elements=max_elements, validate=validate,
+                  boundary_layers=boundary_layers, bl_thickness=bl_thickness,
+                  bl_growth=bl_growth, bl_on=bl_on, cleanup=cleanup, callback=callback,
+                  boundary_tolerance=boundary_tolerance, keep_vertices=keep_vertices,
+                  embed=embed, elements_per_turn=elements_per_turn, gradation=gradation)
+        return best_of(mesh, domain, size, search, policy, weights, kw)
 
     _check_options(policy, max_elements)
     cleanup = pipeline.cleanup_kind(cleanup)
@@ -294,7 +311,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
                 continue
         break
     pm = pipeline.PipelineMesh(points, quads, region, parent_edge, points[:n_fixed].copy(),
-                               center, scale, fallbacks, policy_weights(REPATCH_POLICY))
+                               center, scale, fallbacks, _repatcher(bound))
     pm.compact()
     if smooth and len(pm.quads):
         pipeline.run(pm, cleanup=cleanup)
@@ -524,7 +541,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
             points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n,
-                                               fallbacks, policy=policy_weights(REPATCH_POLICY))
+                                               fallbacks, policy=_repatcher(policy))
             fallbacks["loops_closed_by_last_resort"] = \
                 fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
         except MeshingError:

@@ -10,10 +10,12 @@ from quadfront.policy.registry import Bound, Names, Policy, get, names, no_commi
 
 from quadfront.policy import rules as _rules  # noqa: E402,F401,I001  (registers "rules")
 from quadfront.policy import learned as _learned  # noqa: E402,F401  (registers "sl", "rl")
+from quadfront.policy import ranker as _ranker  # noqa: E402,F401  (registers "net")
 
 REPATCH_POLICY = "rules"
-"""The policy that re-advances the loops the front leaves and the patches the pipeline and the
-layers re-mesh (``engine.closure``, ``improve.repatch``, ``layers.band``), whatever policy
-meshed the region."""
+"""The policy of the boundary layers' re-meshed annulus (``layers.band``), of the clean-up
+trainer's front meshes, and of the loops the front leaves (``engine.closure``) and the patches
+the pipeline re-meshes (``improve.repatch``) unless the policy that meshed the region
+advances them itself (``register(..., repatch=True)``: ``net``)."""
 
 __all__ = ["REPATCH_POLICY", "Bound", "Names", "Policy", "get", "names", "no_commit", "register"]
