@@ -132,17 +132,27 @@ def fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray,
     return np.where(still, bound, np.inf).min(axis=1)
 
 
+_REJECTED = (-np.inf, np.inf, 0.0, np.inf, -np.inf)
+"""What ``_star_eval`` returns for a position stopped early: refused by every test."""
+
+
 @njit(cache=True)
 def _star_eval(
     pts: np.ndarray, qf: np.ndarray, inc: np.ndarray, lo: int, k: int, v: int, dx: float,
     dy: float, target: float, cx: np.ndarray, cy: np.ndarray, cq: np.ndarray,
-    rs: bool = False,
+    rs: bool = False, bail: float = -np.inf, e_min: float = 0.0, a_cap: float = np.inf,
+    s_min: float = -np.inf,
 ) -> tuple[float, float, float, float, float]:
     """(key, penalty, shortest edge, worst aspect ratio, worst scaled Jacobian) of the quads
     of v with v displaced by (dx, dy); coordinates relative to v. The key is the worst scaled
     Jacobian over the corners and the penalty the sum of (target - scaled Jacobian)^2 over
     those below ``target``; with ``rs`` both are taken over the quads' squareness R^s
-    (paper eq. 11, ``geometry.quad_rs``; ``cq`` a (4, 2) scratch) instead."""
+    (paper eq. 11, ``geometry.quad_rs``; ``cq`` a (4, 2) scratch) instead.
+
+    The evaluation stops early, returning ``_REJECTED``, once the position cannot be taken:
+    after a quad the key so far is below ``bail``, the shortest edge below ``e_min``, the
+    worst aspect ratio above ``a_cap`` or the worst scaled Jacobian below ``s_min`` (each
+    only gets worse with more quads, so the full evaluation would be refused too)."""
     vx, vy = pts[v, 0], pts[v, 1]
     worst = np.inf
     pen = 0.0
@@ -182,6 +192,12 @@ def _star_eval(
             rworst = min(rworst, r)
             if r < target:
                 rpen += (target - r) * (target - r)
+            if rworst < bail:
+                return _REJECTED
+        elif worst < bail:
+            return _REJECTED
+        if amax > a_cap or worst < s_min or math.sqrt(emin) < e_min:
+            return _REJECTED
     if rs:
         return rworst, rpen, math.sqrt(emin), amax, worst
     return worst, pen, math.sqrt(emin), amax, worst
@@ -255,7 +271,7 @@ def _optimize_kernel(
                 for frac in (1.0, 0.5):
                     tx, ty = frac * cand[i, 0], frac * cand[i, 1]
                     w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
-                                                 cq, rs)
+                                                 cq, rs, bw, emin, acap, smin)
                     if w >= w0 and e >= emin and a <= acap and sw >= smin and \
                             _opt_better(w, pn, bw, bp):
                         bx, by, bw, bp = tx, ty, w, pn
@@ -267,7 +283,7 @@ def _optimize_kernel(
                 for d in range(_OPT_DIRS):
                     tx, ty = bx + step * cdir[d], by + step * sdir[d]
                     w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
-                                                 cq, rs)
+                                                 cq, rs, gw, emin, acap, smin)
                     if w < w0 or e < emin or a > acap or sw < smin:
                         continue
                     if _opt_better(w, pn, gw, gp):

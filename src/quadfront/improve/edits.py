@@ -31,14 +31,15 @@ tests are on dimensionless quantities, so scale and offset do not matter.
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict, deque
 from collections.abc import Callable, Iterable
 
 import numpy as np
 from numba import njit
 
-from ..geometry import quad_min_sj, wraps_once
-from ..smoothing import smooth
+from ..geometry import TWO_PI, quad_min_sj
+from ..smoothing import _smooth_kernel, _worst_jacobian
 
 __all__ = ["EditMesh", "Editor", "patch_quality", "visit_eps"]
 
@@ -263,6 +264,58 @@ def _quality_kernel(p: np.ndarray, qs: np.ndarray) -> tuple[float, float]:
         tot += w
         worst = min(worst, w)
     return worst, tot / qs.shape[0]
+
+
+@njit(cache=True)
+def _relax_patch(p: np.ndarray, qs: np.ndarray, movable: np.ndarray, iterations: int) -> None:
+    """``smoothing.smooth`` of the patch ``qs`` (global vertex ids into ``p``) with only the
+    vertices ``movable`` (sorted ids) free, written back into ``p``: the same local numbering
+    (sorted ids), incidence, floor and kernel, without the Python set-up."""
+    flat = qs.ravel()
+    ids = np.unique(flat)
+    lq = np.searchsorted(ids, flat)
+    nloc = ids.shape[0]
+    free = np.zeros(nloc, np.bool_)
+    for v in movable:
+        j = np.searchsorted(ids, v)
+        if j < nloc and ids[j] == v:
+            free[j] = True
+    if iterations <= 0 or not free.any():
+        return
+    lp = np.empty((nloc, 2))
+    for j in range(nloc):
+        lp[j, 0] = p[ids[j], 0]
+        lp[j, 1] = p[ids[j], 1]
+    inc = np.argsort(lq, kind="mergesort")
+    inc_ptr = np.zeros(nloc + 1, np.int64)
+    for x in lq:
+        inc_ptr[x + 1] += 1
+    for j in range(nloc):
+        inc_ptr[j + 1] += inc_ptr[j]
+    floor = _worst_jacobian(lp, lq)
+    _smooth_kernel(lp, lq, inc_ptr, inc, free, iterations, 1e-4, floor)
+    for j in range(nloc):
+        p[ids[j], 0] = lp[j, 0]
+        p[ids[j], 1] = lp[j, 1]
+
+
+@njit(cache=True)
+def _wrap_all(p: np.ndarray, qs: np.ndarray, verts: np.ndarray) -> bool:
+    """``geometry.wraps_once`` for every vertex of ``verts`` over its quads among ``qs``."""
+    for v in verts:
+        vx, vy = p[v, 0], p[v, 1]
+        tot = 0.0
+        for i in range(qs.shape[0]):
+            for k in range(4):
+                if qs[i, k] == v:
+                    a, b = qs[i, (k + 1) % 4], qs[i, (k + 3) % 4]
+                    ax, ay = p[a, 0] - vx, p[a, 1] - vy
+                    bx, by = p[b, 0] - vx, p[b, 1] - vy
+                    tot += math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+                    break
+        if not abs(tot - TWO_PI) < 1e-6:
+            return False
+    return True
 
 
 class Editor:
@@ -495,12 +548,16 @@ class Editor:
             pv = p[v].copy()
             p[w] = pv + 0.35 * (p[list(fan_side)].mean(axis=0) - pv)
             p[v] = pv + 0.35 * (p[list(m.nbrs(v))].mean(axis=0) - pv)
-        quads = [m.q[i] for i in patch_ids]
-        self._relax(quads, movable)
-        w1, mu1 = patch_quality(p, quads)
+        qarr = np.array([m.q[i] for i in patch_ids], np.int64)
+        mov = np.array(sorted(movable), np.int64)
+        if len(mov):
+            _relax_patch(p, qarr, mov, self.smooth_iters)
+        w1, mu1 = _quality_kernel(p, qarr)
+        # every movable vertex has quads (it is on an added quad or a neighbour of one), all
+        # of them in the patch
         ok = (w1 >= min(self.floor, w0) and w1 > 0.0
               and mu1 >= mu0 - self.mean_drop
-              and all(wraps_once(p, [m.q[i] for i in m.vq[v]], v) for v in movable if m.vq[v]))
+              and _wrap_all(p, qarr, mov))
         if not ok:
             for v, xy in saved.items():
                 p[v] = xy
@@ -540,16 +597,9 @@ class Editor:
 
     def _relax(self, quads: list[list[int]], movable: set[int]) -> None:
         """Smooth the movable vertices of the patch in place (local copy, local ids)."""
-        m = self.m
-        if not movable:
-            return
-        ids = sorted({v for t in quads for v in t})
-        loc = {v: k for k, v in enumerate(ids)}
-        lq = np.array([[loc[v] for v in t] for t in quads], np.int64)
-        lp = m.p[ids]
-        fixed = np.array([v not in movable for v in ids])
-        # free vertices have closed fans in the patch: all their quads are in it
-        m.p[ids] = smooth(lp, lq, fixed, iterations=self.smooth_iters)
+        if movable:
+            _relax_patch(self.m.p, np.array(quads, np.int64), np.array(sorted(movable), np.int64),
+                         self.smooth_iters)
 
     def ring(self, v: int) -> set[int]:
         """v, its neighbours and theirs."""
