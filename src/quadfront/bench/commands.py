@@ -3,6 +3,7 @@
     quadfront bench quality [--suite heldout] [--policy rules] [--jobs N] [--json FILE]
                             [--gmsh | --gmsh-seeds] [--limit N] [--only NAMES]
     quadfront bench speed [--quads 100000] [--policy rules] [--repeat 1]
+    quadfront bench speed --heldout [--refine 1,4] [--only NAMES] [--json FILE]
     quadfront bench startup
     quadfront bench fuzz [--n 300] [--seed 1] [--policies rules,sl,rl] [--jobs 2]
     quadfront bench paper [--policies rules,sl,rl] [--no-gmsh] [--size-factor F] [--jobs N]
@@ -13,7 +14,8 @@ hangs past ``--timeout`` or kills its worker is reported as invalid, never fatal
 every mesh and prints one row per case and a summary; ``--gmsh`` adds Gmsh's all-quad route
 (Frontal-Delaunay for quads + Blossom + subdivision) on the same domain and size, side by
 side (``--gmsh-seeds``: on quadfront's boundary seeds, so both share the boundary).
-``speed`` times quadfront and Gmsh on the same ~100k-quad domain in one run. ``startup``
+``speed`` times quadfront and Gmsh on the same ~100k-quad domain in one run (``--heldout``:
+on every held-out domain, one after the other, ``quadfront.bench.speed``). ``startup``
 times the ``quadfront mesh`` command end to end. Output is plain text tables; results are
 printed in case order, so the output depends only on the measurements. The cases run in
 `quadfront.bench.runner`.
@@ -176,6 +178,10 @@ def _cmd_quality(args: argparse.Namespace) -> int:
 
 
 def _cmd_speed(args: argparse.Namespace) -> int:
+    if args.heldout:
+        from quadfront.bench.speed import heldout_speed
+
+        return heldout_speed(args)
     from quadfront.meshing import mesh
     from quadfront.validate import check
 
@@ -502,6 +508,14 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--quads", type=int, default=100_000, help="target quads (default 100000)")
     s.add_argument("--policy", default="rules")
     s.add_argument("--repeat", type=int, default=1, help="quadfront runs; the fastest counts")
+    s.add_argument("--heldout", action="store_true",
+                   help="the held-out set in this process, domain after domain, quadfront then "
+                        "Gmsh on each; totals and their ratio (quadfront.bench.speed)")
+    s.add_argument("--refine", default="1", help="with --heldout: each case also at size / "
+                   "sqrt(K), comma-separated K (default 1)")
+    s.add_argument("--only", metavar="NAMES", help="with --heldout: only these cases")
+    s.add_argument("--no-gmsh", action="store_true", help="with --heldout: quadfront only")
+    s.add_argument("--json", metavar="FILE", help="with --heldout: write every record")
     s.set_defaults(func=_cmd_speed)
 
     u = sub.add_parser("startup", help="wall time of `quadfront mesh` on a small domain")

@@ -1,0 +1,132 @@
+"""``quadfront bench speed --heldout``: throughput on the held-out set, quadfront beside Gmsh.
+
+    quadfront bench speed --heldout [--refine 1,4] [--only NAMES] [--policy P] [--json FILE]
+
+Every held-out case (``bench.suites.heldout``) is meshed in this process, domain after
+domain, first by quadfront (``mesh(..., validate=False)``, timed; the validator runs after,
+untimed), then by Gmsh's all-quad route (Frontal-Delaunay for quads, Blossom, subdivision;
+``bench.gmsh_peer.gmsh_quad_mesh``) on the same domain and size. Both are warmed up first on a
+tiny domain (numba's cached kernels loaded, the Gmsh library initialised). ``--refine K``
+meshes each case at its size divided by sqrt(K) too (about K times the quads). Times are wall
+seconds of each call. The totals are quads over seconds summed over every case that both
+meshers meshed, and their ratio; a line per size band (quadfront's quad count) follows.
+Each mesher makes its own number of quads for the same size (Gmsh keeps every input vertex
+of a densely traced outline), so the rate, quads per second, is the figure compared.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from quadfront.bench.runner import error_text
+from quadfront.bench.suites import heldout, tiny_domain
+from quadfront.bench.tables import table
+
+__all__ = ["BANDS", "heldout_speed"]
+
+BANDS = ((0, 1_000), (1_000, 10_000), (10_000, 100_000), (100_000, 10**9))
+"""Size bands (quadfront quads, low inclusive) of the per-band totals."""
+
+
+def _rate(quads: int, seconds: float) -> float:
+    return quads / seconds if seconds > 0 else 0.0
+
+
+def heldout_speed(args: argparse.Namespace) -> int:
+    """Run the held-out throughput comparison; prints per-case rows and the totals."""
+    from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
+    from quadfront.meshing import mesh
+
+    refine = [float(x) for x in str(args.refine).split(",") if x.strip()]
+    names = args.only.split(",") if args.only else None
+    cases = heldout(names=names)
+    gmsh = gmsh_available() and not args.no_gmsh
+    tiny, tiny_size = tiny_domain()
+    mesh(tiny, tiny_size, policy=args.policy, validate=False)   # kernels loaded
+    if gmsh:
+        gmsh_quad_mesh(tiny, tiny_size)                          # library initialised
+    print(f"speed on the held-out set: {len(cases)} domains x refine {args.refine}, "
+          f"policy {args.policy}, in this process, one domain after the other"
+          + ("" if gmsh else " (no Gmsh)"), flush=True)
+    records: list[dict[str, Any]] = []
+    for k in refine:
+        for c in cases:
+            size = c.size / k ** 0.5
+            rec: dict[str, Any] = {"case": c.name, "refine": k, "size": size}
+            try:
+                t0 = time.perf_counter()
+                m = mesh(c.domain, size, policy=args.policy, validate=False)
+                rec["qf_s"] = time.perf_counter() - t0
+                rec["qf_quads"] = len(m.quads)
+                rec["qf_valid"] = not m.validate()
+            except Exception as exc:  # noqa: BLE001 - report, never crash
+                rec["qf_error"] = error_text(exc)
+            if gmsh:
+                try:
+                    t0 = time.perf_counter()
+                    _p, quads, info = gmsh_quad_mesh(c.domain, size)
+                    rec["gmsh_s"] = time.perf_counter() - t0
+                    rec["gmsh_quads"] = len(quads)
+                    rec["gmsh_all_quad"] = bool(info.get("all_quad"))
+                except Exception as exc:  # noqa: BLE001
+                    rec["gmsh_error"] = error_text(exc)
+            records.append(rec)
+            print(_row_text(rec), flush=True)
+    summary = _summary(records, gmsh)
+    for line in summary["lines"]:
+        print(line)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"policy": args.policy, "refine": refine,
+                                               "cases": records,
+                                               "totals": summary["totals"]}, indent=1) + "\n",
+                                   encoding="utf-8")
+        print(f"wrote {args.json}")
+    return 0 if all("qf_error" not in r for r in records) else 1
+
+
+def _row_text(r: dict[str, Any]) -> str:
+    qf = (f"{r['qf_quads']:8d} {r['qf_s']:7.3f} s {_rate(r['qf_quads'], r['qf_s']):8.0f}/s"
+          f"{'' if r['qf_valid'] else ' INVALID'}") if "qf_s" in r else f"ERROR {r['qf_error']}"
+    if "gmsh_s" in r:
+        g = f"{r['gmsh_quads']:8d} {r['gmsh_s']:7.3f} s {_rate(r['gmsh_quads'], r['gmsh_s']):8.0f}/s"
+    elif "gmsh_error" in r:
+        g = f"ERROR {r['gmsh_error']}"
+    else:
+        g = "-"
+    return f"{r['case']:22s} x{r['refine']:<4g} quadfront {qf} | gmsh {g}"
+
+
+def _summary(records: list[dict[str, Any]], gmsh: bool) -> dict[str, Any]:
+    both = [r for r in records if "qf_s" in r and (not gmsh or "gmsh_s" in r)]
+    rows, totals = [], {}
+    groups = [("all", both)] + [(f"{lo}-{hi if hi < 10**9 else 'up'} quads",
+                                 [r for r in both if lo <= r["qf_quads"] < hi])
+                                for lo, hi in BANDS]
+    for label, rs in groups:
+        if not rs:
+            continue
+        qn, qs = sum(r["qf_quads"] for r in rs), sum(r["qf_s"] for r in rs)
+        row = [label, str(len(rs)), str(qn), f"{qs:.2f}", f"{_rate(qn, qs):.0f}"]
+        tot = {"domains": len(rs), "qf_quads": qn, "qf_s": qs, "qf_rate": _rate(qn, qs)}
+        if gmsh:
+            gn, gs = sum(r["gmsh_quads"] for r in rs), sum(r["gmsh_s"] for r in rs)
+            ratio = _rate(qn, qs) / _rate(gn, gs) if gn else 0.0
+            row += [str(gn), f"{gs:.2f}", f"{_rate(gn, gs):.0f}", f"{ratio:.2f}x"]
+            tot.update(gmsh_quads=gn, gmsh_s=gs, gmsh_rate=_rate(gn, gs), ratio=ratio)
+        rows.append(row)
+        totals[label] = tot
+    head = ["domains (by quadfront quads)", "n", "quadfront quads", "s", "quads/s"]
+    if gmsh:
+        head += ["gmsh quads", "s", "quads/s", "ratio"]
+    invalid = [r["case"] for r in records if "qf_s" in r and not r["qf_valid"]]
+    lines = [table(head, rows),
+             f"quadfront valid {sum(1 for r in records if r.get('qf_valid'))}/{len(records)}"
+             + (f" (invalid: {', '.join(invalid)})" if invalid else "")]
+    if gmsh and "all" in totals:
+        t = totals["all"]
+        lines.append(f"total: quadfront {t['qf_rate']:.0f} quads/s, gmsh {t['gmsh_rate']:.0f} "
+                     f"quads/s, ratio quadfront/gmsh {t['ratio']:.2f}x")
+    return {"lines": lines, "totals": totals}
