@@ -31,15 +31,13 @@ tests are on dimensionless quantities, so scale and offset do not matter.
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict, deque
 from collections.abc import Callable, Iterable
 
 import numpy as np
-from numba import njit
 
-from ..geometry import TWO_PI, quad_min_sj
-from ..smoothing import _smooth_kernel, _worst_jacobian
+from ._candidates import plain_candidates
+from ._patch import _quality_kernel, _relax_patch, _wrap_all
 
 __all__ = ["EditMesh", "Editor", "patch_quality", "visit_eps"]
 
@@ -260,69 +258,6 @@ def patch_quality(p: np.ndarray, quads: list[list[int]]) -> tuple[float, float]:
     return _quality_kernel(p, np.asarray(quads, np.int64))
 
 
-@njit(cache=True)
-def _quality_kernel(p: np.ndarray, qs: np.ndarray) -> tuple[float, float]:
-    worst = 1.0
-    tot = 0.0
-    for i in range(qs.shape[0]):
-        w = quad_min_sj(p[qs[i]])
-        tot += w
-        worst = min(worst, w)
-    return worst, tot / qs.shape[0]
-
-
-@njit(cache=True)
-def _relax_patch(p: np.ndarray, qs: np.ndarray, movable: np.ndarray, iterations: int) -> None:
-    """``smoothing.smooth`` of the patch ``qs`` (global vertex ids into ``p``) with only the
-    vertices ``movable`` (sorted ids) free, written back into ``p``: the same local numbering
-    (sorted ids), incidence, floor and kernel, without the Python set-up."""
-    flat = qs.ravel()
-    ids = np.unique(flat)
-    lq = np.searchsorted(ids, flat)
-    nloc = ids.shape[0]
-    free = np.zeros(nloc, np.bool_)
-    for v in movable:
-        j = np.searchsorted(ids, v)
-        if j < nloc and ids[j] == v:
-            free[j] = True
-    if iterations <= 0 or not free.any():
-        return
-    lp = np.empty((nloc, 2))
-    for j in range(nloc):
-        lp[j, 0] = p[ids[j], 0]
-        lp[j, 1] = p[ids[j], 1]
-    inc = np.argsort(lq, kind="mergesort")
-    inc_ptr = np.zeros(nloc + 1, np.int64)
-    for x in lq:
-        inc_ptr[x + 1] += 1
-    for j in range(nloc):
-        inc_ptr[j + 1] += inc_ptr[j]
-    floor = _worst_jacobian(lp, lq)
-    _smooth_kernel(lp, lq, inc_ptr, inc, free, iterations, 1e-4, floor)
-    for j in range(nloc):
-        p[ids[j], 0] = lp[j, 0]
-        p[ids[j], 1] = lp[j, 1]
-
-
-@njit(cache=True)
-def _wrap_all(p: np.ndarray, qs: np.ndarray, verts: np.ndarray) -> bool:
-    """``geometry.wraps_once`` for every vertex of ``verts`` over its quads among ``qs``."""
-    for v in verts:
-        vx, vy = p[v, 0], p[v, 1]
-        tot = 0.0
-        for i in range(qs.shape[0]):
-            for k in range(4):
-                if qs[i, k] == v:
-                    a, b = qs[i, (k + 1) % 4], qs[i, (k + 3) % 4]
-                    ax, ay = p[a, 0] - vx, p[a, 1] - vy
-                    bx, by = p[b, 0] - vx, p[b, 1] - vy
-                    tot += math.atan2(ax * by - ay * bx, ax * bx + ay * by)
-                    break
-        if not abs(tot - TWO_PI) < 1e-6:
-            return False
-    return True
-
-
 class Editor:
     """The edits of an ``EditMesh``: enumeration, topological apply / undo, checked commit."""
 
@@ -440,7 +375,7 @@ class Editor:
         """The edits around v that leave at most ``limit`` more EPs (by valence), best first."""
         m = self.m
         if not m.extended and not self.use_splits:
-            return self._candidates_plain(v, limit)
+            return plain_candidates(self, v, limit)
         cands = []
         edges = set()
         for i in sorted(m.vq[v]):
@@ -457,103 +392,6 @@ class Editor:
             cands.extend(e for e in self.flips(a, b) if e[0] <= limit)
         if self.use_splits:
             cands.extend(e for e in self.splits(v) if e[0] <= limit)
-        cands.sort(key=lambda e: e[0])  # stable: collapses before flips on ties
-        return cands
-
-    def _candidates_plain(self, v: int, limit: float) -> list[tuple]:
-        """``candidates`` for the plain energy without splits (the greedy pass): the same
-        edits in the same order, ``collapse`` and ``flips`` inlined and an edit over
-        ``limit`` dropped as soon as its gain is known."""
-        m = self.m
-        q, vq, r, frozen, outer = m.q, m.vq, m.r, m.frozen, m.outer
-        cands = []
-        edges = set()
-
-        def term(u, k):   # the EP change of u going to k quads (u not on the cut)
-            return 0 if frozen[u] else (k != 0 and k != 4) - (len(vq[u]) != 4)
-
-        def around(u):
-            out = set()
-            for j in vq[u]:
-                t = q[j]
-                kk = t.index(u)
-                out.add(t[(kk + 1) % 4])
-                out.add(t[(kk + 3) % 4])
-            return out
-
-        for i in sorted(vq[v]):
-            t = q[i]
-            kv = t.index(v)
-            for k in (kv, (kv + 1) % 4):  # both diagonals of each quad of v
-                a, b, c, d = t[k], t[(k + 1) % 4], t[(k + 2) % 4], t[(k + 3) % 4]
-                if frozen[a] or frozen[c]:
-                    continue
-                db, dd = len(vq[b]), len(vq[d])
-                if db <= 2 or dd <= 2 or outer[a] or outer[c] or outer[b] or outer[d]:
-                    continue
-                da, dc = len(vq[a]), len(vq[c])
-                gain = 0.0
-                gain += ((da + dc - 2) not in (0, 4)) - (da != 4)
-                gain += -(dc != 4)
-                gain += term(b, db - 1)
-                gain += term(d, dd - 1)
-                if gain > 0 or gain > limit:
-                    continue
-                if (around(a) & around(c)) - {b, d}:
-                    continue
-                removed = [i]
-                added = []
-                for j in vq[c]:
-                    if j == i:
-                        continue
-                    tj = q[j]
-                    if a in tj or r[j] != r[i]:
-                        break
-                    removed.append(j)
-                    added.append([a if x == c else x for x in tj])
-                else:
-                    cands.append((gain, removed, added, (a, c), "ep_collapse", None))
-            for k in range(4):  # every edge of each quad of v
-                a, b = t[k], t[(k + 1) % 4]
-                edges.add((a, b) if a < b else (b, a))
-        for a, b in sorted(edges):
-            if frozen[a] and frozen[b]:
-                continue
-            eq = []
-            for i in vq[a] & vq[b]:
-                t = q[i]
-                k = t.index(a)
-                if t[(k + 1) % 4] == b or t[(k + 3) % 4] == b:
-                    eq.append(i)
-            if len(eq) != 2 or r[eq[0]] != r[eq[1]]:
-                continue
-            i1, i2 = eq
-            t1 = q[i1]
-            k = t1.index(a)
-            if t1[(k + 1) % 4] != b:
-                i1, i2 = i2, i1
-                t1 = q[i1]
-                k = t1.index(a)
-            t2 = q[i2]
-            c, d = t1[(k + 2) % 4], t1[(k + 3) % 4]
-            k2 = t2.index(b)
-            if t2[(k2 + 1) % 4] != a:
-                continue
-            e, f = t2[(k2 + 2) % 4], t2[(k2 + 3) % 4]
-            da, db = len(vq[a]), len(vq[b])
-            if len({a, b, c, d, e, f}) != 6 or da <= 2 or db <= 2 or outer[a] or outer[b]:
-                continue
-            base = 0.0
-            base += term(a, da - 1)
-            base += term(b, db - 1)
-            for (x, y, qa, qb) in ((c, e, [c, d, a, e], [e, f, b, c]),
-                                   (d, f, [d, a, e, f], [f, b, c, d])):
-                if outer[x] or outer[y]:
-                    continue
-                gain = base + term(x, len(vq[x]) + 1)
-                gain += term(y, len(vq[y]) + 1)
-                if gain <= 0 and gain <= limit and not m.adjacent(x, y):
-                    cands.append((gain, [i1, i2], [qa, qb], None, "ep_flip", None))
         cands.sort(key=lambda e: e[0])  # stable: collapses before flips on ties
         return cands
 

@@ -1,0 +1,76 @@
+"""The numba kernels of the clean-up's checked commit (``edits.Editor.commit``): a patch's
+quality, its smoothing with some vertices free, and the one-turn test of their stars."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..geometry import TWO_PI, quad_min_sj
+from ..smoothing import _smooth_kernel, _worst_jacobian
+
+__all__ = ["_quality_kernel", "_relax_patch", "_wrap_all"]
+
+
+@njit(cache=True)
+def _quality_kernel(p: np.ndarray, qs: np.ndarray) -> tuple[float, float]:
+    worst = 1.0
+    tot = 0.0
+    for i in range(qs.shape[0]):
+        w = quad_min_sj(p[qs[i]])
+        tot += w
+        worst = min(worst, w)
+    return worst, tot / qs.shape[0]
+
+
+@njit(cache=True)
+def _relax_patch(p: np.ndarray, qs: np.ndarray, movable: np.ndarray, iterations: int) -> None:
+    """``smoothing.smooth`` of the patch ``qs`` (global vertex ids into ``p``) with only the
+    vertices ``movable`` (sorted ids) free, written back into ``p``: the same local numbering
+    (sorted ids), incidence, floor and kernel, without the Python set-up."""
+    flat = qs.ravel()
+    ids = np.unique(flat)
+    lq = np.searchsorted(ids, flat)
+    nloc = ids.shape[0]
+    free = np.zeros(nloc, np.bool_)
+    for v in movable:
+        j = np.searchsorted(ids, v)
+        if j < nloc and ids[j] == v:
+            free[j] = True
+    if iterations <= 0 or not free.any():
+        return
+    lp = np.empty((nloc, 2))
+    for j in range(nloc):
+        lp[j, 0] = p[ids[j], 0]
+        lp[j, 1] = p[ids[j], 1]
+    inc = np.argsort(lq, kind="mergesort")
+    inc_ptr = np.zeros(nloc + 1, np.int64)
+    for x in lq:
+        inc_ptr[x + 1] += 1
+    for j in range(nloc):
+        inc_ptr[j + 1] += inc_ptr[j]
+    floor = _worst_jacobian(lp, lq)
+    _smooth_kernel(lp, lq, inc_ptr, inc, free, iterations, 1e-4, floor)
+    for j in range(nloc):
+        p[ids[j], 0] = lp[j, 0]
+        p[ids[j], 1] = lp[j, 1]
+
+
+@njit(cache=True)
+def _wrap_all(p: np.ndarray, qs: np.ndarray, verts: np.ndarray) -> bool:
+    """``geometry.wraps_once`` for every vertex of ``verts`` over its quads among ``qs``."""
+    for v in verts:
+        vx, vy = p[v, 0], p[v, 1]
+        tot = 0.0
+        for i in range(qs.shape[0]):
+            for k in range(4):
+                if qs[i, k] == v:
+                    a, b = qs[i, (k + 1) % 4], qs[i, (k + 3) % 4]
+                    ax, ay = p[a, 0] - vx, p[a, 1] - vy
+                    bx, by = p[b, 0] - vx, p[b, 1] - vy
+                    tot += math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+                    break
+        if not abs(tot - TWO_PI) < 1e-6:
+            return False
+    return True
