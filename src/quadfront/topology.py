@@ -116,15 +116,16 @@ def hole_boundary(qs, loop, extra=()):
     """Directed boundary (interior on the left) of the selected quads plus the loops' holes."""
     cnt: dict[tuple[int, int], int] = {}
     order = []
-    for q in qs:
+    for q in np.asarray(qs, np.int64).reshape(-1, 4).tolist():
         for k in range(4):
-            e = (int(q[k]), int(q[(k + 1) % 4]))
+            e = (q[k], q[(k + 1) % 4])
             order.append(e)
             cnt[e] = cnt.get(e, 0) + 1
     for lp in (loop, *extra):
+        lp = np.asarray(lp, np.int64).tolist()
         m = len(lp)
         for k in range(m):
-            e = (int(lp[k]), int(lp[(k + 1) % m]))
+            e = (lp[k], lp[(k + 1) % m])
             order.append(e)
             cnt[e] = cnt.get(e, 0) + 1
     return [e for e in order if (e[1], e[0]) not in cnt]

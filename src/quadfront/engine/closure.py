@@ -18,13 +18,14 @@ under ``rules``: 74 of its 103 closures by its own quad); the others are rare.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ..errors import MeshingError
 from ..geometry import wraps_once
 from ..optimize import optimize_worst
 from ..topology import chain_loops, hole_boundary, quads_within
 from .advance import EngineResult, advance
-from .splits import corner_sines, local_split, min_sj, pillow, triangle_split
+from .splits import _min_sj_kernel, corner_sines, local_split, min_sj, pillow, triangle_split
 
 __all__ = ["advance_patch", "close_remaining", "hexagon_split", "loop_sizes", "merge_close",
            "union_hexagon", "untangle_close"]
@@ -338,29 +339,59 @@ def hexagon_split(points: np.ndarray, h: np.ndarray, ladder: bool = False):
 
     Returns (new_points, quads, worst scaled Jacobian) or None.
     """
-    best = None
     h = np.asarray(h, np.int64)
-    for i in range(3):
+    kind, i, w, cx, cy = _hexagon_best(points, h)
+    best = None
+    if kind == 0:
         r = h[_LADDER_ROT[i]]  # np.roll(h, -i)
-        q = np.array([r[[0, 1, 2, 3]], r[[3, 4, 5, 0]]], np.int64)
-        w = min_sj(points, q)
-        if w > 1e-3 and (best is None or w > best[2]):
-            best = (np.zeros((0, 2)), q, w)
-    base = len(points)
-    c = points[h].mean(axis=0)
-    allp = np.vstack([points, c])
-    for i in range(2):
+        best = (np.zeros((0, 2)), np.array([r[[0, 1, 2, 3]], r[[3, 4, 5, 0]]], np.int64), w)
+    elif kind == 1:
         r = h[_LADDER_ROT[i]]
-        q = np.array([[r[0], r[1], r[2], base], [r[2], r[3], r[4], base],
-                      [r[4], r[5], r[0], base]], np.int64)
-        w = min_sj(allp, q)
-        if w > 1e-3 and (best is None or w > best[2]):
-            best = (c[None], q, w)
+        base = len(points)
+        best = (np.array([[cx, cy]]), np.array([[r[0], r[1], r[2], base], [r[2], r[3], r[4], base],
+                                                [r[4], r[5], r[0], base]], np.int64), w)
     if ladder:
         lad = _ladder_split(points, h)
         if lad is not None and lad[2] > 1e-3 and (best is None or lad[2] > best[2] + LADDER_MARGIN):
             best = lad
     return best
+
+
+@njit(cache=True)
+def _hexagon_best(points: np.ndarray, h: np.ndarray) -> tuple[int, int, float, float, float]:
+    """The best of ``hexagon_split``'s two-quad splits (kind 0, rotation i of three) and
+    three-quad splits around the centre (kind 1, rotation i of two) by ``min_sj``, as
+    (kind, i, worst scaled Jacobian, centre x, centre y); kind -1 when none is above 1e-3.
+    The centre is the mean of the six vertices, summed in order as numpy's mean does."""
+    P = np.empty((7, 2))
+    for j in range(6):
+        P[j, 0] = points[h[j], 0]
+        P[j, 1] = points[h[j], 1]
+    sx, sy = P[0, 0], P[0, 1]
+    for j in range(1, 6):
+        sx += P[j, 0]
+        sy += P[j, 1]
+    P[6, 0] = sx / 6.0
+    P[6, 1] = sy / 6.0
+    kind, best_i, bw = -1, -1, 0.0
+    Q = np.empty((3, 4), np.int64)
+    for i in range(3):
+        for j in range(4):
+            Q[0, j] = (j + i) % 6
+            Q[1, j] = (j + 3 + i) % 6
+        w = _min_sj_kernel(P, Q[:2])
+        if w > 1e-3 and (kind < 0 or w > bw):
+            kind, best_i, bw = 0, i, w
+    for i in range(2):
+        for t in range(3):
+            Q[t, 0] = (2 * t + i) % 6
+            Q[t, 1] = (2 * t + 1 + i) % 6
+            Q[t, 2] = (2 * t + 2 + i) % 6
+            Q[t, 3] = 6
+        w = _min_sj_kernel(P, Q)
+        if w > 1e-3 and (kind < 0 or w > bw):
+            kind, best_i, bw = 1, i, w
+    return kind, best_i, bw, P[6, 0], P[6, 1]
 
 
 def _ladder_eval(p: np.ndarray, c1: np.ndarray, c2: np.ndarray) -> np.ndarray:

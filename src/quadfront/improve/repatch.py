@@ -334,7 +334,8 @@ def _swap(points, quads, region, alive, touched, vq, starts, qi):
     best = None
     for k in range(4):
         a, b = q[k], q[(k + 1) % 4]
-        cand = np.intersect1d(vq[starts[a]:starts[a + 1]], vq[starts[b]:starts[b + 1]])
+        cand = sorted(set(vq[starts[a]:starts[a + 1]].tolist())
+                      & set(vq[starts[b]:starts[b + 1]].tolist()))
         for nb in cand:
             if nb == qi or not alive[nb] or touched[nb] or region[nb] != region[qi]:
                 continue
