@@ -4,8 +4,8 @@
 
 Every held-out case (``bench.suites.heldout``) is meshed in this process, domain after
 domain, first by quadfront (``mesh(..., validate=False)``, timed; the validator runs after,
-untimed), then by Gmsh's all-quad route (Frontal-Delaunay for quads, Blossom, subdivision;
-``bench.gmsh_peer.gmsh_quad_mesh``) on the same domain and size. Both are warmed up first on a
+untimed, its total printed), then by Gmsh's all-quad route (Frontal-Delaunay for quads,
+Blossom, subdivision; ``bench.gmsh_peer.gmsh_quad_mesh``) on the same domain and size. Both are warmed up first on a
 tiny domain (numba's cached kernels loaded, the Gmsh library initialised). ``--refine K``
 meshes each case at its size divided by sqrt(K) too (about K times the quads). Times are wall
 seconds of each call. The totals are quads over seconds summed over every case that both
@@ -61,7 +61,9 @@ def heldout_speed(args: argparse.Namespace) -> int:
                 m = mesh(c.domain, size, policy=args.policy, validate=False)
                 rec["qf_s"] = time.perf_counter() - t0
                 rec["qf_quads"] = len(m.quads)
+                t0 = time.perf_counter()
                 rec["qf_valid"] = not m.validate()
+                rec["validate_s"] = time.perf_counter() - t0
             except Exception as exc:  # noqa: BLE001 - report, never crash
                 rec["qf_error"] = error_text(exc)
             if gmsh:
@@ -124,7 +126,9 @@ def _summary(records: list[dict[str, Any]], gmsh: bool) -> dict[str, Any]:
     invalid = [r["case"] for r in records if "qf_s" in r and not r["qf_valid"]]
     lines = [table(head, rows),
              f"quadfront valid {sum(1 for r in records if r.get('qf_valid'))}/{len(records)}"
-             + (f" (invalid: {', '.join(invalid)})" if invalid else "")]
+             + (f" (invalid: {', '.join(invalid)})" if invalid else "")
+             + f"; the validator took {sum(r.get('validate_s', 0.0) for r in records):.2f} s "
+               "more (not timed)"]
     if gmsh and "all" in totals:
         t = totals["all"]
         lines.append(f"total: quadfront {t['qf_rate']:.0f} quads/s, gmsh {t['gmsh_rate']:.0f} "

@@ -230,6 +230,8 @@ def untangle_close(points, quads, boundary, loop):
     w = min_sj(moved, sub)
     if w <= 0.0 or not all(wraps_once(moved, sub[(sub == v).any(axis=1)], v) for v in movable):
         return None
+    if len(kept) == len(win):    # no doublet dropped: every quad stays (one copy, not two)
+        return moved, np.concatenate([quads, q[-1:]]), w
     keep = np.ones(len(quads), bool)
     keep[win] = False
     keep[win[kept]] = True
