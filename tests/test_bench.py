@@ -217,6 +217,30 @@ def test_speed_smoke(capsys) -> None:
     assert "quads/s" in text
 
 
+def test_speed_heldout_meshes_each_case_and_totals_both_meshers(capsys, tmp_path) -> None:
+    from quadfront.bench.gmsh_peer import gmsh_available
+
+    out = tmp_path / "speed.json"
+    assert main(["speed", "--heldout", "--only", "l_shape,u_shape", "--refine", "1,4",
+                 "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    data = json.loads(out.read_text())
+    cases = data["cases"]
+    assert [(c["case"], c["refine"]) for c in cases] == [
+        ("l_shape", 1.0), ("u_shape", 1.0), ("l_shape", 4.0), ("u_shape", 4.0)]
+    assert all(c["qf_valid"] and c["qf_quads"] > 0 and c["qf_s"] > 0 for c in cases)
+    # refine 4: about four times the quads of the same case at its own size
+    assert 3.0 < cases[2]["qf_quads"] / cases[0]["qf_quads"] < 5.0
+    total = data["totals"]["all"]
+    assert total["qf_quads"] == sum(c["qf_quads"] for c in cases)
+    assert total["qf_rate"] == pytest.approx(total["qf_quads"] / total["qf_s"])
+    assert "quadfront valid 4/4" in text
+    if gmsh_available():
+        assert all(c["gmsh_quads"] > 0 for c in cases)
+        assert total["ratio"] == pytest.approx(total["qf_rate"] / total["gmsh_rate"])
+        assert re.search(r"ratio quadfront/gmsh \d+\.\d\dx", text)
+
+
 def test_layers_runner_reports_validity_and_targets(capsys):
     from quadfront.bench.commands import main
 
