@@ -112,8 +112,10 @@ def new_front(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
         m = len(lp)
         ids = np.arange(k, k + m)
         FN[ids, V] = lp
-        FN[ids, PREV] = np.roll(ids, 1)
-        FN[ids, NEXT] = np.roll(ids, -1)
+        FN[ids, PREV] = ids - 1            # np.roll(ids, 1)
+        FN[k, PREV] = k + m - 1
+        FN[ids, NEXT] = ids + 1            # np.roll(ids, -1)
+        FN[k + m - 1, NEXT] = k
         FN[ids, LOOP] = li
         FN[ids, ALIVE] = 1
         FN[ids, PAR] = np.arange(m) % 2

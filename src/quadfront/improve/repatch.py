@@ -266,7 +266,7 @@ def _repatch(points, quads, patch, fixed, n, policy, relaxed=False):
     loop = loops[0]
     if len(set(loop.tolist())) != len(loop):
         return None
-    if fixed[np.setdiff1d(quads[patch].ravel(), loop)].any():
+    if any(fixed[v] for v in set(quads[patch].ravel().tolist()) - set(loop.tolist())):
         return None   # a fixed vertex inside the patch (a pinned embedded point) stays
     best = None
     if len(loop) == 6:
@@ -275,7 +275,7 @@ def _repatch(points, quads, patch, fixed, n, policy, relaxed=False):
             best = (hx[0], hx[1], hx[2])
     sizes = loop_sizes(points, [loop])
     try:
-        res = advance_patch(points, [loop], fixed.astype(np.int64), sizes,
+        res = advance_patch(points, [loop], fixed, sizes,   # bool: read as 0 / 1
                             float(sizes[loop].max()), policy, PATCH_SIZE_CELLS)
     except Exception:  # a patch that cannot be re-advanced keeps its quads
         res = None
