@@ -11,12 +11,14 @@ meshes each case at its size divided by sqrt(K) too (about K times the quads). T
 seconds of each call. The totals are quads over seconds summed over every case that both
 meshers meshed, and their ratio; a line per size band (quadfront's quad count) follows.
 Each mesher makes its own number of quads for the same size (Gmsh keeps every input vertex
-of a densely traced outline), so the rate, quads per second, is the figure compared.
+of a densely traced outline), so the rate, quads per second, is the figure compared; the
+median of the per-domain ratios is printed too (one large domain weighs less in it).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
 from pathlib import Path
 from typing import Any
@@ -131,6 +133,10 @@ def _summary(records: list[dict[str, Any]], gmsh: bool) -> dict[str, Any]:
                "more (not timed)"]
     if gmsh and "all" in totals:
         t = totals["all"]
+        per = sorted(_rate(r["qf_quads"], r["qf_s"]) / _rate(r["gmsh_quads"], r["gmsh_s"])
+                     for r in both if r["gmsh_quads"] and r["gmsh_s"] > 0)
+        t["ratio_median"] = statistics.median(per) if per else 0.0
         lines.append(f"total: quadfront {t['qf_rate']:.0f} quads/s, gmsh {t['gmsh_rate']:.0f} "
-                     f"quads/s, ratio quadfront/gmsh {t['ratio']:.2f}x")
+                     f"quads/s, ratio quadfront/gmsh {t['ratio']:.2f}x (median over the domains "
+                     f"{t['ratio_median']:.2f}x)")
     return {"lines": lines, "totals": totals}
