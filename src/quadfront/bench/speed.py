@@ -5,14 +5,16 @@
 Every held-out case (``bench.suites.heldout``) is meshed in this process, domain after
 domain, first by quadfront (``mesh(..., validate=False)``, timed; the validator runs after,
 untimed, its total printed), then by Gmsh's all-quad route (Frontal-Delaunay for quads,
-Blossom, subdivision; ``bench.gmsh_peer.gmsh_quad_mesh``) on the same domain and size. Both are warmed up first on a
-tiny domain (numba's cached kernels loaded, the Gmsh library initialised). ``--refine K``
-meshes each case at its size divided by sqrt(K) too (about K times the quads). Times are wall
-seconds of each call. The totals are quads over seconds summed over every case that both
-meshers meshed, and their ratio; a line per size band (quadfront's quad count) follows.
-Each mesher makes its own number of quads for the same size (Gmsh keeps every input vertex
-of a densely traced outline), so the rate, quads per second, is the figure compared; the
-median of the per-domain ratios is printed too (one large domain weighs less in it).
+Blossom, subdivision; ``bench.gmsh_peer.gmsh_quad_mesh``) on the same domain and size. Both
+are warmed up first on a tiny domain (numba's cached kernels loaded, the Gmsh library
+initialised). ``--refine K`` meshes each case at its size divided by sqrt(K) too (about K
+times the quads). Times are wall seconds of each call, and the process's CPU seconds
+(steadier when other jobs share the machine). The totals are quads over seconds summed over
+every case that both meshers meshed, and their ratio; a line per size band (quadfront's quad
+count) follows. Each mesher makes its own number of quads for the same size (Gmsh keeps
+every input vertex of a densely traced outline), so the rate, quads per second, is the
+figure compared; the median of the per-domain ratios is printed too (one large domain weighs
+less in it).
 """
 from __future__ import annotations
 
@@ -59,9 +61,10 @@ def heldout_speed(args: argparse.Namespace) -> int:
             size = c.size / k ** 0.5
             rec: dict[str, Any] = {"case": c.name, "refine": k, "size": size}
             try:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 m = mesh(c.domain, size, policy=args.policy, validate=False)
                 rec["qf_s"] = time.perf_counter() - t0
+                rec["qf_cpu_s"] = time.process_time() - c0
                 rec["qf_quads"] = len(m.quads)
                 t0 = time.perf_counter()
                 rec["qf_valid"] = not m.validate()
@@ -70,9 +73,10 @@ def heldout_speed(args: argparse.Namespace) -> int:
                 rec["qf_error"] = error_text(exc)
             if gmsh:
                 try:
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     _p, quads, info = gmsh_quad_mesh(c.domain, size)
                     rec["gmsh_s"] = time.perf_counter() - t0
+                    rec["gmsh_cpu_s"] = time.process_time() - c0
                     rec["gmsh_quads"] = len(quads)
                     rec["gmsh_all_quad"] = bool(info.get("all_quad"))
                 except Exception as exc:  # noqa: BLE001
@@ -139,4 +143,10 @@ def _summary(records: list[dict[str, Any]], gmsh: bool) -> dict[str, Any]:
         lines.append(f"total: quadfront {t['qf_rate']:.0f} quads/s, gmsh {t['gmsh_rate']:.0f} "
                      f"quads/s, ratio quadfront/gmsh {t['ratio']:.2f}x (median over the domains "
                      f"{t['ratio_median']:.2f}x)")
+        qc, gc = sum(r["qf_cpu_s"] for r in both), sum(r["gmsh_cpu_s"] for r in both)
+        t.update(qf_cpu_s=qc, gmsh_cpu_s=gc,
+                 ratio_cpu=_rate(t["qf_quads"], qc) / _rate(t["gmsh_quads"], gc) if gc else 0.0)
+        lines.append(f"by CPU time of this process (steadier on a shared machine): quadfront "
+                     f"{_rate(t['qf_quads'], qc):.0f} quads/s, gmsh {_rate(t['gmsh_quads'], gc):.0f}"
+                     f" quads/s, ratio {t['ratio_cpu']:.2f}x")
     return {"lines": lines, "totals": totals}
