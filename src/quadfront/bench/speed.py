@@ -99,7 +99,8 @@ def _row_text(r: dict[str, Any]) -> str:
     qf = (f"{r['qf_quads']:8d} {r['qf_s']:7.3f} s {_rate(r['qf_quads'], r['qf_s']):8.0f}/s"
           f"{'' if r['qf_valid'] else ' INVALID'}") if "qf_s" in r else f"ERROR {r['qf_error']}"
     if "gmsh_s" in r:
-        g = f"{r['gmsh_quads']:8d} {r['gmsh_s']:7.3f} s {_rate(r['gmsh_quads'], r['gmsh_s']):8.0f}/s"
+        rate = _rate(r["gmsh_quads"], r["gmsh_s"])
+        g = f"{r['gmsh_quads']:8d} {r['gmsh_s']:7.3f} s {rate:8.0f}/s"
     elif "gmsh_error" in r:
         g = f"ERROR {r['gmsh_error']}"
     else:
@@ -146,7 +147,7 @@ def _summary(records: list[dict[str, Any]], gmsh: bool) -> dict[str, Any]:
         qc, gc = sum(r["qf_cpu_s"] for r in both), sum(r["gmsh_cpu_s"] for r in both)
         t.update(qf_cpu_s=qc, gmsh_cpu_s=gc,
                  ratio_cpu=_rate(t["qf_quads"], qc) / _rate(t["gmsh_quads"], gc) if gc else 0.0)
+        qr, gr = _rate(t["qf_quads"], qc), _rate(t["gmsh_quads"], gc)
         lines.append(f"by CPU time of this process (steadier on a shared machine): quadfront "
-                     f"{_rate(t['qf_quads'], qc):.0f} quads/s, gmsh {_rate(t['gmsh_quads'], gc):.0f}"
-                     f" quads/s, ratio {t['ratio_cpu']:.2f}x")
+                     f"{qr:.0f} quads/s, gmsh {gr:.0f} quads/s, ratio {t['ratio_cpu']:.2f}x")
     return {"lines": lines, "totals": totals}
