@@ -44,11 +44,10 @@ from quadfront.bench.runner import (
     GMSH_TIMEOUT_S,
     SJ_GOOD,
     SMOOTH_ANGLE_DEG,
-    error_text,
     run_cases,
     summarize,
 )
-from quadfront.bench.suites import SUITES, heldout, small_domain, speed_domain, tiny_domain
+from quadfront.bench.suites import SUITES, heldout, small_domain
 from quadfront.bench.tables import fmt, pct, table
 from quadfront.progress import Ticker
 
@@ -178,72 +177,9 @@ def _cmd_quality(args: argparse.Namespace) -> int:
 
 
 def _cmd_speed(args: argparse.Namespace) -> int:
-    if args.heldout:
-        from quadfront.bench.speed import heldout_speed
+    from quadfront.bench.speed import heldout_speed, plate_speed
 
-        return heldout_speed(args)
-    from quadfront.meshing import mesh
-    from quadfront.validate import check
-
-    domain, size = speed_domain(args.quads)
-    tiny, tiny_size = tiny_domain()
-    print(f"speed: plate with holes, size {size:.6g} (target {args.quads} quads), "
-          f"policy {args.policy}, best of {args.repeat}", flush=True)
-    rows = []
-    ours: tuple[float, float] | None = None
-    try:
-        mesh(tiny, tiny_size, policy=args.policy, validate=False)  # numba compilation
-        best = None
-        for _ in range(max(1, args.repeat)):
-            t0 = time.perf_counter()
-            m = mesh(domain, size, policy=args.policy, validate=False)
-            wall = time.perf_counter() - t0
-            if best is None or m.info["time_s"] < best[0].info["time_s"]:
-                best = (m, wall)
-        m, wall = best  # type: ignore[misc]
-        t0 = time.perf_counter()
-        reasons = m.validate()
-        check_s = time.perf_counter() - t0
-        n = len(m.quads)
-        ours = (n / m.info["time_s"], n / wall)
-        rows.append(["quadfront", str(n), fmt(m.info["time_s"]), f"{ours[0]:.0f}",
-                     fmt(wall), f"{ours[1]:.0f}", "yes" if not reasons else "NO"])
-        if reasons:
-            print(f"quadfront mesh invalid: {'; '.join(reasons[:3])}")
-        print(f"quadfront validation took {check_s:.2f} s (not timed)")
-    except Exception as exc:  # noqa: BLE001 - report, never crash
-        print(f"quadfront failed: {error_text(exc)}")
-        rows.append(["quadfront", "-", "-", "-", "-", "-", "ERROR"])
-
-    theirs: tuple[float, float] | None = None
-    from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
-
-    if gmsh_available():
-        try:
-            gmsh_quad_mesh(tiny, tiny_size)  # load the library, first-call costs
-            t0 = time.perf_counter()
-            points, quads, info = gmsh_quad_mesh(domain, size)
-            wall = time.perf_counter() - t0
-            reasons = check(points, quads, domain)
-            if info.get("triangles"):
-                reasons.insert(0, f"{info['triangles']} triangles left")
-            n = len(quads)
-            theirs = (n / info["time_s"], n / wall)
-            rows.append(["gmsh subdivision", str(n), fmt(info["time_s"]), f"{theirs[0]:.0f}",
-                         fmt(wall), f"{theirs[1]:.0f}", "yes" if not reasons else "NO"])
-            if reasons:
-                print(f"gmsh mesh invalid: {'; '.join(reasons[:3])}")
-        except Exception as exc:  # noqa: BLE001
-            print(f"gmsh failed: {error_text(exc)}")
-            rows.append(["gmsh subdivision", "-", "-", "-", "-", "-", "ERROR"])
-    else:
-        print("gmsh is not installed: no comparison")
-    print(table(["mesher", "quads", "time_s", "quads/s", "wall_s", "quads/s(wall)", "valid"],
-                 rows))
-    if ours and theirs:
-        print(f"ratio quadfront/gmsh: {ours[0] / theirs[0]:.2f}x by meshing time, "
-              f"{ours[1] / theirs[1]:.2f}x by wall time")
-    return 0 if ours else 1
+    return heldout_speed(args) if args.heldout else plate_speed(args)
 
 
 def _cli_command() -> list[str]:
@@ -514,7 +450,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--refine", default="1", help="with --heldout: each case also at size / "
                    "sqrt(K), comma-separated K (default 1)")
     s.add_argument("--only", metavar="NAMES", help="with --heldout: only these cases")
-    s.add_argument("--no-gmsh", action="store_true", help="with --heldout: quadfront only")
+    s.add_argument("--no-gmsh", action="store_true", help="quadfront only")
     s.add_argument("--json", metavar="FILE", help="with --heldout: write every record")
     s.set_defaults(func=_cmd_speed)
 

@@ -1,8 +1,14 @@
-"""``quadfront bench speed --heldout``: throughput on the held-out set, quadfront beside Gmsh.
+"""``quadfront bench speed``: meshing throughput, quadfront beside Gmsh in the same run.
 
+    quadfront bench speed [--quads 100000] [--policy P] [--repeat N] [--no-gmsh]
     quadfront bench speed --heldout [--refine 1,4] [--only NAMES] [--policy P] [--json FILE]
 
-Every held-out case (``bench.suites.heldout``) is meshed in this process, domain after
+``plate_speed`` meshes a plate with seven holes (``bench.suites.speed_domain``) of about
+``--quads`` quads with both meshers after a warm-up; it prints the meshing time (quadfront's
+``Mesh.info["time_s"]``, Gmsh's own) and the wall time of each call, quadfront's CPU seconds
+and the process's peak resident memory.
+
+``heldout_speed``: every held-out case (``bench.suites.heldout``) is meshed in this process, domain after
 domain, first by quadfront (``mesh(..., validate=False)``, timed; the validator runs after,
 untimed, its total printed), then by Gmsh's all-quad route (Frontal-Delaunay for quads,
 Blossom, subdivision; ``bench.gmsh_peer.gmsh_quad_mesh``) on the same domain and size. Both
@@ -21,15 +27,16 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from quadfront.bench.runner import error_text
-from quadfront.bench.suites import heldout, tiny_domain
-from quadfront.bench.tables import table
+from quadfront.bench.suites import heldout, speed_domain, tiny_domain
+from quadfront.bench.tables import fmt, table
 
-__all__ = ["BANDS", "heldout_speed"]
+__all__ = ["BANDS", "heldout_speed", "plate_speed"]
 
 BANDS = ((0, 1_000), (1_000, 10_000), (10_000, 100_000), (100_000, 10**9))
 """Size bands (quadfront quads, low inclusive) of the per-band totals."""
@@ -37,6 +44,85 @@ BANDS = ((0, 1_000), (1_000, 10_000), (10_000, 100_000), (100_000, 10**9))
 
 def _rate(quads: int, seconds: float) -> float:
     return quads / seconds if seconds > 0 else 0.0
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory of this process (MB; 0 where ``resource`` is missing)."""
+    try:
+        import resource
+    except ImportError:   # not on Windows
+        return 0.0
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return kb / 1024.0 if sys.platform != "darwin" else kb / 2**20
+
+
+def plate_speed(args: argparse.Namespace) -> int:
+    """``quadfront bench speed``: quadfront and Gmsh on the same plate with holes."""
+    from quadfront.meshing import mesh
+    from quadfront.validate import check
+
+    domain, size = speed_domain(args.quads)
+    tiny, tiny_size = tiny_domain()
+    print(f"speed: plate with holes, size {size:.6g} (target {args.quads} quads), "
+          f"policy {args.policy}, best of {args.repeat}", flush=True)
+    rows = []
+    ours: tuple[float, float] | None = None
+    try:
+        mesh(tiny, tiny_size, policy=args.policy, validate=False)  # numba compilation
+        best = None
+        for _ in range(max(1, args.repeat)):
+            t0, c0 = time.perf_counter(), time.process_time()
+            m = mesh(domain, size, policy=args.policy, validate=False)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            if best is None or m.info["time_s"] < best[0].info["time_s"]:
+                best = (m, wall, cpu)
+        m, wall, cpu = best  # type: ignore[misc]
+        t0 = time.perf_counter()
+        reasons = m.validate()
+        check_s = time.perf_counter() - t0
+        n = len(m.quads)
+        ours = (n / m.info["time_s"], n / wall)
+        rows.append(["quadfront", str(n), fmt(m.info["time_s"]), f"{ours[0]:.0f}",
+                     fmt(wall), f"{ours[1]:.0f}", "yes" if not reasons else "NO"])
+        if reasons:
+            print(f"quadfront mesh invalid: {'; '.join(reasons[:3])}")
+        print(f"quadfront validation took {check_s:.2f} s (not timed); meshing took {cpu:.2f} s "
+              f"of CPU ({n / cpu:.0f} quads/s); peak RSS of this process {_peak_rss_mb():.0f} MB")
+    except Exception as exc:  # noqa: BLE001 - report, never crash
+        print(f"quadfront failed: {error_text(exc)}")
+        rows.append(["quadfront", "-", "-", "-", "-", "-", "ERROR"])
+
+    theirs: tuple[float, float] | None = None
+    from quadfront.bench.gmsh_peer import gmsh_available, gmsh_quad_mesh
+
+    if args.no_gmsh:
+        print("--no-gmsh: no comparison")
+    elif gmsh_available():
+        try:
+            gmsh_quad_mesh(tiny, tiny_size)  # load the library, first-call costs
+            t0 = time.perf_counter()
+            points, quads, info = gmsh_quad_mesh(domain, size)
+            wall = time.perf_counter() - t0
+            reasons = check(points, quads, domain)
+            if info.get("triangles"):
+                reasons.insert(0, f"{info['triangles']} triangles left")
+            n = len(quads)
+            theirs = (n / info["time_s"], n / wall)
+            rows.append(["gmsh subdivision", str(n), fmt(info["time_s"]), f"{theirs[0]:.0f}",
+                         fmt(wall), f"{theirs[1]:.0f}", "yes" if not reasons else "NO"])
+            if reasons:
+                print(f"gmsh mesh invalid: {'; '.join(reasons[:3])}")
+        except Exception as exc:  # noqa: BLE001
+            print(f"gmsh failed: {error_text(exc)}")
+            rows.append(["gmsh subdivision", "-", "-", "-", "-", "-", "ERROR"])
+    else:
+        print("gmsh is not installed: no comparison")
+    print(table(["mesher", "quads", "time_s", "quads/s", "wall_s", "quads/s(wall)", "valid"],
+                 rows))
+    if ours and theirs:
+        print(f"ratio quadfront/gmsh: {ours[0] / theirs[0]:.2f}x by meshing time, "
+              f"{ours[1] / theirs[1]:.2f}x by wall time")
+    return 0 if ours else 1
 
 
 def heldout_speed(args: argparse.Namespace) -> int:
