@@ -35,10 +35,9 @@ from collections import defaultdict, deque
 from collections.abc import Callable, Iterable
 
 import numpy as np
-from numba import njit
 
-from ..geometry import quad_min_sj, wraps_once
-from ..smoothing import smooth
+from ._candidates import plain_candidates
+from ._patch import _quality_kernel, _relax_patch, _wrap_all
 
 __all__ = ["EditMesh", "Editor", "patch_quality", "visit_eps"]
 
@@ -190,16 +189,21 @@ class EditMesh:
         ep = 0
         dev = 0
         edges = set()
+        vq, q, frozen = self.vq, self.q, self.frozen
         for v in verts:
-            if not self.vq[v]:
+            qv = vq[v]
+            k = len(qv)
+            if k == 0 or k == 4 or frozen[v]:
                 continue
-            if self.is_ep(v):
-                ep += 1
-                d = len(self.vq[v]) - 4
-                dev += d * d
-                for u in self.nbrs(v):
-                    if self.is_ep(u):
-                        edges.add((min(u, v), max(u, v)))
+            ep += 1
+            dev += (k - 4) * (k - 4)
+            for i in qv:
+                t = q[i]
+                j = t.index(v)
+                for u in (t[(j + 1) % 4], t[(j + 3) % 4]):
+                    ku = len(vq[u])
+                    if ku != 0 and ku != 4 and not frozen[u]:
+                        edges.add((u, v) if u < v else (v, u))
         return ep + len(edges), dev
 
     def _energy_extended(self, verts) -> tuple[float, int]:
@@ -252,17 +256,6 @@ def patch_quality(p: np.ndarray, quads: list[list[int]]) -> tuple[float, float]:
     if not quads:
         return 1.0, 1.0
     return _quality_kernel(p, np.asarray(quads, np.int64))
-
-
-@njit(cache=True)
-def _quality_kernel(p: np.ndarray, qs: np.ndarray) -> tuple[float, float]:
-    worst = 1.0
-    tot = 0.0
-    for i in range(qs.shape[0]):
-        w = quad_min_sj(p[qs[i]])
-        tot += w
-        worst = min(worst, w)
-    return worst, tot / qs.shape[0]
 
 
 class Editor:
@@ -381,6 +374,8 @@ class Editor:
     def candidates(self, v: int, limit: float) -> list[tuple]:
         """The edits around v that leave at most ``limit`` more EPs (by valence), best first."""
         m = self.m
+        if not m.extended and not self.use_splits:
+            return plain_candidates(self, v, limit)
         cands = []
         edges = set()
         for i in sorted(m.vq[v]):
@@ -495,12 +490,16 @@ class Editor:
             pv = p[v].copy()
             p[w] = pv + 0.35 * (p[list(fan_side)].mean(axis=0) - pv)
             p[v] = pv + 0.35 * (p[list(m.nbrs(v))].mean(axis=0) - pv)
-        quads = [m.q[i] for i in patch_ids]
-        self._relax(quads, movable)
-        w1, mu1 = patch_quality(p, quads)
+        qarr = np.array([m.q[i] for i in patch_ids], np.int64)
+        mov = np.array(sorted(movable), np.int64)
+        if len(mov):
+            _relax_patch(p, qarr, mov, self.smooth_iters)
+        w1, mu1 = _quality_kernel(p, qarr)
+        # every movable vertex has quads (it is on an added quad or a neighbour of one), all
+        # of them in the patch
         ok = (w1 >= min(self.floor, w0) and w1 > 0.0
               and mu1 >= mu0 - self.mean_drop
-              and all(wraps_once(p, [m.q[i] for i in m.vq[v]], v) for v in movable if m.vq[v]))
+              and _wrap_all(p, qarr, mov))
         if not ok:
             for v, xy in saved.items():
                 p[v] = xy
@@ -540,16 +539,9 @@ class Editor:
 
     def _relax(self, quads: list[list[int]], movable: set[int]) -> None:
         """Smooth the movable vertices of the patch in place (local copy, local ids)."""
-        m = self.m
-        if not movable:
-            return
-        ids = sorted({v for t in quads for v in t})
-        loc = {v: k for k, v in enumerate(ids)}
-        lq = np.array([[loc[v] for v in t] for t in quads], np.int64)
-        lp = m.p[ids]
-        fixed = np.array([v not in movable for v in ids])
-        # free vertices have closed fans in the patch: all their quads are in it
-        m.p[ids] = smooth(lp, lq, fixed, iterations=self.smooth_iters)
+        if movable:
+            _relax_patch(self.m.p, np.array(quads, np.int64), np.array(sorted(movable), np.int64),
+                         self.smooth_iters)
 
     def ring(self, v: int) -> set[int]:
         """v, its neighbours and theirs."""
