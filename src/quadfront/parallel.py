@@ -1,0 +1,304 @@
+"""One large domain meshed on several workers: ``quadfront.parallel.mesh(domain, workers=N)``,
+``quadfront mesh BIG --workers N`` (or ``--scheduler tcp://HOST:PORT``).
+
+1. **Cut.** The domain's regions (cut where they touch themselves, and around the fine spots of
+   a size field, as ``quadfront.mesh`` cuts them) are cut into ``parts`` parts of balanced
+   estimated work by straight lines (``quadfront._partition``: recursive bisection, lines moved
+   off holes and off small angles with the boundary).
+2. **Seed once.** All pieces are seeded together: a cut line is a curve two pieces share, so
+   both sides get the same seeds (one id each), exactly as regions that share curves.
+3. **Mesh on workers.** Each part's pieces are meshed by the engine and post-processed
+   (smoothing, repatches, clean-up, max-min passes) in a task on the executor of
+   ``quadfront.batch`` (a ``dask.distributed`` ``LocalCluster`` of ``workers`` processes, an
+   existing cluster, or a process pool without dask); the seeds never move, as in one process.
+4. **Stitch.** The parts' meshes are joined on the seed ids: the vertices of a cut are the same
+   seeds on both sides (their coordinates checked equal, bitwise), so the mesh is conformal
+   without any search. Then the boundary tags, boundary layers and the validation of
+   ``quadfront.mesh`` run on the whole mesh, against the input domain.
+
+``Mesh.info["parallel"]`` reports the parts (estimated and made quads, seconds on the worker)
+and the seams: the cut vertices, how many of those inside the domain are extraordinary
+(not four quads), and the scaled Jacobian (worst, mean) of the quads that touch a cut.
+Embedded constraints are refused (mesh them with ``workers=1``).
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from . import domain as _domain
+from .errors import MeshingError, OptionError
+from .fidelity import Tolerance, input_segments, project
+from .layers import add_layers_to_mesh, check_layer_options
+from .meshing import (DEFAULT_POLICY, Mesh, _boundary, _check_options, _info, _mesh_regions,
+                      _place_split_vertices, _refused, policy_weights)
+from .policy import REPATCH_POLICY
+from .quality import per_quad_scaled_jacobian
+from .seeding import seed
+from .sizing import DEFAULT_ELEMENTS_PER_TURN, DEFAULT_GRADATION, Sizing, resolve
+from .sizing.bands import cut as cut_bands
+from ._touching import boundary_tags, chord_edges
+from ._touching import split as split_touching
+
+__all__ = ["mesh", "mesh_part", "seams"]
+
+
+def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | None = None,
+         parts: int | None = None, policy: str = DEFAULT_POLICY, smooth: bool = True,
+         cleanup: bool | str = True, max_elements: int = 5_000_000, validate: bool = True,
+         boundary_tolerance: Any = None, keep_vertices: bool = False, embed: Any = None,
+         elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
+         gradation: float = DEFAULT_GRADATION, weights: Any = None, boundary_layers: int = 0,
+         bl_thickness: float | None = None, bl_growth: float = 1.2, bl_on: str = "holes",
+         on_part: Callable[[dict], None] | None = None, callback: Any = None) -> Mesh:
+    """``quadfront.mesh``'s mesh of ``domain``, made as ``parts`` (default ``workers``) parts
+    on ``workers`` local worker processes, or on the dask cluster at ``scheduler``
+    ("tcp://HOST:PORT"), and stitched (see the module docstring). The options are those of
+    ``quadfront.mesh``; ``on_part(record)`` is called as each part is done. ``callback`` (the
+    advancing loop's progress) runs in the workers and is not forwarded."""
+    from .batch import executor
+    from .improve import pipeline
+
+    del callback  # the fronts advance in other processes
+    _check_options(policy, max_elements)
+    cleanup = pipeline.cleanup_kind(cleanup)
+    policy_weights(policy, weights)  # refuse a bad policy or weights file before the cluster
+    check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise OptionError(f"workers must be a whole number of at least 1, got {workers!r}")
+    n_parts = int(parts if parts is not None else workers)
+    if n_parts < 1:
+        raise OptionError(f"parts must be at least 1, got {parts!r}")
+    dom = _domain.load(domain)
+    if dom.constraints or embed is not None:
+        raise OptionError("parallel meshing does not take embedded constraints: mesh this "
+                          "domain in one process (--workers 1)")
+    t0 = time.perf_counter()
+    sizing = resolve(size, dom, elements_per_turn=elements_per_turn, gradation=gradation)
+    tolerance = Tolerance.parse(boundary_tolerance)
+    center, scale = _domain.unit_frame(dom.bounds)
+    sub, owner, part, cuts, work = _cut(dom, sizing, n_parts)
+    sub_sizing = sizing.for_pieces(owner, [r.size for r in sub.regions])
+    seeds = seed(sub, sub_sizing, max_elements=max_elements, boundary_tolerance=tolerance,
+                 keep_vertices=keep_vertices)
+    seeds.boundary_tag = boundary_tags(seeds.boundary_tag, seeds.loops, seeds.points, dom,
+                                       owner)
+    tasks = _tasks(seeds, sub_sizing, part, center, scale, dict(
+        policy=policy, weights=weights, smooth=smooth, cleanup=cleanup, domain=dom,
+        tolerance=tolerance, size=sizing.size))
+    t_cut = time.perf_counter() - t0
+    results: dict[int, dict] = {}
+    with executor(workers, scheduler) as imap:
+        t_start = time.perf_counter()
+        for res in imap(mesh_part, tasks):
+            results[res["part"]] = res
+            if on_part is not None:
+                on_part(res)
+        t_workers = time.perf_counter() - t_start
+    points, quads, region, parent_edge, facts = _stitch(seeds, tasks, results)
+    internal = chord_edges(seeds.loops, owner)
+    bedges, btags = _boundary(quads, seeds, parent_edge, internal)
+    seam = seams(points, quads, seeds, part)
+    region = owner[region]
+    layer_info = None
+    if boundary_layers:
+        points, quads, region, bedges, btags, layer_info = add_layers_to_mesh(
+            points, quads, region, bedges, btags, boundary_layers,
+            bl_thickness if bl_thickness is not None else sizing.size / 10.0, bl_growth, bl_on,
+            on_boundary=lambda xy, s=input_segments(dom): project(xy, s))
+    info = _info(policy, sizing.size, time.perf_counter() - t0, facts.fallbacks, facts.types,
+                 facts)
+    if not sizing.uniform:
+        info["size_min"] = sizing.h_min
+    from .validate import boundary_distance
+
+    info.update(boundary_tolerance=str(tolerance), cleanup=cleanup,
+                boundary_distance=boundary_distance(points, quads, dom))
+    if layer_info is not None:
+        info.update(layer_info)
+    info["parallel"] = {
+        "workers": scheduler or int(workers), "parts": len(tasks), "pieces": len(sub.regions),
+        "cuts": [{"axis": "xy"[c.axis], "at": c.at, "score": round(c.score, 3),
+                  "imbalance": round(c.imbalance, 4)} for c in cuts],
+        "part_quads_estimated": [round(w) for w in work],
+        "part_quads": [int(len(results[p]["quads"])) for p in range(len(tasks))],
+        "part_seconds": [round(results[p]["seconds"], 3) for p in range(len(tasks))],
+        "cut_seed_s": round(t_cut, 3), "workers_s": round(t_workers, 3),
+        **seam}
+    m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
+             boundary_tag=btags, info=info, domain=dom, seeds=seeds)
+    if validate:
+        reasons = m.validate()
+        if reasons and policy != "rules":  # as quadfront.mesh: the rules mesh stands in
+            m = mesh(domain, sizing.field or size, workers=workers, scheduler=scheduler,
+                     parts=parts, policy="rules", smooth=smooth, cleanup=cleanup,
+                     max_elements=max_elements, boundary_tolerance=tolerance,
+                     keep_vertices=keep_vertices, elements_per_turn=elements_per_turn,
+                     gradation=gradation, boundary_layers=boundary_layers,
+                     bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on)
+            _refused(m, policy, reasons)
+        elif reasons:
+            raise MeshingError("the stitched mesh is invalid (please report): "
+                               + "; ".join(reasons[:3]))
+    return m
+
+
+def _cut(dom, sizing: Sizing, n_parts: int):
+    """(pieces Domain, owner region per piece, part per piece, cuts, estimated work per part)."""
+    from ._partition import partition
+    from ._shared_curves import node_across_regions
+
+    pieces, owner = split_touching(dom, sizing.size)
+    pieces, owner = cut_bands(pieces, owner, sizing.for_pieces(owner))
+    ps = sizing.for_pieces(owner, [p.size for p in pieces.regions])
+    parted = partition([r.to_shapely() for r in pieces.regions], ps.count, ps.at, n_parts)
+    rings, ring_owner = [], []
+    for k, poly in enumerate(parted.polygons):
+        rings.append(_oriented(np.asarray(poly.exterior.coords)[:-1], True))
+        rings += [_oriented(np.asarray(h.coords)[:-1], False) for h in poly.interiors]
+        ring_owner += [k] * (1 + len(poly.interiors))
+    ring_owner = np.array(ring_owner, np.int64)
+    # a cut ending on another part's cut line: its end becomes a vertex of that line's rings
+    x0, y0, x1, y1 = dom.bounds
+    rings = node_across_regions(rings, ring_owner, 1e-12 * max(x1 - x0, y1 - y0))
+    regions = []
+    for k, src in enumerate(parted.source):
+        own = [r for r, o in zip(rings, ring_owner) if o == k]
+        regions.append(_domain.Region(exterior=own[0], holes=tuple(own[1:]),
+                                      size=pieces.regions[src].size))
+    src = np.array(parted.source, np.int64)
+    return (_domain.Domain(regions=tuple(regions)), owner[src],
+            np.array(parted.part, np.int64), parted.cuts, parted.work)
+
+
+def _oriented(ring: np.ndarray, ccw: bool) -> np.ndarray:
+    x, y = ring[:, 0], ring[:, 1]
+    area = np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)
+    return ring if (area > 0) == ccw else ring[::-1].copy()
+
+
+def _tasks(seeds, sizing: Sizing, part: np.ndarray, center, scale, common: dict) -> list[dict]:
+    """One task per part: its pieces' seeds renumbered locally, their sizing, the options."""
+    tasks = []
+    for p in range(int(part.max()) + 1):
+        pieces = np.flatnonzero(part == p)
+        loops = [seeds.loops[k] for k in pieces]
+        ids = np.unique(np.concatenate([lp for rings in loops for lp in rings]))
+        local = np.full(len(seeds.points), -1, np.int64)
+        local[ids] = np.arange(len(ids))
+        tags = {}
+        for rings in loops:
+            for lp in rings:
+                for a, b in zip(lp.tolist(), np.roll(lp, -1).tolist()):
+                    e = (min(a, b), max(a, b))
+                    tag = seeds.boundary_tag.get(e)
+                    if tag is not None:
+                        la, lb = int(local[a]), int(local[b])
+                        tags[(min(la, lb), max(la, lb))] = tag
+        caps = sizing.region_size[pieces] if len(sizing.region_size) else sizing.region_size
+        part_sizing = Sizing(size=sizing.size, elements_per_turn=sizing.elements_per_turn,
+                             gradation=sizing.gradation, field=None, region_size=caps,
+                             grid=sizing.grid, h_min=sizing.h_min)
+        tasks.append(dict(common, part=p, pieces=pieces, ids=ids, points=seeds.points[ids],
+                          seed_size=np.asarray(seeds.size)[ids],
+                          loops=[[local[lp] for lp in rings] for rings in loops],
+                          tags=tags, sizing=part_sizing, center=center, scale=scale))
+    return tasks
+
+
+def mesh_part(task: dict) -> dict:
+    """Mesh one part (in whatever process runs it): the engine on each of its pieces, then the
+    post-processing of ``quadfront.mesh`` with its seeds fixed; local ids, seeds first."""
+    from .improve import pipeline
+
+    t0 = time.perf_counter()
+    seeds = SimpleNamespace(points=task["points"], size=task["seed_size"], loops=task["loops"],
+                            boundary_tag=task["tags"])
+    fallbacks: dict[str, int] = {}
+    types: dict[str, int] = {}
+    bound = policy_weights(task["policy"], task["weights"])
+    center, scale = task["center"], task["scale"]
+    points, quads, region, parent_edge = _mesh_regions(seeds, center, scale, task["sizing"],
+                                                       bound, fallbacks, types)
+    if parent_edge:
+        _place_split_vertices(points, quads, parent_edge, task["domain"], task["tolerance"],
+                              task["size"])
+    n = len(seeds.points)
+    pm = pipeline.PipelineMesh(points, quads, region, parent_edge, points[:n].copy(), center,
+                               scale, fallbacks, policy_weights(REPATCH_POLICY))
+    pm.compact()
+    if task["smooth"] and len(pm.quads):
+        pipeline.run(pm, cleanup=task["cleanup"])
+    return {"part": task["part"], "seeds": pm.points[:n], "points": pm.points[n:],
+            "quads": pm.quads, "region": pm.region, "parent_edge": pm.parent_edge,
+            "fallbacks": fallbacks, "types": types, "cleanup_edits": pm.cleanup_edits,
+            "rs_raised": pm.rs_raised, "seconds": time.perf_counter() - t0}
+
+
+def _stitch(seeds, tasks: list[dict], results: dict[int, dict]):
+    """The parts joined on their seed ids: (points, quads, piece per quad, parent_edge, facts
+    summed over the parts)."""
+    blocks = [seeds.points]
+    all_quads, all_region = [], []
+    parent_edge: dict = {}
+    facts = SimpleNamespace(fallbacks={}, types={}, cleanup_edits={}, rs_raised=0)
+    offset = len(seeds.points)
+    for task in tasks:
+        res = results[task["part"]]
+        ids = task["ids"]
+        if not np.array_equal(res["seeds"], seeds.points[ids]):
+            raise MeshingError(f"part {task['part']} moved its seeds: the cut vertices would "
+                               "not match (please report)")
+        gid = np.concatenate([ids, offset + np.arange(len(res["points"]))])
+        all_quads.append(gid[res["quads"]])
+        all_region.append(task["pieces"][res["region"]])
+        for (a, b), (c, d) in res["parent_edge"].items():
+            ga, gb, gc, gd = (int(gid[v]) for v in (a, b, c, d))
+            parent_edge[(min(ga, gb), max(ga, gb))] = (min(gc, gd), max(gc, gd))
+        blocks.append(res["points"])
+        offset += len(res["points"])
+        for key in ("fallbacks", "types", "cleanup_edits"):
+            mine = getattr(facts, key)
+            for k, v in res[key].items():
+                mine[k] = mine.get(k, 0) + v
+        facts.rs_raised += res["rs_raised"]
+    quads = np.vstack(all_quads) if all_quads else np.zeros((0, 4), np.int64)
+    region = np.concatenate(all_region) if all_region else np.zeros(0, np.int64)
+    return np.vstack(blocks), quads, region, parent_edge, facts
+
+
+def seams(points: np.ndarray, quads: np.ndarray, seeds, part: np.ndarray) -> dict:
+    """The seams of a stitched mesh: seed edges that pieces of two parts share. Their vertices
+    (``seam_vertices``), how many of those inside the domain are extraordinary (not four quads:
+    ``seam_eps`` of ``seam_interior``), the quads that touch them (``seam_quads``) and their
+    scaled Jacobian (``seam_sj_worst``, ``seam_sj_mean``)."""
+    first: dict[tuple[int, int], int] = {}
+    verts: set[int] = set()
+    for k, rings in enumerate(seeds.loops):
+        for lp in rings:
+            for a, b in zip(lp.tolist(), np.roll(lp, -1).tolist()):
+                e = (min(a, b), max(a, b))
+                if e in first and part[first[e]] != part[k]:
+                    verts.update(e)
+                first.setdefault(e, k)
+    v = np.array(sorted(verts), np.int64)
+    out = {"seam_vertices": int(len(v)), "seam_interior": 0, "seam_eps": 0, "seam_quads": 0,
+           "seam_sj_worst": None, "seam_sj_mean": None}
+    if not len(v):
+        return out
+    from .topology import boundary_vertex_mask
+
+    on_seam = np.zeros(len(points), bool)
+    on_seam[v] = True
+    interior = on_seam & ~boundary_vertex_mask(quads, len(points))
+    around = np.bincount(quads.ravel(), minlength=len(points))
+    touching = on_seam[quads].any(axis=1)
+    sj = per_quad_scaled_jacobian(points, quads[touching])
+    out.update(seam_interior=int(interior.sum()), seam_eps=int((around[interior] != 4).sum()),
+               seam_quads=int(touching.sum()), seam_sj_worst=float(sj.min()),
+               seam_sj_mean=float(sj.mean()))
+    return out
