@@ -65,9 +65,9 @@ def test_batch_detection_and_errors(parts: Path, capsys: pytest.CaptureFixture[s
     assert not is_batch('{"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [0, 1]]]}', None)
     with pytest.raises(Exception, match="no domain files match"):
         domains_of(str(parts / "*.nothing"))
-    # --workers on one domain is refused with one line, not ignored
-    assert main(["mesh", str(parts / "l_shape.geojson"), "--workers", "2"]) == 2
-    assert "--workers" in capsys.readouterr().err
+    # a bad --workers is refused with one line (one domain with --workers N: test_parallel)
+    assert main(["mesh", str(parts / "l_shape.geojson"), "--workers", "0"]) == 2
+    assert "workers" in capsys.readouterr().err
 
 
 def test_a_task_never_raises() -> None:

@@ -30,8 +30,12 @@ __all__ = ["Cut", "Partition", "partition"]
 
 MIN_ANGLE = 40.0
 """Degrees: the smallest angle a cut line may make with the boundary where it crosses it."""
-CLEARANCE = 0.75
-"""Local element sizes: how close a cut line may pass a boundary vertex it does not cross at."""
+CLEARANCE = 4.0
+"""Local element sizes: how close a cut line may pass a boundary vertex it does not cross at
+(the seeder refines a gap narrower than a few sizes, and its gradation spreads that along)."""
+LONG_AXIS_BONUS = 1.25
+"""A cut across the longer side of the bounding box is preferred unless the other one scores
+this many times better (the shorter cut, the fewer seam vertices)."""
 MIN_PIECE = 12.0
 """Estimated elements: the smallest piece a cut may leave."""
 MAX_IMBALANCE = 0.04
@@ -94,7 +98,7 @@ def _split(items: list, n: int, work: Work, size_at: Size, out: Partition) -> No
         cut = _best_cut(items, axis, frac, work, size_at)
         if cut is None:
             continue
-        if best is None or (best.score < 1.0 and cut.score > best.score):
+        if best is None or min(cut.score, 1.0) > LONG_AXIS_BONUS * min(best.score, 1.0):
             best = cut
     if best is None:  # nothing to cut (a part of one tiny piece): it stays whole
         _split(items, 1, work, size_at, out)

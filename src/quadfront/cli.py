@@ -159,10 +159,12 @@ def _parser() -> _Parser:
     p.add_argument("--keep-vertices", action="store_true",
                    help="make every input vertex a mesh vertex")
     p.add_argument("--workers", metavar="N", type=int, default=1,
-                   help="a batch (DOMAIN a glob or a directory): mesh N domains at once on a "
-                        "local dask cluster (default: 1, in this process)")
+                   help="mesh on N local dask worker processes: one domain is cut into N "
+                        "conformal parts and stitched; a batch (DOMAIN a glob or a directory) "
+                        "meshes N domains at once (default: 1, in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="a batch on an existing dask.distributed cluster (tcp://HOST:PORT)")
+                   help="the same on an existing dask.distributed cluster (tcp://HOST:PORT); "
+                        "one domain is then cut into --workers parts")
     p.add_argument("--format", metavar="EXT", default=".vtu",
                    help="a batch: the mesh file type written into OUT/ (default: .vtu)")
     p.add_argument("--max-elements", metavar="N", type=int, default=5_000_000,
@@ -266,10 +268,7 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
 
     if batch.is_batch(args.domain, args.output):
         return _cmd_mesh_batch(args)
-    if args.workers != 1 or args.scheduler:
-        raise OptionError("--workers and --scheduler mesh many domains at once (DOMAIN a glob "
-                          "pattern or a directory, -o a directory); one domain is meshed in "
-                          "this process")
+    parallel = args.workers != 1 or args.scheduler is not None
 
     # Everything that can be refused is refused before meshing.
     out = _writable(args.output, check_extension) if args.output else None
@@ -278,7 +277,14 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
         raise OptionError("--color colours the plot: give --plot PNG too")
     src = _domain_source(args.domain)
 
-    m = mesh(src, **_mesh_options(args), callback=_progress() if args.progress else None)
+    if parallel:  # one domain cut into parts meshed on workers (quadfront.parallel)
+        from quadfront import parallel as _parallel
+
+        m = _parallel.mesh(src, **_mesh_options(args), workers=args.workers,
+                           scheduler=args.scheduler,
+                           on_part=_parallel.report_part if args.progress else None)
+    else:
+        m = mesh(src, **_mesh_options(args), callback=_progress() if args.progress else None)
     if args.progress:
         print(file=sys.stderr)
 
@@ -319,6 +325,10 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
             line += (f"; {rep['constraints']} embedded constraints on {rep['constraint_edges']} "
                      f"edges, quads on them: scaled Jacobian worst "
                      f"{rep['constraint_sj_worst']:.2f} mean {rep['constraint_sj_mean']:.2f}")
+        if rep.get("parallel"):
+            from quadfront.parallel import summary
+
+            line += "; " + summary(rep["parallel"])
         if getattr(m.domain, "units", None):
             line += f"; drawing units {m.domain.units}"
         if written:

@@ -24,7 +24,8 @@ Embedded constraints are refused (mesh them with ``workers=1``).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from types import SimpleNamespace
 from typing import Any
 
@@ -44,12 +45,18 @@ from .sizing.bands import cut as cut_bands
 from ._touching import boundary_tags, chord_edges
 from ._touching import split as split_touching
 
-__all__ = ["mesh", "mesh_part", "seams"]
+__all__ = ["FORK_WORKERS", "mesh", "mesh_part", "report_part", "seams", "stitch_reasons",
+           "summary"]
+
+FORK_WORKERS = True
+"""On Linux a local cluster's worker processes are forked from the calling one (see
+``_local_processes``); False spawns fresh interpreters (dask's default)."""
 
 
 def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | None = None,
          parts: int | None = None, policy: str = DEFAULT_POLICY, smooth: bool = True,
-         cleanup: bool | str = True, max_elements: int = 5_000_000, validate: bool = True,
+         cleanup: bool | str = True, max_elements: int = 5_000_000,
+         validate: bool | str = True,
          boundary_tolerance: Any = None, keep_vertices: bool = False, embed: Any = None,
          elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
          gradation: float = DEFAULT_GRADATION, weights: Any = None, boundary_layers: int = 0,
@@ -59,7 +66,13 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
     on ``workers`` local worker processes, or on the dask cluster at ``scheduler``
     ("tcp://HOST:PORT"), and stitched (see the module docstring). The options are those of
     ``quadfront.mesh``; ``on_part(record)`` is called as each part is done. ``callback`` (the
-    advancing loop's progress) runs in the workers and is not forwarded."""
+    advancing loop's progress) runs in the workers and is not forwarded.
+
+    ``validate``: True or "full" checks the stitched mesh with ``Mesh.validate`` in this
+    process, as ``quadfront.mesh`` does; "parts" runs the same validator on each part's mesh
+    against its own pieces on the workers, then checks the stitch here (``stitch_reasons``:
+    every cut edge in one quad of each side, the area); False checks nothing. With boundary
+    layers (added after stitching) "parts" is "full"."""
     from .batch import executor
     from .improve import pipeline
 
@@ -70,6 +83,10 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
     check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise OptionError(f"workers must be a whole number of at least 1, got {workers!r}")
+    if validate not in (True, False, "full", "parts"):
+        raise OptionError(f"validate must be True, False, 'full' or 'parts', got {validate!r}")
+    if validate == "parts" and boundary_layers:
+        validate = "full"
     n_parts = int(parts if parts is not None else workers)
     if n_parts < 1:
         raise OptionError(f"parts must be at least 1, got {parts!r}")
@@ -89,16 +106,17 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
                                        owner)
     tasks = _tasks(seeds, sub_sizing, part, center, scale, dict(
         policy=policy, weights=weights, smooth=smooth, cleanup=cleanup, domain=dom,
-        tolerance=tolerance, size=sizing.size))
+        tolerance=tolerance, size=sizing.size), sub if validate == "parts" else None)
     t_cut = time.perf_counter() - t0
     results: dict[int, dict] = {}
-    with executor(workers, scheduler) as imap:
+    with _local_processes(scheduler), executor(workers, scheduler) as imap:
         t_start = time.perf_counter()
         for res in imap(mesh_part, tasks):
             results[res["part"]] = res
             if on_part is not None:
                 on_part(res)
         t_workers = time.perf_counter() - t_start
+    t_stitch = time.perf_counter()
     points, quads, region, parent_edge, facts = _stitch(seeds, tasks, results)
     internal = chord_edges(seeds.loops, owner)
     bedges, btags = _boundary(quads, seeds, parent_edge, internal)
@@ -127,12 +145,20 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
         "part_quads_estimated": [round(w) for w in work],
         "part_quads": [int(len(results[p]["quads"])) for p in range(len(tasks))],
         "part_seconds": [round(results[p]["seconds"], 3) for p in range(len(tasks))],
+        "part_cpu_seconds": [round(results[p]["cpu_seconds"], 3) for p in range(len(tasks))],
         "cut_seed_s": round(t_cut, 3), "workers_s": round(t_workers, 3),
-        **seam}
+        "stitch_s": round(time.perf_counter() - t_stitch, 3), **seam}
     m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
              boundary_tag=btags, info=info, domain=dom, seeds=seeds)
     if validate:
-        reasons = m.validate()
+        t_check = time.perf_counter()
+        if validate == "parts":
+            reasons = [f"part {p}: {r}" for p in range(len(tasks)) for r in results[p]["reasons"]]
+            reasons += stitch_reasons(points, quads, seeds, part)
+        else:
+            reasons = m.validate()
+        info["parallel"]["validate"] = "parts" if validate == "parts" else "full"
+        info["parallel"]["validate_s"] = round(time.perf_counter() - t_check, 3)
         if reasons and policy != "rules":  # as quadfront.mesh: the rules mesh stands in
             m = mesh(domain, sizing.field or size, workers=workers, scheduler=scheduler,
                      parts=parts, policy="rules", smooth=smooth, cleanup=cleanup,
@@ -145,6 +171,33 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
             raise MeshingError("the stitched mesh is invalid (please report): "
                                + "; ".join(reasons[:3]))
     return m
+
+
+@contextmanager
+def _local_processes(scheduler: str | None) -> Iterator[None]:
+    """A local cluster's workers forked from this process on Linux (``FORK_WORKERS``): they
+    start with quadfront imported and its kernels loaded (a spawned worker imports them
+    again, seconds); dask's log lines as its processes stop at the end are not shown (a
+    task's error still reaches the caller as an exception)."""
+    import logging
+    import sys
+
+    if scheduler is not None or not sys.platform.startswith("linux") or not FORK_WORKERS:
+        yield
+        return
+    try:
+        import dask
+    except ImportError:  # the process pool of quadfront.batch forks on Linux by itself
+        yield
+        return
+    quiet = logging.getLogger("distributed")  # its processes' notices as they stop
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)
+    try:
+        with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+            yield
+    finally:
+        quiet.setLevel(level)
 
 
 def _cut(dom, sizing: Sizing, n_parts: int):
@@ -181,8 +234,13 @@ def _oriented(ring: np.ndarray, ccw: bool) -> np.ndarray:
     return ring if (area > 0) == ccw else ring[::-1].copy()
 
 
-def _tasks(seeds, sizing: Sizing, part: np.ndarray, center, scale, common: dict) -> list[dict]:
-    """One task per part: its pieces' seeds renumbered locally, their sizing, the options."""
+def _tasks(seeds, sizing: Sizing, part: np.ndarray, center, scale, common: dict,
+           check=None) -> list[dict]:
+    """One task per part: its pieces' seeds renumbered locally, their sizing, the options;
+    with ``check`` (the Domain of all pieces) what the validator needs of the part: its pieces,
+    its corners, the size floor."""
+    from .seeding import MIN_SIZE_DIVISOR
+
     tasks = []
     for p in range(int(part.max()) + 1):
         pieces = np.flatnonzero(part == p)
@@ -203,7 +261,14 @@ def _tasks(seeds, sizing: Sizing, part: np.ndarray, center, scale, common: dict)
         part_sizing = Sizing(size=sizing.size, elements_per_turn=sizing.elements_per_turn,
                              gradation=sizing.gradation, field=None, region_size=caps,
                              grid=sizing.grid, h_min=sizing.h_min)
+        to_check = None
+        if check is not None:
+            floor = (sizing.size if sizing.uniform else sizing.h_min) / MIN_SIZE_DIVISOR
+            mine = _domain.Domain(regions=tuple(check.regions[k] for k in pieces.tolist()))
+            to_check = dict(domain=mine, min_size=floor,
+                            corners=seeds.points[ids][np.asarray(seeds.corner)[ids]])
         tasks.append(dict(common, part=p, pieces=pieces, ids=ids, points=seeds.points[ids],
+                          check=to_check,
                           seed_size=np.asarray(seeds.size)[ids],
                           loops=[[local[lp] for lp in rings] for rings in loops],
                           tags=tags, sizing=part_sizing, center=center, scale=scale))
@@ -215,7 +280,7 @@ def mesh_part(task: dict) -> dict:
     post-processing of ``quadfront.mesh`` with its seeds fixed; local ids, seeds first."""
     from .improve import pipeline
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     seeds = SimpleNamespace(points=task["points"], size=task["seed_size"], loops=task["loops"],
                             boundary_tag=task["tags"])
     fallbacks: dict[str, int] = {}
@@ -233,10 +298,19 @@ def mesh_part(task: dict) -> dict:
     pm.compact()
     if task["smooth"] and len(pm.quads):
         pipeline.run(pm, cleanup=task["cleanup"])
-    return {"part": task["part"], "seeds": pm.points[:n], "points": pm.points[n:],
+    reasons: list[str] = []
+    if task.get("check"):
+        from .validate import check
+
+        c = task["check"]
+        reasons = check(pm.points, pm.quads, c["domain"], corners=c["corners"],
+                        boundary_tolerance=str(task["tolerance"]), min_size=c["min_size"])
+    return {"part": task["part"], "reasons": reasons, "seeds": pm.points[:n],
+            "points": pm.points[n:],
             "quads": pm.quads, "region": pm.region, "parent_edge": pm.parent_edge,
             "fallbacks": fallbacks, "types": types, "cleanup_edits": pm.cleanup_edits,
-            "rs_raised": pm.rs_raised, "seconds": time.perf_counter() - t0}
+            "rs_raised": pm.rs_raised, "seconds": time.perf_counter() - t0,
+            "cpu_seconds": time.process_time() - cpu0}
 
 
 def _stitch(seeds, tasks: list[dict], results: dict[int, dict]):
@@ -302,3 +376,63 @@ def seams(points: np.ndarray, quads: np.ndarray, seeds, part: np.ndarray) -> dic
                seam_quads=int(touching.sum()), seam_sj_worst=float(sj.min()),
                seam_sj_mean=float(sj.mean()))
     return out
+
+
+def report_part(rec: dict) -> None:
+    """``on_part`` of ``--progress``: each part's quads and seconds on one stderr line."""
+    import sys
+
+    print(f"\rpart {rec['part']}: {len(rec['quads'])} quads in {rec['seconds']:.1f} s",
+          end="", file=sys.stderr, flush=True)
+
+
+def summary(par: dict) -> str:
+    """``Mesh.info["parallel"]`` in words: parts, workers, the seams' EPs and quality."""
+    text = f"{par['parts']} parts on {par['workers']} worker(s)"
+    if par["seam_quads"]:
+        text += (f", seams: {par['seam_vertices']} cut vertices, {par['seam_eps']} EPs, "
+                 f"{par['seam_quads']} quads touching, scaled Jacobian worst "
+                 f"{par['seam_sj_worst']:.2f} mean {par['seam_sj_mean']:.2f}")
+    return text
+
+
+def stitch_reasons(points: np.ndarray, quads: np.ndarray, seeds, part: np.ndarray
+                   ) -> list[str]:
+    """What the stitch of part meshes (each valid for its pieces) may break: every seed edge
+    two parts share is an edge of exactly one quad on each side, in opposite directions; the
+    seeds are distinct points; the quads' area is the domain's."""
+    from .geometry import cell_areas
+    from .validate import AREA_RTOL
+
+    reasons = []
+    first: dict[tuple[int, int], int] = {}
+    seam = []
+    for k, rings in enumerate(seeds.loops):
+        for lp in rings:
+            for a, b in zip(lp.tolist(), np.roll(lp, -1).tolist()):
+                e = (min(a, b), max(a, b))
+                if e in first and part[first[e]] != part[k]:
+                    seam.append(e)
+                first.setdefault(e, k)
+    if seam:
+        s = np.array(seam, np.int64)
+        n = len(points)
+        on = np.zeros(n, bool)
+        on[s.ravel()] = True
+        near = quads[on[quads].any(axis=1)]
+        keys, counts = np.unique((near * n + np.roll(near, -1, axis=1)).ravel(),
+                                 return_counts=True)
+
+        def used(k: np.ndarray) -> np.ndarray:
+            pos = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
+            return np.where(keys[pos] == k, counts[pos], 0)
+
+        bad = (used(s[:, 0] * n + s[:, 1]) != 1) | (used(s[:, 1] * n + s[:, 0]) != 1)
+        if bad.any():
+            a, b = s[np.flatnonzero(bad)[0]]
+            reasons.append(f"{int(bad.sum())} cut edges not shared by one quad of each side, "
+                           f"e.g. ({points[a, 0]:.6g}, {points[a, 1]:.6g})-"
+                           f"({points[b, 0]:.6g}, {points[b, 1]:.6g})")
+    if len(np.unique(seeds.points, axis=0)) != len(seeds.points):
+        reasons.append("two seeds at the same point: the parts would not be joined there")
+    return reasons
