@@ -127,3 +127,24 @@ def test_what_parallel_meshing_refuses() -> None:
         parallel.mesh(PLATE, 0.1, workers=0)
     with pytest.raises(OptionError, match="validate"):
         parallel.mesh(PLATE, 0.1, workers=1, validate="some")
+
+
+def test_forked_workers_leave_dask_config_whole() -> None:
+    # in a fresh interpreter: dask imported, distributed not yet (as a first parallel mesh)
+    import importlib.util
+    import subprocess
+    import sys
+
+    if importlib.util.find_spec("distributed") is None:
+        pytest.skip("dask.distributed is not installed")
+    code = ("import dask\n"
+            "from quadfront.parallel import _local_processes\n"
+            "for _ in range(2):\n"
+            "    with _local_processes(None):\n"
+            "        assert dask.config.get('distributed.worker.multiprocessing-method') == 'fork'\n"
+            "    dask.config.get('distributed.comm.require-encryption')\n"
+            "print('ok')\n")
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**__import__("os").environ, "PYTHONPATH": src}, timeout=120)
+    assert out.stdout.strip() == "ok", out.stderr[-500:]

@@ -165,6 +165,9 @@ def _parser() -> _Parser:
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="the same on an existing dask.distributed cluster (tcp://HOST:PORT); "
                         "one domain is then cut into --workers parts")
+    p.add_argument("--validate", choices=("full", "parts"), default="full",
+                   help="one domain on workers: check the stitched mesh here (full), or each "
+                        "part on its worker and the stitch here (parts; default: full)")
     p.add_argument("--format", metavar="EXT", default=".vtu",
                    help="a batch: the mesh file type written into OUT/ (default: .vtu)")
     p.add_argument("--max-elements", metavar="N", type=int, default=5_000_000,
@@ -281,7 +284,7 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
         from quadfront import parallel as _parallel
 
         m = _parallel.mesh(src, **_mesh_options(args), workers=args.workers,
-                           scheduler=args.scheduler,
+                           scheduler=args.scheduler, validate=args.validate,
                            on_part=_parallel.report_part if args.progress else None)
     else:
         m = mesh(src, **_mesh_options(args), callback=_progress() if args.progress else None)

@@ -45,9 +45,11 @@ from .sizing.bands import cut as cut_bands
 from ._touching import boundary_tags, chord_edges
 from ._touching import split as split_touching
 
-__all__ = ["FORK_WORKERS", "mesh", "mesh_part", "report_part", "seams", "stitch_reasons",
+__all__ = ["FORK_WORKERS", "MIN_PART_QUADS", "mesh", "mesh_part", "report_part", "seams", "stitch_reasons",
            "summary"]
 
+MIN_PART_QUADS = 1000
+"""Without ``parts``, a domain is cut into at most one part per this many estimated quads."""
 FORK_WORKERS = True
 """On Linux a local cluster's worker processes are forked from the calling one (see
 ``_local_processes``); False spawns fresh interpreters (dask's default)."""
@@ -62,9 +64,9 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
          gradation: float = DEFAULT_GRADATION, weights: Any = None, boundary_layers: int = 0,
          bl_thickness: float | None = None, bl_growth: float = 1.2, bl_on: str = "holes",
          on_part: Callable[[dict], None] | None = None, callback: Any = None) -> Mesh:
-    """``quadfront.mesh``'s mesh of ``domain``, made as ``parts`` (default ``workers``) parts
-    on ``workers`` local worker processes, or on the dask cluster at ``scheduler``
-    ("tcp://HOST:PORT"), and stitched (see the module docstring). The options are those of
+    """``quadfront.mesh``'s mesh of ``domain``, made as ``parts`` parts (default: ``workers``,
+    at most one per ``MIN_PART_QUADS`` estimated quads) on ``workers`` local worker processes,
+    or on the dask cluster at ``scheduler`` ("tcp://HOST:PORT"), and stitched (see the module docstring). The options are those of
     ``quadfront.mesh``; ``on_part(record)`` is called as each part is done. ``callback`` (the
     advancing loop's progress) runs in the workers and is not forwarded.
 
@@ -98,6 +100,9 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
     sizing = resolve(size, dom, elements_per_turn=elements_per_turn, gradation=gradation)
     tolerance = Tolerance.parse(boundary_tolerance)
     center, scale = _domain.unit_frame(dom.bounds)
+    if parts is None:  # small domains are not worth cutting (each cut costs a seam)
+        estimate = sum(sizing.count(r.to_shapely(), k) for k, r in enumerate(dom.regions))
+        n_parts = max(1, min(n_parts, int(estimate // MIN_PART_QUADS)))
     sub, owner, part, cuts, work = _cut(dom, sizing, n_parts)
     sub_sizing = sizing.for_pieces(owner, [r.size for r in sub.regions])
     seeds = seed(sub, sub_sizing, max_elements=max_elements, boundary_tolerance=tolerance,
@@ -187,6 +192,7 @@ def _local_processes(scheduler: str | None) -> Iterator[None]:
         return
     try:
         import dask
+        import distributed  # noqa: F401  (its defaults in dask's config before the set below)
     except ImportError:  # the process pool of quadfront.batch forks on Linux by itself
         yield
         return
@@ -400,10 +406,7 @@ def stitch_reasons(points: np.ndarray, quads: np.ndarray, seeds, part: np.ndarra
                    ) -> list[str]:
     """What the stitch of part meshes (each valid for its pieces) may break: every seed edge
     two parts share is an edge of exactly one quad on each side, in opposite directions; the
-    seeds are distinct points; the quads' area is the domain's."""
-    from .geometry import cell_areas
-    from .validate import AREA_RTOL
-
+    seeds are distinct points (the parts cover their pieces, which tile the domain)."""
     reasons = []
     first: dict[tuple[int, int], int] = {}
     seam = []
