@@ -40,7 +40,7 @@ def test_two_workers_on_a_local_cluster_stitch_a_valid_mesh(tmp_path: Path,
                                                             capsys: pytest.CaptureFixture) -> None:
     src = tmp_path / "plate.geojson"
     src.write_text(json.dumps(PLATE.to_geojson()))
-    single = mesh(PLATE, 0.03)  # also compiles the kernels the forked workers then have
+    single = mesh(PLATE, 0.03)  # also compiles the kernels the workers then load
     out = tmp_path / "plate.vtu"
     assert main(["mesh", str(src), "--size", "0.03", "--workers", "2", "-o", str(out),
                  "--json"]) == 0
@@ -129,7 +129,7 @@ def test_what_parallel_meshing_refuses() -> None:
         parallel.mesh(PLATE, 0.1, workers=1, validate="some")
 
 
-def test_forked_workers_leave_dask_config_whole() -> None:
+def test_the_fork_server_setting_leaves_dask_config_whole() -> None:
     # in a fresh interpreter: dask imported, distributed not yet (as a first parallel mesh)
     import importlib.util
     import subprocess
@@ -141,10 +141,23 @@ def test_forked_workers_leave_dask_config_whole() -> None:
             "from quadfront.parallel import _local_processes\n"
             "for _ in range(2):\n"
             "    with _local_processes(None):\n"
-            "        assert dask.config.get('distributed.worker.multiprocessing-method') == 'fork'\n"
+            "        assert dask.config.get('distributed.worker.multiprocessing-method') == 'forkserver'\n"
             "    dask.config.get('distributed.comm.require-encryption')\n"
             "print('ok')\n")
     src = str(Path(__file__).resolve().parents[1] / "src")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={**__import__("os").environ, "PYTHONPATH": src}, timeout=120)
     assert out.stdout.strip() == "ok", out.stderr[-500:]
+
+
+def test_an_existing_cluster_meshes_the_parts() -> None:
+    distributed = pytest.importorskip("distributed")
+    # a cluster of the test's own (threads, no processes: quick to start); --scheduler ADDRESS
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        m = parallel.mesh(PLATE, 0.05, workers=2, scheduler=cluster.scheduler_address,
+                          parts=2)
+    assert m.validate() == []
+    par = m.info["parallel"]
+    assert par["workers"] == cluster.scheduler_address and par["parts"] == 2
+    assert par["seam_vertices"] > 0

@@ -45,13 +45,13 @@ from .sizing.bands import cut as cut_bands
 from ._touching import boundary_tags, chord_edges
 from ._touching import split as split_touching
 
-__all__ = ["FORK_WORKERS", "MIN_PART_QUADS", "mesh", "mesh_part", "report_part", "seams", "stitch_reasons",
-           "summary"]
+__all__ = ["FORKSERVER_WORKERS", "MIN_PART_QUADS", "mesh", "mesh_part", "report_part", "seams",
+           "stitch_reasons", "summary"]
 
 MIN_PART_QUADS = 1000
 """Without ``parts``, a domain is cut into at most one part per this many estimated quads."""
-FORK_WORKERS = True
-"""On Linux a local cluster's worker processes are forked from the calling one (see
+FORKSERVER_WORKERS = True
+"""A local cluster's worker processes come from a fork server with quadfront imported (see
 ``_local_processes``); False spawns fresh interpreters (dask's default)."""
 
 
@@ -180,27 +180,33 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
 
 @contextmanager
 def _local_processes(scheduler: str | None) -> Iterator[None]:
-    """A local cluster's workers forked from this process on Linux (``FORK_WORKERS``): they
-    start with quadfront imported and its kernels loaded (a spawned worker imports them
-    again, seconds); dask's log lines as its processes stop at the end are not shown (a
-    task's error still reaches the caller as an exception)."""
+    """A local cluster's workers started by a fork server that has quadfront imported
+    (``FORKSERVER_WORKERS``, not on Windows): a fresh interpreter started once per process,
+    which forks each worker with the modules loaded (dask's default spawns interpreters that
+    import them again, seconds each; forking this process itself could inherit a lock another
+    thread holds). dask's log lines as its processes stop at the end are not shown (a task's
+    error still reaches the caller as an exception)."""
     import logging
     import sys
 
-    if scheduler is not None or not sys.platform.startswith("linux") or not FORK_WORKERS:
+    if scheduler is not None or sys.platform.startswith("win") or not FORKSERVER_WORKERS:
         yield
         return
     try:
         import dask
         import distributed  # noqa: F401  (its defaults in dask's config before the set below)
-    except ImportError:  # the process pool of quadfront.batch forks on Linux by itself
+        from distributed.utils import get_mp_context
+    except ImportError:  # the process pool of quadfront.batch
         yield
         return
-    quiet = logging.getLogger("distributed")  # its processes' notices as they stop
+    quiet = logging.getLogger("distributed")
     level = quiet.level
     quiet.setLevel(logging.CRITICAL)
     try:
-        with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+        with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+            ctx = get_mp_context()  # dask's preload list, set the first time
+            ctx.set_forkserver_preload(["distributed", "numpy", "shapely", "numba",
+                                        "quadfront.parallel"])
             yield
     finally:
         quiet.setLevel(level)
