@@ -57,7 +57,8 @@ def main() -> None:
                 "--json"]
         runs = {"1": base + ["--workers", "1"], "2": base + ["--workers", "2"],
                 "2 parts": base + ["--workers", "2", "--validate", "parts"]}
-        _run(base[:-1] + ["--size", repr(size * 10)])  # kernels cached, files in the page cache
+        subprocess.run(base[:5] + ["--size", repr(size * 10)], capture_output=True,
+                       check=True)  # kernels cached, files in the page cache
         results: dict[str, list] = {k: [] for k in runs}
         for r in range(args.rounds):
             for name, cmd in runs.items():

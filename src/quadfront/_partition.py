@@ -9,7 +9,8 @@ moved (at most ``MAX_IMBALANCE`` of the work away) to where it meets the boundar
 - every crossing of the boundary at ``MIN_ANGLE`` or more, on the edge it crosses and on its
   two neighbours (a line grazing a hole, or running along a side, is refused);
 - every other boundary vertex at least ``CLEARANCE`` local sizes from the line (a hole that
-  the line just misses would leave a strip a few elements thin);
+  the line just misses would leave a strip a few elements thin), and a corner at the end of a
+  crossed edge ``CORNER_GAP`` sizes from the crossing along that edge (no tiny seed edge);
 - no piece made smaller than ``MIN_PIECE`` local elements.
 
 Among the lines that meet all three the one nearest the balance is taken, the longer axis of
@@ -36,6 +37,10 @@ CLEARANCE = 4.0
 LONG_AXIS_BONUS = 1.25
 """A cut across the longer side of the bounding box is preferred unless the other one scores
 this many times better (the shorter cut, the fewer seam vertices)."""
+CORNER_TURN = 30.0
+"""Degrees: a boundary vertex turning more than this is a corner the seeds keep."""
+CORNER_GAP = 0.5
+"""Local sizes: how close to a corner a cut line may cross the edge that ends there."""
 MIN_PIECE = 12.0
 """Estimated elements: the smallest piece a cut may leave."""
 MAX_IMBALANCE = 0.04
@@ -194,11 +199,19 @@ def _score(items: list, axis: int, at: float, work: Work, size_at: Size) -> floa
             close = np.abs(u) < CLEARANCE * h
             cross = np.flatnonzero(u * u[nxt] < 0.0)
             near = np.zeros(len(xy), bool)
+            prv = np.roll(np.arange(len(xy)), 1)
+            turn = np.abs(np.arctan2(d[prv, 0] * d[:, 1] - d[prv, 1] * d[:, 0],
+                                     (d[prv] * d).sum(axis=1)))
             for e in cross.tolist():
                 near[[e, nxt[e]]] = True
                 # the crossed edge, and a neighbour whose shared vertex is close to the line
                 around = [e] + ([e - 1] if close[e] else []) + ([nxt[e]] if close[nxt[e]] else [])
                 score = min(score, float(sin[around].min()) / sin_min)
+                # a corner next to the crossing: the seeds would keep a tiny edge between
+                for v in (e, int(nxt[e])):
+                    if turn[v] > math.radians(CORNER_TURN):
+                        gap = abs(u[v]) / max(sin[e], 1e-12)  # along the edge, to the line
+                        score = min(score, gap / (CORNER_GAP * h[v]))
             rest = ~near
             if rest.any():
                 dist = shapely.distance(shapely.points(xy[rest]), inside)
