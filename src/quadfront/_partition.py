@@ -14,7 +14,8 @@ moved (at most ``MAX_IMBALANCE`` of the work away) to where it meets the boundar
 - no piece made smaller than ``MIN_PIECE`` local elements.
 
 Among the lines that meet all three the one nearest the balance is taken, the longer axis of
-the part's bounding box first; when none does, the best scored. A polygon is cut exactly: its
+the part's bounding box first; when none does, the best scored, searched wider when even that
+is poor; a part no line cuts well is left whole. A polygon is cut exactly: its
 boundary and the line are noded once and the faces polygonized, so both sides of a cut hold
 the same coordinates, bitwise, and are seeded as one shared curve.
 """
@@ -39,12 +40,18 @@ LONG_AXIS_BONUS = 1.25
 this many times better (the shorter cut, the fewer seam vertices)."""
 CORNER_TURN = 30.0
 """Degrees: a boundary vertex turning more than this is a corner the seeds keep."""
-CORNER_GAP = 0.5
-"""Local sizes: how close to a corner a cut line may cross the edge that ends there."""
+CORNER_GAP = 3.0
+"""Local sizes: how close to a corner a cut line may cross the edge that ends there (the seeds
+refine a short chain between the cut and the corner)."""
 MIN_PIECE = 12.0
 """Estimated elements: the smallest piece a cut may leave."""
 MAX_IMBALANCE = 0.04
 """The work fraction a cut line may move away from the balanced one to meet the boundary well."""
+POOR = 0.25
+"""A cut scoring below this (near a corner, along a side) is not made: when no position within
+``WIDE_IMBALANCE`` of the work does better, the part is left whole (fewer parts)."""
+WIDE_IMBALANCE = 0.15
+"""The imbalance the second, wider search for a line accepts."""
 _SCAN = 48          # positions tried each side of the balanced one, per axis
 _BISECT = 40        # bisection steps for the balanced position
 
@@ -99,13 +106,16 @@ def _split(items: list, n: int, work: Work, size_at: Size, out: Partition) -> No
     x0, y0, x1, y1 = shapely.total_bounds([poly for poly, _ in items])
     axes = (0, 1) if x1 - x0 >= y1 - y0 else (1, 0)
     best: Cut | None = None
-    for axis in axes:
-        cut = _best_cut(items, axis, frac, work, size_at)
-        if cut is None:
-            continue
-        if best is None or min(cut.score, 1.0) > LONG_AXIS_BONUS * min(best.score, 1.0):
-            best = cut
-    if best is None:  # nothing to cut (a part of one tiny piece): it stays whole
+    for span, most in ((0.08, 2.0 * MAX_IMBALANCE), (0.3, WIDE_IMBALANCE)):
+        for axis in axes:
+            cut = _best_cut(items, axis, frac, work, size_at, span, most)
+            if cut is None:
+                continue
+            if best is None or min(cut.score, 1.0) > LONG_AXIS_BONUS * min(best.score, 1.0):
+                best = cut
+        if best is not None and best.score >= POOR:
+            break
+    if best is None or best.score < POOR:  # no line meets the boundary well: it stays whole
         _split(items, 1, work, size_at, out)
         return
     out.cuts.append(best)
@@ -142,7 +152,8 @@ def _clip(poly, axis: int, at: float, side: int):
     return shapely.clip_by_rect(poly, *box)
 
 
-def _best_cut(items: list, axis: int, frac: float, work: Work, size_at: Size) -> Cut | None:
+def _best_cut(items: list, axis: int, frac: float, work: Work, size_at: Size,
+              span: float = 0.08, most: float = 2.0 * MAX_IMBALANCE) -> Cut | None:
     """The cut perpendicular to ``axis`` nearest the balance that meets the boundary well."""
     lo = min(poly.bounds[axis] for poly, _ in items)
     hi = max(poly.bounds[axis + 2] for poly, _ in items)
@@ -157,14 +168,14 @@ def _best_cut(items: list, axis: int, frac: float, work: Work, size_at: Size) ->
         else:
             b = mid
     balanced = 0.5 * (a + b)
-    span = 0.08 * (hi - lo)
+    span *= hi - lo
     tried = []
     for j in range(-_SCAN, _SCAN + 1):
         at = balanced + span * j / _SCAN
         if not lo < at < hi:
             continue
         imbalance = abs(_side_work(items, axis, at, work) / total - frac)
-        if imbalance > 2.0 * MAX_IMBALANCE:
+        if imbalance > most:
             continue
         tried.append(Cut(axis, at, _score(items, axis, at, work, size_at), imbalance))
     if not tried:
