@@ -47,7 +47,7 @@ MIN_PIECE = 12.0
 """Estimated elements: the smallest piece a cut may leave."""
 MAX_IMBALANCE = 0.04
 """The work fraction a cut line may move away from the balanced one to meet the boundary well."""
-POOR = 0.25
+POOR = 0.5
 """A cut scoring below this (near a corner, along a side) is not made: when no position within
 ``WIDE_IMBALANCE`` of the work does better, the part is left whole (fewer parts)."""
 WIDE_IMBALANCE = 0.15

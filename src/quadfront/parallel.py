@@ -145,8 +145,8 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
         info.update(layer_info)
     info["parallel"] = {
         "workers": scheduler or int(workers), "parts": len(tasks), "pieces": len(sub.regions),
-        "cuts": [{"axis": "xy"[c.axis], "at": c.at, "score": round(c.score, 3),
-                  "imbalance": round(c.imbalance, 4)} for c in cuts],
+        "cuts": [{"axis": "xy"[c.axis], "at": c.at, "score": round(float(c.score), 3),
+                  "imbalance": round(float(c.imbalance), 4)} for c in cuts],
         "part_quads_estimated": [round(w) for w in work],
         "part_quads": [int(len(results[p]["quads"])) for p in range(len(tasks))],
         "part_seconds": [round(results[p]["seconds"], 3) for p in range(len(tasks))],
