@@ -103,8 +103,9 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
     if parts is None:  # small domains are not worth cutting (each cut costs a seam)
         estimate = sum(sizing.count(r.to_shapely(), k) for k, r in enumerate(dom.regions))
         n_parts = max(1, min(n_parts, int(estimate // MIN_PART_QUADS)))
-    sub, owner, part, cuts, work = _cut(dom, sizing, n_parts)
+    sub, owner, part, cuts, work, core, flat = _cut(dom, sizing, n_parts)
     sub_sizing = sizing.for_pieces(owner, [r.size for r in sub.regions])
+    sub_sizing.core, sub_sizing.flat = core, flat
     seeds = seed(sub, sub_sizing, max_elements=max_elements, boundary_tolerance=tolerance,
                  keep_vertices=keep_vertices)
     seeds.boundary_tag = boundary_tags(seeds.boundary_tag, seeds.loops, seeds.points, dom,
@@ -213,12 +214,13 @@ def _local_processes(scheduler: str | None) -> Iterator[None]:
 
 
 def _cut(dom, sizing: Sizing, n_parts: int):
-    """(pieces Domain, owner region per piece, part per piece, cuts, estimated work per part)."""
+    """(pieces Domain, owner region per piece, part per piece, cuts, estimated work per part,
+    whether each piece is a fine spot's core, the level curves' vertices: ``sizing.bands``)."""
     from ._partition import partition
     from ._shared_curves import node_across_regions
 
     pieces, owner = split_touching(dom, sizing.size)
-    pieces, owner = cut_bands(pieces, owner, sizing.for_pieces(owner))
+    pieces, owner, core, flat = cut_bands(pieces, owner, sizing.for_pieces(owner))
     ps = sizing.for_pieces(owner, [p.size for p in pieces.regions])
     parted = partition([r.to_shapely() for r in pieces.regions], ps.count, ps.at, n_parts)
     rings, ring_owner = [], []
@@ -237,7 +239,8 @@ def _cut(dom, sizing: Sizing, n_parts: int):
                                       size=pieces.regions[src].size))
     src = np.array(parted.source, np.int64)
     return (_domain.Domain(regions=tuple(regions)), owner[src],
-            np.array(parted.part, np.int64), parted.cuts, parted.work)
+            np.array(parted.part, np.int64), parted.cuts, parted.work,
+            np.asarray(core, bool)[src], flat)
 
 
 def _oriented(ring: np.ndarray, ccw: bool) -> np.ndarray:
@@ -272,7 +275,8 @@ def _tasks(seeds, sizing: Sizing, part: np.ndarray, center, scale, common: dict,
         caps = sizing.region_size[pieces] if len(sizing.region_size) else sizing.region_size
         part_sizing = Sizing(size=sizing.size, elements_per_turn=sizing.elements_per_turn,
                              gradation=sizing.gradation, field=None, region_size=caps,
-                             grid=sizing.grid, h_min=sizing.h_min)
+                             grid=sizing.grid, h_min=sizing.h_min,
+                             core=sizing.core[pieces] if len(sizing.core) else sizing.core)
         to_check = None
         if check is not None:
             floor = (sizing.size if sizing.uniform else sizing.h_min) / MIN_SIZE_DIVISOR
