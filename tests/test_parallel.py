@@ -76,11 +76,12 @@ def test_parts_in_one_process_are_valid_with_either_validation(validate) -> None
 
 def test_regions_and_a_size_field_survive_the_cut() -> None:
     src = examples.path("two_regions")
-    field = {"type": "distance", "points": [[0.5, 0.25]], "h_min": 0.02, "h_max": 0.1,
+    field = {"type": "distance", "points": [[0.5, 0.25]], "h_min": 0.006, "h_max": 0.03,
              "dist_min": 0.05, "dist_max": 0.5}
-    single = mesh(src, [0.1, field])
-    m = parallel.mesh(src, [0.1, field], workers=1, parts=2)
+    single = mesh(src, [0.03, field])
+    m = parallel.mesh(src, [0.03, field], workers=1, parts=2)
     assert m.validate() == []
+    assert m.info["parallel"]["parts"] == 2 and m.info["parallel"]["seam_vertices"] > 0
     # every quad keeps its user region, and each region's quads cover that region
     dom = load(src)
     assert set(np.unique(m.region)) == set(np.unique(single.region))
