@@ -143,3 +143,20 @@ def test_replay_of_a_finished_mesh():
     first, count, label = S[:, 0].astype(int), S[:, 1].astype(int), S[:, 2].astype(int)
     assert np.all((label >= 0) & (label < count))
     assert C.shape == (first[-1] + count[-1], CAND_DIM + 1)
+
+
+def test_cli_search(tmp_path, capsys):
+    """`quadfront mesh --policy net --search K` end to end; refused with --workers or rules."""
+    import json
+
+    from quadfront.cli import main
+
+    src = f"{EXAMPLES}/l_shape.geojson"
+    out = tmp_path / "l.vtu"
+    assert main(["mesh", src, "--policy", "net", "--search", "2", "-o", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["policy"] == "net" and len(rep["search"]["episodes"]) == 2 and out.is_file()
+    assert main(["mesh", src, "--policy", "net", "--search", "2", "--workers", "2"]) == 2
+    assert "not with --workers" in capsys.readouterr().err
+    assert main(["mesh", src, "--search", "2"]) == 2
+    assert "--policy net" in capsys.readouterr().err

@@ -286,7 +286,10 @@ def _cmd_mesh(args: argparse.Namespace) -> int:
     if parallel:  # one domain cut into parts meshed on workers (quadfront.parallel)
         from quadfront import parallel as _parallel
 
-        m = _parallel.mesh(src, **_mesh_options(args), workers=args.workers,
+        opts = _mesh_options(args)
+        if opts.pop("search") != 1:
+            raise OptionError("--search meshes the whole domain K times: not with --workers")
+        m = _parallel.mesh(src, **opts, workers=args.workers,
                            scheduler=args.scheduler, validate=args.validate,
                            on_part=_parallel.report_part if args.progress else None)
     else:
