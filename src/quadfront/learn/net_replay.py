@@ -19,7 +19,7 @@ import numpy as np
 
 from ..engine import front as F
 from ..engine.advance import REJECT_KEY
-from ..engine.front import heap_pop, heap_push
+from ..engine.front import heap_push
 from ..engine.protocol import (
     ALIVE,
     C_ALIVE_LOOPS,
@@ -33,10 +33,10 @@ from ..engine.protocol import (
     L_COUNT,
     LOOP,
     NEXT,
+    NQUAD,
     PR_COLS,
     PR_ROWS,
     PREV,
-    STAMP,
     T_BRIDGE,
     T_LEFT,
     T_ONE,
@@ -46,7 +46,8 @@ from ..engine.protocol import (
     V,
 )
 from ..engine.update import apply_update
-from ..policy.ranker import CAND_DIM, STEP_DIM, RankRecording, log_step, offer, scratch
+from ..policy.ranker import STEP_DIM, RankRecording, log_step, offer, scratch
+from .replay import pop_reference
 
 
 def boundary_loops(points: np.ndarray, quads: np.ndarray) -> list[np.ndarray]:
@@ -109,18 +110,10 @@ def replay_rows(points: np.ndarray, quads: np.ndarray, size: float
              "stuck": False, "types": {}}
     progressed = True
     while C[C_ALIVE_LOOPS] > 0:
-        key, n, stamp = heap_pop(S)
-        if n < 0 or key >= REJECT_KEY:
-            if not progressed:
-                stats["stuck"] = True
-                break
-            progressed = False
-            for m in range(C[C_NN]):
-                if FN[m, ALIVE] == 1:
-                    heap_push(S, F.heap_key(S, m), m, FN[m, STAMP])
-            continue
-        if FN[n, ALIVE] != 1 or FN[n, STAMP] != stamp:
-            continue
+        n, stamp, progressed = pop_reference(S, progressed)
+        if n < 0:
+            stats["stuck"] = True
+            break
         r1, l1 = FN[n, NEXT], FN[n, PREV]
         r2, l2 = FN[r1, NEXT], FN[l1, PREV]
         v0, vr, vl, vr2, vl2 = (int(FN[n, V]), int(FN[r1, V]), int(FN[l1, V]),
@@ -193,8 +186,6 @@ def _teacher_update(S, n, a, b, vl, vr2, vl2, boundary, used, quads) -> tuple[in
 
 def _touched(S, v: int) -> bool:
     """Whether vertex v already has a quad (it left the front, or is inside the mesh made)."""
-    from ..engine.protocol import NQUAD
-
     return bool(S.VI[v, NQUAD] > 0)
 
 
@@ -218,5 +209,3 @@ def _match(PR, m, t, qn, P, a, b, h) -> int:
             best, bd = i, d
     return best
 
-
-__all__ = ["boundary_loops", "replay_rows", "CAND_DIM"]

@@ -100,18 +100,10 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
     stuck = False
     n_rej = 0
     while C[C_ALIVE_LOOPS] > 0:
-        key, n, stamp = heap_pop(S)
-        if n < 0 or key >= REJECT_KEY:
-            if not progressed:
-                stuck = True
-                break
-            progressed = False
-            for m in range(C[C_NN]):
-                if FN[m, ALIVE] == 1:
-                    heap_push(S, F.heap_key(S, m), m, FN[m, STAMP])
-            continue
-        if FN[n, ALIVE] != 1 or FN[n, STAMP] != stamp:
-            continue
+        n, stamp, progressed = pop_reference(S, progressed)
+        if n < 0:
+            stuck = True
+            break
         r1, l1 = FN[n, NEXT], FN[n, PREV]
         r2, l2 = FN[r1, NEXT], FN[l1, PREV]
         v0, vr, vl, vr2, vl2 = (int(FN[n, V]), int(FN[r1, V]), int(FN[l1, V]), int(FN[r2, V]),
@@ -154,6 +146,25 @@ def replay_region(points: np.ndarray, quads: np.ndarray, loops: Sequence[np.ndar
     stats = {"quads": int(len(quads)), "replayed": int(used.sum()), "stuck": bool(stuck),
              "rejected": n_rej}
     return rows.arrays(), stats
+
+
+def pop_reference(S, progressed: bool) -> tuple[int, int, bool]:
+    """The replay's next reference node: (node, stamp, progressed) from the engine's heap. A
+    candidate rejected once waits behind the others; when only those are left, every live
+    node is queued again, unless the last round placed no quad (then node -1: stuck)."""
+    FN = S.FN
+    while True:
+        key, n, stamp = heap_pop(S)
+        if n < 0 or key >= REJECT_KEY:
+            if not progressed:
+                return -1, 0, False
+            progressed = False
+            for m in range(S.C[C_NN]):
+                if FN[m, ALIVE] == 1:
+                    heap_push(S, F.heap_key(S, m), m, FN[m, STAMP])
+            continue
+        if FN[n, ALIVE] == 1 and FN[n, STAMP] == stamp:
+            return n, stamp, progressed
 
 
 def _teacher_type(a: int, b: int, vl: int, vr2: int, vl2: int, onfront: np.ndarray,

@@ -62,7 +62,7 @@ from ..errors import WeightsError
 from ..geometry import corner_angle, quad_rs
 from .net import WEIGHTS_DIR
 from .registry import Bound, register
-from .rules import rules_propose
+from .rules import rules_propose, sort_rows
 from .state import STATE_DIM, state_vector
 
 RANK_SCHEMA = "quadfront-ranker-weights"
@@ -370,14 +370,7 @@ def rank_propose(S, n, PR, buf, relax, W, X):
     for i in range(m):
         PR[i, COL_SCORE] = 1.0 + 1.0 / (1.0 + math.exp(-PR[i, PR_COLS - 1]))
         PR[i, COL_SRC] = SRC_NET
-    for i in range(1, m):
-        j = i
-        while j > 0 and PR[j, COL_SCORE] > PR[j - 1, COL_SCORE]:
-            for cc in range(PR.shape[1]):
-                tmp = PR[j, cc]
-                PR[j, cc] = PR[j - 1, cc]
-                PR[j - 1, cc] = tmp
-            j -= 1
+    sort_rows(PR, m)
     return m
 
 

@@ -376,7 +376,14 @@ def rules_propose(S, n, PR, buf, relax):
             s = 0.5 * min(ratio, 1.0 / ratio)
             k = _put(PR, k, T_CONNECT, s, qx, qy, 0.0, 0.0, qn, kk)
 
-    # best first (insertion sort: a few dozen rows)
+    sort_rows(PR, k)
+    return k
+
+
+@njit(cache=True)
+def sort_rows(PR, k):
+    """Order the first k proposal rows best first by ``COL_SCORE`` (insertion sort, stable:
+    a few dozen rows)."""
     for i in range(1, k):
         j = i
         while j > 0 and PR[j, COL_SCORE] > PR[j - 1, COL_SCORE]:
@@ -385,7 +392,6 @@ def rules_propose(S, n, PR, buf, relax):
                 PR[j, c] = PR[j - 1, c]
                 PR[j - 1, c] = t
             j -= 1
-    return k
 
 
 @njit(cache=True, inline="always")
