@@ -29,7 +29,7 @@ def test_teacher_order_is_the_rules(gear):
     rules = qf.mesh(gear, policy="rules")
     rec = RankRecording(teacher=True)
     m = qf.mesh(gear, policy="net", weights=rec)
-    assert _same(rules, m)
+    assert _same(rules, m) and m.validate() == []
     S, C = rec.steps()
     assert len(S) > 0.8 * len(rules.quads)
     first, count, label = S[:, 0].astype(int), S[:, 1].astype(int), S[:, 2].astype(int)
@@ -63,7 +63,8 @@ def test_numba_logits_match_numpy(gear):
     their label (the rules' choice) ranked where the numpy logits put it."""
     shipped = load_ranker()
     rec = RankRecording(shipped)
-    qf.mesh(f"{EXAMPLES}/l_shape.geojson", policy="net", weights=rec)
+    m = qf.mesh(f"{EXAMPLES}/l_shape.geojson", policy="net", weights=rec)
+    assert m.validate() == []
     S, C = rec.steps()
     assert len(S) > 20
     z = shipped.logits(S[:, 3:][np.repeat(np.arange(len(S)), S[:, 1].astype(int))],
@@ -96,7 +97,7 @@ def test_fit_learns_the_rules_choice(gear):
     from quadfront.learn.train_net import Args, fit
 
     rec = RankRecording(teacher=True)
-    qf.mesh(gear, policy="net", weights=rec)
+    assert qf.mesh(gear, policy="net", weights=rec).validate() == []
     S, C = rec.steps()
     layers, metrics = fit(S.astype(np.float32), C.astype(np.float32),
                           Args(epochs=40, width=16, batch=64), seed=0)
@@ -111,6 +112,7 @@ def test_search_keeps_the_best_episode():
     network's own mesh, so the result is never worse than it by R_fin."""
     src = f"{EXAMPLES}/airfoil_box.geojson"
     own = qf.mesh(src, policy="net")
+    assert own.validate() == []
     m = qf.mesh(src, policy="net", search=3)
     s = m.info["search"]
     assert len(s["episodes"]) == 3
@@ -120,7 +122,7 @@ def test_search_keeps_the_best_episode():
     # the episodes differ (the coin acts on close calls), and the same call repeats itself
     assert len({round(e["r_fin"], 9) for e in s["episodes"]}) > 1
     again = qf.mesh(src, policy="net", search=3)
-    assert np.array_equal(again.quads, m.quads)
+    assert np.array_equal(again.quads, m.quads) and again.validate() == []
 
 
 def test_search_needs_the_ranking_policy():
@@ -135,6 +137,7 @@ def test_replay_of_a_finished_mesh():
 
     src = f"{EXAMPLES}/square_hole.geojson"
     m = qf.mesh(src)
+    assert m.validate() == []
     loops = boundary_loops(m.points, m.quads)
     assert len(loops) == 2
     S, C, st = replay_rows(m.points, m.quads, m.info["size"])
@@ -156,6 +159,8 @@ def test_cli_search(tmp_path, capsys):
     assert main(["mesh", src, "--policy", "net", "--search", "2", "-o", str(out), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["policy"] == "net" and len(rep["search"]["episodes"]) == 2 and out.is_file()
+    assert main(["quality", str(out), "--domain", src]) == 0   # VALID against the domain
+    capsys.readouterr()
     assert main(["mesh", src, "--policy", "net", "--search", "2", "--workers", "2"]) == 2
     assert "not with --workers" in capsys.readouterr().err
     assert main(["mesh", src, "--search", "2"]) == 2
