@@ -424,18 +424,17 @@ def _sharpest(points: np.ndarray, loops: list[np.ndarray]) -> float:
 # 1, and the lengths are multiplied as |e0| |e1| (quality takes hypot per edge, smoothing
 # sqrt(|e0|^2 |e1|^2)): their last bits differ, and these values pick between candidate
 # splits, so each keeps the arithmetic its decisions were made with. ``min_sj`` (numba, for
-# the many small calls) and ``corner_sines`` (numpy, for batches of candidates) compute the
+# the many small calls) and ``corner_sines`` (batches of candidates, any shape) compute the
 # same numbers.
 
 
 def corner_cross(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per corner of the rings ``xy`` (..., k, 2): cross(e0, e1) of its incoming edge e0 and
     outgoing edge e1, and |e0| |e1|; each of shape (..., k)."""
-    e1 = np.roll(xy, -1, axis=-2) - xy
-    e0 = xy - np.roll(xy, 1, axis=-2)
-    cr = e0[..., 0] * e1[..., 1] - e0[..., 1] * e1[..., 0]
-    ln = np.linalg.norm(e0, axis=-1) * np.linalg.norm(e1, axis=-1)
-    return cr, ln
+    xy = np.asarray(xy, np.float64)
+    rings = np.ascontiguousarray(xy).reshape(-1, xy.shape[-2], 2)
+    cr, ln = _corner_cross_kernel(rings)
+    return cr.reshape(xy.shape[:-1]), ln.reshape(xy.shape[:-1])
 
 
 def corner_sines(xy: np.ndarray) -> np.ndarray:
@@ -443,6 +442,25 @@ def corner_sines(xy: np.ndarray) -> np.ndarray:
     0 at a corner with a zero-length edge."""
     cr, ln = corner_cross(xy)
     return cr / np.maximum(ln, 1e-300)
+
+
+@njit(cache=True)
+def _corner_cross_kernel(rings):
+    """``corner_cross`` on rings (m, k, 2): the arithmetic of ``_min_sj_kernel`` (one
+    compiled loop, not a dozen numpy calls on the many small batches of the closures)."""
+    m, k = rings.shape[0], rings.shape[1]
+    cr = np.empty((m, k))
+    ln = np.empty((m, k))
+    for i in range(m):
+        for j in range(k):
+            a, c = (j + k - 1) % k, (j + 1) % k
+            e0x = rings[i, j, 0] - rings[i, a, 0]
+            e0y = rings[i, j, 1] - rings[i, a, 1]
+            e1x = rings[i, c, 0] - rings[i, j, 0]
+            e1y = rings[i, c, 1] - rings[i, j, 1]
+            cr[i, j] = e0x * e1y - e0y * e1x
+            ln[i, j] = math.sqrt(e0x * e0x + e0y * e0y) * math.sqrt(e1x * e1x + e1y * e1y)
+    return cr, ln
 
 
 def min_sj(points: np.ndarray, quads: np.ndarray) -> float:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ..engine.closure import advance_patch, close_remaining, hexagon_split, loop_sizes, union_hexagon
 from ..engine.splits import corner_sines, min_sj
@@ -126,6 +127,7 @@ class _Repatcher:
         self.budget = len(quads)
         self.relaxed_left = RS_PATCHES + len(quads) // 1000
         self.lazy: dict = {}
+        self.acc = np.zeros(n)     # hole_bounds' per-vertex scratch (left zero)
 
     def worst(self, max_patches):
         """The quads to visit, worst first."""
@@ -158,7 +160,7 @@ class _Repatcher:
         if self.rs_key:
             return None
         swap = _swap(self.points, self.quads, self.region, self.alive, self.touched, self.vq,
-                     self.starts, qi)
+                     self.starts, qi, (self.acc, float(self.sj[qi]) + 0.05))
         if swap is not None:
             gone = np.array([qi, swap[0]])
             if self.acceptable(swap[2], float(self.sj[qi]), self.quads[gone], swap[1]):
@@ -207,6 +209,9 @@ class _Repatcher:
             if _ring:
                 self.budget -= len(patch)
             verts = {int(v) for v in quads[patch].ravel()}
+            old = float(self.score[patch].min())
+            if self.hopeless(patch, old):
+                continue
             cand = _repatch(points, quads, patch, self.fixed, self.n, self.policy,
                             self.rs_key or relax_sj)
             if cand is None:
@@ -216,10 +221,20 @@ class _Repatcher:
                     continue
                 w = float(per_quad_rs(np.vstack([points, cand[0]]), cand[1]).min())
                 cand = (cand[0], cand[1], w)
-            old = float(self.score[patch].min())
             if (best is None or cand[2] > best[2]) and cand[2] > old + 0.05:
                 best = (cand[0], cand[1], cand[2], patch)
         return best
+
+    def hopeless(self, patch, old):
+        """True when no re-mesh of the patch's hole can win (``hole_bounds``): its sharpest
+        hole corner caps the new worst below ``old`` + 0.05 (or, ``rs_key``, below the scaled
+        Jacobian a candidate must keep). Such a candidate is not re-advanced: on a polygon
+        with sub-degree corners most patches touch one (random_n100: 2,821 of 3,172)."""
+        sj_cap, rs_cap = hole_bounds(self.points, self.quads, patch, self.acc)
+        if self.rs_key:
+            return rs_cap + 1e-9 <= old + 0.05 or \
+                sj_cap + 1e-9 < min(float(self.sj[patch].min()), 0.3)
+        return sj_cap + 1e-9 <= old + 0.05
 
     def replace(self, qi, best):
         """Replace the quads ``best`` removes by its quads (new vertices renumbered)."""
@@ -303,6 +318,50 @@ def _repatch(points, quads, patch, fixed, n, policy, relaxed=False):
     return best
 
 
+def hole_bounds(points: np.ndarray, quads: np.ndarray, patch: np.ndarray,
+                acc: np.ndarray) -> tuple[float, float]:
+    """Upper bounds of the worst scaled Jacobian and of the worst squareness R^s of any
+    valid re-mesh of the hole the quads ``patch`` leave (its boundary vertices kept).
+
+    At a hole vertex whose patch corners sum to an angle t, the new quads split t, so one
+    of them has a corner of at most t there: its scaled Jacobian is at most sin t, its R^s at
+    most cbrt(t / 90 degrees) (R^s = cbrt(min angle / 90 (2 - max angle / 90) min l / max l),
+    each factor at most 1 but the first), when t is at most 90 degrees. ``acc`` (one float
+    per vertex, zero) is scratch and left zero."""
+    t = _smallest_corner_sum(points, quads, np.asarray(patch, np.int64), acc)
+    if t >= 0.5 * math.pi:
+        return 1.0, 1.0
+    return math.sin(t), (t / (0.5 * math.pi)) ** (1.0 / 3.0)
+
+
+@njit(cache=True)
+def _smallest_corner_sum(points, quads, patch, acc):
+    """The smallest sum, over the vertices of the quads ``patch``, of their corner angles
+    at the vertex (an interior vertex of the patch: 2 pi; ``acc`` scratch, left zero); +inf
+    when a corner is not strictly convex (the sums are then no hole's angles)."""
+    convex = True
+    for qi in patch:
+        for k in range(4):
+            v = quads[qi, k]
+            a = quads[qi, (k + 3) % 4]
+            b = quads[qi, (k + 1) % 4]
+            ax = points[a, 0] - points[v, 0]
+            ay = points[a, 1] - points[v, 1]
+            bx = points[b, 0] - points[v, 0]
+            by = points[b, 1] - points[v, 1]
+            cr = bx * ay - by * ax
+            convex = convex and cr > 0.0
+            acc[v] += math.atan2(cr, ax * bx + ay * by)
+    best = np.inf
+    for qi in patch:
+        for k in range(4):
+            best = min(best, acc[quads[qi, k]])
+    for qi in patch:
+        for k in range(4):
+            acc[quads[qi, k]] = 0.0
+    return best if convex else np.inf
+
+
 def _relaxed(points, quads, n):
     """The new vertices (ids >= n) of a re-meshed hole, smoothed and max-min optimised
     inside it (the hole's own vertices stay): a candidate is judged as it will end up."""
@@ -319,13 +378,15 @@ def _relaxed(points, quads, n):
     return out
 
 
-def _swap(points, quads, region, alive, touched, vq, starts, qi):
+def _swap(points, quads, region, alive, touched, vq, starts, qi, floor=None):
     """Best re-split of quad qi and one edge neighbour as a hexagon (the quad 'diagonal swap').
 
     The four-quad ladder is tried only when qi has a flat corner (over ``LADDER_FLAT``) at a
     vertex of no other quad: a boundary vertex the quad closes off although the boundary is
-    nearly straight there, which no two- or three-quad split can give a second quad. Returns (neighbour, quads, worst scaled
-    Jacobian of the pair's replacement, new points) or None.
+    nearly straight there, which no two- or three-quad split can give a second quad.
+    ``floor`` (``hole_bounds``' scratch, a worst scaled Jacobian): a neighbour whose hexagon
+    cannot be split above it is not tried (it could not be accepted). Returns (neighbour,
+    quads, worst scaled Jacobian of the pair's replacement, new points) or None.
     """
     q = [int(v) for v in quads[qi]]
     k = _max_angle(points, quads[qi])
@@ -340,7 +401,8 @@ def _swap(points, quads, region, alive, touched, vq, starts, qi):
             if nb == qi or not alive[nb] or touched[nb] or region[nb] != region[qi]:
                 continue
             hexa = union_hexagon(q, k, [int(v) for v in quads[nb]])
-            if hexa is None:
+            if hexa is None or floor is not None and \
+                    hole_bounds(points, quads, np.array([qi, nb]), floor[0])[0] + 1e-9 <= floor[1]:
                 continue
             hx = hexagon_split(points, hexa, ladder=ladder)
             if hx is not None and (best is None or hx[2] > best[2]):
