@@ -18,7 +18,6 @@ import math
 import numpy as np
 from numba import njit
 
-from ..geometry import polygon_area
 from ..topology import chain_loops, hole_boundary, quads_within
 
 __all__ = ["corner_sines", "local_split", "min_sj", "parity_split", "pillow", "region_split",
@@ -37,14 +36,21 @@ def _cdt(points: np.ndarray, loops: list[np.ndarray], distinct: bool = False):
     key = {tuple(points[v]): int(v) for lp in loops for v in lp}
     if distinct and len(key) != sum(len(lp) for lp in loops):
         return None
+    parts = shapely.get_parts(shapely.constrained_delaunay_triangles(poly))
+    if not len(parts):
+        return []
+    if np.any(shapely.get_num_coordinates(parts) != 4):
+        return None   # not closed triangles (never seen)
     tris = []
-    for t in shapely.get_parts(shapely.constrained_delaunay_triangles(poly)):
-        xy = np.asarray(t.exterior.coords)[:3]
+    for xy in shapely.get_coordinates(parts).reshape(-1, 4, 2)[:, :3].tolist():
         try:
             ids = [key[tuple(p)] for p in xy]
         except KeyError:
             return None
-        tris.append(ids[::-1] if polygon_area(xy) < 0 else ids)
+        (x0, y0), (x1, y1), (x2, y2) = xy
+        # the sign of polygon_area(xy): its shoelace terms, summed in numpy's order
+        area2 = ((x0 * y1 - x1 * y0) + (x1 * y2 - x2 * y1)) + (x2 * y0 - x0 * y2)
+        tris.append(ids[::-1] if area2 < 0 else ids)
     return tris
 
 
@@ -151,11 +157,7 @@ def pillow(points: np.ndarray, loop: np.ndarray, tries: int = 4000, seed: int = 
         local += [[6, 7, 8, 12], [8, 9, 10, 12], [10, 11, 6, 12]]
         extra = 1
     quads = np.array(ring + inner_q, np.int64)
-    rng = np.random.default_rng(seed)
-    w = rng.dirichlet(np.ones(n), size=(tries, n))
-    own = rng.uniform(0.2, 0.9, size=(tries, n, 1))
-    w = (1 - own) * w + own * np.eye(n)[None]
-    inner = w @ p
+    inner = _pillow_weights(n, tries, seed) @ p
     if extra:
         centre = inner.mean(axis=1, keepdims=True)
         inner = np.concatenate([inner, centre], axis=1)
@@ -166,6 +168,24 @@ def pillow(points: np.ndarray, loop: np.ndarray, tries: int = 4000, seed: int = 
     if worst[best] <= 1e-4:
         return None
     return inner[best].copy(), quads
+
+
+_PILLOW_WEIGHTS: dict = {}
+
+
+def _pillow_weights(n: int, tries: int, seed: int) -> np.ndarray:
+    """``pillow``'s random convex weights (tries, n, n) of a loop of n vertices: each inner
+    vertex a Dirichlet mix of the loop's, its own vertex weighted by 0.2-0.9. They depend on
+    (n, tries, seed) only, so they are drawn once (read-only)."""
+    k = (n, tries, seed)
+    if k not in _PILLOW_WEIGHTS:
+        rng = np.random.default_rng(seed)
+        w = rng.dirichlet(np.ones(n), size=(tries, n))
+        own = rng.uniform(0.2, 0.9, size=(tries, n, 1))
+        w = (1 - own) * w + own * np.eye(n)[None]
+        w.flags.writeable = False
+        _PILLOW_WEIGHTS[k] = w
+    return _PILLOW_WEIGHTS[k]
 
 
 def region_split(points: np.ndarray, loops: list[np.ndarray]):

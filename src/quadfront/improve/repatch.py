@@ -411,14 +411,23 @@ def _swap(points, quads, region, alive, touched, vq, starts, qi, floor=None):
 
 
 def _max_angle(points: np.ndarray, q: np.ndarray) -> tuple[float, int]:
-    """The largest corner angle of quad q (radians) and its corner index."""
-    p = points[q]
-    a = np.roll(p, 1, axis=0) - p
-    b = np.roll(p, -1, axis=0) - p
-    cr = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-    ang = np.arctan2(cr, (a * b).sum(axis=1))
-    k = int(np.argmax(ang))
-    return float(ang[k]), k
+    """The largest corner angle of quad q (radians) and its corner index (the first one)."""
+    return _max_angle_kernel(points, np.asarray(q, np.int64))
+
+
+@njit(cache=True)
+def _max_angle_kernel(points, q):
+    best, kb = -1.0, 0
+    for k in range(4):
+        v, a, b = q[k], q[(k + 3) % 4], q[(k + 1) % 4]
+        ax = points[a, 0] - points[v, 0]
+        ay = points[a, 1] - points[v, 1]
+        bx = points[b, 0] - points[v, 0]
+        by = points[b, 1] - points[v, 1]
+        ang = math.atan2(abs(ax * by - ay * bx), ax * bx + ay * by)
+        if ang > best:
+            best, kb = ang, k
+    return best, kb
 
 
 def _ep_delta(q_old, q_new, val, on_bnd, n, apply=False) -> int:
