@@ -201,3 +201,23 @@ def wraps_once(points: np.ndarray, quads, v: int) -> bool:
         ax, ay, bx, by = px - vx, py - vy, qx - vx, qy - vy
         tot += math.atan2(ax * by - ay * bx, ax * bx + ay * by)
     return abs(tot - TWO_PI) < 1e-6
+
+
+@njit(cache=True)
+def wraps_once_all(p: np.ndarray, qs: np.ndarray, verts: np.ndarray) -> bool:
+    """``wraps_once`` for every vertex of ``verts`` over its quads among ``qs`` (rows
+    holding it, in order: the same sums)."""
+    for v in verts:
+        vx, vy = p[v, 0], p[v, 1]
+        tot = 0.0
+        for i in range(qs.shape[0]):
+            for k in range(4):
+                if qs[i, k] == v:
+                    a, b = qs[i, (k + 1) % 4], qs[i, (k + 3) % 4]
+                    ax, ay = p[a, 0] - vx, p[a, 1] - vy
+                    bx, by = p[b, 0] - vx, p[b, 1] - vy
+                    tot += math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+                    break
+        if not abs(tot - TWO_PI) < 1e-6:
+            return False
+    return True

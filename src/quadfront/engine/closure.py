@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import MeshingError
-from ..geometry import wraps_once
+from ..geometry import wraps_once_all
 from ..optimize import optimize_worst
 from ..topology import chain_loops, hole_boundary, quads_within
 from .advance import EngineResult, advance
@@ -210,11 +210,7 @@ def untangle_close(points, quads, boundary, loop):
     at_loop = np.flatnonzero(np.isin(q, loop).any(axis=1))
     ring = np.unique(q[at_loop])
     near = q[np.isin(q, ring).any(axis=1)]
-    movable = []
-    for v in ring:
-        v = int(v)
-        if not boundary[v] and _closed_star(near[(near == v).any(axis=1)], v):
-            movable.append(v)
+    movable = [int(v) for v in ring[_closed_stars(near, ring, np.asarray(boundary))]]
     sel = np.isin(q, movable).any(axis=1)
     sel[-1] = True      # the loop's quad is judged even when none of its vertices moves
     sub = q[sel]
@@ -228,7 +224,7 @@ def untangle_close(points, quads, boundary, loop):
         moved = points.copy()
         moved[ids] = p_local
     w = min_sj(moved, sub)
-    if w <= 0.0 or not all(wraps_once(moved, sub[(sub == v).any(axis=1)], v) for v in movable):
+    if w <= 0.0 or not wraps_once_all(moved, sub, np.array(movable, np.int64)):
         return None
     if len(kept) == len(win):    # no doublet dropped: every quad stays (one copy, not two)
         return moved, np.concatenate([quads, q[-1:]]), w
@@ -272,17 +268,45 @@ def _drop_doublets(loop: list[int], quads: np.ndarray, boundary: np.ndarray):
     return loop, quads, rows
 
 
-def _closed_star(quads: np.ndarray, v: int) -> bool:
-    """True when the quads at v close one fan around it (each edge at v in two of them)."""
-    out, inc = [], []
-    for q in quads:
-        k = np.flatnonzero(q == v)
-        if len(k) != 1:
-            return False
-        k = int(k[0])
-        out.append(int(q[(k + 1) % 4]))
-        inc.append(int(q[(k + 3) % 4]))
-    return len(out) >= 3 and sorted(out) == sorted(inc) and len(set(out)) == len(out)
+@njit(cache=True)
+def _closed_stars(quads: np.ndarray, verts: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+    """Per vertex v of ``verts``: not on the ``boundary`` and its quads among ``quads`` close
+    one fan around it (each holds v once, at least three, each edge at v in two of them)."""
+    ok = np.zeros(len(verts), np.bool_)
+    out = np.empty(quads.shape[0], np.int64)
+    inc = np.empty(quads.shape[0], np.int64)
+    for i in range(len(verts)):
+        v = verts[i]
+        if boundary[v]:
+            continue
+        m = 0
+        good = True
+        for r in range(quads.shape[0]):
+            c = 0
+            k = 0
+            for j in range(4):
+                if quads[r, j] == v:
+                    c += 1
+                    k = j
+            if c == 0:
+                continue
+            if c != 1:
+                good = False
+                break
+            out[m] = quads[r, (k + 1) % 4]
+            inc[m] = quads[r, (k + 3) % 4]
+            m += 1
+        if not good or m < 3:
+            continue
+        so = np.sort(out[:m])
+        si = np.sort(inc[:m])
+        same = True
+        for j in range(m):
+            if so[j] != si[j] or (j and so[j] == so[j - 1]):
+                same = False
+                break
+        ok[i] = same
+    return ok
 
 
 def merge_close(points, quads, loop):

@@ -161,13 +161,40 @@ def pillow(points: np.ndarray, loop: np.ndarray, tries: int = 4000, seed: int = 
     if extra:
         centre = inner.mean(axis=1, keepdims=True)
         inner = np.concatenate([inner, centre], axis=1)
-    allp = np.concatenate([np.broadcast_to(p, (tries, n, 2)), inner], axis=1)
-    cq = allp[:, np.array(local)]
-    worst = corner_sines(cq).min(axis=(1, 2))
+    worst = _pillow_worst(np.ascontiguousarray(p), inner, np.array(local, np.int64))
     best = int(np.argmax(worst))
     if worst[best] <= 1e-4:
         return None
     return inner[best].copy(), quads
+
+
+@njit(cache=True)
+def _pillow_worst(p, inner, local):
+    """Per try t, the worst corner sine of the quads ``local`` (ids < n: loop vertices ``p``,
+    else inner vertex id - n of ``inner[t]``): ``corner_sines`` of the gathered quads, min."""
+    n = p.shape[0]
+    out = np.empty(inner.shape[0])
+    xy = np.empty((4, 2))
+    for t in range(inner.shape[0]):
+        worst = np.inf
+        for qi in range(local.shape[0]):
+            for j in range(4):
+                v = local[qi, j]
+                src = p[v] if v < n else inner[t, v - n]
+                xy[j, 0] = src[0]
+                xy[j, 1] = src[1]
+            for j in range(4):
+                a, c = (j + 3) % 4, (j + 1) % 4
+                e0x = xy[j, 0] - xy[a, 0]
+                e0y = xy[j, 1] - xy[a, 1]
+                e1x = xy[c, 0] - xy[j, 0]
+                e1y = xy[c, 1] - xy[j, 1]
+                ln = math.sqrt(e0x * e0x + e0y * e0y) * math.sqrt(e1x * e1x + e1y * e1y)
+                w = (e0x * e1y - e0y * e1x) / max(ln, 1e-300)
+                if w < worst:
+                    worst = w
+        out[t] = worst
+    return out
 
 
 _PILLOW_WEIGHTS: dict = {}

@@ -7,7 +7,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..geometry import TWO_PI, quad_min_sj
+from ..geometry import quad_min_sj
+from ..geometry import wraps_once_all as _wrap_all
 from ..smoothing import _smooth_kernel, _worst_jacobian
 
 __all__ = ["_quality_kernel", "_relax_patch", "_wrap_all"]
@@ -55,22 +56,3 @@ def _relax_patch(p: np.ndarray, qs: np.ndarray, movable: np.ndarray, iterations:
     for j in range(nloc):
         p[ids[j], 0] = lp[j, 0]
         p[ids[j], 1] = lp[j, 1]
-
-
-@njit(cache=True)
-def _wrap_all(p: np.ndarray, qs: np.ndarray, verts: np.ndarray) -> bool:
-    """``geometry.wraps_once`` for every vertex of ``verts`` over its quads among ``qs``."""
-    for v in verts:
-        vx, vy = p[v, 0], p[v, 1]
-        tot = 0.0
-        for i in range(qs.shape[0]):
-            for k in range(4):
-                if qs[i, k] == v:
-                    a, b = qs[i, (k + 1) % 4], qs[i, (k + 3) % 4]
-                    ax, ay = p[a, 0] - vx, p[a, 1] - vy
-                    bx, by = p[b, 0] - vx, p[b, 1] - vy
-                    tot += math.atan2(ax * by - ay * bx, ax * bx + ay * by)
-                    break
-        if not abs(tot - TWO_PI) < 1e-6:
-            return False
-    return True
