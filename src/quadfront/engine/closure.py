@@ -38,8 +38,8 @@ def advance_patch(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndar
     fresh start.
 
     Normalised coordinates; ``sizes`` are the seed sizes of the loop vertices (``loop_sizes``).
-    ``size_cells`` bounds the size-field grid (None: the engine's default, as for a region's
-    leftover loops; a re-meshed quality patch passes a small one).
+    ``size_cells`` bounds the size-field grid (None: the engine's default; a region's
+    leftover loops pass ``leftover_cells``, a re-meshed quality patch a small one).
     """
     e = max(64, int(4 * sum(len(lp) for lp in loops) ** 2 / 16))
     cell = 2.0 * float(np.median(sizes[np.concatenate(loops)]))
@@ -53,6 +53,8 @@ def close_remaining(points, quads, remaining, boundary, max_size, counts, *, pol
     """Close every remaining loop; returns (points, quads, boundary). Raises MeshingError if
     impossible. ``counts`` (closure name -> count) is updated; every re-advance
     (``advance_patch``) runs the bound ``policy`` with ``size_cells``.
+
+    ``size_cells`` None: ``leftover_cells`` of the hole re-advanced.
 
     ``cheap``: only the closures of a loop by itself that leave good quads (``_close_small``
     with ``good_only``: hexagon split, own quad, hexagon merge); a loop they cannot close
@@ -79,7 +81,8 @@ def close_remaining(points, quads, remaining, boundary, max_size, counts, *, pol
             sizes = loop_sizes(points, loops)
             keep = np.ones(len(quads), bool)
             keep[sel] = False
-            res = advance_patch(points, loops, boundary, sizes, max_size, policy, size_cells)
+            cells = size_cells if size_cells is not None else leftover_cells(loops)
+            res = advance_patch(points, loops, boundary, sizes, max_size, policy, cells)
             newp = res.points[len(points):]
             p2 = np.vstack([points, newp])
             b2 = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
@@ -128,6 +131,14 @@ def close_remaining(points, quads, remaining, boundary, max_size, counts, *, pol
             raise MeshingError(f"could not close a front loop of {len(loop)} edges near "
                                f"({xy[0]:.4g}, {xy[1]:.4g})")
     return points, quads, boundary
+
+
+def leftover_cells(loops: list[np.ndarray]) -> int:
+    """Size-field grid (cells a side) of a re-advanced leftover hole: 4 per boundary edge,
+    200 to 1500. A hole of L edges is about L / 4 quads across, so that is 16 cells per quad
+    or more; the engine's default 1500 cost up to 9 ms of sweeps per re-advance of a
+    100-edge hole on the sharp paper-style polygons."""
+    return min(1500, max(200, 4 * sum(len(lp) for lp in loops)))
 
 
 def _close_small(points, quads, boundary, loop, counts, good_only=False):
