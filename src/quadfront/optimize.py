@@ -141,8 +141,8 @@ def _star_eval(
     pts: np.ndarray, qf: np.ndarray, inc: np.ndarray, lo: int, k: int, v: int, dx: float,
     dy: float, target: float, cx: np.ndarray, cy: np.ndarray, cq: np.ndarray,
     rs: bool = False, bail: float = -np.inf, e_min: float = 0.0, a_cap: float = np.inf,
-    s_min: float = -np.inf,
-) -> tuple[float, float, float, float, float]:
+    s_min: float = -np.inf, probe: int = -1,
+) -> tuple[float, float, float, float, float, int]:
     """(key, penalty, shortest edge, worst aspect ratio, worst scaled Jacobian) of the quads
     of v with v displaced by (dx, dy); coordinates relative to v. The key is the worst scaled
     Jacobian over the corners and the penalty the sum of (target - scaled Jacobian)^2 over
@@ -152,7 +152,13 @@ def _star_eval(
     The evaluation stops early, returning ``_REJECTED``, once the position cannot be taken:
     after a quad the key so far is below ``bail``, the shortest edge below ``e_min``, the
     worst aspect ratio above ``a_cap`` or the worst scaled Jacobian below ``s_min`` (each
-    only gets worse with more quads, so the full evaluation would be refused too)."""
+    only gets worse with more quads, so the full evaluation would be refused too). The quad
+    ``probe`` (0..k-1; -1: none), the one that stopped the last evaluation, is tested alone
+    first (``_probe_refuses``): the same refusal, found without the quads before it. The last
+    value is the quad that stopped the evaluation (-1: none)."""
+    if probe >= 0 and _probe_refuses(pts, qf, inc[lo + probe], v, dx, dy, cx, cy, cq, rs, bail,
+                                     e_min, a_cap, s_min):
+        return _REJECTED + (probe,)
     vx, vy = pts[v, 0], pts[v, 1]
     worst = np.inf
     pen = 0.0
@@ -193,14 +199,47 @@ def _star_eval(
             if r < target:
                 rpen += (target - r) * (target - r)
             if rworst < bail:
-                return _REJECTED
+                return _REJECTED + (i,)
         elif worst < bail:
-            return _REJECTED
+            return _REJECTED + (i,)
         if amax > a_cap or worst < s_min or math.sqrt(emin) < e_min:
-            return _REJECTED
+            return _REJECTED + (i,)
     if rs:
-        return rworst, rpen, math.sqrt(emin), amax, worst
-    return worst, pen, math.sqrt(emin), amax, worst
+        return rworst, rpen, math.sqrt(emin), amax, worst, -1
+    return worst, pen, math.sqrt(emin), amax, worst, -1
+
+
+@njit(cache=True)
+def _probe_refuses(pts, qf, f, v, dx, dy, cx, cy, cq, rs, bail, e_min, a_cap, s_min) -> bool:
+    """Whether the quad of corner slot ``f`` alone, v displaced by (dx, dy), fails one of
+    ``_star_eval``'s tests (its own key, shortest edge, aspect ratio or worst scaled Jacobian,
+    computed as there: the star's are no better)."""
+    vx, vy = pts[v, 0], pts[v, 1]
+    base = f - f % 4
+    for j in range(4):
+        o = qf[base + j]
+        if o == v:
+            cx[j], cy[j] = dx, dy
+        else:
+            cx[j], cy[j] = pts[o, 0] - vx, pts[o, 1] - vy
+    worst = np.inf
+    qlo, qhi = np.inf, 0.0
+    for j in range(4):
+        jp, jn = (j + 3) % 4, (j + 1) % 4
+        ex, ey = cx[j] - cx[jp], cy[j] - cy[jp]
+        fx, fy = cx[jn] - cx[j], cy[jn] - cy[j]
+        le, lf = ex * ex + ey * ey, fx * fx + fy * fy
+        worst = min(worst, corner_jacobian(ex, ey, fx, fy, le, lf))
+        qlo, qhi = min(qlo, lf), max(qhi, lf)
+    amax = math.sqrt(qhi / qlo) if qlo > 0.0 else np.inf
+    if rs:
+        for j in range(4):
+            cq[j, 0], cq[j, 1] = cx[j], cy[j]
+        if quad_rs(cq) < bail:
+            return True
+    elif worst < bail:
+        return True
+    return amax > a_cap or worst < s_min or math.sqrt(qlo) < e_min
 
 
 @njit(cache=True)
@@ -257,8 +296,9 @@ def _optimize_kernel(
             for i in range(k):
                 h2 += star[i, STAR_AX] ** 2 + star[i, STAR_AY] ** 2
             h = math.sqrt(h2 / k)
-            w0, p0, e0, a0, s0 = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx, cy,
-                                            cq, rs)
+            w0, p0, e0, a0, s0, _ = _star_eval(pts, qf, inc, lo, k, v, 0.0, 0.0, target, cx,
+                                               cy, cq, rs)
+            probe = -1     # the quad that refused the last position
             smin = min(s0, sj_keep) if rs else -np.inf
             emin = min(e0, _OPT_EDGE * h)
             if acap0[v] == 0.0:          # the cap is set by the star as it was first seen
@@ -270,8 +310,10 @@ def _optimize_kernel(
             for i in range(2):
                 for frac in (1.0, 0.5):
                     tx, ty = frac * cand[i, 0], frac * cand[i, 1]
-                    w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
-                                                 cq, rs, bw, emin, acap, smin)
+                    w, pn, e, a, sw, stop = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target,
+                                                       cx, cy, cq, rs, bw, emin, acap, smin,
+                                                       probe)
+                    probe = stop if stop >= 0 else probe
                     if w >= w0 and e >= emin and a <= acap and sw >= smin and \
                             _opt_better(w, pn, bw, bp):
                         bx, by, bw, bp = tx, ty, w, pn
@@ -282,8 +324,10 @@ def _optimize_kernel(
                 gx, gy, gw, gp = bx, by, bw, bp
                 for d in range(_OPT_DIRS):
                     tx, ty = bx + step * cdir[d], by + step * sdir[d]
-                    w, pn, e, a, sw = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target, cx, cy,
-                                                 cq, rs, gw, emin, acap, smin)
+                    w, pn, e, a, sw, stop = _star_eval(pts, qf, inc, lo, k, v, tx, ty, target,
+                                                       cx, cy, cq, rs, gw, emin, acap, smin,
+                                                       probe)
+                    probe = stop if stop >= 0 else probe
                     if w < w0 or e < emin or a > acap or sw < smin:
                         continue
                     if _opt_better(w, pn, gw, gp):
