@@ -100,19 +100,26 @@ def prepare(
 
 
 # The smoothing's scaled Jacobian, det / sqrt(|e1|^2 |e2|^2) and -1 at a degenerate corner:
-# ``corner_jacobian`` in the kernels, ``corner_scaled_jacobian`` its numpy form (the same
+# ``corner_jacobian`` in the kernels, ``corner_scaled_jacobian`` its array form (the same
 # arithmetic, bit for bit). Not quality.per_quad_scaled_jacobian: that one multiplies hypot
 # lengths and gives 0 at a degenerate corner, so its last bits differ, and the floors and
 # thresholds of smooth and optimize_worst are decided with this one.
 def corner_scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
     """(m, 4): cross(e1, e2) / (|e1| |e2|) at each corner of each quad (degenerate: -1)."""
-    p = points[quads]
-    e = np.roll(p, -1, axis=1) - p
-    e_in = np.roll(e, 1, axis=1)
-    det = e_in[..., 0] * e[..., 1] - e_in[..., 1] * e[..., 0]
-    prod = (e_in**2).sum(-1) * (e**2).sum(-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(prod > 0.0, det / np.sqrt(prod), -1.0)
+    return _corner_sj_kernel(np.ascontiguousarray(points, np.float64),
+                             np.ascontiguousarray(quads, np.int64).reshape(-1, 4))
+
+
+@njit(cache=True)
+def _corner_sj_kernel(points, quads):
+    out = np.empty((quads.shape[0], 4))
+    for i in range(quads.shape[0]):
+        for k in range(4):
+            a, o, b = quads[i, (k + 3) % 4], quads[i, k], quads[i, (k + 1) % 4]
+            ex, ey = points[o, 0] - points[a, 0], points[o, 1] - points[a, 1]
+            fx, fy = points[b, 0] - points[o, 0], points[b, 1] - points[o, 1]
+            out[i, k] = corner_jacobian(ex, ey, fx, fy, ex * ex + ey * ey, fx * fx + fy * fy)
+    return out
 
 
 def scaled_jacobian_min(points: np.ndarray, quads: np.ndarray) -> np.ndarray:

@@ -218,11 +218,11 @@ def untangle_close(points, quads, boundary, loop):
     if loop is None:
         return None
     q = np.vstack([sub_q, np.asarray(loop, np.int64)[None]])
-    at_loop = np.flatnonzero(np.isin(q, loop).any(axis=1))
+    at_loop = np.flatnonzero(_rows_with(q, np.asarray(loop, np.int64)))
     ring = np.unique(q[at_loop])
-    near = q[np.isin(q, ring).any(axis=1)]
+    near = q[_rows_with(q, ring)]
     movable = [int(v) for v in ring[_closed_stars(near, ring, np.asarray(boundary))]]
-    sel = np.isin(q, movable).any(axis=1)
+    sel = _rows_with(q, np.array(movable, np.int64))
     sel[-1] = True      # the loop's quad is judged even when none of its vertices moves
     sub = q[sel]
     moved = points
@@ -277,6 +277,23 @@ def _drop_doublets(loop: list[int], quads: np.ndarray, boundary: np.ndarray):
         else:
             break
     return loop, quads, rows
+
+
+@njit(cache=True)
+def _rows_with(quads: np.ndarray, verts: np.ndarray) -> np.ndarray:
+    """Per row of ``quads``, whether it holds one of ``verts`` (``np.isin(...).any(axis=1)``
+    for the handful of vertices around a loop)."""
+    out = np.zeros(quads.shape[0], np.bool_)
+    for r in range(quads.shape[0]):
+        for j in range(quads.shape[1]):
+            u = quads[r, j]
+            for v in verts:
+                if u == v:
+                    out[r] = True
+                    break
+            if out[r]:
+                break
+    return out
 
 
 @njit(cache=True)
