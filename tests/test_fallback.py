@@ -319,3 +319,49 @@ def test_wraps_once_tells_a_star_from_a_folded_one():
     folded = pts.copy()
     folded[4] = (2.5, 2.5)
     assert not wraps_once(folded, star, 4)
+
+
+def test_hole_bounds_cap_is_the_sharpest_hole_corner() -> None:
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [2.0, 0.0], [2.0, 1.0]])
+    quads = np.array([[0, 1, 2, 3], [1, 4, 5, 2]], np.int64)
+    acc = np.zeros(len(pts))
+    assert repatch.hole_bounds(pts, quads, np.array([0, 1]), acc) == (1.0, 1.0)  # right angles
+    # a quad with a 10-degree corner at vertex 0 (its other corners 45 to 153 degrees)
+    a = np.radians(10.0)
+    pts2 = np.array([[0.0, 0.0], [1.0, 0.0], [1.2, 0.1], [np.cos(a), np.sin(a)]])
+    q2 = np.array([[0, 1, 2, 3]], np.int64)
+    sj_cap, rs_cap = repatch.hole_bounds(pts2, q2, np.array([0]), np.zeros(4))
+    assert sj_cap == pytest.approx(np.sin(np.radians(10.0)), rel=1e-12)
+    assert rs_cap == pytest.approx((10.0 / 90.0) ** (1 / 3), rel=1e-12)
+    assert not acc.any()   # the scratch is left zero
+    # a corner that is not convex: no bound
+    bad = np.array([[0, 3, 2, 1]], np.int64)
+    assert repatch.hole_bounds(pts, bad, np.array([0]), np.zeros(len(pts))) == (1.0, 1.0)
+
+
+def test_no_remesh_of_a_patch_beats_its_hole_bounds() -> None:
+    """Every candidate ``improve_worst`` would re-advance around the sharp corner of a thin
+    triangle stays under the cap that lets it skip them."""
+    m = quadfront.mesh([(0, 0), (1, 0), (1, np.tan(np.radians(8.0)))], size=0.01,
+                       validate=False)
+    pts = m.points / np.abs(m.points).max()
+    quads = np.asarray(m.quads, np.int64)
+    fixed = np.zeros(len(pts), bool)
+    fixed[topology.boundary_vertex_mask(quads, len(pts))] = True
+    acc = np.zeros(len(pts))
+    tried = 0
+    for rings in (1, 2, 3):
+        patch = topology.quads_within(quads, [0], rings)
+        cand = repatch._repatch(pts, quads, patch, fixed, len(pts), RULES, relaxed=True)
+        sj_cap, _ = repatch.hole_bounds(pts, quads, patch, acc)
+        assert sj_cap < 0.2      # the 8-degree corner is on every such hole
+        if cand is not None:
+            tried += 1
+            assert cand[2] <= sj_cap + 1e-12
+    assert tried
+
+
+def test_leftover_grid_grows_with_the_hole() -> None:
+    assert closure.leftover_cells([np.arange(8)]) == 200
+    assert closure.leftover_cells([np.arange(100), np.arange(20)]) == 480
+    assert closure.leftover_cells([np.arange(1000)]) == 1500
