@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from quadfront import __version__, examples
-from quadfront.improve.pipeline import CLEANUPS, DEFAULT_CLEANUP
+from quadfront.improve.pipeline import CLEANUPS, DEFAULT_CLEANUP, LAYERS_CLEANUP
 from quadfront.meshing import DEFAULT_POLICY, POLICIES
 from quadfront.sizing import DEFAULT_ELEMENTS_PER_TURN, DEFAULT_GRADATION
 from quadfront.errors import DomainError, OptionError, QuadfrontError
@@ -153,7 +153,7 @@ def _parser() -> _Parser:
     p.add_argument("--no-smooth", action="store_true", help="skip the final smoothing")
     p.add_argument("--cleanup", choices=CLEANUPS, default=None,
                    help="the topological clean-up of extraordinary points: greedy, learned or "
-                        f"none (default: {DEFAULT_CLEANUP})")
+                        f"none (default: {DEFAULT_CLEANUP}; {LAYERS_CLEANUP} with layers)")
     p.add_argument("--no-cleanup", action="store_true", help="the same as --cleanup none")
     p.add_argument("--boundary-tolerance", metavar="T", default="0.05h",
                    help="how far the mesh boundary may run from the input boundary: a distance "
@@ -510,11 +510,11 @@ def _train(argv: list[str]) -> int:
 # --- helpers -----------------------------------------------------------------------------------
 
 
-def _cleanup(args: argparse.Namespace) -> str:
-    """The clean-up of ``--cleanup`` / ``--no-cleanup``."""
+def _cleanup(args: argparse.Namespace) -> str | bool:
+    """The clean-up of ``--cleanup`` / ``--no-cleanup`` (True: ``mesh()``'s default)."""
     if args.no_cleanup and args.cleanup not in (None, "none"):
         raise OptionError(f"--no-cleanup contradicts --cleanup {args.cleanup}")
-    return "none" if args.no_cleanup else (args.cleanup or DEFAULT_CLEANUP)
+    return "none" if args.no_cleanup else (args.cleanup or True)
 
 
 def _domain_source(arg: str) -> Any:

@@ -268,7 +268,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
         return best_of(mesh, domain, size, search, policy, weights, kw)
 
     _check_options(policy, max_elements)
-    cleanup = pipeline.cleanup_kind(cleanup)
+    cleanup = pipeline.cleanup_kind(cleanup, layers=bool(boundary_layers))
     bound = policy_weights(policy, weights)
     check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     dom = _domain.load(domain)

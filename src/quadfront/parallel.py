@@ -80,7 +80,7 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
 
     del callback  # the fronts advance in other processes
     _check_options(policy, max_elements)
-    cleanup = pipeline.cleanup_kind(cleanup)
+    cleanup = pipeline.cleanup_kind(cleanup, layers=bool(boundary_layers))
     policy_weights(policy, weights)  # refuse a bad policy or weights file before the cluster
     check_layer_options(boundary_layers, bl_thickness, bl_growth, bl_on)
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:

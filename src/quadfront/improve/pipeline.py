@@ -29,13 +29,17 @@ from ..smoothing import smooth
 from .cleanup import reduce_eps
 from .repatch import improve_worst
 
-__all__ = ["CLEANUPS", "DEFAULT_CLEANUP", "PipelineMesh", "cleanup_kind", "compact", "run"]
+__all__ = ["CLEANUPS", "DEFAULT_CLEANUP", "LAYERS_CLEANUP", "PipelineMesh", "cleanup_kind", "compact", "run"]
 
 CLEANUPS = ("greedy", "learned", "none")
 """The clean-ups ``mesh(cleanup=...)`` and ``--cleanup`` take."""
 
-DEFAULT_CLEANUP = "greedy"
+DEFAULT_CLEANUP = "learned"
 """The clean-up of ``cleanup=True`` and of the command line's default."""
+
+LAYERS_CLEANUP = "greedy"
+"""The default clean-up of a mesh with boundary layers: the learned pass moves EPs onto the
+boundary, where the layer templates can cut a sliver (docs/learning.md)."""
 
 REPATCH_PASSES = 3
 """Rounds of (re-mesh the worst quads' patches, smooth again) after the first smoothing."""
@@ -95,11 +99,11 @@ class PipelineMesh:
                                                             len(self.seeds), self.parent_edge)
 
 
-def cleanup_kind(cleanup: bool | str) -> str:
-    """The clean-up named by ``cleanup``: one of ``CLEANUPS``, True (``DEFAULT_CLEANUP``) or
-    False ("none")."""
+def cleanup_kind(cleanup: bool | str, layers: bool = False) -> str:
+    """The clean-up named by ``cleanup``: one of ``CLEANUPS``, True (``DEFAULT_CLEANUP``, or
+    ``LAYERS_CLEANUP`` when the mesh gets boundary ``layers``) or False ("none")."""
     if cleanup is True:
-        return DEFAULT_CLEANUP
+        return LAYERS_CLEANUP if layers else DEFAULT_CLEANUP
     if cleanup is False or cleanup is None:
         return "none"
     if isinstance(cleanup, str) and cleanup in CLEANUPS:
