@@ -3,6 +3,7 @@
     python experiments/cleanup_search.py                 # the 24 validation domains of train cleanup
     python experiments/cleanup_search.py --heldout       # the 37 held-out domains
     python experiments/cleanup_search.py --plate         # the 100k-quad plate: times, best of 3
+    python experiments/cleanup_search.py --heldout --slack   # and chains through higher energies
 
 Front meshes are the meshes ``mesh()`` hands to its clean-up (``learn.cleanup_data``). Each
 row: greedy, the learned pass (shipped scorer, default search), the same narrow search in
@@ -34,6 +35,9 @@ def variants(wide_budget: int):
         "wide, no scorer": lambda m: lc.reduce_eps_learned(
             m.points, m.quads, m.region, m.fixed(), scorer=None, beam=None,
             budget=wide_budget, found=1000, threshold=-np.inf),
+        "wide, slack 2, depth 5": lambda m: lc.reduce_eps_learned(
+            m.points, m.quads, m.region, m.fixed(), scorer=None, beam=None, depth=5,
+            budget=wide_budget, found=1000, threshold=-np.inf, slack=2.0),
     }
 
 
@@ -63,9 +67,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--heldout", action="store_true")
     ap.add_argument("--plate", action="store_true")
+    ap.add_argument("--slack", action="store_true",
+                    help="also the wide search through chains that raise the energy by up to 2 "
+                         "(a temporary EP) on the way, depth 5 (slow: about 10 minutes held out)")
     ap.add_argument("--seed", type=int, default=1, help="seed of train cleanup's domains")
     args = ap.parse_args()
-    names = set(variants(0))
+    names = set(variants(0)) - {"wide, slack 2, depth 5"}
+    if args.slack:
+        names.add("wide, slack 2, depth 5")
     if args.plate:
         from quadfront.bench.suites import speed_domain
 

@@ -21,6 +21,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--k", type=int, default=4)
     ap.add_argument("--limit", type=int, default=0)
+    ap.add_argument("--cleanup", default=True, help="greedy, learned or none (default: mesh's)")
     args = ap.parse_args(argv)
     cases = heldout()
     if args.limit:
@@ -30,7 +31,7 @@ def main(argv=None) -> int:
         out = []
         for k in (1, args.k):
             t0 = time.perf_counter()
-            m = qf.mesh(c.domain, c.size, policy="net", search=k)
+            m = qf.mesh(c.domain, c.size, policy="net", search=k, cleanup=args.cleanup)
             dt = time.perf_counter() - t0
             q = m.quality()
             assert not m.validate(), c.name

@@ -22,6 +22,7 @@ from quadfront.learn.cleanup_data import capture
 from quadfront.meshing import mesh
 from quadfront.topology import boundary_vertex_mask
 from quadfront.policy import cleanup_net
+from quadfront.quality import report
 from quadfront.validate import check
 
 
@@ -188,3 +189,25 @@ def test_expert_iteration_rows_train_a_scorer(front, tmp_path) -> None:
     pos, neg = logits[y == 1], logits[y == 0]
     auc = (pos[:, None] > neg[None, :]).mean()
     assert auc > 0.6
+
+
+def test_slack_chains_pass_through_higher_energies_and_stay_valid(front) -> None:
+    """``slack`` lets a chain rise before it falls: its searches find chains that plain
+    EP-neutral searches do not, and the committed result is still a valid mesh with no more
+    EPs than before."""
+    _case, f = front
+    pm = f.pipeline_mesh()
+    cut, m = lc.prepare(pm.points, pm.quads, pm.region, pm.fixed())
+    plain = lc.Search(m, beam=None, budget=200, found=1000, threshold=-np.inf)
+    loose = lc.Search(m, beam=None, budget=200, found=1000, threshold=-np.inf, slack=2.0)
+    extra = 0
+    for v in np.flatnonzero(cut.eps)[:30]:
+        a = {repr(c) for _e, _n, c in plain.search(int(v))}
+        extra += sum(repr(c) not in a for _e, _n, c in loose.search(int(v)))
+    assert extra > 0
+    points, quads, _region, _counts = lc.reduce_eps_learned(
+        pm.points, pm.quads, pm.region, pm.fixed(), beam=None, budget=200, found=1000,
+        threshold=-np.inf, slack=2.0, depth=5)
+    assert check(*compact(points, quads)) == []
+    before = report(*compact(pm.points, pm.quads))["ep"]
+    assert report(*compact(points, quads))["ep"] < before

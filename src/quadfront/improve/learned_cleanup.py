@@ -75,14 +75,16 @@ class Search(Editor):
     ``scorer``: a ``policy.cleanup_net.CleanupScorer``; without it candidates are followed in
     order of their valence gain (the teacher's order). ``record``: a list that receives, per
     search node, (features of the EP-neutral candidates followed below it, 1 where one started
-    a chain that lowered the energy, else 0): the training rows.
+    a chain that lowered the energy, else 0): the training rows. ``slack``: chains may also
+    pass through edits that raise the energy by at most this much (0: EP-neutral only).
     """
 
     def __init__(self, m: EditMesh, *, floor: float = 0.5, mean_drop: float = 0.02,
                  smooth_iters: int = 6, depth: int = DEPTH, beam=BEAM, budget: int = BUDGET,
                  found: int = FOUND, scorer=None, record: list | None = None,
-                 threshold: float = THRESHOLD):
+                 threshold: float = THRESHOLD, slack: float = 0.0):
         super().__init__(m, floor, mean_drop, smooth_iters, splits=True)
+        self.slack = slack
         self.depth = depth
         self.beam = tuple(beam) if beam is not None else None
         self.budget = budget
@@ -180,7 +182,7 @@ class Search(Editor):
             self._old_quads = [m.q[i] for i in e[1]]
             token, d, added = self.apply(e)
             a = acc + d
-            scored = a == 0 and level + 1 < self.depth
+            scored = 0 <= a <= self.slack and level + 1 < self.depth
             if scored and (self.scorer is not None or self.record is not None):
                 f = self.features(e, d, a, added, level)
             else:
@@ -195,13 +197,17 @@ class Search(Editor):
             if k[2] < 0:
                 found.append((k[2], level + 1, path + [k[0]]))
                 k[6] = True
-        order = [k for k in kids if k[2] == 0 and level + 1 < self.depth]
+        # EP-neutral candidates are followed (with ``slack``, also those that raise the
+        # energy by at most that much, the smallest rise first)
+        order = [k for k in kids if 0 <= k[2] <= self.slack and level + 1 < self.depth]
+        if self.slack:
+            order.sort(key=lambda k: k[2])
         if self.scorer is not None and order:
             s = self.scorer.logits(np.array([k[3] for k in order], np.float64))
             idx = np.argsort(-s, kind="stable")
             order = [order[i] for i in idx if s[i] >= self.threshold]
         else:
-            order.sort(key=lambda k: k[0][0])
+            order.sort(key=lambda k: (k[2], k[0][0]))
         if self.beam is not None:
             order = order[:self.beam[min(level, len(self.beam) - 1)]]
         for k in order:
@@ -302,7 +308,7 @@ def reduce_eps_learned(points: np.ndarray, quads: np.ndarray, region: np.ndarray
                        fixed: np.ndarray | None = None, *, scorer=None, record=None,
                        depth: int = DEPTH, beam=BEAM, budget: int = BUDGET,
                        found: int = FOUND, threshold: float = THRESHOLD,
-                       max_edits: int | None = None
+                       max_edits: int | None = None, slack: float = 0.0
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
     """The learned clean-up (module docstring): chains of edits around each EP, searched
     with ``scorer`` (None: the teacher's order). Same arrays in and out as
@@ -314,7 +320,7 @@ def reduce_eps_learned(points: np.ndarray, quads: np.ndarray, region: np.ndarray
         return cut.pts, cut.qs, cut.reg, counts
     worst = float(per_quad_scaled_jacobian(cut.pts, cut.qs).min())
     s = Search(m, floor=max(FLOOR, worst), depth=depth, beam=beam, budget=budget, found=found,
-               scorer=scorer, record=record, threshold=threshold)
+               scorer=scorer, record=record, threshold=threshold, slack=slack)
     limit = max_edits if max_edits is not None else 6 * int(eps.sum())
     visit_eps(m, eps, s.visit, limit)
     pts, out_q, out_r = cut.assemble(m)
