@@ -29,7 +29,7 @@ import numpy as np
 
 from ..geometry import quad_min_sj
 from ..quality import boundary_ideal, per_quad_scaled_jacobian
-from .cleanup import CleanupRegion
+from .cleanup import CleanupRegion, reduce_eps
 from .edits import EditMesh, Editor, visit_eps
 
 __all__ = ["FEATURES", "FEATURE_SCHEMA", "Search", "reduce_eps_learned", "shipped_scorer"]
@@ -64,6 +64,9 @@ FOUND = 1
 """The search stops after this many chains that lower the energy (the shortest first)."""
 REACH = 4
 """An EP with no other irregular vertex within this many rings is not searched around."""
+GREEDY_FIRST = True
+"""The greedy pass (``cleanup.reduce_eps``) runs first and the chains are searched around the
+EPs it leaves: fewer EPs than the chains alone (docs/learning.md)."""
 RETRIES = 3
 """Searches around one EP when every chain found fails the geometry check (the failing edits
 are left out of the next search)."""
@@ -308,14 +311,20 @@ def reduce_eps_learned(points: np.ndarray, quads: np.ndarray, region: np.ndarray
                        fixed: np.ndarray | None = None, *, scorer=None, record=None,
                        depth: int = DEPTH, beam=BEAM, budget: int = BUDGET,
                        found: int = FOUND, threshold: float = THRESHOLD,
-                       max_edits: int | None = None, slack: float = 0.0
+                       max_edits: int | None = None, slack: float = 0.0,
+                       greedy_first: bool = GREEDY_FIRST
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, int]]:
     """The learned clean-up (module docstring): chains of edits around each EP, searched
-    with ``scorer`` (None: the teacher's order). Same arrays in and out as
-    ``cleanup.reduce_eps``; new vertices of splits are appended to the points."""
+    with ``scorer`` (None: the teacher's order), after the greedy pass when ``greedy_first``.
+    Same arrays in and out as ``cleanup.reduce_eps``; new vertices of splits are appended to
+    the points."""
+    counts = {"ep_collapse": 0, "ep_flip": 0, "ep_split": 0}
+    if greedy_first and len(np.asarray(quads).reshape(-1, 4)):
+        points, quads, region, first = reduce_eps(points, quads, region, fixed)
+        for k, v in first.items():
+            counts[k] += v
     cut, m = prepare(points, quads, region, fixed)
     eps = cut.eps
-    counts = {"ep_collapse": 0, "ep_flip": 0, "ep_split": 0}
     if not len(cut.qs) or not eps.any():
         return cut.pts, cut.qs, cut.reg, counts
     worst = float(per_quad_scaled_jacobian(cut.pts, cut.qs).min())
@@ -324,4 +333,6 @@ def reduce_eps_learned(points: np.ndarray, quads: np.ndarray, region: np.ndarray
     limit = max_edits if max_edits is not None else 6 * int(eps.sum())
     visit_eps(m, eps, s.visit, limit)
     pts, out_q, out_r = cut.assemble(m)
-    return pts, out_q, out_r, s.counts
+    for k, v in s.counts.items():
+        counts[k] = counts.get(k, 0) + v
+    return pts, out_q, out_r, counts
