@@ -22,9 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-METRICS = (("ep_frac", "EP fraction", 100.0, "%"), ("sj_mean", "mean SJ", 1.0, ""),
-           ("sj_worst", "worst SJ", 1.0, ""), ("r_fin", "R_fin", 1.0, ""),
-           ("time_s", "time", 1.0, " s"))
+METRICS = (("ep_frac", "EP fraction", 100.0, "%"), ("cep_frac", "close pairs", 100.0, "%"),
+           ("boundary_irregular_frac", "bnd irregular", 100.0, "%"),
+           ("sj_mean", "mean SJ", 1.0, ""), ("sj_worst", "worst SJ", 1.0, ""),
+           ("r_fin", "R_fin", 1.0, ""), ("time_s", "time", 1.0, " s"))
 
 
 def load(path: str) -> dict[str, dict]:

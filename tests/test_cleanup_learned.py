@@ -180,7 +180,7 @@ def test_expert_iteration_rows_train_a_scorer(front, tmp_path) -> None:
     from quadfront.learn import train_cleanup
 
     _case, f = front
-    x, y = train_cleanup._rows_task((f, None, 3, None, 200))
+    x, y = train_cleanup._rows_task((f, None, 3, None, 200, True))
     assert x.shape == (len(y), len(lc.FEATURES)) and 0.1 < y.mean() < 0.95
     args = train_cleanup.Args(epochs=30, width=16, blocks=1, batch=64)
     layers = train_cleanup.train_scorer(x, y, args, seed=0)
@@ -211,3 +211,30 @@ def test_slack_chains_pass_through_higher_energies_and_stay_valid(front) -> None
     assert check(*compact(points, quads)) == []
     before = report(*compact(pm.points, pm.quads))["ep"]
     assert report(*compact(points, quads))["ep"] < before
+
+
+def test_the_default_is_learned_and_greedy_with_boundary_layers() -> None:
+    from quadfront.improve.pipeline import LAYERS_CLEANUP
+
+    assert DEFAULT_CLEANUP == "learned" and LAYERS_CLEANUP == "greedy"
+    (case,) = heldout(names=["annulus"])
+    plain = mesh(case.domain, case.size)
+    layered = mesh(case.domain, case.size, boundary_layers=1)
+    asked = mesh(case.domain, case.size, boundary_layers=1, cleanup="learned")
+    assert plain.info["cleanup"] == "learned" and "ep_split" in plain.info["cleanup_edits"]
+    assert layered.info["cleanup"] == "greedy" and asked.info["cleanup"] == "learned"
+    for m in (plain, layered, asked):
+        assert m.validate() == []
+
+
+def test_greedy_first_runs_the_greedy_pass_then_the_chains(front) -> None:
+    """``greedy_first``: the greedy pass's edits, then chains (splits included) around the EPs
+    it leaves; fewer EPs than the greedy pass alone, and a valid mesh."""
+    _case, f = front
+    pm = f.pipeline_mesh()
+    g = reduce_eps(pm.points, pm.quads, pm.region, pm.fixed())
+    both = lc.reduce_eps_learned(pm.points, pm.quads, pm.region, pm.fixed(),
+                                 scorer=lc.shipped_scorer(), greedy_first=True)
+    assert check(*compact(both[0], both[1])) == []
+    assert both[3]["ep_collapse"] >= g[3]["ep_collapse"] and both[3]["ep_split"] > 0
+    assert report(*compact(both[0], both[1]))["ep"] < report(*compact(g[0], g[1]))["ep"]

@@ -64,9 +64,11 @@ FOUND = 1
 """The search stops after this many chains that lower the energy (the shortest first)."""
 REACH = 4
 """An EP with no other irregular vertex within this many rings is not searched around."""
-GREEDY_FIRST = True
-"""The greedy pass (``cleanup.reduce_eps``) runs first and the chains are searched around the
-EPs it leaves: fewer EPs than the chains alone (docs/learning.md)."""
+GREEDY_FIRST = False
+"""Whether the greedy pass (``cleanup.reduce_eps``) runs first and the chains are searched only
+around the EPs it leaves. Not by default: on the validation domains of ``train cleanup`` the
+chains alone leave fewer EPs (docs/learning.md); the scorer's training rows are made that
+way (``train_cleanup.Args.greedy_first``)."""
 RETRIES = 3
 """Searches around one EP when every chain found fails the geometry check (the failing edits
 are left out of the next search)."""

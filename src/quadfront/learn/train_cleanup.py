@@ -96,6 +96,8 @@ class Args:
     """fewest quads a training domain aims at"""
     max_quads: int = 2500
     """most quads a training domain aims at"""
+    greedy_first: bool = True
+    """make the rows on the EPs the greedy pass leaves (the searches then see the hard EPs)"""
 
 
 # ---------------------------------------------------------------- front meshes
@@ -141,7 +143,7 @@ def fronts(seed: int, n: int, path: Path, workers: int, quads: tuple[float, floa
 
 def _rows_task(task):
     """(features, labels, stats) of one front mesh's clean-up searches."""
-    front, weights, depth, beam, budget = task
+    front, weights, depth, beam, budget, greedy_first = task
     scorer = None
     if weights:
         scorer = cleanup_net.load_scorer(weights, lc.FEATURE_SCHEMA, len(lc.FEATURES))
@@ -149,7 +151,7 @@ def _rows_task(task):
     m = front.pipeline_mesh()
     lc.reduce_eps_learned(m.points, m.quads, m.region, m.fixed(), scorer=scorer,
                           record=record, depth=depth, beam=beam, budget=budget,
-                          found=1000, threshold=-np.inf)
+                          found=1000, threshold=-np.inf, greedy_first=greedy_first)
     if not record:
         return np.zeros((0, len(lc.FEATURES)), np.float32), np.zeros(0, np.float32)
     x = np.concatenate([r[0] for r in record if len(r[0])] or
@@ -293,10 +295,11 @@ def run(args: Args) -> Path:
                 x, y = z["x"], z["y"]
         else:
             if k == 0:
-                tasks = [(f, None, args.teacher_depth, None, args.teacher_budget) for f in train]
+                tasks = [(f, None, args.teacher_depth, None, args.teacher_budget,
+                          args.greedy_first) for f in train]
             else:
-                tasks = [(f, str(weights), args.wide_depth, wide, args.wide_budget)
-                         for f in train]
+                tasks = [(f, str(weights), args.wide_depth, wide, args.wide_budget,
+                          args.greedy_first) for f in train]
             got = _pool_map(_rows_task, tasks, args.workers, f"round {k} searches")
             x = np.concatenate([g[0] for g in got])
             y = np.concatenate([g[1] for g in got])
