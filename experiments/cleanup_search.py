@@ -4,6 +4,7 @@
     python experiments/cleanup_search.py --heldout       # the 37 held-out domains
     python experiments/cleanup_search.py --plate         # the 100k-quad plate: times, best of 3
     python experiments/cleanup_search.py --heldout --slack   # and chains through higher energies
+    python experiments/cleanup_search.py --heldout --only greedy,learned --scorers A.npz,B.npz
 
 Front meshes are the meshes ``mesh()`` hands to its clean-up (``learn.cleanup_data``). Each
 row: greedy, the learned pass (shipped scorer, default search), the same narrow search in
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -25,8 +27,9 @@ from quadfront.learn.cleanup_data import capture
 from quadfront.quality import report
 
 
-def variants(wide_budget: int):
-    return {
+def variants(wide_budget: int, scorers: tuple[str, ...] = ()):
+    out = {f"learned, {Path(w).name}": _with(w) for w in scorers}
+    return out | {
         "greedy": lambda m: reduce_eps(m.points, m.quads, m.region, m.fixed()),
         "learned": lambda m: lc.reduce_eps_learned(m.points, m.quads, m.region, m.fixed(),
                                                    scorer=lc.shipped_scorer()),
@@ -41,8 +44,15 @@ def variants(wide_budget: int):
     }
 
 
-def run(fronts, names, wide_budget: int, repeat: int = 1) -> None:
-    for name, fn in variants(wide_budget).items():
+def _with(weights: str):
+    from quadfront.policy import cleanup_net
+
+    scorer = cleanup_net.load_scorer(weights, lc.FEATURE_SCHEMA, len(lc.FEATURES))
+    return lambda m: lc.reduce_eps_learned(m.points, m.quads, m.region, m.fixed(), scorer=scorer)
+
+
+def run(fronts, names, wide_budget: int, repeat: int = 1, scorers: tuple[str, ...] = ()) -> None:
+    for name, fn in variants(wide_budget, scorers).items():
         if name not in names:
             continue
         rows, best = [], None
@@ -71,8 +81,15 @@ def main() -> None:
                     help="also the wide search through chains that raise the energy by up to 2 "
                          "(a temporary EP) on the way, depth 5 (slow: about 10 minutes held out)")
     ap.add_argument("--seed", type=int, default=1, help="seed of train cleanup's domains")
+    ap.add_argument("--scorers", default="",
+                    help="comma-separated scorer .npz files (train cleanup --out) run as "
+                         "'learned' with each")
+    ap.add_argument("--only", default="", help="comma-separated variants to run")
     args = ap.parse_args()
-    names = set(variants(0)) - {"wide, slack 2, depth 5"}
+    scorers = tuple(w for w in args.scorers.split(",") if w)
+    names = set(variants(0, scorers)) - {"wide, slack 2, depth 5"}
+    if args.only:
+        names &= set(args.only.split(",")) | {f"learned, {Path(w).name}" for w in scorers}
     if args.slack:
         names.add("wide, slack 2, depth 5")
     if args.plate:
@@ -86,12 +103,12 @@ def main() -> None:
         from quadfront.bench.suites import heldout
 
         fronts = [capture(c.domain, c.size, c.name) for c in heldout()]
-        run(fronts, names, 1500)
+        run(fronts, names, 1500, scorers=scorers)
         return
     quads = (float(train_cleanup.Args.min_quads), float(train_cleanup.Args.max_quads))
     fronts = [f for f in (train_cleanup._front_task((args.seed + train_cleanup.VAL_SALT, i,
                                                      quads)) for i in range(24)) if f]
-    run(fronts, names, 400)
+    run(fronts, names, 400, scorers=scorers)
 
 
 if __name__ == "__main__":
