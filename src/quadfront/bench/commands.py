@@ -452,6 +452,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--only", metavar="NAMES", help="with --heldout: only these cases")
     s.add_argument("--no-gmsh", action="store_true", help="quadfront only")
     s.add_argument("--json", metavar="FILE", help="with --heldout: write every record")
+    s.add_argument("--cleanup", choices=("greedy", "learned", "none"), default=None,
+                   help="the topological clean-up (default: mesh's, learned)")
     s.set_defaults(func=_cmd_speed)
 
     u = sub.add_parser("startup", help="wall time of `quadfront mesh` on a small domain")

@@ -68,11 +68,11 @@ def plate_speed(args: argparse.Namespace) -> int:
     rows = []
     ours: tuple[float, float] | None = None
     try:
-        mesh(tiny, tiny_size, policy=args.policy, validate=False)  # numba compilation
+        mesh(tiny, tiny_size, policy=args.policy, validate=False, cleanup=_cleanup(args))  # numba
         best = None
         for _ in range(max(1, args.repeat)):
             t0, c0 = time.perf_counter(), time.process_time()
-            m = mesh(domain, size, policy=args.policy, validate=False)
+            m = mesh(domain, size, policy=args.policy, validate=False, cleanup=_cleanup(args))
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             if best is None or m.info["time_s"] < best[0].info["time_s"]:
                 best = (m, wall, cpu)
@@ -135,7 +135,7 @@ def heldout_speed(args: argparse.Namespace) -> int:
     cases = heldout(names=names)
     gmsh = gmsh_available() and not args.no_gmsh
     tiny, tiny_size = tiny_domain()
-    mesh(tiny, tiny_size, policy=args.policy, validate=False)   # kernels loaded
+    mesh(tiny, tiny_size, policy=args.policy, validate=False, cleanup=_cleanup(args))  # kernels
     if gmsh:
         gmsh_quad_mesh(tiny, tiny_size)                          # library initialised
     print(f"speed on the held-out set: {len(cases)} domains x refine {args.refine}, "
@@ -148,7 +148,8 @@ def heldout_speed(args: argparse.Namespace) -> int:
             rec: dict[str, Any] = {"case": c.name, "refine": k, "size": size}
             try:
                 t0, c0 = time.perf_counter(), time.process_time()
-                m = mesh(c.domain, size, policy=args.policy, validate=False)
+                m = mesh(c.domain, size, policy=args.policy, validate=False,
+                         cleanup=_cleanup(args))
                 rec["qf_s"] = time.perf_counter() - t0
                 rec["qf_cpu_s"] = time.process_time() - c0
                 rec["qf_quads"] = len(m.quads)
@@ -237,3 +238,8 @@ def _summary(records: list[dict[str, Any]], gmsh: bool) -> dict[str, Any]:
         lines.append(f"by CPU time of this process (steadier on a shared machine): quadfront "
                      f"{qr:.0f} quads/s, gmsh {gr:.0f} quads/s, ratio {t['ratio_cpu']:.2f}x")
     return {"lines": lines, "totals": totals}
+
+
+def _cleanup(args) -> str | bool:
+    """``--cleanup`` (True: ``mesh()``'s default)."""
+    return getattr(args, "cleanup", None) or True
