@@ -243,7 +243,8 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
     only) replaces the shipped weights: a ``.npz`` path or a ``PolicyWeights``. ``cleanup`` picks
     the topological clean-up of extraordinary points after smoothing: "greedy"
     (``quadfront.improve.cleanup``), "learned" (``quadfront.improve.learned_cleanup``) or
-    "none"; True is the default one, False "none"; ``smooth=False`` skips it too. ``callback(front, step)`` is called by the advancing loop of
+    "none"; True is the default one (learned; greedy with boundary layers), False "none";
+    ``smooth=False`` skips it too. ``callback(front, step)`` is called by the advancing loop of
     each region every ``engine.advance.CALLBACK_EVERY`` steps and at its end (``front`` the
     ``engine.protocol.Front``, read-only; e.g. progress); the mesh does not depend on it.
     ``boundary_tolerance``: how far the mesh boundary may run from the input boundary
