@@ -167,14 +167,7 @@ def _star_eval(
     rworst = np.inf
     rpen = 0.0
     for i in range(k):
-        f = inc[lo + i]
-        base = f - f % 4
-        for j in range(4):
-            o = qf[base + j]
-            if o == v:
-                cx[j], cy[j] = dx, dy
-            else:
-                cx[j], cy[j] = pts[o, 0] - vx, pts[o, 1] - vy
+        _gather(pts, qf, inc[lo + i], v, vx, vy, dx, dy, cx, cy)
         qlo, qhi = np.inf, 0.0
         for j in range(4):
             jp, jn = (j + 3) % 4, (j + 1) % 4
@@ -209,12 +202,10 @@ def _star_eval(
     return worst, pen, math.sqrt(emin), amax, worst, -1
 
 
-@njit(cache=True)
-def _probe_refuses(pts, qf, f, v, dx, dy, cx, cy, cq, rs, bail, e_min, a_cap, s_min) -> bool:
-    """Whether the quad of corner slot ``f`` alone, v displaced by (dx, dy), fails one of
-    ``_star_eval``'s tests (its own key, shortest edge, aspect ratio or worst scaled Jacobian,
-    computed as there: the star's are no better)."""
-    vx, vy = pts[v, 0], pts[v, 1]
+@njit(cache=True, inline="always")
+def _gather(pts, qf, f, v, vx, vy, dx, dy, cx, cy):
+    """The corners of the quad of corner slot ``f`` relative to v at (vx, vy), v displaced by
+    (dx, dy), into ``cx``, ``cy`` (the one copy ``_star_eval`` and ``_probe_refuses`` share)."""
     base = f - f % 4
     for j in range(4):
         o = qf[base + j]
@@ -222,6 +213,14 @@ def _probe_refuses(pts, qf, f, v, dx, dy, cx, cy, cq, rs, bail, e_min, a_cap, s_
             cx[j], cy[j] = dx, dy
         else:
             cx[j], cy[j] = pts[o, 0] - vx, pts[o, 1] - vy
+
+
+@njit(cache=True)
+def _probe_refuses(pts, qf, f, v, dx, dy, cx, cy, cq, rs, bail, e_min, a_cap, s_min) -> bool:
+    """Whether the quad of corner slot ``f`` alone, v displaced by (dx, dy), fails one of
+    ``_star_eval``'s tests (its own key, shortest edge, aspect ratio or worst scaled Jacobian,
+    computed as there: the star's are no better)."""
+    _gather(pts, qf, f, v, pts[v, 0], pts[v, 1], dx, dy, cx, cy)
     worst = np.inf
     qlo, qhi = np.inf, 0.0
     for j in range(4):

@@ -242,4 +242,4 @@ def _summary(records: list[dict[str, Any]], gmsh: bool) -> dict[str, Any]:
 
 def _cleanup(args) -> str | bool:
     """``--cleanup`` (True: ``mesh()``'s default)."""
-    return getattr(args, "cleanup", None) or True
+    return args.cleanup or True

@@ -64,17 +64,12 @@ def min_sj(points: np.ndarray, quads: np.ndarray) -> float:
 @njit(cache=True)
 def _min_sj_kernel(points, quads):
     worst = np.inf
+    xy = np.empty((4, 2))
     for i in range(quads.shape[0]):
         for k in range(4):
-            a, b, c = quads[i, (k + 3) % 4], quads[i, k], quads[i, (k + 1) % 4]
-            e0x = points[b, 0] - points[a, 0]
-            e0y = points[b, 1] - points[a, 1]
-            e1x = points[c, 0] - points[b, 0]
-            e1y = points[c, 1] - points[b, 1]
-            ln = math.sqrt(e0x * e0x + e0y * e0y) * math.sqrt(e1x * e1x + e1y * e1y)
-            w = (e0x * e1y - e0y * e1x) / max(ln, 1e-300)
-            if w < worst:
-                worst = w
+            xy[k, 0] = points[quads[i, k], 0]
+            xy[k, 1] = points[quads[i, k], 1]
+        worst = min(worst, _ring_worst(xy))
     return worst
 
 
