@@ -25,7 +25,8 @@ import numpy as np
 METRICS = (("ep_frac", "EP fraction", 100.0, "%"), ("cep_frac", "close pairs", 100.0, "%"),
            ("boundary_irregular_frac", "bnd irregular", 100.0, "%"),
            ("sj_mean", "mean SJ", 1.0, ""), ("sj_worst", "worst SJ", 1.0, ""),
-           ("r_fin", "R_fin", 1.0, ""), ("time_s", "time", 1.0, " s"))
+           ("r_fin", "R_fin", 1.0, ""), ("interior_size", "interior size", 1.0, ""),
+           ("quads", "quads", 1.0, ""), ("time_s", "time", 1.0, " s"))
 
 
 def load(path: str) -> dict[str, dict]:
@@ -69,9 +70,12 @@ def main(argv=None) -> int:
     print(f"{len(names)} domains valid in every run (of {len(base)}); "
           f"valid per variant: {[sum(bool(c.get('valid')) for c in v.values()) for v in vs]}")
     for key, label, scale, unit in METRICS:
-        b = np.array([[bb[k][key] for bb in bases] for k in names], float).mean(1) * scale
+        has = [k for k in names if all(r[k].get(key) is not None for r in bases + vs)]
+        if not has:
+            continue
+        b = np.array([[bb[k][key] for bb in bases] for k in has], float).mean(1) * scale
         d = np.array([[v[k][key] * scale - bb[k][key] * scale for bb, v in zip(bases, vs)]
-                      for k in names])
+                      for k in has])
         line = f"{label:12s} base {b.mean():.4f}{unit}"
         for s in range(len(vs)):
             lo, hi = boot(d[:, s], rng)

@@ -110,11 +110,8 @@ def _run(argv: list[str]) -> int:
 
 
 def _parser() -> _Parser:
-    top = _Parser(
-        prog="quadfront",
-        description="All-quadrilateral meshes of planar domains by the advancing front method.",
-        allow_abbrev=False,
-    )
+    top = _Parser(prog="quadfront", allow_abbrev=False, description="All-quadrilateral meshes "
+                  "of planar domains by the advancing front method.")
     top.add_argument("--version", action="version", version=f"quadfront {__version__}")
     sub = top.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -161,6 +158,8 @@ def _parser() -> _Parser:
                         "size (default: 0.05h)")
     p.add_argument("--keep-vertices", action="store_true",
                    help="make every input vertex a mesh vertex")
+    p.add_argument("--hold-size", action="store_true", help="keep the rows of converging "
+                   "fronts near the size (fewer, larger quads in discs; a few more EPs)")
     p.add_argument("--workers", metavar="N", type=int, default=1,
                    help="mesh on N local dask worker processes: one domain is cut into N "
                         "conformal parts and stitched; a batch (DOMAIN a glob or a directory) "
@@ -264,7 +263,8 @@ def _mesh_options(args: argparse.Namespace) -> dict[str, Any]:
                 max_elements=args.max_elements,
                 boundary_tolerance=args.boundary_tolerance, keep_vertices=args.keep_vertices,
                 boundary_layers=args.boundary_layers, bl_thickness=args.bl_thickness,
-                bl_growth=args.bl_growth, bl_on=args.bl_on, search=args.search)
+                bl_growth=args.bl_growth, bl_on=args.bl_on, search=args.search,
+                hold_size=args.hold_size)
 
 
 def _cmd_mesh(args: argparse.Namespace) -> int:

@@ -225,7 +225,7 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
          callback: Callable[[Any, int], None] | None = None,
          boundary_tolerance: Any = None, keep_vertices: bool = False, embed: Any = None,
          elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
-         gradation: float = DEFAULT_GRADATION, search: int = 1) -> Mesh:
+         gradation: float = DEFAULT_GRADATION, hold_size: bool = False, search: int = 1) -> Mesh:
     """Mesh a planar domain with all quads by the advancing front.
 
     ``domain``: a path (GeoJSON / WKT), a GeoJSON dict, WKT text, a shapely geometry, a Domain,
@@ -235,7 +235,9 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
     ``sizing.Grid`` or their dict forms, a ``.json`` / ``.npz`` path, or a list of these (their
     minimum); a ``size`` property on a GeoJSON polygon feature caps its region.
     ``elements_per_turn`` N: boundary edges per full turn of a curve (0: no curvature
-    refinement); ``gradation`` G > 1: neighbouring elements differ in size by at most G.
+    refinement); ``gradation`` G > 1: neighbouring elements differ in size by at most G;
+    ``hold_size`` keeps the rows of converging fronts near the size (``engine.front.HOLD_ROWS``:
+    fewer, larger elements in discs and rings, a few more extraordinary points).
     ``boundary_layers`` N > 0 adds N
     layers (first height ``bl_thickness``, default size / 10, growing by ``bl_growth``) along
     the boundaries ``bl_on`` ("holes", "outer" or "all") with the paper's split templates.
@@ -265,7 +267,8 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
                   boundary_layers=boundary_layers, bl_thickness=bl_thickness,
                   bl_growth=bl_growth, bl_on=bl_on, cleanup=cleanup, callback=callback,
                   boundary_tolerance=boundary_tolerance, keep_vertices=keep_vertices,
-                  embed=embed, elements_per_turn=elements_per_turn, gradation=gradation)
+                  embed=embed, elements_per_turn=elements_per_turn, gradation=gradation,
+                  hold_size=hold_size)
         return best_of(mesh, domain, size, search, policy, weights, kw)
 
     _check_options(policy, max_elements)
@@ -276,7 +279,8 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
     embedded = _embed.resolve(dom.constraints + tuple(
         _embed.parse(embed, len(dom.constraints))), dom.regions)
     t0 = time.perf_counter()
-    sizing = resolve(size, dom, elements_per_turn=elements_per_turn, gradation=gradation)
+    sizing = resolve(size, dom, elements_per_turn=elements_per_turn, gradation=gradation,
+                     hold_size=hold_size)
     size = sizing.size
     tolerance = Tolerance.parse(boundary_tolerance)
     center, scale = _domain.unit_frame(dom.bounds)
@@ -459,7 +463,7 @@ def _mesh_regions(seeds, center, scale, sizing: Sizing, bound, fallbacks, types,
             expected = sizing.count(poly, r)
         newp, quads = _mesh_region(pts_n, sizes_n, loops, sizing.cap(r) / scale, fallbacks,
                                    types, shared, splits, bound, callback,
-                                   sizing.spatial_slope, field, expected)
+                                   sizing.spatial_slope, field, expected, sizing.hold)
         for (a, b), k in splits.items():
             mid = n_total + k
             parent_edge[(min(a, mid), max(a, mid))] = (min(a, b), max(a, b))
@@ -509,11 +513,13 @@ def _refused(m: Mesh, policy: str, reasons: list[str]) -> None:
 
 def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
                  edge_splits=None, policy=None, callback=None, grading=0.3, field=None,
-                 expected=None):
+                 expected=None, hold=False):
     """Run the engine on one region with the bound ``policy`` (None: the rules); returns
     (new points (normalised), quads on local ids). ``field``: the region's size field in
-    normalised coordinates (``Sizing.background``), ``expected`` its estimated quads."""
+    normalised coordinates (``Sizing.background``), ``expected`` its estimated quads; ``hold``:
+    ``Sizing.hold``."""
     from .engine.advance import advance
+    from .engine.front import HOLD_ROWS, ROWS
 
     ids = np.unique(np.concatenate(loops))
     local = {int(g): i for i, g in enumerate(ids)}
@@ -530,7 +536,7 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
     boundary = np.ones(len(P), np.int64)
     res = advance(P, lp_local, boundary, expected_quads=expected, cell=cell, seed_size=sz,
                   max_size=size_n, policy=policy or policy_weights("rules"), callback=callback,
-                  grading=grading, background=field)
+                  grading=grading, background=field, rows=HOLD_ROWS if hold else ROWS)
     for k, v in res.fallbacks.items():
         fallbacks[k] = fallbacks.get(k, 0) + v
     for k, v in res.type_counts.items():

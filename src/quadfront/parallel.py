@@ -63,7 +63,8 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
          elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
          gradation: float = DEFAULT_GRADATION, weights: Any = None, boundary_layers: int = 0,
          bl_thickness: float | None = None, bl_growth: float = 1.2, bl_on: str = "holes",
-         on_part: Callable[[dict], None] | None = None, callback: Any = None) -> Mesh:
+         on_part: Callable[[dict], None] | None = None, callback: Any = None,
+         hold_size: bool = False) -> Mesh:
     """``quadfront.mesh``'s mesh of ``domain``, made as ``parts`` parts (default: ``workers``,
     at most one per ``MIN_PART_QUADS`` estimated quads) on ``workers`` local worker processes,
     or on the dask cluster at ``scheduler`` ("tcp://HOST:PORT"), and stitched (see the module docstring). The options are those of
@@ -97,7 +98,8 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
         raise OptionError("parallel meshing does not take embedded constraints: mesh this "
                           "domain in one process (--workers 1)")
     t0 = time.perf_counter()
-    sizing = resolve(size, dom, elements_per_turn=elements_per_turn, gradation=gradation)
+    sizing = resolve(size, dom, elements_per_turn=elements_per_turn, gradation=gradation,
+                     hold_size=hold_size)
     tolerance = Tolerance.parse(boundary_tolerance)
     center, scale = _domain.unit_frame(dom.bounds)
     if parts is None:  # small domains are not worth cutting (each cut costs a seam)
@@ -171,7 +173,8 @@ def mesh(domain: Any, size: Any = None, *, workers: int = 2, scheduler: str | No
                      max_elements=max_elements, boundary_tolerance=tolerance,
                      keep_vertices=keep_vertices, elements_per_turn=elements_per_turn,
                      gradation=gradation, boundary_layers=boundary_layers,
-                     bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on)
+                     bl_thickness=bl_thickness, bl_growth=bl_growth, bl_on=bl_on,
+                     hold_size=hold_size)
             _refused(m, policy, reasons)
         elif reasons:
             raise MeshingError("the stitched mesh is invalid (please report): "

@@ -42,6 +42,7 @@ from typing import Any
 
 from quadfront.bench.runner import (
     GMSH_TIMEOUT_S,
+    INTERIOR_DEPTH,
     SJ_GOOD,
     SMOOTH_ANGLE_DEG,
     run_cases,
@@ -69,6 +70,9 @@ def _summary_text(s: dict[str, Any], label: str = "quadfront") -> list[str]:
          f"{s['smooth_cases']} such cases (invalid ones count as below)"),
         (f"  ep_frac (valid meshes): mean {fmt(s['ep_frac_mean'], '.2%')}, "
          f"max {fmt(s['ep_frac_max'], '.2%')}"),
+        (f"  interior element size / asked (quads {INTERIOR_DEPTH:g} sizes or more from the "
+         f"boundary): median {fmt(s.get('interior_size_median'))}, within 20 % on "
+         f"{s.get('interior_size_within')} of {s.get('interior_size_cases')} cases"),
     ]
     if s.get("failed"):
         lines.append(f"  not valid: {', '.join(s['failed'])}")
@@ -163,7 +167,7 @@ def _cmd_quality(args: argparse.Namespace) -> int:
     records = run_cases(cases, policy=args.policy, gmsh=gmsh, gmsh_seeds=args.gmsh_seeds,
                         jobs=args.jobs, timeout=args.timeout, progress=progress,
                         cleanup="none" if args.no_cleanup else (args.cleanup or True),
-                        weights=args.weights)
+                        weights=args.weights, hold_size=args.hold_size)
     ticker.close()
     summary = summarize(records)
     _print_quality(records, summary, sys.stdout, seeds=args.gmsh_seeds)
@@ -424,6 +428,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="mesh without the topological clean-up of extraordinary points")
     q.add_argument("--cleanup", choices=("greedy", "learned", "none"), default=None,
                    help="the topological clean-up (default: mesh's, learned)")
+    q.add_argument("--hold-size", action="store_true", help="mesh with --hold-size")
     q.add_argument("--jobs", type=int, default=2,
                    help="worker processes (0: run in this process, no timeout)")
     q.add_argument("--json", metavar="FILE", help="also write every record and the summary")

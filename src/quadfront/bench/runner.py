@@ -44,6 +44,26 @@ def _mesh_numbers(points: Any, quads: Any, time_s: float | None) -> dict[str, An
     return {k: rep.get(k) for k in keys}
 
 
+INTERIOR_DEPTH = 3.0
+"""``interior_size`` averages over the quads at least this many sizes from the boundary."""
+
+
+def interior_size(domain: Any, points: Any, quads: Any, size: float) -> float | None:
+    """Mean sqrt(quad area) / ``size`` over the quads whose centroid is at least
+    ``INTERIOR_DEPTH`` sizes from the domain's boundary (None if there are none): what the
+    mesher makes of the asked size away from what the boundary forces."""
+    import numpy as np
+    import shapely
+
+    q = np.asarray(points)[np.asarray(quads)]
+    x, y = q[..., 0], q[..., 1]
+    s = np.sqrt(0.5 * np.abs((x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y).sum(1)))
+    outline = shapely.union_all([r.to_shapely() for r in domain.regions]).boundary
+    c = q.mean(axis=1)
+    deep = shapely.distance(outline, shapely.points(c[:, 0], c[:, 1])) >= INTERIOR_DEPTH * size
+    return float(s[deep].mean() / size) if deep.any() else None
+
+
 def error_text(exc: BaseException) -> str:
     """One line naming ``exc``: its type and the first line of its message (at most 300 characters)."""
     text = str(exc).strip().splitlines()
@@ -60,6 +80,7 @@ class Task:
     gmsh_seeds: bool = False
     cleanup: bool | str = True
     weights: str | None = None
+    hold_size: bool = False
 
 
 def case_record(case: Case) -> dict[str, Any]:
@@ -69,10 +90,11 @@ def case_record(case: Case) -> dict[str, Any]:
 
 
 def run_quadfront(case: Case, policy: str = "rules", cleanup: bool | str = True,
-                  weights: str | None = None) -> dict[str, Any]:
+                  weights: str | None = None, hold_size: bool = False) -> dict[str, Any]:
     """Mesh (unvalidated) then validate one case; a JSON-able record of the numbers.
 
-    ``weights``: a weights ``.npz`` for a learned policy instead of the shipped one.
+    ``weights``: a weights ``.npz`` for a learned policy instead of the shipped one;
+    ``hold_size``: ``mesh(hold_size=)``.
 
     Exceptions become ``error`` strings: the engine is allowed to fail, the benchmark is not.
     """
@@ -82,9 +104,10 @@ def run_quadfront(case: Case, policy: str = "rules", cleanup: bool | str = True,
         from quadfront.meshing import mesh
 
         m = mesh(case.domain, case.size, policy=policy, validate=False, cleanup=cleanup,
-                 weights=weights)
+                 weights=weights, hold_size=hold_size)
         rec["wall_s"] = time.perf_counter() - t0
         rec.update(_mesh_numbers(m.points, m.quads, m.info.get("time_s")))
+        rec["interior_size"] = interior_size(case.domain, m.points, m.quads, case.size)
         rec["time_s"] = float(m.info.get("time_s", rec["wall_s"]))
         rec["fallbacks"] = {str(k): int(v) for k, v in m.info.get("fallbacks", {}).items()}
         rec["steps"] = int(sum(m.info.get("type_counts", {}).values()))
@@ -118,6 +141,7 @@ def run_gmsh(case: Case, timeout: float = GMSH_TIMEOUT_S, seeds: bool = False
                                              timeout=timeout)
         rec["wall_s"] = time.perf_counter() - t0
         rec.update(_mesh_numbers(points, quads, info["time_s"]))
+        rec["interior_size"] = interior_size(case.domain, points, quads, case.size)
         rec["time_s"] = float(info["time_s"])
         rec["triangles"] = int(info.get("triangles", 0))
         reasons = gmsh_reasons(case.domain, points, quads, fixed, rec["triangles"])
@@ -148,7 +172,7 @@ def run_task(task: Task) -> dict[str, Any]:
     """The record of one task (see `run_quadfront`, `run_gmsh`)."""
     if task.mesher == "gmsh":
         return run_gmsh(task.case, seeds=task.gmsh_seeds)
-    return run_quadfront(task.case, task.policy, task.cleanup, task.weights)
+    return run_quadfront(task.case, task.policy, task.cleanup, task.weights, task.hold_size)
 
 
 # --------------------------------------------------------------------------- worker pool
@@ -289,7 +313,7 @@ def run_tasks(tasks: Sequence[Any], *, jobs: int = 2, timeout: float | None = No
 
 def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = False,
               gmsh_seeds: bool = False, jobs: int = 2, timeout: float | None = None,
-              cleanup: bool | str = True, weights: str | None = None,
+              cleanup: bool | str = True, weights: str | None = None, hold_size: bool = False,
               progress: Callable[[str, str, dict[str, Any]], None] | None = None
               ) -> list[dict[str, Any]]:
     """One record per case, in case order: the case, quadfront's numbers, ``gmsh`` (if asked).
@@ -298,7 +322,8 @@ def run_cases(cases: Sequence[Case], *, policy: str = "rules", gmsh: bool = Fals
     """
     tasks = []
     for case in cases:
-        tasks.append(Task(case, "quadfront", policy, cleanup=cleanup, weights=weights))
+        tasks.append(Task(case, "quadfront", policy, cleanup=cleanup, weights=weights,
+                          hold_size=hold_size))
         if gmsh:
             tasks.append(Task(case, "gmsh", policy, gmsh_seeds))
 
@@ -341,6 +366,7 @@ def _side_summary(recs: Sequence[dict[str, Any]], angles: Sequence[float]) -> di
     smooth_valid = [r for r, _ in smooth if r.get("valid")]
     sj_smooth = [r["sj_worst"] for r in smooth_valid]
     ep = [r["ep_frac"] for r in valid]
+    inner = sorted(r["interior_size"] for r in valid if r.get("interior_size") is not None)
     return {
         "valid": len(valid),
         "total": len(recs),
@@ -352,6 +378,9 @@ def _side_summary(recs: Sequence[dict[str, Any]], angles: Sequence[float]) -> di
         "ep_frac_max": max(ep) if ep else None,
         "quads": sum(int(r.get("quads") or 0) for r in recs),
         "time_s": sum(float(r.get("time_s") or 0.0) for r in recs),
+        "interior_size_median": inner[len(inner) // 2] if inner else None,
+        "interior_size_within": sum(abs(v - 1.0) <= 0.2 for v in inner),
+        "interior_size_cases": len(inner),
     }
 
 

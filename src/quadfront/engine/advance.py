@@ -199,13 +199,14 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
             *, expected_quads: int, cell: float, seed_size: np.ndarray,
             max_size: float, policy, size_cells: int = 1500,
             callback: Callable[[Front, int], None] | None = None, grading: float = 0.3,
-            background=None) -> EngineResult:
+            background=None, rows: tuple[float, float] = F.ROWS) -> EngineResult:
     """Mesh one region whose front loops (ids into ``points``) have even edge counts.
 
     ``points`` are in normalised coordinates (domain about 1 across). ``policy`` is a bound
     policy (``quadfront.policy.bind``): its kernel id, arrays ``W`` and ``scratch(W, steps)``.
     ``size_cells`` bounds the size-field grid (cells a side); ``grading`` is its slope and
-    ``background`` the field it starts from (``front.new_front``). ``callback(front, step)`` is
+    ``background`` the field it starts from, ``rows`` the bounds of a row's height
+    (``front.new_front``). ``callback(front, step)`` is
     called every ``CALLBACK_EVERY`` steps and once at the end (the loop pauses and resumes;
     the mesh is the same with or without it); it must not change the front.
     """
@@ -221,7 +222,7 @@ def advance(points: np.ndarray, loops: list[np.ndarray], boundary: np.ndarray,
     max_steps = int(2.5 * expected_quads) + 2 * nb + 1000
     S = F.new_front(lpts, boundary[used], lloops, nb + 2 * max_steps + 64,
                     max_steps + nb + 64, cell, seed_size[used], max_size, grading=grading,
-                    size_cells=size_cells, background=background)
+                    size_cells=size_cells, background=background, rows=rows)
     run = runner(policy.kernel)
     W = policy.W
     X = policy.scratch(W, max_steps)

@@ -44,12 +44,21 @@ from .protocol import (
 )
 
 KEY_SIZE_WEIGHT = 0.5
+ROWS = (0.75, 1.33)
+"""Bounds of a new row's height over the target size (``new_front(rows=)``): a row copies the
+length of the front edges it starts from, within these. Where fronts converge the edges
+shorten ring after ring, and with these bounds the rows come out at about 0.75 of the size
+(a disc's interior)."""
+HOLD_ROWS = (0.9, 1.15)
+"""The bounds of ``mesh(hold_size=True)``: rows stay within 10-15 % of the size where fronts
+converge and diverge (fewer, larger elements in discs and rings; a few more extraordinary
+points and a slightly lower mean scaled Jacobian, docs/benchmarks.md)."""
 
 
 def new_front(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
                     cap_points: int, cap_quads: int, cell: float, seed_size: np.ndarray,
                     max_size: float, grading: float = 0.3, size_cells: int = 1500,
-                    background=None):
+                    background=None, rows: tuple[float, float] = ROWS):
     """Build the front state for the loops of one region (ids into ``points``).
 
     ``seed_size`` is the seed size s(i) at every point (boundary points), from
@@ -58,7 +67,8 @@ def new_front(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
     cells a side (a small re-meshed patch asks for fewer: one tiny edge must not make it
     pay for a 1500 x 1500 grid). ``background(x, y)`` (vectorised, the same coordinates;
     ``background.h_min`` its smallest value), when given, is the size field the grid starts
-    from instead of ``max_size`` everywhere (``sizing.Sizing.background``).
+    from instead of ``max_size`` everywhere (``sizing.Sizing.background``). ``rows``: the
+    bounds of a new row's height over the target size (``ROWS``), kept in ``SGP[6:8]``.
     """
     n0 = len(points)
     nb = sum(len(lp) for lp in loops)
@@ -104,7 +114,7 @@ def new_front(points: np.ndarray, boundary: np.ndarray, loops: list[np.ndarray],
     else:
         X, Y = np.meshgrid(lo[0] + scell * np.arange(snx), lo[1] + scell * np.arange(sny))
         SG = np.minimum(np.asarray(background(X, Y), np.float64), max_size)
-    SGP = np.array([lo[0], lo[1], 1.0 / scell, scell, grading, max_size])
+    SGP = np.array([lo[0], lo[1], 1.0 / scell, scell, grading, max_size, rows[0], rows[1]])
     spread_sizes(SG, SGP, points[bpts], seed_size[bpts])
     S = Front(P, VI, FN, FANG, LP, Q, HK, HV, GH, GE, GP, GI, C, MARK, SG, SGP)
     k = 0

@@ -295,7 +295,7 @@ def offer(S, n, PR, buf, relax, X, logging):
     ht = size_at(S, P[v0, 0], P[v0, 1])
     er = math.hypot(P[FN[FN[n, NEXT], V], 0] - P[v0, 0], P[FN[FN[n, NEXT], V], 1] - P[v0, 1])
     el = math.hypot(P[FN[FN[n, PREV], V], 0] - P[v0, 0], P[FN[FN[n, PREV], V], 1] - P[v0, 1])
-    L = min(max(0.5 * (er + el), 0.75 * ht), 1.33 * ht)
+    L = min(max(0.5 * (er + el), S.SGP[6] * ht), S.SGP[7] * ht)
     state_vector(S, n, x, buf)
     nb = context(S, n, relax, x[STATE_DIM:], buf)
     for i in range(m):

@@ -186,7 +186,9 @@ def rules_propose(S, n, PR, buf, relax):
     er = math.hypot(xr - x0, yr - y0)
     el = math.hypot(xl - x0, yl - y0)
     ht = size_at(S, x0, y0)
-    L = min(max(0.5 * (er + el), 0.75 * ht), 1.33 * ht)
+    lo = S.SGP[6] * ht   # the row bounds (engine.front.ROWS)
+    hi = S.SGP[7] * ht
+    L = min(max(0.5 * (er + el), lo), hi)
     urx = (xr - x0) / er
     ury = (yr - y0) / er
     q = np.empty((4, 2))
@@ -281,7 +283,7 @@ def rules_propose(S, n, PR, buf, relax):
         a0 = min(0.5 * math.pi, 0.5 * th)
         a1 = min(0.5 * math.pi, 0.5 * thr)
         for c in range(2):
-            h = min(max(er, 0.75 * ht), 1.33 * ht) * (1.0, 0.85)[c]
+            h = min(max(er, lo), hi) * (1.0, 0.85)[c]
             x2 = x0 + h * (math.cos(a0) * urx - math.sin(a0) * ury)
             y2 = y0 + h * (math.sin(a0) * urx + math.cos(a0) * ury)
             # at P1r rotate the direction to P0 clockwise by a1

@@ -68,6 +68,9 @@ class Sizing:
     flat: np.ndarray = _dfield(default_factory=lambda: np.zeros((0, 2)))
     """Ring vertices no curvature rule applies to: those of the level curves ``bands.cut``
     adds (a contour's small wiggles would refine the seeds down to the floor)."""
+    hold: bool = False
+    """Rows hold the size where fronts converge (``mesh(hold_size=True)``,
+    ``engine.front.HOLD_ROWS``)."""
 
     def __post_init__(self) -> None:
         self.region_size = np.asarray(self.region_size, dtype=np.float64)
@@ -183,7 +186,7 @@ class Sizing:
             caps = np.minimum(caps, own) if len(caps) else np.minimum(self.size, own)
         return Sizing(size=self.size, elements_per_turn=self.elements_per_turn,
                       gradation=self.gradation, field=self.field, region_size=caps,
-                      grid=self.grid, h_min=self.h_min)
+                      grid=self.grid, h_min=self.h_min, hold=self.hold)
 
 
 def subdivide(rings: list, sizing: Sizing, rounds: int = 48) -> tuple[list, np.ndarray]:
@@ -235,10 +238,10 @@ def subdivide(rings: list, sizing: Sizing, rounds: int = 48) -> tuple[list, np.n
 
 
 def resolve(size: Any, domain: Any, *, elements_per_turn: float = DEFAULT_ELEMENTS_PER_TURN,
-            gradation: float = DEFAULT_GRADATION) -> Sizing:
+            gradation: float = DEFAULT_GRADATION, hold_size: bool = False) -> Sizing:
     """The ``Sizing`` of ``domain`` (a ``quadfront.domain.Domain``) for ``size``: a number, a
     field spec (``field``), a list of numbers and field specs, or None (0.05 times the larger
-    side of the bounding box). The plain number (the smallest, in a list) is the size of the
+    side of the bounding box); ``hold_size``: ``Sizing.hold``. The plain number (the smallest, in a list) is the size of the
     regions without a size of their own (``Region.size``); fields bound every region.
     Raises SizeError / OptionError."""
     from ..errors import OptionError
@@ -261,7 +264,7 @@ def resolve(size: Any, domain: Any, *, elements_per_turn: float = DEFAULT_ELEMEN
     own = [getattr(r, "size", None) for r in domain.regions]
     caps = np.array([c if c is not None else base if base is not None else np.inf
                      for c in own], dtype=np.float64)
-    opts = dict(elements_per_turn=elements_per_turn, gradation=gradation)
+    opts = dict(elements_per_turn=elements_per_turn, gradation=gradation, hold=bool(hold_size))
     if f is None:
         _check_absurd(float(caps.min()), span)
         return Sizing(size=float(caps.max()), region_size=caps, **opts)
