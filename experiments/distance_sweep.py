@@ -12,6 +12,7 @@ outline, slivers of a random polygon; far/uni takes those out, far does not.
 
     python experiments/distance_sweep.py              # the table of docs/benchmarks.md
     python experiments/distance_sweep.py --ratio 10 --only circle,gear_28
+    python experiments/distance_sweep.py --hold-size
 """
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ratio", type=float, default=5.0, help="h / h_min (default 5)")
     ap.add_argument("--only", help="comma-separated held-out names")
+    ap.add_argument("--hold-size", action="store_true", help="mesh with --hold-size")
     args = ap.parse_args()
     names = args.only.split(",") if args.only else None
     rows = []
@@ -42,14 +44,14 @@ def main() -> None:
         spec = {"type": "distance", "points": [[p.x, p.y]], "h_min": h / args.ratio,
                 "h_max": h, "dist_min": 2 * h / args.ratio, "dist_max": 4 * h}
         t = time.perf_counter()
-        m = quadfront.mesh(case.domain, size=spec)
+        m = quadfront.mesh(case.domain, size=spec, hold_size=args.hold_size)
         wall = time.perf_counter() - t
         f = sizing.field(spec)
         s, c = _sizes(m)
         d = f.distance(c[:, 0], c[:, 1])
         near, far = d <= f.dist_min, d >= f.dist_max
         rep = m.quality()
-        s0, c0 = _sizes(quadfront.mesh(case.domain, size=h))
+        s0, c0 = _sizes(quadfront.mesh(case.domain, size=h, hold_size=args.hold_size))
         far0 = f.distance(c0[:, 0], c0[:, 1]) >= f.dist_max
         row = (case.name, len(m.quads), m.validate() == [], rep["sj_mean"], 100 * rep["ep_frac"],
                s[near].mean() / f.h_min if near.any() else np.nan, int(near.sum()),

@@ -3,7 +3,7 @@
     pip install ".[fem,bench]"
     python experiments/fem_vs_gmsh.py [--cases annulus_eccentric,gear_28,...]
                                       [--factors 0.1,0.05,0.025,0.0125] [--json OUT]
-                                      [--elements-per-turn N]
+                                      [--elements-per-turn N] [--hold-size]
 
 For each held-out domain (``quadfront.bench.suites.heldout``) and each size ``f * d / 2``
 (``d`` the larger side of the bounding box), quadfront (``rules``, the defaults) and Gmsh
@@ -94,7 +94,7 @@ def _size_term(points: np.ndarray, quads: np.ndarray, k: float, dofs: int) -> fl
 
 
 def run_case(case, factors: list[float], gmsh_factors: list[float], poisson,
-             elements_per_turn: float | None = None) -> dict:
+             elements_per_turn: float | None = None, hold_size: bool = False) -> dict:
     from skfem import MeshQuad
 
     xmin, ymin, xmax, ymax = case.domain.bounds
@@ -104,6 +104,7 @@ def run_case(case, factors: list[float], gmsh_factors: list[float], poisson,
     for f in factors:
         size = f * span
         opts = {} if elements_per_turn is None else {"elements_per_turn": elements_per_turn}
+        opts["hold_size"] = hold_size
         m = quadfront.mesh(case.domain, size=size, **opts)
         reasons = m.validate()
         s = poisson.solve(m.to_skfem(), k)
@@ -153,12 +154,13 @@ def main() -> None:
                          "one size, so its sequence goes one halving further)")
     ap.add_argument("--elements-per-turn", type=float, default=None,
                     help="quadfront's curvature resolution (default: quadfront's default)")
+    ap.add_argument("--hold-size", action="store_true", help="quadfront with --hold-size")
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     poisson = _poisson()
     factors = [float(v) for v in a.factors.split(",")]
     gmsh_factors = [float(v) for v in a.gmsh_factors.split(",")]
-    results = [run_case(c, factors, gmsh_factors, poisson, a.elements_per_turn)
+    results = [run_case(c, factors, gmsh_factors, poisson, a.elements_per_turn, a.hold_size)
                for c in heldout(names=a.cases.split(","))]
     print("| domain | mesher | size | N | mean SJ | sqrt(area) 5-95 % | L2 error | "
           "Gmsh L2 at equal N | ratio | sizes |")

@@ -307,6 +307,28 @@ def test_elements_per_turn_option():
         quadfront.mesh(plate, size=0.5, elements_per_turn=-1)
 
 
+def test_hold_size_keeps_a_converging_front_near_the_size(capsys, tmp_path: Path):
+    """A disc's rows shrink as its front closes in (interior quads about 0.7 h); with
+    hold_size they stay near h, so the same disc takes fewer quads."""
+    from quadfront.bench.runner import interior_size
+
+    disc = shapely.Point(0, 0).buffer(12.0, quad_segs=64)
+    plain = quadfront.mesh(disc, size=1.0)
+    held = quadfront.mesh(disc, size=1.0, hold_size=True)
+    for m in (plain, held):
+        checked(m)
+    dom = quadfront.load(disc)
+    assert interior_size(dom, plain.points, plain.quads, 1.0) < 0.76     # measured 0.71
+    assert interior_size(dom, held.points, held.quads, 1.0) > 0.79       # measured 0.83
+    assert len(held.quads) < 0.9 * len(plain.quads)
+    out = tmp_path / "held.vtu"    # the CLI's flag is the same option
+    assert main(["mesh", shapely.to_wkt(disc), "--size", "1", "--hold-size", "-o", str(out),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["quads"] == len(held.quads)
+    points, quads, _ = io.read(out)
+    assert quadfront.check(points, quads, disc) == []
+
+
 def test_gradation_bounds_the_growth_away_from_a_fine_spot():
     spec = {"type": "distance", "points": [[0.0, 0.0]], "h_min": 0.01, "h_max": 0.5,
             "dist_min": 0.0, "dist_max": 0.1}     # a cliff: the gradation sets the slope
