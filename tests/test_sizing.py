@@ -322,11 +322,11 @@ def test_hold_size_keeps_a_converging_front_near_the_size(capsys, tmp_path: Path
     assert interior_size(dom, held.points, held.quads, 1.0) > 0.79       # measured 0.83
     assert len(held.quads) < 0.9 * len(plain.quads)
     out = tmp_path / "held.vtu"    # the CLI's flag is the same option
-    assert main(["mesh", shapely.to_wkt(disc), "--size", "1", "--hold-size", "-o", str(out),
-                 "--json"]) == 0
+    wkt = shapely.to_wkt(disc, rounding_precision=17)
+    assert main(["mesh", wkt, "--size", "1", "--hold-size", "-o", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["quads"] == len(held.quads)
     points, quads, _ = io.read(out)
-    assert quadfront.check(points, quads, disc) == []
+    assert quadfront.check(points, quads, shapely.from_wkt(wkt)) == []
 
 
 def test_gradation_bounds_the_growth_away_from_a_fine_spot():
