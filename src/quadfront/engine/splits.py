@@ -13,7 +13,6 @@ Every result is checked (strictly convex quads) before it is returned.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit

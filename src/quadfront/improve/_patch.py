@@ -2,7 +2,6 @@
 quality, its smoothing with some vertices free, and the one-turn test of their stars."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit
