@@ -97,6 +97,19 @@ def test_regions_and_a_size_field_survive_the_cut() -> None:
     assert near.sum() == pytest.approx(near1.sum(), rel=0.35)
 
 
+def test_hold_size_reaches_the_parts() -> None:
+    """The parts' fronts get the option (without it the two meshes would be the same)."""
+    import shapely
+
+    plate = shapely.box(0, 0, 40, 20).difference(shapely.Point(10, 10).buffer(7, quad_segs=64))
+    plate = plate.difference(shapely.Point(30, 10).buffer(7, quad_segs=64))
+    plain = parallel.mesh(plate, 0.5, workers=1, parts=2)
+    held = parallel.mesh(plate, 0.5, workers=1, parts=2, hold_size=True)
+    assert plain.validate() == [] and held.validate() == []
+    assert held.info["parallel"]["parts"] == 2
+    assert len(held.quads) != len(plain.quads)
+
+
 def test_the_cut_keeps_clear_of_a_hole_it_would_graze() -> None:
     # balanced at about x = 2: just where the hole's left end is
     dom = load([[[0, 0], [4, 0], [4, 1], [0, 1]], _circle((2.31, 0.5), 0.3, 64)])

@@ -279,7 +279,8 @@ def _tasks(seeds, sizing: Sizing, part: np.ndarray, center, scale, common: dict,
         part_sizing = Sizing(size=sizing.size, elements_per_turn=sizing.elements_per_turn,
                              gradation=sizing.gradation, field=None, region_size=caps,
                              grid=sizing.grid, h_min=sizing.h_min,
-                             core=sizing.core[pieces] if len(sizing.core) else sizing.core)
+                             core=sizing.core[pieces] if len(sizing.core) else sizing.core,
+                             hold=sizing.hold)
         to_check = None
         if check is not None:
             floor = (sizing.size if sizing.uniform else sizing.h_min) / MIN_SIZE_DIVISOR
