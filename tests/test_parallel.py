@@ -110,6 +110,18 @@ def test_hold_size_reaches_the_parts() -> None:
     assert len(held.quads) != len(plain.quads)
 
 
+def test_a_finely_traced_disc_is_cut() -> None:
+    """The outline's vertices next to where the line crosses it are the crossing curve, not a
+    boundary grazing the line (a 256-gon at size 1: vertices 0.5 apart)."""
+    import shapely
+
+    disc = shapely.Point(0, 0).buffer(20.0, quad_segs=64)
+    m = parallel.mesh(disc, 1.0, workers=1, parts=2)
+    assert m.validate() == []
+    assert m.info["parallel"]["parts"] == 2
+    assert m.info["parallel"]["seam_sj_worst"] > 0.5
+
+
 def test_the_cut_keeps_clear_of_a_hole_it_would_graze() -> None:
     # balanced at about x = 2: just where the hole's left end is
     dom = load([[[0, 0], [4, 0], [4, 1], [0, 1]], _circle((2.31, 0.5), 0.3, 64)])

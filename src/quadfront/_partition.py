@@ -9,7 +9,9 @@ moved (at most ``MAX_IMBALANCE`` of the work away) to where it meets the boundar
 - every crossing of the boundary at ``MIN_ANGLE`` or more, on the edge it crosses and on its
   two neighbours (a line grazing a hole, or running along a side, is refused);
 - every other boundary vertex at least ``CLEARANCE`` local sizes from the line (a hole that
-  the line just misses would leave a strip a few elements thin), and a corner at the end of a
+  the line just misses would leave a strip a few elements thin; the vertices of a finely
+  traced curve next to where it crosses the line are that crossing, ``_own_curve``), and a
+  corner at the end of a
   crossed edge ``CORNER_GAP`` sizes from the crossing along that edge (no tiny seed edge);
 - no piece made smaller than ``MIN_PIECE`` local elements.
 
@@ -215,6 +217,7 @@ def _score(items: list, axis: int, at: float, work: Work, size_at: Size) -> floa
                                      (d[prv] * d).sum(axis=1)))
             for e in cross.tolist():
                 near[[e, nxt[e]]] = True
+                _own_curve(near, xy, u, h, e, int(nxt[e]), length[e])
                 # the crossed edge, and a neighbour whose shared vertex is close to the line
                 around = [e] + ([e - 1] if close[e] else []) + ([nxt[e]] if close[nxt[e]] else [])
                 score = min(score, float(sin[around].min()) / sin_min)
@@ -232,6 +235,25 @@ def _score(items: list, axis: int, at: float, work: Work, size_at: Size) -> floa
                 if isinstance(g, shapely.Polygon) and not g.is_empty:
                     score = min(score, work(g, k) / MIN_PIECE)
     return score
+
+
+def _own_curve(near: np.ndarray, xy: np.ndarray, u: np.ndarray, h: np.ndarray, e: int, f: int,
+               length: float) -> None:
+    """Mark the vertices of the curve that crosses the line between ring vertices e and f:
+    those within ``CLEARANCE`` local sizes of the crossing along the ring, while the ring
+    runs away from the line (at least half as far from it as along the ring). A finely
+    traced curve crossing the line is not a boundary grazing it."""
+    n = len(xy)
+    t = abs(u[e]) / max(abs(u[e]) + abs(u[f]), 1e-300)   # the crossing, from e towards f
+    for start, step, arc in ((e, -1, t * length), (f, 1, (1.0 - t) * length)):
+        v = start
+        for _ in range(n - 2):
+            w = (v + step) % n
+            arc += float(np.hypot(*(xy[w] - xy[v])))
+            if arc >= CLEARANCE * h[w] or abs(u[w]) < 0.5 * arc or u[w] * u[v] <= 0.0:
+                break
+            near[w] = True
+            v = w
 
 
 def _line(poly, axis: int, at: float):
