@@ -11,8 +11,8 @@ moved (at most ``MAX_IMBALANCE`` of the work away) to where it meets the boundar
 - every other boundary vertex at least ``CLEARANCE`` local sizes from the line (a hole that
   the line just misses would leave a strip a few elements thin; the vertices of a finely
   traced curve next to where it crosses the line are that crossing, ``_own_curve``), and a
-  corner at the end of a
-  crossed edge ``CORNER_GAP`` sizes from the crossing along that edge (no tiny seed edge);
+  corner at the end of a crossed edge ``CORNER_GAP`` sizes from the crossing along that
+  edge (no tiny seed edge);
 - no piece made smaller than ``MIN_PIECE`` local elements.
 
 Among the lines that meet all three the one nearest the balance is taken, the longer axis of
