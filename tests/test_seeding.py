@@ -225,6 +225,29 @@ def test_spacing_is_graded_along_curves_and_across_corners():
     assert kept[0] == kept[2] == 0 and sum(kept) > 0          # both bounds are exercised
 
 
+def test_a_long_side_between_fillets_grows_back_to_the_size():
+    """A 100 x 20 box with corner fillets of radius 0.3, at size 1: the fillets' fine seeds
+    grade into the sides, which then carry the size (seeded at the fillets' 0.13 all along,
+    the box took 26,427 quads); both regions along a shared long edge get the same seeds."""
+    import quadfront
+
+    box = shapely.box(0, 0, 100, 20).buffer(-0.3, join_style="mitre").buffer(0.3, quad_segs=32)
+    s = seed(quadfront.load(box), 1.0)
+    bottom = np.sort(s.points[np.abs(s.points[:, 1]) < 1e-9, 0])
+    gaps = np.diff(bottom)
+    assert np.median(gaps) == pytest.approx(1.0, rel=0.05)
+    assert gaps.min() < 0.3                                  # graded from the fillets
+    ratio = gaps[1:] / gaps[:-1]
+    assert np.maximum(ratio, 1 / ratio).max() < 1.55
+    m = quadfront.mesh(box, size=1.0)
+    assert m.validate() == [] and len(m.quads) < 3000
+    # two regions sharing the long edge y = 10, rounded corners at its ends on both sides
+    top = shapely.box(0, 10, 100, 20).buffer(-0.3, join_style="mitre").buffer(0.3, quad_segs=32)
+    low = shapely.box(0, 0, 100, 10).buffer(-0.3, join_style="mitre").buffer(0.3, quad_segs=32)
+    two = quadfront.mesh(shapely.MultiPolygon([low, top]), size=1.0)
+    assert two.validate() == [] and len(two.quads) < 3000
+
+
 def test_a_shared_curve_is_seeded_once_and_used_reversed_by_both_regions():
     s = seed(sine_split(), 0.05)
     lower, upper = s.loops[0][0], s.loops[1][0]

@@ -217,7 +217,7 @@ def _score(items: list, axis: int, at: float, work: Work, size_at: Size) -> floa
                                      (d[prv] * d).sum(axis=1)))
             for e in cross.tolist():
                 near[[e, nxt[e]]] = True
-                _own_curve(near, xy, u, h, e, int(nxt[e]), length[e])
+                _own_curve(near, xy, u, h, turn, e, int(nxt[e]), length[e])
                 # the crossed edge, and a neighbour whose shared vertex is close to the line
                 around = [e] + ([e - 1] if close[e] else []) + ([nxt[e]] if close[nxt[e]] else [])
                 score = min(score, float(sin[around].min()) / sin_min)
@@ -237,12 +237,14 @@ def _score(items: list, axis: int, at: float, work: Work, size_at: Size) -> floa
     return score
 
 
-def _own_curve(near: np.ndarray, xy: np.ndarray, u: np.ndarray, h: np.ndarray, e: int, f: int,
-               length: float) -> None:
+def _own_curve(near: np.ndarray, xy: np.ndarray, u: np.ndarray, h: np.ndarray,
+               turn: np.ndarray, e: int, f: int, length: float) -> None:
     """Mark the vertices of the curve that crosses the line between ring vertices e and f:
     those within ``CLEARANCE`` local sizes of the crossing along the ring, while the ring
-    runs away from the line (at least half as far from it as along the ring). A finely
-    traced curve crossing the line is not a boundary grazing it."""
+    runs away from the line (at least half as far from it as along the ring) and turns by at
+    most ``CORNER_TURN`` at each. A finely traced smooth curve crossing the line is not a
+    boundary grazing it; a jagged one (a traced shore) still is."""
+    limit = math.radians(CORNER_TURN)
     n = len(xy)
     t = abs(u[e]) / max(abs(u[e]) + abs(u[f]), 1e-300)   # the crossing, from e towards f
     for start, step, arc in ((e, -1, t * length), (f, 1, (1.0 - t) * length)):
@@ -250,7 +252,8 @@ def _own_curve(near: np.ndarray, xy: np.ndarray, u: np.ndarray, h: np.ndarray, e
         for _ in range(n - 2):
             w = (v + step) % n
             arc += float(np.hypot(*(xy[w] - xy[v])))
-            if arc >= CLEARANCE * h[w] or abs(u[w]) < 0.5 * arc or u[w] * u[v] <= 0.0:
+            if (arc >= CLEARANCE * h[w] or abs(u[w]) < 0.5 * arc or u[w] * u[v] <= 0.0
+                    or turn[v] > limit):
                 break
             near[w] = True
             v = w

@@ -24,7 +24,9 @@ curvature refines below the floor. Since ``k`` is the same constant on every bou
 paper's averaged coefficient ``(k1 + k2) / 2`` of a shared curve is ``k`` itself: each shared
 curve is seeded once and both regions use the same seeds. Where a size field varies along an
 input edge, points are added on it first (``sizing.subdivide``; never corners, pins or
-curvature), so the sizes follow the field between input vertices too.
+curvature), so the sizes follow the field between input vertices too; so they are on a long
+edge between two fine ends (a fillet's, a notch's: ``sizing.split_flat_edges``), along which
+the size grows back by the gradation instead of staying at its ends' size.
 
 Two further caps keep every chain even (>= 2 edges, >= 4 for a closed chain) without abrupt
 jumps: a chain of length ``L`` caps its sizes at ``L / 2`` (``L / 4`` closed), and sizes are
@@ -56,7 +58,8 @@ from quadfront.fidelity import (DEFAULT_TOLERANCE, PIN_ROUNDS, Tolerance, projec
 from quadfront.placement import Seeds, coarse_vertices, off_tolerance, place
 from quadfront.geometry import coordinate_keys, polygon_area
 from quadfront.sizing import MIN_SIZE_DIVISOR  # noqa: F401  (re-exported: validation floors)
-from quadfront.sizing import Sizing, check_count, check_size, feature_size, subdivide
+from quadfront.sizing import (Sizing, check_count, check_size, feature_size, split_flat_edges,
+                              subdivide)
 
 CORNER_TURN = math.pi / 6
 """An input vertex turning the boundary by more than this (30 degrees) is kept as a seed."""
@@ -133,6 +136,7 @@ def seed(domain: Domain, size: float | Sizing, max_elements: int = 5_000_000, *,
         rings, added = subdivide(rings, sizing)
 
     tolerance = Tolerance.parse(boundary_tolerance)
+    rings, added = _split_flat(rings, added, sizing, tolerance)
     zigzag = None
     if str(tolerance) != DEFAULT_TOLERANCE and not keep_vertices:
         zigzag = zigzag_vertices(rings, float(tolerance.at(floor)))
@@ -181,6 +185,17 @@ def seed(domain: Domain, size: float | Sizing, max_elements: int = 5_000_000, *,
         # Seeds cut across an input vertex that turns by less than the corner angle and the
         # chord met another part of the boundary (a sliver): keep every input vertex.
     return seeds
+
+
+def _split_flat(rings, added, sizing: Sizing, tolerance: Tolerance):
+    """``sizing.split_flat_edges`` on the graded sizes of a first seeding pass."""
+    b = _Boundary(rings, CORNER_TURN, None, None, added)
+    b.g, b.g_across = sizing.ring_slope, sizing.spatial_slope
+    b.size_function(sizing, tolerance)
+    b.chains()
+    b.cap_short_chains()
+    b.grade()
+    return split_flat_edges(rings, added, b.s_v[b.gv], b.g, sizing.size)
 
 
 def _kept_neighbours(prv: np.ndarray, nxt: np.ndarray, start: np.ndarray, counts: np.ndarray,

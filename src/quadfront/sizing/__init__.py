@@ -38,9 +38,9 @@ from __future__ import annotations
 
 from .fields import Constant, Distance, Field, Function, Grid, Min, field, read_json
 from .graded import (DEFAULT_ELEMENTS_PER_TURN, DEFAULT_GRADATION, MIN_SIZE_DIVISOR, Sizing,
-                     check_count, check_size, feature_size, resolve, slope, spread_sizes, subdivide)
+                     check_count, check_size, feature_size, resolve, slope, spread_sizes, split_flat_edges, subdivide)
 
 __all__ = ["DEFAULT_ELEMENTS_PER_TURN", "DEFAULT_GRADATION", "MIN_SIZE_DIVISOR", "Constant",
            "Distance", "Field", "Function", "Grid", "Min", "Sizing", "check_count", "check_size",
            "feature_size", "field", "read_json", "resolve", "slope", "spread_sizes",
-           "subdivide"]
+           "split_flat_edges", "subdivide"]

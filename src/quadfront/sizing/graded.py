@@ -189,6 +189,63 @@ class Sizing:
                       grid=self.grid, h_min=self.h_min, hold=self.hold)
 
 
+FLAT_RISE = 1.5
+"""``split_flat_edges`` halves an edge when the graded size could rise along it to more than
+this times the larger of its ends' sizes."""
+
+
+def split_flat_edges(rings: list, added: np.ndarray | None, sizes: np.ndarray, slope: float,
+                     cap: float) -> tuple[list, np.ndarray | None]:
+    """The rings ``(region, index, (n, 2))`` with midpoints added on the edges along which the
+    graded size rises well above its ends' sizes, and the added flags (None if none is split).
+
+    ``sizes`` (per ring point, the rings concatenated) are the graded seed sizes at the ring
+    points, ``slope`` the gradation along a ring, ``cap`` the largest size. The seeds' sizes
+    run linearly between ring points, so a long straight edge between two fine ends (a
+    fillet's, a notch's) would be seeded at its ends' size all along; where the size may rise
+    to min(cap, (s0 + s1 + slope L) / 2) > ``FLAT_RISE`` max(s0, s1) the edge is halved,
+    and the halves again, until every piece is at most ``cap`` long. Halving depends only on
+    the edge's ends and length (midpoints (a + b) / 2): both sides of a shared curve get the
+    same points, bitwise."""
+    out, flags, k, any_split = [], [], 0, False
+    base = np.zeros(len(sizes), bool) if added is None else added
+    for r, j, xy in rings:
+        n = len(xy)
+        s0, ad = sizes[k:k + n], base[k:k + n]
+        k += n
+        b = np.roll(xy, -1, axis=0)
+        s1 = np.roll(s0, -1)
+        length = np.linalg.norm(b - xy, axis=1)
+        rise = np.minimum(cap, 0.5 * (s0 + s1 + slope * length))
+        split = (rise > FLAT_RISE * np.maximum(s0, s1)) & (length > cap)
+        if not split.any():
+            out.append((r, j, xy))
+            flags.append(ad)
+            continue
+        any_split = True
+        pts, fl = [], []
+        for i in range(n):
+            pts.append(xy[i:i + 1])
+            fl.append(ad[i:i + 1])
+            if split[i]:
+                mids = _halves(xy[i], b[i], int(math.ceil(math.log2(length[i] / cap))))
+                pts.append(mids)
+                fl.append(np.ones(len(mids), bool))
+        out.append((r, j, np.concatenate(pts)))
+        flags.append(np.concatenate(fl))
+    if not any_split:
+        return rings, added
+    return out, np.concatenate(flags)
+
+
+def _halves(a: np.ndarray, b: np.ndarray, depth: int) -> np.ndarray:
+    """The 2^depth - 1 points that halving a-b ``depth`` times adds, in order from a to b."""
+    if depth <= 0:
+        return np.zeros((0, 2))
+    m = (a + b) * 0.5
+    return np.concatenate([_halves(a, m, depth - 1), m[None, :], _halves(m, b, depth - 1)])
+
+
 def subdivide(rings: list, sizing: Sizing, rounds: int = 48) -> tuple[list, np.ndarray]:
     """The rings ``(region, index, (n, 2))`` with points added on their edges where the graded
     field is not linear along an edge at least half the local size long, halving such edges
