@@ -36,7 +36,7 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from ._candidates import plain_candidates
+from ._candidates import extended_candidates, plain_candidates
 from ._patch import _quality_kernel, _relax_patch, _wrap_all
 
 __all__ = ["EditMesh", "Editor", "patch_quality", "visit_eps"]
@@ -376,6 +376,8 @@ class Editor:
         m = self.m
         if not m.extended and not self.use_splits:
             return plain_candidates(self, v, limit)
+        if m.extended and self.use_splits:
+            return extended_candidates(self, v, limit)
         cands = []
         edges = set()
         for i in sorted(m.vq[v]):
