@@ -11,7 +11,7 @@ from ..geometry import quad_min_sj
 from ..geometry import wraps_once_all as _wrap_all
 from ..smoothing import _smooth_kernel, _worst_jacobian
 
-__all__ = ["_quality_kernel", "_relax_patch", "_wrap_all"]
+__all__ = ["_min_sj_split", "_quality_kernel", "_relax_patch", "_wrap_all"]
 
 
 @njit(cache=True)
@@ -23,6 +23,20 @@ def _quality_kernel(p: np.ndarray, qs: np.ndarray) -> tuple[float, float]:
         tot += w
         worst = min(worst, w)
     return worst, tot / qs.shape[0]
+
+
+@njit(cache=True)
+def _min_sj_split(p: np.ndarray, qs: np.ndarray, n: int) -> tuple[float, float]:
+    """(min of ``quad_min_sj`` over the quads ``qs[:n]``, over ``qs[n:]``), 1.0 for none;
+    the first smallest as Python's ``min`` takes it."""
+    out = np.ones(2)
+    for part in range(2):
+        lo, hi = (0, n) if part == 0 else (n, qs.shape[0])
+        for i in range(lo, hi):
+            w = quad_min_sj(p[qs[i]])
+            if i == lo or w < out[part]:
+                out[part] = w
+    return out[0], out[1]
 
 
 @njit(cache=True)

@@ -216,38 +216,43 @@ class EditMesh:
         vq = self.vq
         q = self.q
         for v in verts:
-            k = len(vq[v])
-            if k == 0 or k == ideal[v]:
+            qv = vq[v]
+            k = len(qv)
+            ide = ideal[v]
+            if k == 0 or k == ide:
                 continue
-            d = k - ideal[v]
-            dev += d * d
+            dev += (k - ide) * (k - ide)
             if bnd[v]:
                 birr += 1
                 continue
             ep += 1
-            for i in vq[v]:
+            for i in qv:  # the edges to irregular interior neighbours (they have quads)
                 t = q[i]
                 j = t.index(v)
-                for u in (t[(j + 1) % 4], t[(j + 3) % 4]):
-                    if not bnd[u]:
-                        ku = len(vq[u])
-                        if ku != 0 and ku != ideal[u]:
-                            edges.add((u, v) if u < v else (v, u))
+                u = t[j - 3]
+                if not bnd[u] and len(vq[u]) != ideal[u]:
+                    edges.add((u << 32) | v if u < v else (v << 32) | u)
+                u = t[j - 1]
+                if not bnd[u] and len(vq[u]) != ideal[u]:
+                    edges.add((u << 32) | v if u < v else (v << 32) | u)
         return self.w_ep * ep + len(edges) + self.w_b * birr, dev
 
     def remove(self, i: int) -> tuple[list[int], int]:
         t = self.q[i]
+        vq = self.vq
         for v in t:
-            self.vq[v].discard(i)
+            vq[v].discard(i)
         self.q[i] = None
         return t, self.r[i]
 
     def add(self, t: list[int], reg: int) -> int:
-        i = len(self.q)
-        self.q.append(list(t))
+        q = self.q
+        i = len(q)
+        q.append(list(t))
         self.r.append(reg)
+        vq = self.vq
         for v in t:
-            self.vq[v].add(i)
+            vq[v].add(i)
         return i
 
 
@@ -426,7 +431,9 @@ class Editor:
         old = [m.remove(i) for i in removed]
         reg = old[0][1]
         new_ids = [m.add(t, reg) for t in added]
-        after = m.energy(verts - ({merge[1]} if merge else set()))[0]
+        if merge:
+            verts.discard(merge[1])
+        after = m.energy(verts)[0]
         return (new_ids, removed, old, w), after - before, added
 
     def undo(self, token: tuple) -> None:
@@ -527,13 +534,15 @@ class Editor:
 
     def _undo(self, new_ids, removed, old):
         m = self.m
+        q, r, vq = m.q, m.r, m.vq
         for i in new_ids:
-            m.remove(i)
+            for v in q[i]:
+                vq[v].discard(i)
         for i, (t, reg) in zip(removed, old):
-            m.q[i] = t
-            m.r[i] = reg
+            q[i] = t
+            r[i] = reg
             for v in t:
-                m.vq[v].add(i)
+                vq[v].add(i)
         # drop the slots the edit appended (they are the last ones)
         if new_ids:
             del m.q[min(new_ids):]

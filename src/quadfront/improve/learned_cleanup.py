@@ -27,8 +27,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..geometry import quad_min_sj
 from ..quality import boundary_ideal, per_quad_scaled_jacobian
+from ._patch import _min_sj_split
 from .cleanup import CleanupRegion, reduce_eps
 from .edits import EditMesh, Editor, visit_eps
 
@@ -119,9 +119,9 @@ class Search(Editor):
                 n6 += k >= 6
                 moved.append(u)
         rings = self._rings(moved, touched)
-        p = m.p
-        sj_removed = min((quad_min_sj(p[np.array(t)]) for t in self._old_quads), default=1.0)
-        sj_added = min((quad_min_sj(p[np.array(t)]) for t in added), default=1.0)
+        old = self._old_quads
+        sj_removed, sj_added = _min_sj_split(m.p, np.array(old + added, np.int64).reshape(-1, 4),
+                                             len(old))
         return [kind == "ep_collapse", kind == "ep_flip", kind == "ep_split", edit[0], delta,
                 acc, self.depth - level - 1, level, ep, n3, n5, n6, birr, len(moved),
                 *rings, sj_removed, sj_added, len(edit[1])]
@@ -130,27 +130,31 @@ class Search(Editor):
         """EPs at ring 1, 2, 3 of ``centres`` (beyond ``touched``), boundary vertices at ring
         1, 2 and boundary vertices off their ideal within ring 2."""
         m = self.m
+        q, vq, bnd, ideal = m.q, m.vq, m.bnd, m.ideal
         seen = set(touched) | set(centres)
         frontier = list(centres)
         ep = [0, 0, 0]
-        bnd = [0, 0]
+        bnd_n = [0, 0]
         birr = 0
         for r in range(3):
             nxt = []
             for v in frontier:
-                for u in m.nbrs(v):
-                    if u in seen:
-                        continue
-                    seen.add(u)
-                    nxt.append(u)
-                    if m.bnd[u]:
-                        if r < 2:
-                            bnd[r] += 1
-                            birr += m.irregular(u)
-                    elif m.irregular(u):
-                        ep[r] += 1
+                for i in vq[v]:  # v's neighbours (they have quads): the order does not matter
+                    t = q[i]
+                    k = t.index(v)
+                    for u in (t[k - 3], t[k - 1]):
+                        if u in seen:
+                            continue
+                        seen.add(u)
+                        nxt.append(u)
+                        if bnd[u]:
+                            if r < 2:
+                                bnd_n[r] += 1
+                                birr += len(vq[u]) != ideal[u]
+                        elif len(vq[u]) != ideal[u]:
+                            ep[r] += 1
             frontier = nxt
-        return [*ep, *bnd, birr]
+        return [*ep, *bnd_n, birr]
 
     # --------------------------------------------------------------- search
     def _children(self, front: list[int]) -> list[tuple]:
