@@ -100,20 +100,23 @@ class Search(Editor):
 
     # --------------------------------------------------------------- features
     def features(self, edit: tuple, delta: float, acc: float, added: list[list[int]],
-                 level: int) -> list[float]:
-        """The ``FEATURES`` of ``edit`` just applied (``added`` its quads)."""
+                 level: int, touched: set[int] | None = None) -> list[float]:
+        """The ``FEATURES`` of ``edit`` just applied (``added`` its quads, ``touched`` their
+        vertices)."""
         m = self.m
+        vq, bnd, ideal = m.vq, m.bnd, m.ideal
         kind = edit[4]
-        touched = {u for t in added for u in t if m.vq[u]}
+        if touched is None:
+            touched = {u for t in added for u in t}  # all on a quad: the added ones
         ep = n3 = n5 = n6 = birr = 0
         moved = []
         for u in touched:
-            if m.bnd[u]:
-                birr += m.irregular(u)
+            k = len(vq[u])
+            if bnd[u]:
+                birr += k != ideal[u]
                 continue
-            if m.irregular(u):
+            if k != ideal[u]:
                 ep += 1
-                k = len(m.vq[u])
                 n3 += k == 3
                 n5 += k == 5
                 n6 += k >= 6
@@ -183,20 +186,23 @@ class Search(Editor):
     def _dfs(self, front: list[int], level: int, acc: float, path: list, found: list) -> bool:
         """Expand one node; True if some chain below it lowered the energy."""
         m = self.m
+        q, vq, frozen = m.q, m.vq, m.frozen
         kids = []
+        want = self.scorer is not None or self.record is not None
+        deeper = level + 1 < self.depth
         for e in self._children(front):
             if self._nodes >= self.budget:
                 break
             self._nodes += 1
-            self._old_quads = [m.q[i] for i in e[1]]
+            self._old_quads = [q[i] for i in e[1]]
             token, d, added = self.apply(e)
             a = acc + d
-            scored = 0 <= a <= self.slack and level + 1 < self.depth
-            if scored and (self.scorer is not None or self.record is not None):
-                f = self.features(e, d, a, added, level)
+            touched = {u for t in added for u in t}  # all on a quad: the added ones
+            if want and deeper and 0 <= a <= self.slack:
+                f = self.features(e, d, a, added, level, touched)
             else:
                 f = None
-            nxt = sorted({u for t in added for u in t if m.vq[u] and m.is_ep(u)})
+            nxt = sorted(u for u in touched if not frozen[u] and len(vq[u]) != 4)  # the EPs
             key = frozenset(tuple(sorted(t)) for t in added)
             self.undo(token)
             kids.append([e, d, a, f, nxt, key, False, False])

@@ -3,7 +3,7 @@
 The file holds ``params`` / ``table`` (the layout of ``net.pack_layers``: every layer's W then
 b, forward order) and ``header``, a JSON string: ``schema``, ``version``, ``feature_schema``,
 ``feature_dim``, ``net`` (width, blocks), ``training`` (the command, seed and data that made
-it) and ``metrics``. The forward pass is ``net.forward_numpy`` (numpy, batched; no torch);
+it) and ``metrics``. The forward pass is ``net.forward_numpy``'s (numpy, batched; no torch);
 its output is the logit that the edit starts a chain of edits ending in a lower energy.
 """
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import WeightsError
-from .net import WEIGHTS_DIR, forward_numpy, pack_layers
+from .net import WEIGHTS_DIR, pack_layers
 
 __all__ = ["CLEANUP_SCHEMA", "CleanupScorer", "default_path", "load_scorer", "save_scorer"]
 
@@ -33,8 +33,28 @@ class CleanupScorer:
     header: dict = field(default_factory=dict)
 
     def logits(self, x: np.ndarray) -> np.ndarray:
-        """(B,) logits for the feature rows ``x`` (B, feature_dim)."""
-        return forward_numpy(np.atleast_2d(x), self.params, self.table)[:, 0]
+        """(B,) logits for the feature rows ``x`` (B, feature_dim): ``net.forward_numpy``'s
+        operations on the same views of ``params``, the layers sliced once."""
+        layers = self.__dict__.get("_layers")
+        if layers is None:
+            layers = self.__dict__["_layers"] = _layers(self.params, self.table)
+        h = np.atleast_2d(np.asarray(x, np.float64))
+        w, b = layers[0]
+        h = np.maximum(h @ w.T + b, 0.0)
+        for i in range(1, len(layers) - 1, 2):
+            w1, b1 = layers[i]
+            w2, b2 = layers[i + 1]
+            h = np.maximum(h + np.maximum(h @ w1.T + b1, 0.0) @ w2.T + b2, 0.0)
+        w, b = layers[-1]
+        return (h @ w.T + b)[:, 0]
+
+
+def _layers(params: np.ndarray, table: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """[(W, b), ...] as ``net.forward_numpy`` slices them."""
+    out = []
+    for o, m, k in (tuple(int(v) for v in row) for row in table):
+        out.append((params[o:o + m * k].reshape(m, k), params[o + m * k:o + m * k + m]))
+    return out
 
 
 def default_path() -> Path:
