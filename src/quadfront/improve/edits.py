@@ -237,6 +237,48 @@ class EditMesh:
                     edges.add((u << 32) | v if u < v else (v << 32) | u)
         return self.w_ep * ep + len(edges) + self.w_b * birr, dev
 
+    def energy_of(self, verts, parts: dict) -> float:
+        """``energy(verts)[0]`` from each vertex's part (its term, its close-pair edges),
+        kept in ``parts``: valid while the mesh is as when they were computed."""
+        if not self.extended:
+            return self.energy(verts)[0]
+        ep = 0
+        birr = 0
+        edges: set = set()
+        for v in verts:
+            part = parts.get(v)
+            if part is None:
+                part = parts[v] = self._part(v)
+            if part.__class__ is tuple:
+                ep += 1
+                edges.update(part)
+            elif part:
+                birr += 1
+        return self.w_ep * ep + len(edges) + self.w_b * birr
+
+    def _part(self, v: int):
+        """v's part of ``_energy_extended``: 0 regular, 1 a boundary vertex off its ideal,
+        else (an interior EP) the tuple of the keys of its edges to irregular interior
+        neighbours."""
+        vq, ideal, bnd, q = self.vq, self.ideal, self.bnd, self.q
+        qv = vq[v]
+        k = len(qv)
+        if k == 0 or k == ideal[v]:
+            return 0
+        if bnd[v]:
+            return 1
+        keys = []
+        for i in qv:
+            t = q[i]
+            j = t.index(v)
+            u = t[j - 3]
+            if not bnd[u] and len(vq[u]) != ideal[u]:
+                keys.append((u << 32) | v if u < v else (v << 32) | u)
+            u = t[j - 1]
+            if not bnd[u] and len(vq[u]) != ideal[u]:
+                keys.append((u << 32) | v if u < v else (v << 32) | u)
+        return tuple(keys)
+
     def remove(self, i: int) -> tuple[list[int], int]:
         t = self.q[i]
         vq = self.vq
@@ -416,18 +458,24 @@ class Editor:
         out.append([v, ui, w, uj])
         return out, w
 
-    def apply(self, edit: tuple) -> tuple[tuple, float, list[list[int]]]:
+    def apply(self, edit: tuple, parts: dict | None = None, energy: bool = True
+              ) -> tuple[tuple, float, list[list[int]]]:
         """Apply ``edit`` topologically (no geometry): (undo token, change of the energy,
-        the quads added)."""
+        the quads added). ``parts``: ``EditMesh.energy_of``'s cache for the mesh as it is
+        now; ``energy`` False: the change is not computed (0.0)."""
         m = self.m
         removed, merge = edit[1], edit[3]
         added, w = self._added(edit)
+        if not energy:
+            old = [m.remove(i) for i in removed]
+            reg = old[0][1]
+            return (([m.add(t, reg) for t in added], removed, old, w), 0.0, added)
         verts = set()
         for i in removed:
             verts.update(m.q[i])
         for t in added:
             verts.update(t)
-        before = m.energy(verts)[0]
+        before = m.energy(verts)[0] if parts is None else m.energy_of(verts, parts)
         old = [m.remove(i) for i in removed]
         reg = old[0][1]
         new_ids = [m.add(t, reg) for t in added]

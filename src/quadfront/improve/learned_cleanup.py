@@ -190,12 +190,13 @@ class Search(Editor):
         kids = []
         want = self.scorer is not None or self.record is not None
         deeper = level + 1 < self.depth
+        parts: dict = {}  # the energy's parts of the node's mesh (each child is undone)
         for e in self._children(front):
             if self._nodes >= self.budget:
                 break
             self._nodes += 1
             self._old_quads = [q[i] for i in e[1]]
-            token, d, added = self.apply(e)
+            token, d, added = self.apply(e, parts)
             a = acc + d
             touched = {u for t in added for u in t}  # all on a quad: the added ones
             if want and deeper and 0 <= a <= self.slack:
@@ -231,7 +232,7 @@ class Search(Editor):
             if (k[5], level) in self._seen or not k[4]:
                 continue
             self._seen.add((k[5], level))
-            token, _d, _added = self.apply(k[0])
+            token, _d, _added = self.apply(k[0], energy=False)
             k[6] = self._dfs(k[4], level + 1, k[2], path + [k[0]], found)
             k[7] = True
             self.undo(token)
