@@ -104,12 +104,16 @@ def plain_candidates(editor, v: int, limit: float) -> list[tuple]:
     return cands
 
 
-def extended_candidates(editor, v: int, limit: float) -> list[tuple]:
+def extended_candidates(editor, v: int, limit: float, memo: dict | None = None
+                        ) -> list[tuple]:
     """``Editor.candidates`` for the extended energy with splits (the learned pass): the same
     edits in the same order, ``collapse``, ``flips``, ``splits`` and ``n_ep_after`` inlined
     (every energy term is a small integer times a weight, so the sums are exact in any
-    order)."""
+    order). ``memo``: the flips of each edge found so far, for calls with the same ``limit``
+    on the same mesh."""
     m = editor.m
+    if memo is None:
+        memo = {}
     q, vq, r, frozen, outer = m.q, m.vq, m.r, m.frozen, m.outer
     ideal, bnd, w_b, w_ep = m.ideal, m.bnd, m.w_b, m.w_ep
     cands = []
@@ -162,44 +166,10 @@ def extended_candidates(editor, v: int, limit: float) -> list[tuple]:
             a, b = t[k], t[k - 3]
             edges.add((a, b) if a < b else (b, a))
     for a, b in sorted(edges):
-        if frozen[a] and frozen[b]:
-            continue
-        eq = []
-        for i in vq[a] & vq[b]:
-            t = q[i]
-            k = t.index(a)
-            if t[k - 3] == b or t[k - 1] == b:
-                eq.append(i)
-        if len(eq) != 2 or r[eq[0]] != r[eq[1]]:
-            continue
-        i1, i2 = eq
-        t1 = q[i1]
-        k = t1.index(a)
-        if t1[k - 3] != b:
-            i1, i2 = i2, i1
-            t1 = q[i1]
-            k = t1.index(a)
-        t2 = q[i2]
-        c, d = t1[k - 2], t1[k - 1]
-        k2 = t2.index(b)
-        if t2[k2 - 3] != a:
-            continue
-        e, f = t2[k2 - 2], t2[k2 - 1]
-        da, db = len(vq[a]), len(vq[b])
-        if len({a, b, c, d, e, f}) != 6 or da <= 2 or db <= 2 or outer[a] or outer[b]:
-            continue
-        ia, ib = ideal[a], ideal[b]
-        base = ((w_b if bnd[a] else w_ep) * ((da - 1 != ia) - (da != ia))
-                + (w_b if bnd[b] else w_ep) * ((db - 1 != ib) - (db != ib)))
-        for (x, y, qa, qb) in ((c, e, [c, d, a, e], [e, f, b, c]),
-                               (d, f, [d, a, e, f], [f, b, c, d])):
-            if outer[x] or outer[y]:
-                continue
-            dx, dy, ix, iy = len(vq[x]), len(vq[y]), ideal[x], ideal[y]
-            gain = (base + (w_b if bnd[x] else w_ep) * ((dx + 1 != ix) - (dx != ix))
-                    + (w_b if bnd[y] else w_ep) * ((dy + 1 != iy) - (dy != iy)))
-            if gain <= 0 and gain <= limit and not m.adjacent(x, y):
-                cands.append((gain, [i1, i2], [qa, qb], None, "ep_flip", None))
+        got = memo.get((a, b))
+        if got is None:
+            got = memo[(a, b)] = _flips(m, a, b, limit)
+        cands.extend(got)
     if not frozen[v]:  # splits
         fan = m.fan(v)
         if fan is not None:
@@ -228,3 +198,49 @@ def extended_candidates(editor, v: int, limit: float) -> list[tuple]:
                     cands.append((gain, side, None, None, "ep_split", (v, ui, uj, fan_side)))
     cands.sort(key=lambda e: e[0])  # stable: collapses before flips on ties
     return cands
+
+
+def _flips(m, a: int, b: int, limit: float) -> list[tuple]:
+    """``Editor.flips(a, b)`` for the extended energy, those over ``limit`` left out."""
+    q, vq, r, frozen, outer = m.q, m.vq, m.r, m.frozen, m.outer
+    ideal, bnd, w_b, w_ep = m.ideal, m.bnd, m.w_b, m.w_ep
+    out: list[tuple] = []
+    if frozen[a] and frozen[b]:
+        return out
+    eq = []
+    for i in vq[a] & vq[b]:
+        t = q[i]
+        k = t.index(a)
+        if t[k - 3] == b or t[k - 1] == b:
+            eq.append(i)
+    if len(eq) != 2 or r[eq[0]] != r[eq[1]]:
+        return out
+    i1, i2 = eq
+    t1 = q[i1]
+    k = t1.index(a)
+    if t1[k - 3] != b:
+        i1, i2 = i2, i1
+        t1 = q[i1]
+        k = t1.index(a)
+    t2 = q[i2]
+    c, d = t1[k - 2], t1[k - 1]
+    k2 = t2.index(b)
+    if t2[k2 - 3] != a:
+        return out
+    e, f = t2[k2 - 2], t2[k2 - 1]
+    da, db = len(vq[a]), len(vq[b])
+    if len({a, b, c, d, e, f}) != 6 or da <= 2 or db <= 2 or outer[a] or outer[b]:
+        return out
+    ia, ib = ideal[a], ideal[b]
+    base = ((w_b if bnd[a] else w_ep) * ((da - 1 != ia) - (da != ia))
+            + (w_b if bnd[b] else w_ep) * ((db - 1 != ib) - (db != ib)))
+    for (x, y, qa, qb) in ((c, e, [c, d, a, e], [e, f, b, c]),
+                           (d, f, [d, a, e, f], [f, b, c, d])):
+        if outer[x] or outer[y]:
+            continue
+        dx, dy, ix, iy = len(vq[x]), len(vq[y]), ideal[x], ideal[y]
+        gain = (base + (w_b if bnd[x] else w_ep) * ((dx + 1 != ix) - (dx != ix))
+                + (w_b if bnd[y] else w_ep) * ((dy + 1 != iy) - (dy != iy)))
+        if gain <= 0 and gain <= limit and not m.adjacent(x, y):
+            out.append((gain, [i1, i2], [qa, qb], None, "ep_flip", None))
+    return out

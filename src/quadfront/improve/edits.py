@@ -418,13 +418,14 @@ class Editor:
                 out.append((gain, side, None, None, "ep_split", (v, ui, uj, fan_side)))
         return out
 
-    def candidates(self, v: int, limit: float) -> list[tuple]:
-        """The edits around v that leave at most ``limit`` more EPs (by valence), best first."""
+    def candidates(self, v: int, limit: float, memo: dict | None = None) -> list[tuple]:
+        """The edits around v that leave at most ``limit`` more EPs (by valence), best first
+        (``memo``: see ``_candidates.extended_candidates``)."""
         m = self.m
         if not m.extended and not self.use_splits:
             return plain_candidates(self, v, limit)
         if m.extended and self.use_splits:
-            return extended_candidates(self, v, limit)
+            return extended_candidates(self, v, limit, memo)
         cands = []
         edges = set()
         for i in sorted(m.vq[v]):

@@ -164,10 +164,11 @@ class Search(Editor):
         out = []
         keys = set()
         m = self.m
+        memo: dict = {}  # the flips of each edge: the mesh is the same for every u
         for u in front:
             if not m.vq[u] or not m.is_ep(u):
                 continue
-            for e in self.candidates(u, 0):
+            for e in self.candidates(u, 0, memo):
                 key = (e[4], tuple(e[1]), e[3], e[5])
                 if key not in keys and self.key(e) not in self.refused:
                     keys.add(key)
