@@ -471,15 +471,30 @@ class Editor:
             old = [m.remove(i) for i in removed]
             reg = old[0][1]
             return (([m.add(t, reg) for t in added], removed, old, w), 0.0, added)
+        q, vq = m.q, m.vq
         verts = set()
         for i in removed:
-            verts.update(m.q[i])
+            verts.update(q[i])
         for t in added:
             verts.update(t)
         before = m.energy(verts)[0] if parts is None else m.energy_of(verts, parts)
-        old = [m.remove(i) for i in removed]
+        old = []  # EditMesh.remove and add inlined
+        r = m.r
+        for i in removed:
+            t = q[i]
+            for v in t:
+                vq[v].discard(i)
+            q[i] = None
+            old.append((t, r[i]))
         reg = old[0][1]
-        new_ids = [m.add(t, reg) for t in added]
+        new_ids = []
+        for t in added:
+            i = len(q)
+            q.append(list(t))
+            r.append(reg)
+            for v in t:
+                vq[v].add(i)
+            new_ids.append(i)
         if merge:
             verts.discard(merge[1])
         after = m.energy(verts)[0]

@@ -145,9 +145,18 @@ class Search(Editor):
                 for i in vq[v]:  # v's neighbours (they have quads): the order does not matter
                     t = q[i]
                     k = t.index(v)
-                    for u in (t[k - 3], t[k - 1]):
-                        if u in seen:
-                            continue
+                    u = t[k - 3]
+                    if u not in seen:
+                        seen.add(u)
+                        nxt.append(u)
+                        if bnd[u]:
+                            if r < 2:
+                                bnd_n[r] += 1
+                                birr += len(vq[u]) != ideal[u]
+                        elif len(vq[u]) != ideal[u]:
+                            ep[r] += 1
+                    u = t[k - 1]
+                    if u not in seen:
                         seen.add(u)
                         nxt.append(u)
                         if bnd[u]:
@@ -187,7 +196,7 @@ class Search(Editor):
     def _dfs(self, front: list[int], level: int, acc: float, path: list, found: list) -> bool:
         """Expand one node; True if some chain below it lowered the energy."""
         m = self.m
-        q, vq, frozen = m.q, m.vq, m.frozen
+        vq, frozen = m.vq, m.frozen
         kids = []
         want = self.scorer is not None or self.record is not None
         deeper = level + 1 < self.depth
@@ -196,16 +205,16 @@ class Search(Editor):
             if self._nodes >= self.budget:
                 break
             self._nodes += 1
-            self._old_quads = [q[i] for i in e[1]]
             token, d, added = self.apply(e, parts)
             a = acc + d
-            touched = {u for t in added for u in t}  # all on a quad: the added ones
-            if want and deeper and 0 <= a <= self.slack:
-                f = self.features(e, d, a, added, level, touched)
-            else:
-                f = None
-            nxt = sorted(u for u in touched if not frozen[u] and len(vq[u]) != 4)  # the EPs
-            key = frozenset(tuple(sorted(t)) for t in added)
+            f = nxt = key = None
+            if deeper and 0 <= a <= self.slack:  # may be followed
+                touched = {u for t in added for u in t}  # all on a quad: the added ones
+                if want:
+                    self._old_quads = [t for t, _r in token[2]]  # the removed quads
+                    f = self.features(e, d, a, added, level, touched)
+                nxt = sorted(u for u in touched if not frozen[u] and len(vq[u]) != 4)  # EPs
+                key = frozenset(tuple(sorted(t)) for t in added)
             self.undo(token)
             kids.append([e, d, a, f, nxt, key, False, False])
         if not kids:
