@@ -201,6 +201,9 @@ class Search(Editor):
         want = self.scorer is not None or self.record is not None
         deeper = level + 1 < self.depth
         parts: dict = {}  # the energy's parts of the node's mesh (each child is undone)
+        # once this node's children have lowered the energy max_found times, none of them is
+        # followed (nor recorded): the later ones need no features
+        short = self.max_found - len(found)
         for e in self._children(front):
             if self._nodes >= self.budget:
                 break
@@ -208,7 +211,9 @@ class Search(Editor):
             token, d, added = self.apply(e, parts)
             a = acc + d
             f = nxt = key = None
-            if deeper and 0 <= a <= self.slack:  # may be followed
+            if a < 0:
+                short -= 1
+            elif deeper and a <= self.slack and short > 0:  # may be followed
                 touched = {u for t in added for u in t}  # all on a quad: the added ones
                 if want:
                     self._old_quads = [t for t, _r in token[2]]  # the removed quads
@@ -226,6 +231,8 @@ class Search(Editor):
         # EP-neutral candidates are followed (with ``slack``, also those that raise the
         # energy by at most that much, the smallest rise first)
         order = [k for k in kids if 0 <= k[2] <= self.slack and level + 1 < self.depth]
+        if len(found) >= self.max_found or self._nodes >= self.budget:
+            order = []  # none is followed
         if self.slack:
             order.sort(key=lambda k: k[2])
         if self.scorer is not None and order:
