@@ -325,8 +325,10 @@ def prepare(points, quads, region, fixed, spare: int | None = None):
     if len(qs):
         from ..quality import _corner_angles, _corners
 
-        cross, dot, _len = _corners(cut.pts, qs)
-        angle = np.bincount(qs.ravel(), weights=_corner_angles(cross, dot).T.ravel(),
+        # only the quads of frozen vertices: their angle sums are the same (same order)
+        fq = qs[cut.frozen[qs].any(axis=1)]
+        cross, dot, _len = _corners(cut.pts, fq)
+        angle = np.bincount(fq.ravel(), weights=_corner_angles(cross, dot).T.ravel(),
                             minlength=n)
         ideal = np.where(cut.frozen, boundary_ideal(angle), 4)
     inside = cut.inside
