@@ -119,6 +119,53 @@ def extended_candidates(editor, v: int, limit: float, memo: dict | None = None
     cands = []
     edges = set()
 
+    def flips(a, b):  # Editor.flips(a, b), those over ``limit`` left out
+        if frozen[a] and frozen[b]:
+            return ()
+        eq = []
+        for i in vq[a] & vq[b]:
+            t = q[i]
+            k = t.index(a)
+            if t[k - 3] == b or t[k - 1] == b:
+                eq.append(i)
+        if len(eq) != 2 or r[eq[0]] != r[eq[1]]:
+            return ()
+        i1, i2 = eq
+        t1 = q[i1]
+        k = t1.index(a)
+        if t1[k - 3] != b:
+            i1, i2 = i2, i1
+            t1 = q[i1]
+            k = t1.index(a)
+        t2 = q[i2]
+        c, d = t1[k - 2], t1[k - 1]
+        k2 = t2.index(b)
+        if t2[k2 - 3] != a:
+            return ()
+        e, f = t2[k2 - 2], t2[k2 - 1]
+        da, db = len(vq[a]), len(vq[b])
+        if da <= 2 or db <= 2 or outer[a] or outer[b] or len({a, b, c, d, e, f}) != 6:
+            return ()
+        ia, ib = ideal[a], ideal[b]
+        base = ((w_b if bnd[a] else w_ep) * ((da - 1 != ia) - (da != ia))
+                + (w_b if bnd[b] else w_ep) * ((db - 1 != ib) - (db != ib)))
+        out = []
+        if not (outer[c] or outer[e]):  # to c-e
+            dx, dy, ix, iy = len(vq[c]), len(vq[e]), ideal[c], ideal[e]
+            gain = (base + (w_b if bnd[c] else w_ep) * ((dx + 1 != ix) - (dx != ix))
+                    + (w_b if bnd[e] else w_ep) * ((dy + 1 != iy) - (dy != iy)))
+            if gain <= 0 and gain <= limit and not m.adjacent(c, e):
+                out.append((gain, [i1, i2], [[c, d, a, e], [e, f, b, c]], None, "ep_flip",
+                            None))
+        if not (outer[d] or outer[f]):  # to d-f
+            dx, dy, ix, iy = len(vq[d]), len(vq[f]), ideal[d], ideal[f]
+            gain = (base + (w_b if bnd[d] else w_ep) * ((dx + 1 != ix) - (dx != ix))
+                    + (w_b if bnd[f] else w_ep) * ((dy + 1 != iy) - (dy != iy)))
+            if gain <= 0 and gain <= limit and not m.adjacent(d, f):
+                out.append((gain, [i1, i2], [[d, a, e, f], [f, b, c, d]], None, "ep_flip",
+                            None))
+        return out
+
     def around(u):
         out = set()
         for j in vq[u]:
@@ -162,13 +209,13 @@ def extended_candidates(editor, v: int, limit: float, memo: dict | None = None
                 added.append([a if x == c else x for x in tj])
             else:
                 cands.append((gain, removed, added, (a, c), "ep_collapse", None))
-        for k in range(4):  # every edge of each quad of v
+        for k in range(4):  # every edge of each quad of v, as a << 32 | b (a < b)
             a, b = t[k], t[k - 3]
-            edges.add((a, b) if a < b else (b, a))
-    for a, b in sorted(edges):
-        got = memo.get((a, b))
+            edges.add((a << 32) | b if a < b else (b << 32) | a)
+    for key in sorted(edges):  # the order of the (a, b) pairs
+        got = memo.get(key)
         if got is None:
-            got = memo[(a, b)] = _flips(m, a, b, limit)
+            got = memo[key] = flips(key >> 32, key & 0xFFFFFFFF)
         cands.extend(got)
     if not frozen[v]:  # splits
         fan = m.fan(v)
@@ -198,49 +245,3 @@ def extended_candidates(editor, v: int, limit: float, memo: dict | None = None
                     cands.append((gain, side, None, None, "ep_split", (v, ui, uj, fan_side)))
     cands.sort(key=lambda e: e[0])  # stable: collapses before flips on ties
     return cands
-
-
-def _flips(m, a: int, b: int, limit: float) -> list[tuple]:
-    """``Editor.flips(a, b)`` for the extended energy, those over ``limit`` left out."""
-    q, vq, r, frozen, outer = m.q, m.vq, m.r, m.frozen, m.outer
-    ideal, bnd, w_b, w_ep = m.ideal, m.bnd, m.w_b, m.w_ep
-    out: list[tuple] = []
-    if frozen[a] and frozen[b]:
-        return out
-    eq = []
-    for i in vq[a] & vq[b]:
-        t = q[i]
-        k = t.index(a)
-        if t[k - 3] == b or t[k - 1] == b:
-            eq.append(i)
-    if len(eq) != 2 or r[eq[0]] != r[eq[1]]:
-        return out
-    i1, i2 = eq
-    t1 = q[i1]
-    k = t1.index(a)
-    if t1[k - 3] != b:
-        i1, i2 = i2, i1
-        t1 = q[i1]
-        k = t1.index(a)
-    t2 = q[i2]
-    c, d = t1[k - 2], t1[k - 1]
-    k2 = t2.index(b)
-    if t2[k2 - 3] != a:
-        return out
-    e, f = t2[k2 - 2], t2[k2 - 1]
-    da, db = len(vq[a]), len(vq[b])
-    if len({a, b, c, d, e, f}) != 6 or da <= 2 or db <= 2 or outer[a] or outer[b]:
-        return out
-    ia, ib = ideal[a], ideal[b]
-    base = ((w_b if bnd[a] else w_ep) * ((da - 1 != ia) - (da != ia))
-            + (w_b if bnd[b] else w_ep) * ((db - 1 != ib) - (db != ib)))
-    for (x, y, qa, qb) in ((c, e, [c, d, a, e], [e, f, b, c]),
-                           (d, f, [d, a, e, f], [f, b, c, d])):
-        if outer[x] or outer[y]:
-            continue
-        dx, dy, ix, iy = len(vq[x]), len(vq[y]), ideal[x], ideal[y]
-        gain = (base + (w_b if bnd[x] else w_ep) * ((dx + 1 != ix) - (dx != ix))
-                + (w_b if bnd[y] else w_ep) * ((dy + 1 != iy) - (dy != iy)))
-        if gain <= 0 and gain <= limit and not m.adjacent(x, y):
-            out.append((gain, [i1, i2], [qa, qb], None, "ep_flip", None))
-    return out
