@@ -238,3 +238,47 @@ def test_greedy_first_runs_the_greedy_pass_then_the_chains(front) -> None:
     assert check(*compact(both[0], both[1])) == []
     assert both[3]["ep_collapse"] >= g[3]["ep_collapse"] and both[3]["ep_split"] > 0
     assert report(*compact(both[0], both[1]))["ep"] < report(*compact(g[0], g[1]))["ep"]
+
+
+def test_the_inlined_candidates_are_the_edits_of_the_reference(front) -> None:
+    """``_candidates.extended_candidates`` (with its flips memo) and the scorer's batched
+    forward pass give exactly what the per-edit reference code gives, at every EP of a front
+    mesh and of the meshes one and two edits away; ``EditMesh.energy_of`` is ``energy``."""
+    _case, f = front
+    pm = f.pipeline_mesh()
+    cut, m = lc.prepare(pm.points, pm.quads, pm.region, pm.fixed())
+    s = lc.Search(m)
+    eps = [int(v) for v in np.flatnonzero(cut.eps)]
+    rng = np.random.default_rng(3)
+    seen = {"ep_collapse": 0, "ep_flip": 0, "ep_split": 0}
+
+    def same_at(vs, memo):
+        for u in vs:
+            if m.vq[u] and m.is_ep(u):
+                got = s.candidates(u, 0, memo)
+                assert got == s.candidates_by_edit(u, 0)
+                assert [type(e[0]) for e in got] == [type(e[0]) for e in s.candidates_by_edit(u, 0)]
+                for e in got:
+                    seen[e[4]] += 1
+
+    for v in eps[:30]:
+        same_at([v], None)
+        cands = s.candidates(v, 0)
+        for e in [cands[i] for i in rng.permutation(len(cands))[:3]]:
+            parts: dict = {}
+            verts = {u for i in e[1] for u in m.q[i]}
+            assert m.energy_of(verts, parts) == m.energy(verts)[0]
+            token, _d, added = s.apply(e, parts)
+            touched = sorted({u for t in added for u in t})
+            same_at(touched, {})
+            for e2 in s.candidates(touched[0], 0)[:2] if m.is_ep(touched[0]) else []:
+                t2, _d2, added2 = s.apply(e2)
+                same_at(sorted({u for t in added2 for u in t}), {})
+                s.undo(t2)
+            s.undo(token)
+    assert min(seen.values()) > 0
+    x = rng.normal(size=(7, len(lc.FEATURES)))
+    sc = lc.shipped_scorer()
+    from quadfront.policy.net import forward_numpy
+
+    assert np.array_equal(sc.logits(x), forward_numpy(x, sc.params, sc.table)[:, 0])
