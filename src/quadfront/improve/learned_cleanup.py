@@ -264,14 +264,24 @@ class Search(Editor):
         """No irregular vertex (interior EP or boundary vertex off its ideal) but v within
         ``rings`` rings of v."""
         m = self.m
+        q, vq, ideal = m.q, m.vq, m.ideal
         seen = {v}
         frontier = [v]
         for _ in range(rings):
             nxt = []
             for x in frontier:
-                for u in m.nbrs(x):
+                for i in vq[x]:  # x's neighbours (they have quads): the order does not matter
+                    t = q[i]
+                    k = t.index(x)
+                    u = t[k - 3]
                     if u not in seen:
-                        if m.irregular(u):
+                        if len(vq[u]) != ideal[u]:
+                            return False
+                        seen.add(u)
+                        nxt.append(u)
+                    u = t[k - 1]
+                    if u not in seen:
+                        if len(vq[u]) != ideal[u]:
                             return False
                         seen.add(u)
                         nxt.append(u)
