@@ -36,16 +36,13 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from ._candidates import plain_candidates
+from ._candidates import extended_candidates, plain_candidates
+from ._energy import OUT_OF_REACH, EnergyMixin
 from ._patch import _quality_kernel, _relax_patch, _wrap_all
 
 __all__ = ["EditMesh", "Editor", "patch_quality", "visit_eps"]
 
-OUT_OF_REACH = 1 << 20
-"""The gain of an edit that would change the valence of a vertex on the cut (never taken)."""
-
-
-class EditMesh:
+class EditMesh(EnergyMixin):
     """Quads as a list (None once removed) with a vertex -> quad ids map, edited in place.
 
     ``frozen``: boundary, shared or fixed vertices (never merged, moved or split); ``outer``:
@@ -106,29 +103,6 @@ class EditMesh:
         k = len(self.vq[v])
         return k != 0 and k != self.ideal[v]
 
-    def n_ep_after(self, deg: dict[int, int]) -> float:
-        """Change of the energy's EP part if the degrees became ``deg`` (vertex -> new
-        degree, 0: removed)."""
-        d = 0.0
-        outer = self.outer
-        vq = self.vq
-        if self.extended:
-            ideal, bnd, w_b, w_ep = self.ideal, self.bnd, self.w_b, self.w_ep
-            for v, k in deg.items():
-                if outer[v]:
-                    return OUT_OF_REACH
-                ide = ideal[v]
-                d += (w_b if bnd[v] else w_ep) * ((k != 0 and k != ide) - (len(vq[v]) != ide))
-            return d
-        frozen = self.frozen
-        for v, k in deg.items():
-            if outer[v]:
-                return OUT_OF_REACH
-            if frozen[v]:
-                continue
-            d += (k not in (0, 4)) - (len(vq[v]) != 4)
-        return d
-
     def nbrs(self, v: int) -> set[int]:
         out: set[int] = set()
         for i in self.vq[v]:
@@ -181,73 +155,22 @@ class EditMesh:
             return None
         return us, qs
 
-    def energy(self, verts) -> tuple[float, int]:
-        """(the energy, sum of squared valence deviations) over ``verts`` and the edges that
-        touch them."""
-        if self.extended:
-            return self._energy_extended(verts)
-        ep = 0
-        dev = 0
-        edges = set()
-        vq, q, frozen = self.vq, self.q, self.frozen
-        for v in verts:
-            qv = vq[v]
-            k = len(qv)
-            if k == 0 or k == 4 or frozen[v]:
-                continue
-            ep += 1
-            dev += (k - 4) * (k - 4)
-            for i in qv:
-                t = q[i]
-                j = t.index(v)
-                for u in (t[(j + 1) % 4], t[(j + 3) % 4]):
-                    ku = len(vq[u])
-                    if ku != 0 and ku != 4 and not frozen[u]:
-                        edges.add((u, v) if u < v else (v, u))
-        return ep + len(edges), dev
-
-    def _energy_extended(self, verts) -> tuple[float, int]:
-        ep = 0
-        birr = 0
-        dev = 0
-        edges = set()
-        bnd = self.bnd
-        ideal = self.ideal
-        vq = self.vq
-        q = self.q
-        for v in verts:
-            k = len(vq[v])
-            if k == 0 or k == ideal[v]:
-                continue
-            d = k - ideal[v]
-            dev += d * d
-            if bnd[v]:
-                birr += 1
-                continue
-            ep += 1
-            for i in vq[v]:
-                t = q[i]
-                j = t.index(v)
-                for u in (t[(j + 1) % 4], t[(j + 3) % 4]):
-                    if not bnd[u]:
-                        ku = len(vq[u])
-                        if ku != 0 and ku != ideal[u]:
-                            edges.add((u, v) if u < v else (v, u))
-        return self.w_ep * ep + len(edges) + self.w_b * birr, dev
-
     def remove(self, i: int) -> tuple[list[int], int]:
         t = self.q[i]
+        vq = self.vq
         for v in t:
-            self.vq[v].discard(i)
+            vq[v].discard(i)
         self.q[i] = None
         return t, self.r[i]
 
     def add(self, t: list[int], reg: int) -> int:
-        i = len(self.q)
-        self.q.append(list(t))
+        q = self.q
+        i = len(q)
+        q.append(list(t))
         self.r.append(reg)
+        vq = self.vq
         for v in t:
-            self.vq[v].add(i)
+            vq[v].add(i)
         return i
 
 
@@ -371,11 +294,20 @@ class Editor:
                 out.append((gain, side, None, None, "ep_split", (v, ui, uj, fan_side)))
         return out
 
-    def candidates(self, v: int, limit: float) -> list[tuple]:
-        """The edits around v that leave at most ``limit`` more EPs (by valence), best first."""
+    def candidates(self, v: int, limit: float, memo: dict | None = None) -> list[tuple]:
+        """The edits around v that leave at most ``limit`` more EPs (by valence), best first
+        (``memo``: see ``_candidates.extended_candidates``)."""
         m = self.m
         if not m.extended and not self.use_splits:
             return plain_candidates(self, v, limit)
+        if m.extended and self.use_splits:
+            return extended_candidates(self, v, limit, memo)
+        return self.candidates_by_edit(v, limit)
+
+    def candidates_by_edit(self, v: int, limit: float) -> list[tuple]:
+        """``candidates`` from ``collapse``, ``flips`` and ``splits`` (the reference of the
+        inlined ``_candidates``)."""
+        m = self.m
         cands = []
         edges = set()
         for i in sorted(m.vq[v]):
@@ -409,22 +341,45 @@ class Editor:
         out.append([v, ui, w, uj])
         return out, w
 
-    def apply(self, edit: tuple) -> tuple[tuple, float, list[list[int]]]:
+    def apply(self, edit: tuple, parts: dict | None = None, energy: bool = True
+              ) -> tuple[tuple, float, list[list[int]]]:
         """Apply ``edit`` topologically (no geometry): (undo token, change of the energy,
-        the quads added)."""
+        the quads added). ``parts``: ``EditMesh.energy_of``'s cache for the mesh as it is
+        now; ``energy`` False: the change is not computed (0.0)."""
         m = self.m
         removed, merge = edit[1], edit[3]
         added, w = self._added(edit)
+        if not energy:
+            old = [m.remove(i) for i in removed]
+            reg = old[0][1]
+            return (([m.add(t, reg) for t in added], removed, old, w), 0.0, added)
+        q, vq = m.q, m.vq
         verts = set()
         for i in removed:
-            verts.update(m.q[i])
+            verts.update(q[i])
         for t in added:
             verts.update(t)
-        before = m.energy(verts)[0]
-        old = [m.remove(i) for i in removed]
+        before = m.energy(verts)[0] if parts is None else m.energy_of(verts, parts)
+        old = []  # EditMesh.remove and add inlined
+        r = m.r
+        for i in removed:
+            t = q[i]
+            for v in t:
+                vq[v].discard(i)
+            q[i] = None
+            old.append((t, r[i]))
         reg = old[0][1]
-        new_ids = [m.add(t, reg) for t in added]
-        after = m.energy(verts - ({merge[1]} if merge else set()))[0]
+        new_ids = []
+        for t in added:
+            i = len(q)
+            q.append(list(t))
+            r.append(reg)
+            for v in t:
+                vq[v].add(i)
+            new_ids.append(i)
+        if merge:
+            verts.discard(merge[1])
+        after = m.energy(verts)[0]
         return (new_ids, removed, old, w), after - before, added
 
     def undo(self, token: tuple) -> None:
@@ -525,13 +480,15 @@ class Editor:
 
     def _undo(self, new_ids, removed, old):
         m = self.m
+        q, r, vq = m.q, m.r, m.vq
         for i in new_ids:
-            m.remove(i)
+            for v in q[i]:
+                vq[v].discard(i)
         for i, (t, reg) in zip(removed, old):
-            m.q[i] = t
-            m.r[i] = reg
+            q[i] = t
+            r[i] = reg
             for v in t:
-                m.vq[v].add(i)
+                vq[v].add(i)
         # drop the slots the edit appended (they are the last ones)
         if new_ids:
             del m.q[min(new_ids):]

@@ -27,8 +27,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..geometry import quad_min_sj
 from ..quality import boundary_ideal, per_quad_scaled_jacobian
+from ._patch import _min_sj_split
 from .cleanup import CleanupRegion, reduce_eps
 from .edits import EditMesh, Editor, visit_eps
 
@@ -100,28 +100,31 @@ class Search(Editor):
 
     # --------------------------------------------------------------- features
     def features(self, edit: tuple, delta: float, acc: float, added: list[list[int]],
-                 level: int) -> list[float]:
-        """The ``FEATURES`` of ``edit`` just applied (``added`` its quads)."""
+                 level: int, touched: set[int] | None = None) -> list[float]:
+        """The ``FEATURES`` of ``edit`` just applied (``added`` its quads, ``touched`` their
+        vertices)."""
         m = self.m
+        vq, bnd, ideal = m.vq, m.bnd, m.ideal
         kind = edit[4]
-        touched = {u for t in added for u in t if m.vq[u]}
+        if touched is None:
+            touched = {u for t in added for u in t}  # all on a quad: the added ones
         ep = n3 = n5 = n6 = birr = 0
         moved = []
         for u in touched:
-            if m.bnd[u]:
-                birr += m.irregular(u)
+            k = len(vq[u])
+            if bnd[u]:
+                birr += k != ideal[u]
                 continue
-            if m.irregular(u):
+            if k != ideal[u]:
                 ep += 1
-                k = len(m.vq[u])
                 n3 += k == 3
                 n5 += k == 5
                 n6 += k >= 6
                 moved.append(u)
         rings = self._rings(moved, touched)
-        p = m.p
-        sj_removed = min((quad_min_sj(p[np.array(t)]) for t in self._old_quads), default=1.0)
-        sj_added = min((quad_min_sj(p[np.array(t)]) for t in added), default=1.0)
+        old = self._old_quads
+        sj_removed, sj_added = _min_sj_split(m.p, np.array(old + added, np.int64).reshape(-1, 4),
+                                             len(old))
         return [kind == "ep_collapse", kind == "ep_flip", kind == "ep_split", edit[0], delta,
                 acc, self.depth - level - 1, level, ep, n3, n5, n6, birr, len(moved),
                 *rings, sj_removed, sj_added, len(edit[1])]
@@ -130,37 +133,51 @@ class Search(Editor):
         """EPs at ring 1, 2, 3 of ``centres`` (beyond ``touched``), boundary vertices at ring
         1, 2 and boundary vertices off their ideal within ring 2."""
         m = self.m
+        q, vq, bnd, ideal = m.q, m.vq, m.bnd, m.ideal
         seen = set(touched) | set(centres)
         frontier = list(centres)
         ep = [0, 0, 0]
-        bnd = [0, 0]
+        bnd_n = [0, 0]
         birr = 0
         for r in range(3):
             nxt = []
             for v in frontier:
-                for u in m.nbrs(v):
-                    if u in seen:
-                        continue
-                    seen.add(u)
-                    nxt.append(u)
-                    if m.bnd[u]:
-                        if r < 2:
-                            bnd[r] += 1
-                            birr += m.irregular(u)
-                    elif m.irregular(u):
-                        ep[r] += 1
+                for i in vq[v]:  # v's neighbours (they have quads): the order does not matter
+                    t = q[i]
+                    k = t.index(v)
+                    u = t[k - 3]
+                    if u not in seen:
+                        seen.add(u)
+                        nxt.append(u)
+                        if bnd[u]:
+                            if r < 2:
+                                bnd_n[r] += 1
+                                birr += len(vq[u]) != ideal[u]
+                        elif len(vq[u]) != ideal[u]:
+                            ep[r] += 1
+                    u = t[k - 1]
+                    if u not in seen:
+                        seen.add(u)
+                        nxt.append(u)
+                        if bnd[u]:
+                            if r < 2:
+                                bnd_n[r] += 1
+                                birr += len(vq[u]) != ideal[u]
+                        elif len(vq[u]) != ideal[u]:
+                            ep[r] += 1
             frontier = nxt
-        return [*ep, *bnd, birr]
+        return [*ep, *bnd_n, birr]
 
     # --------------------------------------------------------------- search
     def _children(self, front: list[int]) -> list[tuple]:
         out = []
         keys = set()
         m = self.m
+        memo: dict = {}  # the flips of each edge: the mesh is the same for every u
         for u in front:
             if not m.vq[u] or not m.is_ep(u):
                 continue
-            for e in self.candidates(u, 0):
+            for e in self.candidates(u, 0, memo):
                 key = (e[4], tuple(e[1]), e[3], e[5])
                 if key not in keys and self.key(e) not in self.refused:
                     keys.add(key)
@@ -179,21 +196,30 @@ class Search(Editor):
     def _dfs(self, front: list[int], level: int, acc: float, path: list, found: list) -> bool:
         """Expand one node; True if some chain below it lowered the energy."""
         m = self.m
+        vq, frozen = m.vq, m.frozen
         kids = []
+        want = self.scorer is not None or self.record is not None
+        deeper = level + 1 < self.depth
+        parts: dict = {}  # the energy's parts of the node's mesh (each child is undone)
+        # once this node's children have lowered the energy max_found times, none of them is
+        # followed (nor recorded): the later ones need no features
+        short = self.max_found - len(found)
         for e in self._children(front):
             if self._nodes >= self.budget:
                 break
             self._nodes += 1
-            self._old_quads = [m.q[i] for i in e[1]]
-            token, d, added = self.apply(e)
+            token, d, added = self.apply(e, parts)
             a = acc + d
-            scored = 0 <= a <= self.slack and level + 1 < self.depth
-            if scored and (self.scorer is not None or self.record is not None):
-                f = self.features(e, d, a, added, level)
-            else:
-                f = None
-            nxt = sorted({u for t in added for u in t if m.vq[u] and m.is_ep(u)})
-            key = frozenset(tuple(sorted(t)) for t in added)
+            f = nxt = key = None
+            if a < 0:
+                short -= 1
+            elif deeper and a <= self.slack and short > 0:  # may be followed
+                touched = {u for t in added for u in t}  # all on a quad: the added ones
+                if want:
+                    self._old_quads = [t for t, _r in token[2]]  # the removed quads
+                    f = self.features(e, d, a, added, level, touched)
+                nxt = sorted(u for u in touched if not frozen[u] and len(vq[u]) != 4)  # EPs
+                key = frozenset(tuple(sorted(t)) for t in added)
             self.undo(token)
             kids.append([e, d, a, f, nxt, key, False, False])
         if not kids:
@@ -205,6 +231,8 @@ class Search(Editor):
         # EP-neutral candidates are followed (with ``slack``, also those that raise the
         # energy by at most that much, the smallest rise first)
         order = [k for k in kids if 0 <= k[2] <= self.slack and level + 1 < self.depth]
+        if len(found) >= self.max_found or self._nodes >= self.budget:
+            order = []  # none is followed
         if self.slack:
             order.sort(key=lambda k: k[2])
         if self.scorer is not None and order:
@@ -221,7 +249,7 @@ class Search(Editor):
             if (k[5], level) in self._seen or not k[4]:
                 continue
             self._seen.add((k[5], level))
-            token, _d, _added = self.apply(k[0])
+            token, _d, _added = self.apply(k[0], energy=False)
             k[6] = self._dfs(k[4], level + 1, k[2], path + [k[0]], found)
             k[7] = True
             self.undo(token)
@@ -236,14 +264,24 @@ class Search(Editor):
         """No irregular vertex (interior EP or boundary vertex off its ideal) but v within
         ``rings`` rings of v."""
         m = self.m
+        q, vq, ideal = m.q, m.vq, m.ideal
         seen = {v}
         frontier = [v]
         for _ in range(rings):
             nxt = []
             for x in frontier:
-                for u in m.nbrs(x):
+                for i in vq[x]:  # x's neighbours (they have quads): the order does not matter
+                    t = q[i]
+                    k = t.index(x)
+                    u = t[k - 3]
                     if u not in seen:
-                        if m.irregular(u):
+                        if len(vq[u]) != ideal[u]:
+                            return False
+                        seen.add(u)
+                        nxt.append(u)
+                    u = t[k - 1]
+                    if u not in seen:
+                        if len(vq[u]) != ideal[u]:
                             return False
                         seen.add(u)
                         nxt.append(u)
@@ -297,8 +335,10 @@ def prepare(points, quads, region, fixed, spare: int | None = None):
     if len(qs):
         from ..quality import _corner_angles, _corners
 
-        cross, dot, _len = _corners(cut.pts, qs)
-        angle = np.bincount(qs.ravel(), weights=_corner_angles(cross, dot).T.ravel(),
+        # only the quads of frozen vertices: their angle sums are the same (same order)
+        fq = qs[cut.frozen[qs].any(axis=1)]
+        cross, dot, _len = _corners(cut.pts, fq)
+        angle = np.bincount(fq.ravel(), weights=_corner_angles(cross, dot).T.ravel(),
                             minlength=n)
         ideal = np.where(cut.frozen, boundary_ideal(angle), 4)
     inside = cut.inside
