@@ -145,18 +145,9 @@ class Search(Editor):
                 for i in vq[v]:  # v's neighbours (they have quads): the order does not matter
                     t = q[i]
                     k = t.index(v)
-                    u = t[k - 3]
-                    if u not in seen:
-                        seen.add(u)
-                        nxt.append(u)
-                        if bnd[u]:
-                            if r < 2:
-                                bnd_n[r] += 1
-                                birr += len(vq[u]) != ideal[u]
-                        elif len(vq[u]) != ideal[u]:
-                            ep[r] += 1
-                    u = t[k - 1]
-                    if u not in seen:
+                    for u in (t[k - 3], t[k - 1]):
+                        if u in seen:
+                            continue
                         seen.add(u)
                         nxt.append(u)
                         if bnd[u]:
