@@ -55,11 +55,12 @@ def interior_size(domain: Any, points: Any, quads: Any, size: float) -> float | 
     import numpy as np
     import shapely
 
-    q = np.asarray(points)[np.asarray(quads)]
-    x, y = q[..., 0], q[..., 1]
-    s = np.sqrt(0.5 * np.abs((x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y).sum(1)))
+    from quadfront.geometry import cell_areas
+
+    points, quads = np.asarray(points), np.asarray(quads)
+    s = np.sqrt(np.abs(cell_areas(points, quads)))
     outline = shapely.union_all([r.to_shapely() for r in domain.regions]).boundary
-    c = q.mean(axis=1)
+    c = points[quads].mean(axis=1)
     deep = shapely.distance(outline, shapely.points(c[:, 0], c[:, 1])) >= INTERIOR_DEPTH * size
     return float(s[deep].mean() / size) if deep.any() else None
 
