@@ -14,10 +14,11 @@ from typing import Any
 import numpy as np
 import shapely
 
+from ._boxes import box_pairs as _box_pairs, chunks as _chunks, quad_boxes as _quad_boxes
 from .errors import MeshingError
 from .fidelity import DEFAULT_TOLERANCE, Tolerance, domain_segments, hausdorff
 from .geometry import cell_areas, polygon_area
-from .quality import _corner_sj, _corners, _max4, _min4
+from .quality import _corner_sj, _corners, _min4
 from .topology import edge_keys
 
 __all__ = ["AREA_RTOL", "CORNER_TURN_DEG", "DEFAULT_TOL", "assert_valid", "boundary_distance",
@@ -191,94 +192,6 @@ def _capped(lines: Iterable[str], total: int, what: str) -> list[str]:
     return out
 
 
-def _quad_boxes(p: np.ndarray, qs: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
-    """Bounding boxes ``lo, hi`` ``(m, 2)`` of quads, grown by ``pad``."""
-    lo = np.empty((len(qs), 2))
-    hi = np.empty((len(qs), 2))
-    for d in range(2):
-        c = p[:, d][qs]
-        lo[:, d] = _min4(c.T) - pad
-        hi[:, d] = _max4(c.T) + pad
-    return lo, hi
-
-
-# ---------------------------------------------------------------------------------------------
-# candidate pairs: a uniform grid over bounding boxes
-# ---------------------------------------------------------------------------------------------
-
-
-def _grid_entries(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, cell: float, ny: int
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """(box id, cell id) for every grid cell every box touches, sorted by cell id."""
-    i0 = np.floor((lo - origin) / cell).astype(np.int64)
-    w = np.floor((hi - origin) / cell).astype(np.int64) - i0 + 1
-    cnt = w[:, 0] * w[:, 1]
-    owner = np.repeat(np.arange(len(cnt)), cnt)
-    k = np.arange(owner.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    wx = w[owner, 0]
-    cell_id = (i0[owner, 0] + k % wx) * ny + (i0[owner, 1] + k // wx)
-    order = np.argsort(cell_id, kind="stable")
-    return owner[order], cell_id[order]
-
-
-def _n_cells(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, cell: float) -> int:
-    w = np.floor((hi - origin) / cell) - np.floor((lo - origin) / cell) + 1
-    return int((w[:, 0] * w[:, 1]).sum())
-
-
-def _box_pairs(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray | None = None,
-               hi_b: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs ``(i, j)`` of intersecting closed boxes ``a[i]``, ``b[j]``, each pair once.
-
-    Boxes are binned in a uniform grid sized by the median extent of ``b`` (coarsened until the
-    bins stay few); a pair is kept only in the cell holding the lower-left corner of the two
-    boxes' intersection. Without ``b`` it is a self-join of ``a`` returning ``i < j``.
-    """
-    self_join = lo_b is None
-    if self_join:
-        lo_b, hi_b = lo_a, hi_a
-    if len(lo_a) == 0 or len(lo_b) == 0:
-        return np.empty(0, np.int64), np.empty(0, np.int64)
-    origin = np.minimum(lo_a.min(axis=0), lo_b.min(axis=0))
-    top = np.maximum(hi_a.max(axis=0), hi_b.max(axis=0))
-    span = float((top - origin).max()) or 1.0
-    cell = max(float(np.median((hi_b - lo_b).max(axis=1))),
-               span / np.sqrt(len(lo_a) + len(lo_b)))
-    budget = 8 * (len(lo_a) + len(lo_b)) + 1024
-    while _n_cells(lo_a, hi_a, origin, cell) + (
-            0 if self_join else _n_cells(lo_b, hi_b, origin, cell)) > budget:
-        cell *= 2.0
-    ny = int(np.floor((top[1] - origin[1]) / cell)) + 2
-    own_a, cell_a = _grid_entries(lo_a, hi_a, origin, cell, ny)
-    if self_join:
-        # entry p meets the later entries of its cell: each unordered pair once per cell
-        pos = np.arange(cell_a.size)
-        cnt = np.searchsorted(cell_a, cell_a, side="right") - pos - 1
-        first = pos + 1
-        own_b = own_a
-    else:
-        own_b, cell_b = _grid_entries(lo_b, hi_b, origin, cell, ny)
-        first = np.searchsorted(cell_b, cell_a, side="left")
-        cnt = np.searchsorted(cell_b, cell_a, side="right") - first
-    rows = np.repeat(np.arange(cell_a.size), cnt)
-    offs = np.arange(rows.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    i = own_a[rows]
-    j = own_b[first[rows] + offs]
-    here = cell_a[rows]
-    if self_join:
-        i, j = np.minimum(i, j), np.maximum(i, j)
-    lo_a, hi_a, lo_b, hi_b = (np.ascontiguousarray(v.T) for v in (lo_a, hi_a, lo_b, hi_b))
-    lx = np.maximum(lo_a[0][i], lo_b[0][j])
-    ly = np.maximum(lo_a[1][i], lo_b[1][j])
-    keep = (lx <= np.minimum(hi_a[0][i], hi_b[0][j])) & (ly <= np.minimum(hi_a[1][i], hi_b[1][j]))
-    ref = (np.floor((lx - origin[0]) / cell).astype(np.int64) * ny
-           + np.floor((ly - origin[1]) / cell).astype(np.int64))
-    keep &= ref == here
-    if self_join:
-        keep &= i != j
-    return i[keep], j[keep]
-
-
 # ---------------------------------------------------------------------------------------------
 # the checks
 # ---------------------------------------------------------------------------------------------
@@ -384,36 +297,44 @@ def _vertices_against_quads(pts: np.ndarray, p: np.ndarray, qs: np.ndarray, used
     vi, qi = vi[~own], qi[~own]
     if vi.size == 0:
         return []
-
-    c = p[qs[qi]]                                    # (k, 4, 2)
-    e = c[:, [1, 2, 3, 0]] - c
-    r = p[vi][:, None, :] - c
-    length = np.hypot(e[..., 0], e[..., 1])
-    dist = (e[..., 0] * r[..., 1] - e[..., 1] * r[..., 0]) / length   # > 0: left of the edge
-    dmin = dist.min(axis=1)
-    inside = dmin > eps
-    touch = (dmin >= -eps) & ~inside
-    corner_d = np.hypot(r[..., 0], r[..., 1])
-    at_corner = touch & (corner_d.min(axis=1) <= eps)
-    hanging = touch & ~at_corner
+    # the pairs tested a chunk at a time; only those that touch or lie inside are kept
+    keep: dict[str, list] = {"c": [], "h": [], "i": []}
+    for s in _chunks(vi.size):
+        v, q = vi[s], qi[s]
+        c = p[qs[q]]                                     # (k, 4, 2)
+        e = c[:, [1, 2, 3, 0]] - c
+        r = p[v][:, None, :] - c
+        length = np.hypot(e[..., 0], e[..., 1])
+        dist = (e[..., 0] * r[..., 1] - e[..., 1] * r[..., 0]) / length   # > 0: left of it
+        dmin = dist.min(axis=1)
+        inside = dmin > eps
+        touch = (dmin >= -eps) & ~inside
+        corner_d = np.hypot(r[..., 0], r[..., 1])
+        at_corner = touch & (corner_d.min(axis=1) <= eps)
+        hanging = touch & ~at_corner
+        keep["c"].append((v[at_corner], qs[q[at_corner], corner_d[at_corner].argmin(axis=1)]))
+        keep["h"].append((v[hanging], q[hanging], dist[hanging].argmin(axis=1)))
+        keep["i"].append((v[inside], q[inside]))
+    vc, twin = (np.concatenate(x) for x in zip(*keep["c"]))
+    vh, qh, kh = (np.concatenate(x) for x in zip(*keep["h"]))
+    vin, qin = (np.concatenate(x) for x in zip(*keep["i"]))
 
     reasons: list[str] = []
-    twin = qs[qi[at_corner], corner_d[at_corner].argmin(axis=1)]
-    pairs = np.unique(np.sort(np.stack([vi[at_corner], twin], axis=1), axis=1), axis=0)
+    pairs = np.unique(np.sort(np.stack([vc, twin], axis=1), axis=1), axis=0)
     reasons += _capped(
         (f"vertex {v} at {_xy(pts[v])} coincides with vertex {w}" for v, w in pairs),
         len(pairs), "coincident vertex pairs",
     )
-    hv, first = np.unique(vi[hanging], return_index=True)
-    hq = qi[hanging][first]
-    hk = dist[hanging].argmin(axis=1)[first]
+    hv, first = np.unique(vh, return_index=True)
+    hq = qh[first]
+    hk = kh[first]
     reasons += _capped(
         (f"vertex {v} at {_xy(pts[v])} hangs on edge {qs[q, k]}-{qs[q, (k + 1) % 4]} of quad "
          f"{q} (non-conformal)" for v, q, k in zip(hv, hq, hk)),
         hv.size, "hanging vertices",
     )
-    iv, first = np.unique(vi[inside], return_index=True)
-    iq = qi[inside][first]
+    iv, first = np.unique(vin, return_index=True)
+    iq = qin[first]
     reasons += _capped(
         (f"vertex {v} at {_xy(pts[v])} lies inside quad {q} (quads overlap)"
          for v, q in zip(iv, iq)),
@@ -431,26 +352,30 @@ def _crossings(pts: np.ndarray, p: np.ndarray, edges: np.ndarray, eps: float) ->
     i, j = i[keep], j[keep]
     if i.size == 0:
         return []
-    a, b = seg[i, 0], seg[i, 1]
-    c, d = seg[j, 0], seg[j, 1]
 
     def side(o: np.ndarray, u: np.ndarray, x: np.ndarray) -> np.ndarray:
         du = u - o
         dx = x - o
         return (du[:, 0] * dx[:, 1] - du[:, 1] * dx[:, 0]) / np.hypot(du[:, 0], du[:, 1])
 
-    s1, s2, s3, s4 = side(a, b, c), side(a, b, d), side(c, d, a), side(c, d, b)
-    proper = (s1 * s2 < 0) & (s3 * s4 < 0) & (np.minimum(
-        np.minimum(np.abs(s1), np.abs(s2)), np.minimum(np.abs(s3), np.abs(s4))) > eps)
-    hit = np.flatnonzero(proper)
+    hits = [(np.empty(0, np.int64), np.empty(0), np.empty(0))]
+    for s in _chunks(i.size):   # the pairs tested a chunk at a time
+        a, b = seg[i[s], 0], seg[i[s], 1]
+        c, d = seg[j[s], 0], seg[j[s], 1]
+        s1, s2, s3, s4 = side(a, b, c), side(a, b, d), side(c, d, a), side(c, d, b)
+        proper = (s1 * s2 < 0) & (s3 * s4 < 0) & (np.minimum(
+            np.minimum(np.abs(s1), np.abs(s2)), np.minimum(np.abs(s3), np.abs(s4))) > eps)
+        h = np.flatnonzero(proper)
+        hits.append((h + s.start, s3[h], s4[h]))
+    hit, s3, s4 = (np.concatenate(x) for x in zip(*hits))
 
-    def line(h: int) -> str:
-        ei, ej = edges[i[h]], edges[j[h]]
-        t = s3[h] / (s3[h] - s4[h])
+    def line(k: int) -> str:
+        ei, ej = edges[i[hit[k]]], edges[j[hit[k]]]
+        t = s3[k] / (s3[k] - s4[k])
         x = pts[ei[0]] + t * (pts[ei[1]] - pts[ei[0]])
         return f"edges {ei[0]}-{ei[1]} and {ej[0]}-{ej[1]} cross at {_xy(x)} (quads overlap)"
 
-    return _capped((line(h) for h in hit), hit.size, "crossing edge pairs")
+    return _capped((line(k) for k in range(hit.size)), hit.size, "crossing edge pairs")
 
 
 def _area(area: np.ndarray, regions: list, frame: _Frame, rtol: float, band: float = 0.0
