@@ -9,8 +9,8 @@ The plate (``bench.suites.speed_domain(n)``) is meshed after a warm-up on a tiny
 peak-RSS counter is read (``VmHWM`` of /proc/self/status) and reset (``echo 5 >
 /proc/self/clear_refs``), so each row is the highest resident memory the process reached
 while in that step (the time in ``mesh()`` between the wrapped steps is its own row). The
-rows print RSS before the step, the step's peak, and the peak over the quads of the final
-mesh. ``--trace`` adds tracemalloc's peak of Python-tracked allocations (Python objects and
+rows print RSS before the step (its first call), the step's peak (its inner steps
+included), and that peak over the quads of the final mesh. ``--trace`` adds tracemalloc's peak of Python-tracked allocations (Python objects and
 numpy arrays; not numba's) per step and its top allocation lines (slow: 2-3x).
 """
 from __future__ import annotations
@@ -88,6 +88,7 @@ class Steps:
             self.rows[label]["top"] = [str(d) for d in diff[:6]]
         self._close()
         fr = self.frames.pop()
+        self.rows[label]["incl"] = max(self.rows[label].get("incl", 0), fr[1])
         self.calls.append((" > ".join(x.strip() for x in self.stack[1:]), fr[0], fr[1]))
         self.stack.pop()
 
@@ -187,7 +188,7 @@ def main(argv=None) -> int:
         if label == "(outside)":
             continue
         line = (f"{label:44s} {r['time']:6.2f} {r['rss_before'] / 1e6:13.0f} "
-                f"{r['peak'] / 1e6:8.0f} {r['peak'] / n:7.0f}")
+                f"{r.get('incl', r['peak']) / 1e6:8.0f} {r.get('incl', r['peak']) / n:7.0f}")
         if args.trace:
             line += f" {r.get('traced_peak', 0) / 1e6:9.0f}"
         print(line)

@@ -62,21 +62,22 @@ def _n_cells(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, cell: float) ->
 
 
 def box_pairs(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray | None = None,
-              hi_b: np.ndarray | None = None, chunk: int = PAIR_CHUNK
-              ) -> tuple[np.ndarray, np.ndarray]:
+              hi_b: np.ndarray | None = None, chunk: int = PAIR_CHUNK, each=None):
     """Index pairs ``(i, j)`` (int64) of intersecting closed boxes ``a[i]``, ``b[j]``, each
     pair once.
 
     Boxes are binned in a uniform grid sized by the median extent of ``b`` (coarsened until the
     bins stay few); a pair is kept only in the cell holding the lower-left corner of the two
     boxes' intersection. Without ``b`` it is a self-join of ``a`` returning ``i < j``. The
-    candidate pairs are expanded about ``chunk`` at a time.
+    candidate pairs are expanded about ``chunk`` at a time; with ``each`` the pairs are never
+    gathered: ``each(i, j)`` is called on those of every chunk, in order, and the list of what
+    it returns is returned.
     """
     self_join = lo_b is None
     if self_join:
         lo_b, hi_b = lo_a, hi_a
     if len(lo_a) == 0 or len(lo_b) == 0:
-        return np.empty(0, np.int64), np.empty(0, np.int64)
+        return [] if each is not None else (np.empty(0, np.int64), np.empty(0, np.int64))
     origin = np.minimum(lo_a.min(axis=0), lo_b.min(axis=0))
     top = np.maximum(hi_a.max(axis=0), hi_b.max(axis=0))
     span = float((top - origin).max()) or 1.0
@@ -125,7 +126,12 @@ def box_pairs(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray | None = None
         keep &= ref == here
         if self_join:
             keep &= i != j
-        out_i.append(i[keep])
-        out_j.append(j[keep])
+        if each is not None:
+            out_i.append(each(i[keep], j[keep]))
+        else:
+            out_i.append(i[keep])
+            out_j.append(j[keep])
         s = e
+    if each is not None:
+        return out_i[1:]
     return np.concatenate(out_i), np.concatenate(out_j)

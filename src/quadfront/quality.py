@@ -93,18 +93,41 @@ def _corner_angles(cross: np.ndarray, dot: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(cross, dot)) % 360.0
 
 
-def per_quad_scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
-    """Scaled Jacobian per quad ``(m,)``: min over corners of ``cross(e1, e2) / (|e1| |e2|)``."""
+QUAD_CHUNK = 1 << 16
+"""Quads whose corners are computed at a time by the per-quad measures (their nine (4, k)
+temporaries stay a few MB; the values are elementwise, the same in one go)."""
+
+
+def _chunked(fn, points: np.ndarray, quads: np.ndarray, chunk: int = QUAD_CHUNK) -> np.ndarray:
+    """``fn(pts, qs)`` (``(m,)`` or ``(..., m)`` per quad) over the quads ``chunk`` at a time."""
     pts, qs = _as_arrays(points, quads)
+    if len(qs) <= chunk:
+        return fn(pts, qs)
+    return np.concatenate([fn(pts, qs[s:s + chunk]) for s in range(0, len(qs), chunk)],
+                          axis=-1)
+
+
+def _sj(pts: np.ndarray, qs: np.ndarray) -> np.ndarray:
     cross, _, lengths = _corners(pts, qs)
     return _min4(_corner_sj(cross, lengths))
 
 
+def corner_sj(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Scaled Jacobian per corner ``(4, m)`` (``_corner_sj``), in chunks of quads."""
+    return _chunked(lambda p, q: _corner_sj(*_corners(p, q)[::2]), points, quads)
+
+
+def per_quad_scaled_jacobian(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """Scaled Jacobian per quad ``(m,)``: min over corners of ``cross(e1, e2) / (|e1| |e2|)``."""
+    return _chunked(_sj, points, quads)
+
+
 def per_quad_aspect_ratio(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
     """Aspect ratio per quad ``(m,)``: longest edge over shortest (inf for a zero-length edge)."""
-    pts, qs = _as_arrays(points, quads)
-    _, _, lengths = _corners(pts, qs)
-    return _aspect(_min4(lengths), _max4(lengths))
+    def one(pts, qs):
+        lengths = _corners(pts, qs)[2]
+        return _aspect(_min4(lengths), _max4(lengths))
+    return _chunked(one, points, quads)
 
 
 def _aspect(lmin: np.ndarray, lmax: np.ndarray) -> np.ndarray:
@@ -127,10 +150,11 @@ def per_quad_rs(points: np.ndarray, quads: np.ndarray) -> np.ndarray:
 
     ``R^s = cbrt(min(theta) / 90 * (2 - max(theta) / 90) * min(l) / max(l))``, in ``[0, 1]``.
     """
-    pts, qs = _as_arrays(points, quads)
-    cross, dot, lengths = _corners(pts, qs)
-    sj = _min4(_corner_sj(cross, lengths))
-    return _rs(_corner_angles(cross, dot), _min4(lengths), _max4(lengths), sj)
+    def one(pts, qs):
+        cross, dot, lengths = _corners(pts, qs)
+        sj = _min4(_corner_sj(cross, lengths))
+        return _rs(_corner_angles(cross, dot), _min4(lengths), _max4(lengths), sj)
+    return _chunked(one, points, quads)
 
 
 def boundary_ideal(angle_deg: np.ndarray) -> np.ndarray:

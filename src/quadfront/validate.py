@@ -18,7 +18,8 @@ from ._boxes import box_pairs as _box_pairs, chunks as _chunks, quad_boxes as _q
 from .errors import MeshingError
 from .fidelity import DEFAULT_TOLERANCE, Tolerance, domain_segments, hausdorff
 from .geometry import cell_areas, polygon_area
-from .quality import _corner_sj, _corners, _min4
+from .quality import _min4
+from .quality import corner_sj as _corner_sj_chunked
 from .topology import edge_keys
 
 __all__ = ["AREA_RTOL", "CORNER_TURN_DEG", "DEFAULT_TOL", "assert_valid", "boundary_distance",
@@ -77,15 +78,19 @@ def check(
     frame = _Frame.fit(pts[used], regions, tol)
     p = frame.to_local(pts)
 
-    cross, _, lengths = _corners(p, qs)
-    corner_sj = _corner_sj(cross, lengths)          # (4, m)
-    area = cell_areas(p, qs)
+    corner_sj = _corner_sj_chunked(p, qs)          # (4, m)
+    area = np.concatenate([cell_areas(p, qs[s]) for s in _chunks(len(qs), 1 << 16)])
     good = (area > 0) & (_min4(corner_sj) > tol)
     reasons += _orientation(pts, qs, corner_sj, area, good)
+    del corner_sj
 
     keys, a, b = edge_keys(qs, len(p))
-    edges, counts, forward = _edge_table(keys, a < b, len(p))
+    fwd = a < b
+    del a, b
+    edges, counts, forward = _edge_table(keys, fwd, len(p))
+    del fwd
     reasons += _conformity(pts, qs, keys, edges, counts, forward)
+    del keys, forward
     reasons += _capped(
         (f"vertex {v} at {_xy(pts[v])} is used by no quad" for v in np.flatnonzero(~used)),
         int((~used).sum()), "unused vertices",
@@ -291,16 +296,12 @@ def _vertices_against_quads(pts: np.ndarray, p: np.ndarray, qs: np.ndarray, used
     it does not belong to."""
     gq = np.flatnonzero(good)
     vid = np.flatnonzero(used)
-    vi, qi = _box_pairs(p[vid], p[vid], *_quad_boxes(p, qs[gq], eps))
-    vi, qi = vid[vi], gq[qi]
-    own = (qs[qi] == vi[:, None]).any(axis=1)
-    vi, qi = vi[~own], qi[~own]
-    if vi.size == 0:
-        return []
-    # the pairs tested a chunk at a time; only those that touch or lie inside are kept
-    keep: dict[str, list] = {"c": [], "h": [], "i": []}
-    for s in _chunks(vi.size):
-        v, q = vi[s], qi[s]
+
+    def test(vi: np.ndarray, qi: np.ndarray) -> tuple:
+        """A chunk of the candidate pairs: those coincident, hanging, inside."""
+        vi, qi = vid[vi], gq[qi]
+        own = (qs[qi] == vi[:, None]).any(axis=1)
+        v, q = vi[~own], qi[~own]
         c = p[qs[q]]                                     # (k, 4, 2)
         e = c[:, [1, 2, 3, 0]] - c
         r = p[v][:, None, :] - c
@@ -312,13 +313,13 @@ def _vertices_against_quads(pts: np.ndarray, p: np.ndarray, qs: np.ndarray, used
         corner_d = np.hypot(r[..., 0], r[..., 1])
         at_corner = touch & (corner_d.min(axis=1) <= eps)
         hanging = touch & ~at_corner
-        keep["c"].append((v[at_corner], qs[q[at_corner], corner_d[at_corner].argmin(axis=1)]))
-        keep["h"].append((v[hanging], q[hanging], dist[hanging].argmin(axis=1)))
-        keep["i"].append((v[inside], q[inside]))
-    vc, twin = (np.concatenate(x) for x in zip(*keep["c"]))
-    vh, qh, kh = (np.concatenate(x) for x in zip(*keep["h"]))
-    vin, qin = (np.concatenate(x) for x in zip(*keep["i"]))
+        return (v[at_corner], qs[q[at_corner], corner_d[at_corner].argmin(axis=1)],
+                v[hanging], q[hanging], dist[hanging].argmin(axis=1), v[inside], q[inside])
 
+    found = _box_pairs(p[vid], p[vid], *_quad_boxes(p, qs[gq], eps), each=test)
+    if not found:
+        return []
+    vc, twin, vh, qh, kh, vin, qin = (np.concatenate(x) for x in zip(*found))
     reasons: list[str] = []
     pairs = np.unique(np.sort(np.stack([vc, twin], axis=1), axis=1), axis=0)
     reasons += _capped(
@@ -346,36 +347,37 @@ def _vertices_against_quads(pts: np.ndarray, p: np.ndarray, qs: np.ndarray, used
 def _crossings(pts: np.ndarray, p: np.ndarray, edges: np.ndarray, eps: float) -> list[str]:
     """No two edges cross properly (touching is the hanging-vertex check's business)."""
     seg = p[edges]                                   # (e, 2, 2)
-    i, j = _box_pairs(np.minimum(seg[:, 0], seg[:, 1]), np.maximum(seg[:, 0], seg[:, 1]))
-    keep = (edges[i, 0] != edges[j, 0]) & (edges[i, 0] != edges[j, 1]) \
-        & (edges[i, 1] != edges[j, 0]) & (edges[i, 1] != edges[j, 1])
-    i, j = i[keep], j[keep]
-    if i.size == 0:
-        return []
 
     def side(o: np.ndarray, u: np.ndarray, x: np.ndarray) -> np.ndarray:
         du = u - o
         dx = x - o
         return (du[:, 0] * dx[:, 1] - du[:, 1] * dx[:, 0]) / np.hypot(du[:, 0], du[:, 1])
 
-    hits = [(np.empty(0, np.int64), np.empty(0), np.empty(0))]
-    for s in _chunks(i.size):   # the pairs tested a chunk at a time
-        a, b = seg[i[s], 0], seg[i[s], 1]
-        c, d = seg[j[s], 0], seg[j[s], 1]
+    def test(i: np.ndarray, j: np.ndarray) -> tuple:
+        """A chunk of the candidate pairs: those that cross properly, with s3, s4."""
+        keep = (edges[i, 0] != edges[j, 0]) & (edges[i, 0] != edges[j, 1]) \
+            & (edges[i, 1] != edges[j, 0]) & (edges[i, 1] != edges[j, 1])
+        i, j = i[keep], j[keep]
+        a, b = seg[i, 0], seg[i, 1]
+        c, d = seg[j, 0], seg[j, 1]
         s1, s2, s3, s4 = side(a, b, c), side(a, b, d), side(c, d, a), side(c, d, b)
         proper = (s1 * s2 < 0) & (s3 * s4 < 0) & (np.minimum(
             np.minimum(np.abs(s1), np.abs(s2)), np.minimum(np.abs(s3), np.abs(s4))) > eps)
-        h = np.flatnonzero(proper)
-        hits.append((h + s.start, s3[h], s4[h]))
-    hit, s3, s4 = (np.concatenate(x) for x in zip(*hits))
+        return i[proper], j[proper], s3[proper], s4[proper]
+
+    found = _box_pairs(np.minimum(seg[:, 0], seg[:, 1]), np.maximum(seg[:, 0], seg[:, 1]),
+                       each=test)
+    if not found:
+        return []
+    hi, hj, s3, s4 = (np.concatenate(x) for x in zip(*found))
 
     def line(k: int) -> str:
-        ei, ej = edges[i[hit[k]]], edges[j[hit[k]]]
+        ei, ej = edges[hi[k]], edges[hj[k]]
         t = s3[k] / (s3[k] - s4[k])
         x = pts[ei[0]] + t * (pts[ei[1]] - pts[ei[0]])
         return f"edges {ei[0]}-{ei[1]} and {ej[0]}-{ej[1]} cross at {_xy(x)} (quads overlap)"
 
-    return _capped((line(k) for k in range(hit.size)), hit.size, "crossing edge pairs")
+    return _capped((line(k) for k in range(hi.size)), hi.size, "crossing edge pairs")
 
 
 def _area(area: np.ndarray, regions: list, frame: _Frame, rtol: float, band: float = 0.0
