@@ -26,7 +26,10 @@ def edge_keys(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.nda
     """Undirected key ``min * n + max`` per quad side ``(4m,)``, and its ends ``a -> b``."""
     a = quads.ravel()
     b = quads[:, _NEXT].ravel()
-    return np.minimum(a, b) * n + np.maximum(a, b), a, b
+    keys = np.minimum(a, b)
+    keys *= n
+    keys += np.maximum(a, b)
+    return keys, a, b
 
 
 def unique_edges(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -34,11 +37,16 @@ def unique_edges(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     keys = edge_keys(_as_quads(quads), n)[0]
     if keys.size == 0:
         return np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=np.int64)
-    keys = np.sort(keys, kind="stable")           # timsort: fast on the runs a mesher leaves
+    uniq, counts = _sorted_counts(keys)
+    return np.stack([uniq // n, uniq % n], axis=1), counts
+
+
+def _sorted_counts(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct values of ``keys`` (a fresh array, sorted in place) and their counts."""
+    keys.sort(kind="stable")                      # timsort: fast on the runs a mesher leaves
     starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
     counts = np.diff(np.append(starts, keys.size))
-    uniq = keys[starts]
-    return np.stack([uniq // n, uniq % n], axis=1), counts
+    return keys[starts], counts
 
 
 def boundary_edges(quads: np.ndarray) -> np.ndarray:
@@ -52,9 +60,9 @@ def boundary_edges(quads: np.ndarray) -> np.ndarray:
         return np.empty((0, 2), dtype=np.int64)
     n = int(qs.max()) + 1
     keys, a, b = edge_keys(qs, n)
-    edges, counts = unique_edges(qs, n)
-    once = edges[counts == 1]
-    once_keys = once[:, 0] * n + once[:, 1]
+    uniq, counts = _sorted_counts(keys.copy())
+    once_keys = uniq[counts == 1]                 # the keys min * n + max used once, sorted
+    del uniq, counts
     pos = np.searchsorted(once_keys, keys)
     pos[pos == once_keys.size] = 0
     hit = once_keys[pos] == keys if once_keys.size else np.zeros(keys.size, dtype=bool)

@@ -83,14 +83,15 @@ def close_remaining(points, quads, remaining, boundary, max_size, counts, *, pol
             keep[sel] = False
             cells = size_cells if size_cells is not None else leftover_cells(loops)
             res = advance_patch(points, loops, boundary, sizes, max_size, policy, cells)
-            newp = res.points[len(points):]
-            p2 = np.vstack([points, newp])
-            b2 = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
+            p2 = np.vstack([points, res.points[len(points):]])
+            b2 = np.concatenate([boundary, np.zeros(len(p2) - len(points), boundary.dtype)])
             q2 = np.vstack([quads[keep], res.quads])
+            left = res.remaining
+            del res    # (holds a copy of every point: not kept through the closures below)
             ok = True
-            if res.remaining:
+            if left:
                 try:
-                    p2, q2, b2 = close_remaining(p2, q2, res.remaining, b2, max_size, counts,
+                    p2, q2, b2 = close_remaining(p2, q2, left, b2, max_size, counts,
                                                  policy=policy, depth=depth + 1,
                                                  size_cells=size_cells)
                 except MeshingError:
