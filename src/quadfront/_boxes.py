@@ -14,7 +14,7 @@ from .quality import _max4, _min4
 
 __all__ = ["PAIR_CHUNK", "box_pairs", "chunks", "quad_boxes"]
 
-PAIR_CHUNK = 1 << 20
+PAIR_CHUNK = 1 << 18
 """Candidate pairs expanded (and tested) at a time."""
 
 
@@ -91,18 +91,20 @@ def box_pairs(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray | None = None
     own_a, cell_a = _grid_entries(lo_a, hi_a, origin, cell, ny)
     if self_join:
         # entry p meets the later entries of its cell: each unordered pair once per cell
-        pos = np.arange(cell_a.size)
-        cnt = np.searchsorted(cell_a, cell_a, side="right") - pos - 1
-        first = pos + 1
-        del pos
+        cnt = np.searchsorted(cell_a, cell_a, side="right")
+        cnt -= np.arange(1, cell_a.size + 1)
+        first = None             # entry p's partners start at p + 1
         own_b = own_a
     else:
         own_b, cell_b = _grid_entries(lo_b, hi_b, origin, cell, ny)
         first = np.searchsorted(cell_b, cell_a, side="left")
-        cnt = np.searchsorted(cell_b, cell_a, side="right") - first
+        cnt = np.searchsorted(cell_b, cell_a, side="right")
+        cnt -= first
+        first = first.astype(_ids(cell_b.size))
         del cell_b
-    lo_a, hi_a, lo_b, hi_b = (np.ascontiguousarray(v.T) for v in (lo_a, hi_a, lo_b, hi_b))
     ends = np.cumsum(cnt)
+    cnt = cnt.astype(_ids(int(cnt.max()) + 1))
+    lo_a, hi_a, lo_b, hi_b = (np.ascontiguousarray(v.T) for v in (lo_a, hi_a, lo_b, hi_b))
     out_i, out_j = [np.empty(0, np.int64)], [np.empty(0, np.int64)]
     s = 0
     while s < cell_a.size:   # entries s..e-1: about ``chunk`` pairs
@@ -110,9 +112,10 @@ def box_pairs(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray | None = None
         e = max(s + 1, int(np.searchsorted(ends, done + chunk, side="right")))
         c = cnt[s:e]
         rows = np.repeat(np.arange(s, e), c)
-        offs = np.arange(rows.size) - np.repeat(np.cumsum(c) - c, c)
+        offs = np.arange(rows.size) - np.repeat(ends[s:e] - done - c, c)
+        offs += rows + 1 if first is None else first[rows]
         i = own_a[rows].astype(np.int64)
-        j = own_b[first[rows] + offs].astype(np.int64)
+        j = own_b[offs].astype(np.int64)
         here = cell_a[rows]
         del offs, rows
         if self_join:
