@@ -49,7 +49,11 @@ class Steps:
         self.order: list[str] = []
         self.trace = trace
 
+    trim = None
+
     def _close(self) -> None:
+        if self.trim is not None:
+            self.trim(0)
         label = self.stack[-1]
         row = self._row(label)
         hwm = _status("VmHWM")
@@ -149,6 +153,7 @@ def main(argv=None) -> int:
     ap.add_argument("--write", default=None, help="also write the mesh to this file")
     ap.add_argument("--trace", action="store_true", help="tracemalloc per step (slow)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--trim", action="store_true", help="malloc_trim(0) at each boundary")
     ap.add_argument("--fine", action="store_true", help="rows for inner steps too")
     args = ap.parse_args(argv)
 
@@ -159,6 +164,9 @@ def main(argv=None) -> int:
     meshing.mesh(tiny, tiny_size, validate=False, cleanup=args.cleanup)  # numba kernels
     domain, size = speed_domain(args.quads)
     steps = Steps(trace=args.trace)
+    if args.trim:  # glibc's malloc_trim(0) at every step boundary: what fragmentation costs
+        import ctypes
+        steps.trim = ctypes.CDLL("libc.so.6").malloc_trim
     install(steps, args.fine)
     base = _status("VmRSS")
     if args.trace:

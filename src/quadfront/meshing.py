@@ -353,9 +353,9 @@ def mesh(domain: Any, size: Any = None, *, policy: str = DEFAULT_POLICY,
                                                                       embedded))
     if layer_info is not None:
         info.update(layer_info)
-    m = Mesh(points=points, quads=quads.astype(np.int64), region=region, boundary_edges=bedges,
-             boundary_tag=btags, info=info, domain=dom, seeds=seeds, constraints=embedded,
-             constraint_edges=cedges, constraint_tag=ctag)
+    m = Mesh(points=points, quads=quads.astype(np.int64, copy=False), region=region,
+             boundary_edges=bedges, boundary_tag=btags, info=info, domain=dom, seeds=seeds,
+             constraints=embedded, constraint_edges=cedges, constraint_tag=ctag)
     if validate:
         reasons = m.validate()
         if reasons and policy != "rules":

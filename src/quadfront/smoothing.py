@@ -133,7 +133,7 @@ def incidence(quads: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     Corners come in quad order, so the kernel and the reference visit a star the same way.
     """
     flat = quads.ravel()
-    inc = np.argsort(flat, kind="stable").astype(np.int64)
+    inc = np.argsort(flat, kind="stable").astype(np.int64, copy=False)
     inc_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(flat, minlength=n), out=inc_ptr[1:])
     return inc_ptr, inc

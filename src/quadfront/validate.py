@@ -208,7 +208,7 @@ def _structure(points: Any, quads: Any) -> tuple[np.ndarray, np.ndarray, list[st
     qs = np.asarray(quads)
     if pts.ndim != 2 or pts.shape[1] != 2 or not np.issubdtype(pts.dtype, np.number):
         return pts, qs, [f"points must be an (n, 2) array of numbers, got shape {pts.shape}"]
-    pts = pts.astype(np.float64)
+    pts = pts.astype(np.float64, copy=False)
     bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
     if bad.size:
         return pts, qs, [f"point {bad[0]} is not finite: {_xy(pts[bad[0]])}"
@@ -219,7 +219,7 @@ def _structure(points: Any, quads: Any) -> tuple[np.ndarray, np.ndarray, list[st
         return pts, qs, [f"quads must hold integer vertex ids, got dtype {qs.dtype}"]
     if len(qs) == 0:
         return pts, qs, ["the mesh has no quads"]
-    qs = qs.astype(np.int64)
+    qs = qs.astype(np.int64, copy=False)   # read only below
     reasons: list[str] = []
     out = np.flatnonzero(((qs < 0) | (qs >= len(pts))).any(axis=1))
     reasons += _capped(
@@ -257,12 +257,15 @@ def _orientation(pts: np.ndarray, qs: np.ndarray, corner_sj: np.ndarray, area: n
 def _edge_table(keys: np.ndarray, fwd: np.ndarray, n: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Distinct edges ``(e, 2)``, their use counts, and how many uses run low id -> high id."""
-    k2 = np.sort(keys * 2 + fwd, kind="stable")
-    k = k2 >> 1
-    starts = np.flatnonzero(np.concatenate(([True], k[1:] != k[:-1])))
-    counts = np.diff(np.append(starts, k.size))
-    forward = np.add.reduceat(k2 & 1, starts)
-    uniq = k[starts]
+    k2 = keys * 2
+    k2 += fwd
+    k2.sort(kind="stable")
+    low = (k2 & 1).astype(np.int8)
+    k2 >>= 1                                         # the keys, sorted
+    starts = np.flatnonzero(np.concatenate(([True], k2[1:] != k2[:-1])))
+    counts = np.diff(np.append(starts, k2.size))
+    forward = np.add.reduceat(low, starts, dtype=np.int64)
+    uniq = k2[starts]
     return np.stack([uniq // n, uniq % n], axis=1), counts, forward
 
 
