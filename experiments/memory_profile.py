@@ -153,6 +153,8 @@ def main(argv=None) -> int:
     ap.add_argument("--write", default=None, help="also write the mesh to this file")
     ap.add_argument("--trace", action="store_true", help="tracemalloc per step (slow)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--max-elements", type=int, default=None,
+                    help="mesh(max_elements=) (its default refuses above 5M quads)")
     ap.add_argument("--trim", action="store_true", help="malloc_trim(0) at each boundary")
     ap.add_argument("--fine", action="store_true", help="rows for inner steps too")
     args = ap.parse_args(argv)
@@ -173,7 +175,8 @@ def main(argv=None) -> int:
         tracemalloc.start()
     _reset_peak()
     t0 = time.perf_counter()
-    m = meshing.mesh(domain, size, validate=False, cleanup=args.cleanup)
+    kw = {} if args.max_elements is None else {"max_elements": args.max_elements}
+    m = meshing.mesh(domain, size, validate=False, cleanup=args.cleanup, **kw)
     t_mesh = time.perf_counter() - t0
     if not args.no_validate:
         reasons = m.validate()
