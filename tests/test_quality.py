@@ -203,3 +203,23 @@ def test_large_mesh() -> None:
     pts, quads = grid(500, 500)
     r = quality.report(pts, quads)
     assert r["quads"] == 250_000 and r["ep"] == 0
+
+
+def test_per_quad_measures_in_chunks_are_bitwise_the_same(monkeypatch) -> None:
+    """SJ, R^s, aspect ratio and the corner SJ are computed a chunk of quads at a time: bit for
+    bit the values of one pass over all the quads (inverted and flat quads included)."""
+    rng = np.random.default_rng(11)
+    pts, quads = grid(40, 25)
+    pts = pts + rng.normal(0.0, 0.3, pts.shape)
+    pts[7] = pts[8]                                      # a zero-length edge
+    measures = (quality.per_quad_scaled_jacobian, quality.per_quad_rs,
+                quality.per_quad_aspect_ratio, quality.corner_sj)
+    monkeypatch.setattr(quality, "QUAD_CHUNK", 1 << 30)
+    whole = [f(pts, quads) for f in measures]
+    assert (whole[0] <= 0).any() and (whole[0] > 0.5).any()
+    for chunk in (1, 3, 64):
+        monkeypatch.setattr(quality, "QUAD_CHUNK", chunk)
+        for f, ref in zip(measures, whole):
+            got = f(pts, quads)
+            assert got.shape == ref.shape and got.dtype == ref.dtype
+            assert np.array_equal(got.view(np.uint64), ref.view(np.uint64))

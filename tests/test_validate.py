@@ -308,3 +308,57 @@ def test_boundary_tolerance_accepts_chords_of_a_traced_zigzag_and_refuses_a_cut_
         cut = validate.check(pts, qs, notch, boundary_tolerance=tol)
         assert any("domain boundary point (5, 0.95) is 0.05 from the mesh boundary" in r
                    for r in cut)
+
+
+def _box_pairs_reference(lo_a, hi_a, lo_b=None, hi_b=None):
+    """Every intersecting pair by brute force, as a set."""
+    self_join = lo_b is None
+    lo_b, hi_b = (lo_a, hi_a) if self_join else (lo_b, hi_b)
+    hit = ((lo_a[:, None, 0] <= hi_b[None, :, 0]) & (lo_b[None, :, 0] <= hi_a[:, None, 0])
+           & (lo_a[:, None, 1] <= hi_b[None, :, 1]) & (lo_b[None, :, 1] <= hi_a[:, None, 1]))
+    i, j = np.nonzero(np.triu(hit, 1) if self_join else hit)
+    return set(zip(i.tolist(), j.tolist()))
+
+
+@pytest.mark.parametrize("self_join", [True, False])
+def test_box_pairs_in_chunks_are_the_pairs_of_one_expansion(self_join: bool) -> None:
+    """The broad phase expands its candidate pairs a chunk at a time: any chunk size gives the
+    same pairs in the same order, each intersecting pair once (against brute force), and
+    ``each`` sees them chunk by chunk in that order."""
+    from quadfront._boxes import box_pairs
+
+    rng = np.random.default_rng(7)
+    lo = rng.random((400, 2))
+    hi = lo + rng.random((400, 2)) * rng.choice([0.002, 0.05, 0.2], (400, 1))
+    other = () if self_join else (lo[:150] * 0.9 + 0.05, lo[:150] * 0.9 + 0.08)
+    i, j = box_pairs(lo, hi, *other, chunk=1 << 30)
+    assert set(zip(i.tolist(), j.tolist())) == _box_pairs_reference(lo, hi, *other)
+    assert len(set(zip(i.tolist(), j.tolist()))) == len(i) > 100
+    for chunk in (1, 5, 97):
+        ci, cj = box_pairs(lo, hi, *other, chunk=chunk)
+        assert np.array_equal(ci, i) and np.array_equal(cj, j)
+        seen = box_pairs(lo, hi, *other, chunk=chunk, each=lambda a, b: (a, b))
+        assert len(seen) > 1
+        assert np.array_equal(np.concatenate([a for a, _ in seen]), i)
+        assert np.array_equal(np.concatenate([b for _, b in seen]), j)
+
+
+def test_reasons_do_not_depend_on_the_chunks(monkeypatch) -> None:
+    """A grid with an inverted quad, a vertex pushed into its neighbour's quad and a crossing:
+    the same reasons, in the same order, with chunks of a few pairs and quads as in one go."""
+    from quadfront import _boxes, quality
+
+    rng = np.random.default_rng(3)
+    pts, quads = grid(30, 20)
+    inner = (pts[:, 0] % 30 != 0) & (pts[:, 1] % 20 != 0)
+    pts[inner] += rng.uniform(-0.25, 0.25, (inner.sum(), 2))
+    pts[100] += (0.9, 0.0)
+    pts[300] += (0.0, 1.6)
+    quads[50] = quads[50, ::-1]
+    dom = domain(rect(0, 0, 30, 20))
+    whole = validate.check(pts, quads, dom)
+    assert len(whole) > 5 and any("cross" in r for r in whole)
+    assert any("inside quad" in r for r in whole)
+    monkeypatch.setattr(_boxes, "PAIR_CHUNK", 7)
+    monkeypatch.setattr(quality, "QUAD_CHUNK", 5)
+    assert validate.check(pts, quads, dom) == whole

@@ -18,8 +18,9 @@ PAIR_CHUNK = 1 << 18
 """Candidate pairs expanded (and tested) at a time."""
 
 
-def chunks(n: int, size: int = PAIR_CHUNK) -> Iterator[slice]:
-    """Consecutive slices covering ``range(n)``, ``size`` long (the last shorter)."""
+def chunks(n: int, size: int | None = None) -> Iterator[slice]:
+    """Consecutive slices covering ``range(n)``, ``size`` (default ``PAIR_CHUNK``) long."""
+    size = PAIR_CHUNK if size is None else size
     for s in range(0, n, size):
         yield slice(s, min(s + size, n))
 
@@ -62,17 +63,18 @@ def _n_cells(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, cell: float) ->
 
 
 def box_pairs(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray | None = None,
-              hi_b: np.ndarray | None = None, chunk: int = PAIR_CHUNK, each=None):
+              hi_b: np.ndarray | None = None, chunk: int | None = None, each=None):
     """Index pairs ``(i, j)`` (int64) of intersecting closed boxes ``a[i]``, ``b[j]``, each
     pair once.
 
     Boxes are binned in a uniform grid sized by the median extent of ``b`` (coarsened until the
     bins stay few); a pair is kept only in the cell holding the lower-left corner of the two
     boxes' intersection. Without ``b`` it is a self-join of ``a`` returning ``i < j``. The
-    candidate pairs are expanded about ``chunk`` at a time; with ``each`` the pairs are never
-    gathered: ``each(i, j)`` is called on those of every chunk, in order, and the list of what
-    it returns is returned.
+    candidate pairs are expanded about ``chunk`` (default ``PAIR_CHUNK``) at a time; with
+    ``each`` the pairs are never gathered: ``each(i, j)`` is called on those of every chunk,
+    in order, and the list of what it returns is returned.
     """
+    chunk = PAIR_CHUNK if chunk is None else chunk
     self_join = lo_b is None
     if self_join:
         lo_b, hi_b = lo_a, hi_a

@@ -115,11 +115,14 @@ def optimize_worst(
 
 
 def fixed_corner_bound(pts: np.ndarray, qs: np.ndarray, movable: np.ndarray,
-                        rs: bool = False, chunk: int = 1 << 16) -> np.ndarray:
+                        rs: bool = False, chunk: int | None = None) -> np.ndarray:
     """Per quad, the worst scaled Jacobian of its corners that no vertex move changes (their
     vertex and both neighbours immovable); +inf when every corner can change. ``rs``: the
     bound such a corner of angle t puts on R^s instead, cbrt(min(t, 90) / 90 (2 - max(t,
-    90) / 90)). Computed ``chunk`` quads at a time (per quad: the same values)."""
+    90) / 90)). Computed ``chunk`` (default ``quality.QUAD_CHUNK``) quads at a time (per quad:
+    the same values)."""
+    if chunk is None:
+        from .quality import QUAD_CHUNK as chunk
     if len(qs) > chunk:
         return np.concatenate([fixed_corner_bound(pts, qs[s:s + chunk], movable, rs, chunk)
                                for s in range(0, len(qs), chunk)])

@@ -98,8 +98,10 @@ QUAD_CHUNK = 1 << 16
 temporaries stay a few MB; the values are elementwise, the same in one go)."""
 
 
-def _chunked(fn, points: np.ndarray, quads: np.ndarray, chunk: int = QUAD_CHUNK) -> np.ndarray:
-    """``fn(pts, qs)`` (``(m,)`` or ``(..., m)`` per quad) over the quads ``chunk`` at a time."""
+def _chunked(fn, points: np.ndarray, quads: np.ndarray, chunk: int | None = None) -> np.ndarray:
+    """``fn(pts, qs)`` (``(m,)`` or ``(..., m)`` per quad) over the quads ``chunk`` (default
+    ``QUAD_CHUNK``) at a time."""
+    chunk = QUAD_CHUNK if chunk is None else chunk
     pts, qs = _as_arrays(points, quads)
     if len(qs) <= chunk:
         return fn(pts, qs)

@@ -18,6 +18,7 @@ from ._boxes import box_pairs as _box_pairs, chunks as _chunks, quad_boxes as _q
 from .errors import MeshingError
 from .fidelity import DEFAULT_TOLERANCE, Tolerance, domain_segments, hausdorff
 from .geometry import cell_areas, polygon_area
+from . import quality as _quality
 from .quality import _min4
 from .quality import corner_sj as _corner_sj_chunked
 from .topology import edge_keys
@@ -79,7 +80,7 @@ def check(
     p = frame.to_local(pts)
 
     corner_sj = _corner_sj_chunked(p, qs)          # (4, m)
-    area = np.concatenate([cell_areas(p, qs[s]) for s in _chunks(len(qs), 1 << 16)])
+    area = np.concatenate([cell_areas(p, qs[s]) for s in _chunks(len(qs), _quality.QUAD_CHUNK)])
     good = (area > 0) & (_min4(corner_sj) > tol)
     reasons += _orientation(pts, qs, corner_sj, area, good)
     del corner_sj
