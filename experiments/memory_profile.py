@@ -10,7 +10,8 @@ peak-RSS counter is read (``VmHWM`` of /proc/self/status) and reset (``echo 5 >
 /proc/self/clear_refs``), so each row is the highest resident memory the process reached
 while in that step (the time in ``mesh()`` between the wrapped steps is its own row). The
 rows print RSS before the step (its first call), the step's peak (its inner steps
-included), and that peak over the quads of the final mesh. ``--trace`` adds tracemalloc's peak of Python-tracked allocations (Python objects and
+included; the ``mesh()`` row: the peak between the wrapped steps, its time all of
+``mesh()``), and that peak over the quads of the final mesh. ``--trace`` adds tracemalloc's peak of Python-tracked allocations (Python objects and
 numpy arrays; not numba's) per step and its top allocation lines (slow: 2-3x).
 """
 from __future__ import annotations
@@ -108,11 +109,14 @@ class Steps:
         setattr(owner, name, wrapped)
 
 
+MESH_ROW = "mesh(), between the steps"
+
+
 def install(steps: Steps, fine: bool = False) -> None:
     from quadfront import meshing
     from quadfront.improve import pipeline
 
-    steps.wrap(meshing, "mesh", "mesh(), between the steps")
+    steps.wrap(meshing, "mesh", MESH_ROW)
     steps.wrap(meshing, "seed", "seeding")
     steps.wrap(meshing, "_mesh_regions", "advancing front + closures")
     steps.wrap(pipeline, "smooth_and_repatch", "smoothing + quality repatches")
@@ -191,22 +195,27 @@ def main(argv=None) -> int:
     peak = max(r["peak"] for r in steps.rows.values())
     print(f"{n} quads, {len(m.points)} vertices; mesh() {t_mesh:.1f} s; RSS after warm-up "
           f"{base / 1e6:.0f} MB; peak {peak / 1e6:.0f} MB = {peak / n:.0f} B/quad "
-          f"(over the warm-up RSS: {(peak - base) / n:.0f} B/quad)")
+          f"(over the warm-up RSS: {(peak - base) / n:.0f} B/quad); within mesh() "
+          f"{steps.rows[MESH_ROW]['incl'] / 1e6:.0f} MB = {steps.rows[MESH_ROW]['incl'] / n:.0f} "
+          "B/quad")
     print(f"{'step':44s} {'s':>6s} {'RSS before MB':>13s} {'peak MB':>8s} {'B/quad':>7s}"
           + (f" {'traced MB':>9s}" if args.trace else ""))
     for label in steps.order:
         r = steps.rows[label]
         if label == "(outside)":
             continue
+        # the mesh() row: its time is all of mesh(), its peak the one between the wrapped steps
+        top = r["peak"] if label == MESH_ROW else r.get("incl", r["peak"])
         line = (f"{label:44s} {r['time']:6.2f} {r['rss_before'] / 1e6:13.0f} "
-                f"{r.get('incl', r['peak']) / 1e6:8.0f} {r.get('incl', r['peak']) / n:7.0f}")
+                f"{top / 1e6:8.0f} {top / n:7.0f}")
         if args.trace:
             line += f" {r.get('traced_peak', 0) / 1e6:9.0f}"
         print(line)
     if args.fine:
         print("the calls that grew the RSS most (path, RSS on entering, peak within, MB):")
         for path, before, top in sorted(steps.calls, key=lambda c: c[1] - c[2])[:14]:
-            print(f"  {path.replace('mesh(), between the steps > ', '')[-90:]:90s} {before / 1e6:6.0f} {top / 1e6:6.0f}")
+            path = path.replace(MESH_ROW + " > ", "")[-90:]
+            print(f"  {path:90s} {before / 1e6:6.0f} {top / 1e6:6.0f}")
     if args.trace:
         for label in steps.order:
             for t in steps.rows[label].get("top", [])[:4]:
