@@ -43,16 +43,20 @@ def quad_boxes(p: np.ndarray, qs: np.ndarray, pad: float) -> tuple[np.ndarray, n
 
 def _grid_entries(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, cell: float, ny: int
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """(box id, cell id) for every grid cell every box touches, sorted by cell id."""
+    """(box id, cell id) for every grid cell every box touches, sorted by cell id (the
+    entries' cells computed ``PAIR_CHUNK`` at a time)."""
     i0 = np.floor((lo - origin) / cell).astype(np.int64)
     w = np.floor((hi - origin) / cell).astype(np.int64) - i0 + 1
     cnt = w[:, 0] * w[:, 1]
+    start = np.cumsum(cnt) - cnt                 # each box's first entry
     n_cells = int((i0[:, 0] + w[:, 0]).max() + 1) * ny
     owner = np.repeat(np.arange(len(cnt), dtype=_ids(len(cnt))), cnt)
-    k = np.arange(owner.size, dtype=_ids(owner.size)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    wx = w[owner, 0]
-    cell_id = ((i0[owner, 0] + k % wx) * ny + (i0[owner, 1] + k // wx)).astype(_ids(n_cells))
-    del k, wx
+    cell_id = np.empty(owner.size, _ids(n_cells))
+    for s in chunks(owner.size):                 # entry e is cell k = e - start of its box
+        o = owner[s]
+        k = np.arange(s.start, s.stop) - start[o]
+        wx = w[o, 0]
+        cell_id[s] = (i0[o, 0] + k % wx) * ny + (i0[o, 1] + k // wx)
     order = np.argsort(cell_id, kind="stable")
     return owner[order], cell_id[order]
 
