@@ -543,12 +543,12 @@ def _mesh_region(pts_n, sizes_n, loops, size_n, fallbacks, types, shared=False,
         types[k] = types.get(k, 0) + v
     points, quads = res.points, res.quads
     if res.remaining:
-        from .engine.closure import close_remaining
+        from .engine.local_close import close_all
 
         bnd = np.concatenate([boundary, np.zeros(len(points) - len(P), np.int64)])
         try:
-            points, quads, _ = close_remaining(points, quads, res.remaining, bnd, size_n,
-                                               fallbacks, policy=_repatcher(policy))
+            points, quads, _ = close_all(points, quads, res.remaining, bnd, size_n, fallbacks,
+                                         policy=_repatcher(policy))
             fallbacks["loops_closed_by_last_resort"] = \
                 fallbacks.get("loops_closed_by_last_resort", 0) + len(res.remaining)
         except MeshingError:

@@ -27,7 +27,7 @@ from ..topology import chain_loops, hole_boundary, quads_within
 from .advance import EngineResult, advance
 from .splits import _min_sj_kernel, corner_sines, local_split, min_sj, pillow, triangle_split
 
-__all__ = ["advance_patch", "close_remaining", "hexagon_split", "loop_sizes", "merge_close",
+__all__ = ["advance_patch", "close_one", "close_remaining", "hexagon_split", "loop_sizes", "merge_close",
            "union_hexagon", "untangle_close"]
 
 
@@ -65,72 +65,98 @@ def close_remaining(points, quads, remaining, boundary, max_size, counts, *, pol
     for li, loop in enumerate(remaining):
         if li in consumed:
             continue
-        done = False
-        small = _close_small(points, quads, boundary, loop, counts, good_only=depth == 0 or cheap)
+        points, quads, boundary = close_one(points, quads, boundary, loop, li, remaining,
+                                            consumed, max_size, counts, policy=policy,
+                                            depth=depth, cheap=cheap, size_cells=size_cells)
+    return points, quads, boundary
+
+
+def close_one(points, quads, boundary, loop, li, remaining, consumed, max_size, counts, *,
+              policy, depth=0, cheap=False, size_cells=None, last_resort=True):
+    """``close_remaining``'s closure of the loop ``remaining[li]``: (points, quads, boundary).
+    ``consumed`` receives the ids of the other loops a local split meshed with it;
+    ``last_resort`` False: no local split (it may mesh the other loops), MeshingError instead."""
+    done = False
+    small = _close_small(points, quads, boundary, loop, counts, good_only=depth == 0 or cheap)
+    if small is not None:
+        return small
+    if cheap:
+        raise MeshingError(f"no cheap closure of a front loop of {len(loop)} edges")
+    for rings in ((1, 2, 3) if depth < 2 else ()):
+        sel = quads_within(quads, loop, rings)
+        edges = hole_boundary(quads[sel], loop)
+        loops = chain_loops(edges, points)
+        if not loops or any(len(lp) % 2 for lp in loops):
+            continue
+        sizes = loop_sizes(points, loops)
+        keep = np.ones(len(quads), bool)
+        keep[sel] = False
+        cells = size_cells if size_cells is not None else leftover_cells(loops)
+        res = advance_patch(points, loops, boundary, sizes, max_size, policy, cells)
+        newp = res.points[len(points):]
+        p2 = np.vstack([points, newp])
+        b2 = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
+        q2 = _stack(quads, keep, res.quads)
+        ok = True
+        if res.remaining:
+            try:
+                p2, q2, b2 = close_remaining(p2, q2, res.remaining, b2, max_size, counts,
+                                             policy=policy, depth=depth + 1,
+                                             size_cells=size_cells)
+            except MeshingError:
+                ok = False
+        if ok:
+            points, quads, boundary = p2, q2, b2
+            counts["re_advance"] = counts.get("re_advance", 0) + 1
+            done = True
+            break
+        split = triangle_split(points, loops[0]) if len(loops) == 1 else None
+        if split is not None:
+            newp, q = split
+            points = np.vstack([points, newp])
+            boundary = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
+            quads = _stack(quads, keep, q)
+            counts["triangle_split"] = counts.get("triangle_split", 0) + 1
+            done = True
+            break
+    if not done and depth == 0:
+        small = _close_small(points, quads, boundary, loop, counts)
         if small is not None:
             points, quads, boundary = small
-            continue
-        if cheap:
-            raise MeshingError(f"no cheap closure of a front loop of {len(loop)} edges")
-        for rings in ((1, 2, 3) if depth < 2 else ()):
-            sel = quads_within(quads, loop, rings)
-            edges = hole_boundary(quads[sel], loop)
-            loops = chain_loops(edges, points)
-            if not loops or any(len(lp) % 2 for lp in loops):
-                continue
-            sizes = loop_sizes(points, loops)
-            keep = np.ones(len(quads), bool)
-            keep[sel] = False
-            cells = size_cells if size_cells is not None else leftover_cells(loops)
-            res = advance_patch(points, loops, boundary, sizes, max_size, policy, cells)
-            newp = res.points[len(points):]
-            p2 = np.vstack([points, newp])
-            b2 = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
-            q2 = np.vstack([quads[keep], res.quads])
-            ok = True
-            if res.remaining:
-                try:
-                    p2, q2, b2 = close_remaining(p2, q2, res.remaining, b2, max_size, counts,
-                                                 policy=policy, depth=depth + 1,
-                                                 size_cells=size_cells)
-                except MeshingError:
-                    ok = False
-            if ok:
-                points, quads, boundary = p2, q2, b2
-                counts["re_advance"] = counts.get("re_advance", 0) + 1
-                done = True
-                break
-            split = triangle_split(points, loops[0]) if len(loops) == 1 else None
-            if split is not None:
-                newp, q = split
-                points = np.vstack([points, newp])
-                boundary = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
-                quads = np.vstack([quads[keep], q])
-                counts["triangle_split"] = counts.get("triangle_split", 0) + 1
-                done = True
-                break
-        if not done and depth == 0:
-            small = _close_small(points, quads, boundary, loop, counts)
-            if small is not None:
-                points, quads, boundary = small
-                done = True
-        if not done and depth == 0:
-            others = [(j, remaining[j]) for j in range(li + 1, len(remaining))
-                      if j not in consumed]
-            local = local_split(points, quads, loop, others)
-            if local is not None:
-                newp, q, keep, used = local
-                consumed.update(used)
-                points = np.vstack([points, newp])
-                boundary = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
-                quads = np.vstack([quads[keep], q])
-                counts["local_split"] = counts.get("local_split", 0) + 1
-                done = True
-        if not done:
-            xy = points[loop].mean(axis=0)
-            raise MeshingError(f"could not close a front loop of {len(loop)} edges near "
-                               f"({xy[0]:.4g}, {xy[1]:.4g})")
+            done = True
+    if not done and depth == 0 and last_resort:
+        others = [(j, remaining[j]) for j in range(li + 1, len(remaining))
+                  if j not in consumed]
+        local = local_split(points, quads, loop, others)
+        if local is not None:
+            newp, q, keep, used = local
+            consumed.update(used)
+            points = np.vstack([points, newp])
+            boundary = np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)])
+            quads = _stack(quads, keep, q)
+            counts["local_split"] = counts.get("local_split", 0) + 1
+            done = True
+    if not done:
+        xy = points[loop].mean(axis=0)
+        raise MeshingError(f"could not close a front loop of {len(loop)} edges near "
+                           f"({xy[0]:.4g}, {xy[1]:.4g})")
     return points, quads, boundary
+
+
+#: while ``local_close`` closes a loop on a window: id(quad array) -> (the array, each row's
+#: row in the window, -1 for a new quad), kept by ``_stack`` for every array it makes
+_TAGS: dict | None = None
+
+
+def _stack(quads: np.ndarray, keep: np.ndarray | None, new: np.ndarray) -> np.ndarray:
+    """``quads[keep]`` (every row when ``keep`` is None) with the ``new`` quads after them:
+    the one way a closure changes the quad array."""
+    out = np.vstack([quads if keep is None else quads[keep], new])
+    if _TAGS is not None and id(quads) in _TAGS:
+        tags = _TAGS[id(quads)][1]
+        _TAGS[id(out)] = (out, np.concatenate([tags if keep is None else tags[keep],
+                                               np.full(len(new), -1, np.int64)]))
+    return out
 
 
 def leftover_cells(loops: list[np.ndarray]) -> int:
@@ -150,7 +176,7 @@ def _close_small(points, quads, boundary, loop, counts, good_only=False):
         hx = hexagon_split(points, loop)
         if hx is not None and hx[2] > floor:
             counts["hexagon"] = counts.get("hexagon", 0) + 1
-            return (np.vstack([points, hx[0]]), np.vstack([quads, hx[1]]),
+            return (np.vstack([points, hx[0]]), _stack(quads, None, hx[1]),
                     np.concatenate([boundary, np.zeros(len(hx[0]), boundary.dtype)]))
     if len(loop) == 4:
         uc = untangle_close(points, quads, boundary, loop)
@@ -163,7 +189,7 @@ def _close_small(points, quads, boundary, loop, counts, good_only=False):
             keep = np.ones(len(quads), bool)
             keep[qi] = False
             counts["merge_hexagon"] = counts.get("merge_hexagon", 0) + 1
-            return (np.vstack([points, newp]), np.vstack([quads[keep], q]),
+            return (np.vstack([points, newp]), _stack(quads, keep, q),
                     np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)]))
     if good_only:
         return None
@@ -176,7 +202,7 @@ def _close_small(points, quads, boundary, loop, counts, good_only=False):
         return None
     newp, q = small
     counts[key] = counts.get(key, 0) + 1
-    return (np.vstack([points, newp]), np.vstack([quads, q]),
+    return (np.vstack([points, newp]), _stack(quads, None, q),
             np.concatenate([boundary, np.zeros(len(newp), boundary.dtype)]))
 
 
@@ -238,12 +264,11 @@ def untangle_close(points, quads, boundary, loop):
     if w <= 0.0 or not wraps_once_all(moved, sub, np.array(movable, np.int64)):
         return None
     if len(kept) == len(win):    # no doublet dropped: every quad stays (one copy, not two)
-        return moved, np.concatenate([quads, q[-1:]]), w
+        return moved, _stack(quads, None, q[-1:]), w
     keep = np.ones(len(quads), bool)
     keep[win] = False
     keep[win[kept]] = True
-    out_q = np.vstack([quads[keep], q[-1:]])
-    return moved, out_q, w
+    return moved, _stack(quads, keep, q[-1:]), w
 
 
 def _drop_doublets(loop: list[int], quads: np.ndarray, boundary: np.ndarray):
