@@ -16,6 +16,8 @@ import sys
 import time
 from typing import TextIO
 
+import numpy as np
+
 __all__ = ["compile_notice", "warmup"]
 
 _NOTICE = ("quadfront: compiling the numba kernels, once after installing (about a minute; "
@@ -111,6 +113,11 @@ def warmup(stream: TextIO | None = None) -> dict[str, float]:
     t0 = time.perf_counter()
     mesh(domain, 0.5, boundary_layers=2, bl_thickness=0.05)
     took["boundary layers"] = time.perf_counter() - t0
+    t0 = time.perf_counter()  # a large mesh's closures (engine.local_close) use one more
+    from quadfront.engine.local_close import Buffers
+
+    Buffers(m.points, m.quads, np.zeros(len(m.points), np.int64)).window(m.quads[0], 2)
+    took["large meshes"] = time.perf_counter() - t0
     if stream is not None:
         for k, v in took.items():
             print(f"warmup: {k}: {v:.1f} s", file=stream)
