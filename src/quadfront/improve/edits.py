@@ -185,8 +185,9 @@ class Editor:
     """The edits of an ``EditMesh``: enumeration, topological apply / undo, checked commit."""
 
     def __init__(self, m: EditMesh, floor: float, mean_drop: float, smooth_iters: int,
-                 splits: bool = False):
+                 splits: bool = False, relax_rings: int = 1):
         self.m = m
+        self.relax_rings = relax_rings
         self.floor = floor
         self.mean_drop = mean_drop
         self.smooth_iters = smooth_iters
@@ -415,7 +416,8 @@ class Editor:
         if (after_e[0] > before_e[0]) if neutral else (after_e >= before_e):
             self.undo((new_ids, removed, old, w))
             return False
-        # movable vertices: those of the new quads and their neighbours, not frozen
+        # movable vertices: those of the new quads and their neighbours (``relax_rings``
+        # rings of them), not frozen
         core = set()
         for t in added:
             core.update(t)
@@ -423,6 +425,11 @@ class Editor:
         for v in core:
             if not m.frozen[v] and m.vq[v]:
                 movable.add(v)
+                for u in m.nbrs(v):
+                    if not m.frozen[u]:
+                        movable.add(u)
+        for _ in range(self.relax_rings - 1):
+            for v in list(movable):
                 for u in m.nbrs(v):
                     if not m.frozen[u]:
                         movable.add(u)

@@ -82,13 +82,17 @@ class Search(Editor):
     search node, (features of the EP-neutral candidates followed below it, 1 where one started
     a chain that lowered the energy, else 0): the training rows. ``slack``: chains may also
     pass through edits that raise the energy by at most this much (0: EP-neutral only).
+    ``relax_rings``, ``smooth_iters``: a committed edit's patch is smoothed over the free
+    vertices within this many rings of its new quads, this many sweeps, before it is judged
+    (``Editor.commit``).
     """
 
     def __init__(self, m: EditMesh, *, floor: float = 0.5, mean_drop: float = 0.02,
-                 smooth_iters: int = 6, depth: int = DEPTH, beam=BEAM, budget: int = BUDGET,
-                 found: int = FOUND, scorer=None, record: list | None = None,
+                 smooth_iters: int = 6, relax_rings: int = 1, depth: int = DEPTH, beam=BEAM,
+                 budget: int = BUDGET, found: int = FOUND, scorer=None, record: list | None = None,
                  threshold: float = THRESHOLD, slack: float = 0.0):
-        super().__init__(m, floor, mean_drop, smooth_iters, splits=True)
+        super().__init__(m, floor, mean_drop, smooth_iters, splits=True,
+                         relax_rings=relax_rings)
         self.slack = slack
         self.depth = depth
         self.beam = tuple(beam) if beam is not None else None
