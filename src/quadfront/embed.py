@@ -252,7 +252,7 @@ def edges(points: np.ndarray, quads: np.ndarray, constraints: Sequence[Constrain
     from quadfront.topology import unique_edges
 
     out_e, out_t = [np.zeros((0, 2), np.int64)], [np.zeros(0, np.int64)]
-    if not len(quads):
+    if not len(quads) or not constraints:
         return out_e[0], out_t[0]
     mesh_edges, _ = unique_edges(np.asarray(quads, np.int64), len(points))
     lines = shapely.linestrings(points[mesh_edges])
