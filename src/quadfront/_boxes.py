@@ -96,30 +96,30 @@ def box_pairs(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray | None = None
     ny = int(np.floor((top[1] - origin[1]) / cell)) + 2
     own_a, cell_a = _grid_entries(lo_a, hi_a, origin, cell, ny)
     if self_join:
-        # entry p meets the later entries of its cell: each unordered pair once per cell
-        cnt = np.searchsorted(cell_a, cell_a, side="right")
-        cnt -= np.arange(1, cell_a.size + 1)
-        first = None             # entry p's partners start at p + 1
-        own_b = own_a
+        own_b, cell_b = own_a, cell_a
     else:
         own_b, cell_b = _grid_entries(lo_b, hi_b, origin, cell, ny)
-        first = np.searchsorted(cell_b, cell_a, side="left")
-        cnt = np.searchsorted(cell_b, cell_a, side="right")
-        cnt -= first
-        first = first.astype(_ids(cell_b.size))
-        del cell_b
-    ends = np.cumsum(cnt)
-    cnt = cnt.astype(_ids(int(cnt.max()) + 1))
+
+    def partners(s: int, e: int) -> tuple[np.ndarray, np.ndarray]:
+        """Entries s..e-1 of a: the first entry of b each meets, and how many."""
+        if self_join:  # entry p meets the later entries of its cell: each pair once per cell
+            first = np.arange(s + 1, e + 1)
+            return first, np.searchsorted(cell_a, cell_a[s:e], side="right") - first
+        first = np.searchsorted(cell_b, cell_a[s:e], side="left")
+        return first, np.searchsorted(cell_b, cell_a[s:e], side="right") - first
+
     lo_a, hi_a, lo_b, hi_b = (np.ascontiguousarray(v.T) for v in (lo_a, hi_a, lo_b, hi_b))
     out_i, out_j = [np.empty(0, np.int64)], [np.empty(0, np.int64)]
     s = 0
-    while s < cell_a.size:   # entries s..e-1: about ``chunk`` pairs
-        done = int(ends[s - 1]) if s else 0
-        e = max(s + 1, int(np.searchsorted(ends, done + chunk, side="right")))
-        c = cnt[s:e]
+    while s < cell_a.size:   # entries s..e-1: at most ``chunk`` pairs (or one entry's)
+        e = min(s + max(1, chunk // 4), cell_a.size)
+        first, c = partners(s, e)
+        ends = np.cumsum(c)
+        if ends[-1] > chunk and e - s > 1:
+            e = s + max(1, int(np.searchsorted(ends, chunk, side="right")))
+            first, c, ends = first[:e - s], c[:e - s], ends[:e - s]
         rows = np.repeat(np.arange(s, e), c)
-        offs = np.arange(rows.size) - np.repeat(ends[s:e] - done - c, c)
-        offs += rows + 1 if first is None else first[rows]
+        offs = np.arange(rows.size) - np.repeat(ends - c - first, c)   # partner entries
         i = own_a[rows].astype(np.int64)
         j = own_b[offs].astype(np.int64)
         here = cell_a[rows]
