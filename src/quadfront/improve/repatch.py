@@ -113,8 +113,9 @@ class _Repatcher:
         """The vertex -> quads index and the bookkeeping (only when some quad is visited)."""
         quads, n = self.quads, self.n
         order = np.argsort(quads.ravel(), kind="stable")
-        self.vq = order // 4
         self.starts = np.searchsorted(quads.ravel()[order], np.arange(n + 1))
+        order //= 4                # the corners' quads, in place (one array of 4m, not two)
+        self.vq = order
         self.alive = np.ones(len(quads), bool)
         self.touched = np.zeros(len(quads), bool)
         self.new_pts: list[np.ndarray] = []
