@@ -320,7 +320,9 @@ def _vertices_against_quads(pts: np.ndarray, p: np.ndarray, qs: np.ndarray, used
         return (v[at_corner], qs[q[at_corner], corner_d[at_corner].argmin(axis=1)],
                 v[hanging], q[hanging], dist[hanging].argmin(axis=1), v[inside], q[inside])
 
-    found = _box_pairs(p[vid], p[vid], *_quad_boxes(p, qs[gq], eps), each=test)
+    pv = p if vid.size == len(p) else p[vid]                 # (no copies of all of them)
+    found = _box_pairs(pv, pv, *_quad_boxes(p, qs if gq.size == len(qs) else qs[gq], eps),
+                       each=test)
     if not found:
         return []
     vc, twin, vh, qh, kh, vin, qin = (np.concatenate(x) for x in zip(*found))
@@ -350,7 +352,8 @@ def _vertices_against_quads(pts: np.ndarray, p: np.ndarray, qs: np.ndarray, used
 
 def _crossings(pts: np.ndarray, p: np.ndarray, edges: np.ndarray, eps: float) -> list[str]:
     """No two edges cross properly (touching is the hanging-vertex check's business)."""
-    seg = p[edges]                                   # (e, 2, 2)
+    lo, hi = p[edges[:, 0]], p[edges[:, 1]]         # the edges' boxes (no (e, 2, 2) copy)
+    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
 
     def side(o: np.ndarray, u: np.ndarray, x: np.ndarray) -> np.ndarray:
         du = u - o
@@ -362,15 +365,14 @@ def _crossings(pts: np.ndarray, p: np.ndarray, edges: np.ndarray, eps: float) ->
         keep = (edges[i, 0] != edges[j, 0]) & (edges[i, 0] != edges[j, 1]) \
             & (edges[i, 1] != edges[j, 0]) & (edges[i, 1] != edges[j, 1])
         i, j = i[keep], j[keep]
-        a, b = seg[i, 0], seg[i, 1]
-        c, d = seg[j, 0], seg[j, 1]
+        a, b = p[edges[i, 0]], p[edges[i, 1]]
+        c, d = p[edges[j, 0]], p[edges[j, 1]]
         s1, s2, s3, s4 = side(a, b, c), side(a, b, d), side(c, d, a), side(c, d, b)
         proper = (s1 * s2 < 0) & (s3 * s4 < 0) & (np.minimum(
             np.minimum(np.abs(s1), np.abs(s2)), np.minimum(np.abs(s3), np.abs(s4))) > eps)
         return i[proper], j[proper], s3[proper], s4[proper]
 
-    found = _box_pairs(np.minimum(seg[:, 0], seg[:, 1]), np.maximum(seg[:, 0], seg[:, 1]),
-                       each=test)
+    found = _box_pairs(lo, hi, each=test)
     if not found:
         return []
     hi, hj, s3, s4 = (np.concatenate(x) for x in zip(*found))
