@@ -72,7 +72,8 @@ def plate_speed(args: argparse.Namespace) -> int:
         best = None
         for _ in range(max(1, args.repeat)):
             t0, c0 = time.perf_counter(), time.process_time()
-            m = mesh(domain, size, policy=args.policy, validate=False, cleanup=_cleanup(args))
+            m = mesh(domain, size, policy=args.policy, validate=False, cleanup=_cleanup(args),
+                     max_elements=max(5_000_000, 2 * args.quads))  # --quads 10000000 too
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             if best is None or m.info["time_s"] < best[0].info["time_s"]:
                 best = (m, wall, cpu)
