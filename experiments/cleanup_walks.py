@@ -109,19 +109,11 @@ class Walk(lc.Search):
             found = self.search(v)
             self.stats["searches"] += 1
             self.stats["found"] += bool(found)
-            for _a, _n, chain in found:
-                tokens = []
-                for k, edit in enumerate(chain):
-                    token = self.commit(edit, neutral=k < len(chain) - 1)
-                    if not token:
-                        break
-                    tokens.append(token)
-                if len(tokens) == len(chain):
-                    self.stats["committed"] += 1
-                    self.lengths[len(chain)] += 1
-                    return set().union(*(self.revisit(tk[-1]) for tk in tokens))
-                for tk in reversed(tokens):
-                    self.take_back(tk)
+            done = self.commit_first(found)
+            if done is not None:
+                self.stats["committed"] += 1
+                self.lengths[done[1]] += 1
+                return done[0]
         return set()
 
 

@@ -34,7 +34,7 @@ def test_window_is_quads_within():
     from quadfront.topology import quads_within
 
     case = heldout(names=["annulus"])[0]
-    m = quadfront.mesh(case.domain, size=case.size, validate=False)
+    m = quadfront.mesh(case.domain, size=case.size)
     buf = local_close.Buffers(m.points, m.quads, np.zeros(len(m.points), np.int64))
     rng = np.random.default_rng(3)
     dead = rng.choice(len(m.quads), 40, replace=False)

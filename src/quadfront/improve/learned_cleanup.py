@@ -295,21 +295,30 @@ class Search(Editor):
             found = self.search(v)
             if not found:
                 return set()
-            for _a, _n, chain in found:
-                tokens = []
-                for k, edit in enumerate(chain):
-                    token = self.commit(edit, neutral=k < len(chain) - 1)
-                    if not token:
-                        break
-                    tokens.append(token)
-                if len(tokens) == len(chain):
-                    out = set()
-                    for t in tokens:
-                        out |= self.revisit(t[-1])
-                    return out
-                for t in reversed(tokens):
-                    self.take_back(t)
+            done = self.commit_first(found)
+            if done is not None:
+                return done[0]
         return set()
+
+    def commit_first(self, found: list) -> tuple[set[int], int] | None:
+        """Commit the first of the ``found`` chains whose every edit passes the geometry
+        check, edit by edit (a chain that fails part way is taken back): (the vertices to
+        revisit, its length), or None."""
+        for _a, _n, chain in found:
+            tokens = []
+            for k, edit in enumerate(chain):
+                token = self.commit(edit, neutral=k < len(chain) - 1)
+                if not token:
+                    break
+                tokens.append(token)
+            if len(tokens) == len(chain):
+                out: set[int] = set()
+                for t in tokens:
+                    out |= self.revisit(t[-1])
+                return out, len(chain)
+            for t in reversed(tokens):
+                self.take_back(t)
+        return None
 
 
 @lru_cache(maxsize=1)
